@@ -1,0 +1,202 @@
+"""Geometry of the parallelogram arm: MDH transforms, loop closure, direct geometric model.
+
+Thesis chapter 2.2–2.5. Frames follow Khalil–Kleinfinger (thesis eq. 2.3):
+``^{a(j)}T_j = Rot(x, alpha_j) Trans(x, d_j) Rot(z, theta_j) Trans(z, r_j)``.
+
+Motor vector ``q`` is ordered (joint1, joint2, joint5, joint4). The tree vector ``theta`` holds
+theta1..theta7 (index 0..6). Loop closure (thesis 2.8, checked in test_geometry.py):
+``theta3 = pi/2 - theta2 + theta5``, ``theta6 = theta2 - theta5``,
+``theta7 = pi - theta2 + theta5``.
+"""
+
+import math
+
+import numpy as np
+
+from .description import RobotDescription
+
+HALF_PI = 0.5 * math.pi
+
+
+def mdh_matrix(alpha, d, theta, r):
+    """Homogeneous transform of one MDH row; `theta` may be an array (batch on leading axes)."""
+    theta = np.asarray(theta, dtype=float)
+    ct, st = np.cos(theta), np.sin(theta)
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    T = np.zeros(theta.shape + (4, 4))
+    T[..., 0, 0] = ct
+    T[..., 0, 1] = -st
+    T[..., 0, 3] = d
+    T[..., 1, 0] = ca * st
+    T[..., 1, 1] = ca * ct
+    T[..., 1, 2] = -sa
+    T[..., 1, 3] = -r * sa
+    T[..., 2, 0] = sa * st
+    T[..., 2, 1] = sa * ct
+    T[..., 2, 2] = ca
+    T[..., 2, 3] = r * ca
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def rpy_matrix(roll, pitch, yaw):
+    """R = Rz(yaw) Ry(pitch) Rx(roll) (URDF / REP-103 fixed-axis roll-pitch-yaw)."""
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr]])
+
+
+def rotation_angle(R):
+    """Angle (rad) of rotation matrices R (..., 3, 3), accurate near 0 and near pi."""
+    R = np.asarray(R, dtype=float)
+    sin_part = 0.5 * np.linalg.norm(np.stack([R[..., 2, 1] - R[..., 1, 2],
+                                               R[..., 0, 2] - R[..., 2, 0],
+                                               R[..., 1, 0] - R[..., 0, 1]], axis=-1), axis=-1)
+    cos_part = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
+    return np.arctan2(sin_part, cos_part)
+
+
+def as_motor_array(q, name='q'):
+    """Motor angles as a float array of shape (4,) or (N, 4); raises ValueError on bad shape."""
+    q = np.asarray(q, dtype=float)
+    if q.shape[-1:] != (4,) or q.ndim > 2:
+        raise ValueError(f'{name}: expected shape (4,) or (N, 4) in motor order '
+                         f'(joint1, joint2, joint5, joint4), got shape {q.shape}')
+    return q
+
+
+class Geometry:
+    """The fixed geometric model (built once from a description; no per-call state)."""
+
+    def __init__(self, desc: RobotDescription):
+        self.desc = desc
+        self.rows = desc.mdh
+        self.d2 = desc.row('joint3').d
+        self.d3 = desc.row('joint6').d
+        self.d4 = desc.row('joint4').r
+        self.T_7_3 = mdh_matrix(*desc.loop_T_7_3[:2], desc.loop_T_7_3[2], desc.loop_T_7_3[3])
+        self.T_3_7 = np.linalg.inv(self.T_7_3)
+        T = np.eye(4)
+        T[:3, :3] = rpy_matrix(*desc.tool_rpy)
+        T[:3, 3] = desc.tool_xyz
+        self.T_4_tool = T
+        self.tool_z = desc.tool_xyz[2]
+        # Distance from the elbow O3 to the tool point, along the forearm.
+        self.L = self.d4 + self.tool_z
+        self._closed_form = self._closed_form_matches()
+
+    # ----------------------------------------------------------------- loop closure
+    @staticmethod
+    def passive(q):
+        """(theta3, theta6, theta7) from motor angles (thesis 2.8a–c)."""
+        q = as_motor_array(q)
+        t2, t5 = q[..., 1], q[..., 2]
+        return (HALF_PI - t2 + t5, t2 - t5, math.pi - t2 + t5)
+
+    def joint_angles(self, q):
+        """theta1..theta7 (shape (..., 7)) from motor angles (..., 4)."""
+        q = as_motor_array(q)
+        t3, t6, t7 = self.passive(q)
+        return np.stack([q[..., 0], q[..., 1], t3, q[..., 3], q[..., 2], t6, t7], axis=-1)
+
+    # ----------------------------------------------------------------- frames
+    def frames_from_angles(self, theta):
+        """Poses in the base frame of frames 1..7 of the tree, and of:
+        ``'7c'`` frame 7 reached through the main chain (body 3 and the constant 3T7),
+        ``'tool'`` the tool frame. Keys are ints 0..7 and those strings; each (..., 4, 4).
+        """
+        theta = np.asarray(theta, dtype=float)
+        frames = {0: np.broadcast_to(np.eye(4), theta.shape[:-1] + (4, 4))}
+        for row in self.rows:
+            local = mdh_matrix(row.alpha, row.d, theta[..., row.index - 1] + row.theta_offset,
+                               row.r)
+            frames[row.index] = frames[row.antecedent] @ local
+        frames['7c'] = frames[3] @ self.T_3_7
+        frames['tool'] = frames[4] @ self.T_4_tool
+        return frames
+
+    def frames(self, q):
+        return self.frames_from_angles(self.joint_angles(q))
+
+    def closure_residual(self, q):
+        """Position (m) and orientation (rad) mismatch between frame 7 reached through the
+        secondary chain 1-5-6-7 and through the main chain 1-2-3 (+ constant 3T7)."""
+        f = self.frames(q)
+        a, b = f[7], f['7c']
+        dp = np.linalg.norm(a[..., :3, 3] - b[..., :3, 3], axis=-1)
+        R = np.swapaxes(a[..., :3, :3], -1, -2) @ b[..., :3, :3]
+        return dp, rotation_angle(R)
+
+    # ----------------------------------------------------------------- direct model
+    def fk_generic(self, q):
+        return self.frames(q)['tool']
+
+    def fk(self, q):
+        """Tool pose in the base frame, (4, 4) or (N, 4, 4)."""
+        q = as_motor_array(q)
+        if not self._closed_form:
+            return self.fk_generic(q)
+        if q.ndim == 1:
+            return self._fk_scalar(float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+        return self._fk_batch(q)
+
+    def _fk_scalar(self, t1, t2, t5, t4):
+        c1, s1 = math.cos(t1), math.sin(t1)
+        c2, s2 = math.cos(t2), math.sin(t2)
+        c5, s5 = math.cos(t5), math.sin(t5)
+        c4, s4 = math.cos(t4), math.sin(t4)
+        # R_1_4 (see _closed_form_matches for the derivation check)
+        a00, a01, a02 = -s5 * c4, s5 * s4, -c5
+        a10, a11 = -s4, -c4
+        rho = self.d2 * c2 - self.L * c5
+        z = -self.d2 * s2 + self.L * s5
+        T = np.array([
+            [c1 * a00 - s1 * a10, c1 * a01 - s1 * a11, c1 * a02, c1 * rho],
+            [s1 * a00 + c1 * a10, s1 * a01 + c1 * a11, s1 * a02, s1 * rho],
+            [-c5 * c4, c5 * s4, s5, z],
+            [0.0, 0.0, 0.0, 1.0]])
+        if self._tool_rot is not None:
+            T[:3, :3] = T[:3, :3] @ self._tool_rot
+        return T
+
+    def _fk_batch(self, q):
+        c1, s1 = np.cos(q[:, 0]), np.sin(q[:, 0])
+        c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+        c5, s5 = np.cos(q[:, 2]), np.sin(q[:, 2])
+        c4, s4 = np.cos(q[:, 3]), np.sin(q[:, 3])
+        a00, a01, a02 = -s5 * c4, s5 * s4, -c5
+        rho = self.d2 * c2 - self.L * c5
+        T = np.empty((q.shape[0], 4, 4))
+        T[:, 0, 0] = c1 * a00 + s1 * s4
+        T[:, 0, 1] = c1 * a01 + s1 * c4
+        T[:, 0, 2] = c1 * a02
+        T[:, 0, 3] = c1 * rho
+        T[:, 1, 0] = s1 * a00 - c1 * s4
+        T[:, 1, 1] = s1 * a01 - c1 * c4
+        T[:, 1, 2] = s1 * a02
+        T[:, 1, 3] = s1 * rho
+        T[:, 2, 0] = -c5 * c4
+        T[:, 2, 1] = c5 * s4
+        T[:, 2, 2] = s5
+        T[:, 2, 3] = -self.d2 * s2 + self.L * s5
+        T[:, 3, :3] = 0.0
+        T[:, 3, 3] = 1.0
+        if self._tool_rot is not None:
+            T[:, :3, :3] = T[:, :3, :3] @ self._tool_rot
+        return T
+
+    def _closed_form_matches(self):
+        """The closed-form fk assumes this arm's table structure; check it against the generic
+        chain product on a few configurations and fall back to the generic path otherwise."""
+        R = self.T_4_tool[:3, :3]
+        self._tool_rot = None if np.allclose(R, np.eye(3), atol=0.0, rtol=0.0) else R.copy()
+        rng = np.random.default_rng(0)
+        q = rng.uniform(-math.pi, math.pi, size=(8, 4))
+        ok = np.allclose(self._fk_batch(q), self.fk_generic(q), atol=1e-12, rtol=0.0)
+        ok = ok and np.allclose(self._fk_scalar(*q[0]), self.fk_generic(q[0]), atol=1e-12,
+                                rtol=0.0)
+        return bool(ok)
