@@ -34,6 +34,10 @@ class Robot:
     def frames(self, q):
         return self.geometry.frames(q)
 
+    # --- kinematics: ik.py, differential.py (inverse model, Jacobian, singularities) ---
+
+    # --- dynamics: dynamics.py (inverse/forward dynamics, mass matrix, reactions) ---
+
 
 def load_robot(path=None) -> Robot:
     """Load config/parabot.yaml (or `path`) and build the robot."""
