@@ -70,3 +70,64 @@ tool:
 
 # Gravity in the base frame (z0 up), m/s^2.
 gravity: [0.0, 0.0, -9.81]
+
+# Design data (owned by parabot_model.inertia; read by the dynamics and the sizing).
+# Thesis §1.4 (material, motors), §4.5–4.6 (tube sections, masses), §4.7.3 (motor peak torque).
+# Each body is a list of parts in its own MDH frame j (Khalil standard parameters are taken about
+# O_j in frame j). Lengths: metres, or the name of a length in lengths_m ('d2', '-d3', ...), so
+# changing a length changes the masses. Run `python -m parabot_model.inertia` for the table.
+design:
+  material:                      # thesis Table 1.1 and §4.6: aluminium alloy EN AW-Al MgSi T6
+    name: EN AW-Al MgSi T6
+    density_kg_m3: 2700.0        # thesis Table 1.1 / §4.6
+    youngs_modulus_pa: 7.0e+10   # thesis Table 1.1 / §4.6 (70 GPa)
+    yield_strength_pa: 2.5e+8    # thesis §4.6 (sigma_e = 250 MPa)
+  bodies:
+    body1:                       # turntable: carries the two shoulder motor-gearboxes
+      parts:
+        # PITTMAN GM9236 0.6 kg each (thesis §1.4.2), on the shoulder axis y1 (= z2 = z5) one
+        # each side of the arm plane; the 0.07 m offset is ASSUMED (beside the 74 mm tube).
+        # The turntable structure itself is not sized in the thesis: massless (ASSUMED).
+        - {name: motor_joint2, shape: point_mass, mass_kg: 0.6, position_m: [0.0, 0.07, 0.0]}
+        - {name: motor_joint5, shape: point_mass, mass_kg: 0.6, position_m: [0.0, -0.07, 0.0]}
+    body2:                       # upper arm, O2 -> O3 along x2 (thesis §4.5 body 2: square tube)
+      parts:
+        - {name: upper_arm_tube, shape: square_tube, outer_m: 0.074, inner_m: 0.070,
+           axis: x, from_m: 0.0, to_m: d2}
+    body3:                       # forearm: rear end O7 (y3 = -d3) -> elbow O3 -> wrist O4 (y3 = d4)
+      parts:
+        - {name: forearm_tube, shape: hollow_cylinder, outer_m: 0.064, inner_m: 0.060,
+           axis: y, from_m: -d3, to_m: d4}
+        # wrist motor PITTMAN GM9236, 0.6 kg (thesis §1.4.2), lumped at the forearm end O4
+        - {name: wrist_motor, shape: point_mass, mass_kg: 0.6, position_m: [0.0, d4, 0.0]}
+    body4:                       # wrist flange + tool: the 1 kg payload (thesis §4.5) at the tool point
+      parts:
+        - {name: payload, shape: point_mass, mass_kg: 1.0, position_m: tool}
+    body5:                       # crank, O5 = O2 -> O6 along x5 (thesis §4.5 body 5: square tube)
+      parts:
+        - {name: crank_tube, shape: square_tube, outer_m: 0.014, inner_m: 0.010,
+           axis: x, from_m: 0.0, to_m: d3}
+    body6:                       # coupler, O6 -> O7 along x6 (thesis §4.5 body 6: square tube)
+      parts:
+        - {name: coupler_tube, shape: square_tube, outer_m: 0.026, inner_m: 0.020,
+           axis: x, from_m: 0.0, to_m: d2}
+  # Identified or measured standard parameters override the derived ones, body by body, e.g.
+  #   body3: {mass_kg: 1.3, first_moment_kg_m: [0.0, 0.3, 0.0],
+  #           inertia_kg_m2: [XX, XY, XZ, YY, YZ, ZZ]}     # about O3, frame 3
+  standard_parameters: {}
+  # Drives, at the joint (output) side. Reflected rotor inertia = rotor_inertia * gear_ratio^2.
+  #  gear_ratio 65.5: thesis §1.4.2 (GM9236).
+  #  rotor_inertia_kg_m2 7.1e-6: ASSUMED (order of magnitude of a 52 mm brushed DC motor
+  #    armature; the thesis's catalog [25] values are not reproduced in the text).
+  #  coulomb_friction_nm 0.15, viscous_friction_nm_s_rad 0.05: ASSUMED (spur gearbox losses at
+  #    the output, a few % of the 9 N.m peak; to be identified on the real arm).
+  #  peak_torque_nm 9.0: thesis §4.7.3 ("valeur maximum que donne notre moteur, 9 N.m").
+  drives:
+    joint1: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+    joint2: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+    joint5: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+    joint4: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}

@@ -50,6 +50,30 @@ def rpy_matrix(roll, pitch, yaw):
         [-sp, cp * sr, cp * cr]])
 
 
+def rpy_from_matrix(R, yaw_if_singular=0.0):
+    """(roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll) (thesis 2.17: phi = yaw,
+    beta = pitch, psi = roll; columns s, n, a). Thesis 2.19a–2.21:
+    yaw = atan2(sy, sx), pitch = atan2(-sz, cos(yaw) sx + sin(yaw) sy),
+    roll = atan2(sin(yaw) ax - cos(yaw) ay, -sin(yaw) nx + cos(yaw) ny).
+    Singular case sx = sy = 0 (pitch = +-pi/2): only yaw - roll (pitch > 0) or yaw + roll
+    (pitch < 0) is defined; yaw is then set to `yaw_if_singular` and roll follows from the same
+    formula. The other solution of 2.19b is (roll + pi, pi - pitch, yaw + pi)."""
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3):
+        raise ValueError(f'R: expected shape (3, 3), got {R.shape}')
+    sx, sy, sz = R[0, 0], R[1, 0], R[2, 0]
+    nx, ny = R[0, 1], R[1, 1]
+    ax, ay = R[0, 2], R[1, 2]
+    if math.hypot(sx, sy) <= 1e-12:
+        yaw = float(yaw_if_singular)
+    else:
+        yaw = math.atan2(sy, sx)
+    cy, sy_ = math.cos(yaw), math.sin(yaw)
+    pitch = math.atan2(-sz, cy * sx + sy_ * sy)
+    roll = math.atan2(sy_ * ax - cy * ay, -sy_ * nx + cy * ny)
+    return roll, pitch, yaw
+
+
 def rotation_angle(R):
     """Angle (rad) of rotation matrices R (..., 3, 3), accurate near 0 and near pi."""
     R = np.asarray(R, dtype=float)

@@ -35,8 +35,105 @@ class Robot:
         return self.geometry.frames(q)
 
     # --- kinematics: ik.py, differential.py (inverse model, Jacobian, singularities) ---
+    @property
+    def ik_solver(self):
+        """The analytic inverse geometric model (ik.IkSolver), built on first use."""
+        solver = self.__dict__.get('_ik_solver')
+        if solver is None:
+            from .ik import IkSolver
+            solver = IkSolver(self.geometry, self.description)
+            self.__dict__['_ik_solver'] = solver
+        return solver
+
+    def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
+        """Inverse geometric model, all branches. T: 4x4 tool pose in base_link (or a (3,)
+        position with position_only) -> ik.IkResult (.success, .reason, .solutions best first
+        = nearest `seed` (default home), .position_error, .orientation_error, .branches,
+        .singularity_measure). T (N, 4, 4) -> ik.BatchIkResult (best solution per pose).
+        Without position_only the orientation is the closest reachable one and its residual
+        is reported; orientation_tolerance (rad) turns a larger residual into a failure."""
+        import numpy as np
+        if np.ndim(T) == 3 or (position_only and np.ndim(T) == 2 and np.shape(T)[-1] == 3):
+            return self.ik_solver.solve_batch(T, seed, position_only)
+        return self.ik_solver.solve(T, seed, position_only, orientation_tolerance)
+
+    def jacobian(self, q, frame='base'):
+        """6x4 Jacobian [v; w] of the tool point in motor coordinates, projected on 'base'
+        (base_link) or 'frame2'; (N, 4) -> (N, 6, 4)."""
+        from .differential import jacobian
+        return jacobian(self.geometry, q, frame)
+
+    def ik_velocity(self, q, twist, damping=None, frame='base'):
+        """Motor velocities for a tool twist [v; w] (6,) or a linear velocity (3,):
+        pseudo-inverse, or damped least squares with `damping` (lambda)."""
+        from .differential import ik_velocity
+        return ik_velocity(self.geometry, q, twist, damping, frame)
+
+    def singularity_measure(self, q):
+        """|det J_position| / (d2 L (d2 + L)) in [0, 1): 0 on a singularity."""
+        from .differential import singularity_measure
+        return singularity_measure(self.geometry, q)
+
+    def check_limits(self, q):
+        """(reason, message) for motor angles q (4,): ('', '') when within the joint limits
+        and the parallelogram range, else ik.REASON_JOINT_LIMITS or REASON_PARALLELOGRAM (or
+        REASON_INVALID_INPUT for NaN) and a message naming the joint and the value."""
+        from .ik import limit_violation
+        return limit_violation(self.description, q)
+
+    def limit_violation(self, q):
+        """'' when q is within limits, else a message naming the joint and the value."""
+        return self.check_limits(q)[1]
+
+    def within_limits(self, q):
+        """True when q (4,) is within limits; (N, 4) -> (N,) bool array."""
+        from .ik import within_limits
+        return within_limits(self.description, q)
 
     # --- dynamics: dynamics.py (inverse/forward dynamics, mass matrix, reactions) ---
+    @property
+    def dynamics(self):
+        """The dynamic model (built on first use from the ``design:`` section)."""
+        dyn = self.__dict__.get('_dynamics')
+        if dyn is None:
+            from .dynamics import Dynamics
+            from .inertia import parse_design
+            dyn = Dynamics(self.description, self.geometry, parse_design(self.description))
+            self.__dict__['_dynamics'] = dyn
+        return dyn
+
+    @property
+    def inertial_model(self):
+        """Standard parameters per body, drives and material (inertia.InertialModel)."""
+        return self.dynamics.model
+
+    def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
+        """Motor torques (N.m) in `motor_joints` order for (4,) or (N, 4) states, including
+        rotor inertia and friction. `wrench` (6,) or (N, 6): [fx, fy, fz, mx, my, mz] the tool
+        exerts on the environment, base frame, moment about the tool point."""
+        return self.dynamics.motor_torques(q, qd, qdd, wrench, include_friction)
+
+    def mass_matrix(self, q):
+        """Closed-loop inertia matrix A(q) (4x4 or Nx4x4) in motor coordinates."""
+        return self.dynamics.mass_matrix(q)
+
+    def bias_torques(self, q, qd, wrench=None):
+        """h(q, qd): Coriolis, centrifugal, gravity (+ wrench) motor torques, no friction."""
+        return self.dynamics.bias_torques(q, qd, wrench)
+
+    def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
+        """Motor accelerations qdd = A^-1 (tau - h - friction), (4,) or (N, 4)."""
+        return self.dynamics.forward_dynamics(q, qd, tau, wrench, include_friction)
+
+    def joint_reactions(self, q, qd, qdd, wrench=None):
+        """Reaction force/moment on each body at each joint (dynamics.JointReactions)."""
+        return self.dynamics.joint_reactions(q, qd, qdd, wrench)
+
+    def potential_energy(self, q):
+        return self.dynamics.potential_energy(q)
+
+    def kinetic_energy(self, q, qd):
+        return self.dynamics.kinetic_energy(q, qd)
 
 
 def load_robot(path=None) -> Robot:

@@ -1,0 +1,37 @@
+# parabot — two commands: `make demo` (the main job) and `make test` (all tests).
+# Both set up the embedded ROS 2 Jazzy environment first (idempotent; seconds when nothing changed).
+SHELL := /bin/bash
+ENV := scripts/with_env.sh
+NODE ?=
+BAG ?=
+ARGS ?=
+
+.PHONY: all setup demo test run bringup replay bench urdf clean
+
+all: demo
+
+setup:
+	@scripts/setup_env.sh
+
+demo: setup
+	@$(ENV) python -m parabot_control.demo $(ARGS)
+
+test: setup
+	@$(ENV) python -m pytest $(ARGS)
+
+run: setup
+	@[ -n "$(NODE)" ] || { echo "usage: make run NODE=<node> [ARGS='...']"; exit 2; }
+	@scripts/run_node.sh $(NODE) $(ARGS)
+
+bringup: setup
+	@$(ENV) ros_ws/install/parabot_control/lib/parabot_control/bringup $(ARGS)
+
+replay: setup
+	@[ -n "$(BAG)" ] || { echo "usage: make replay BAG=bags/<dir or .mcap> [ARGS='...']"; exit 2; }
+	@scripts/run_node.sh player_node --ros-args -p bag:=$(abspath $(BAG)) $(ARGS)
+
+bench: setup
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(ENV) python $$b || exit 1; done
+
+clean:
+	rm -rf ros_ws/build ros_ws/install ros_ws/log

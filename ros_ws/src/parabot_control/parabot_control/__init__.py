@@ -1,0 +1,1 @@
+"""parabot_control: rclpy adapters around parabot_model (one node per file)."""

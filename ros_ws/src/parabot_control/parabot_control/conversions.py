@@ -1,0 +1,149 @@
+"""Message <-> array conversions, in one place (no computation beyond reshaping)."""
+
+import math
+
+from builtin_interfaces.msg import Duration, Time
+from geometry_msgs.msg import Pose, PoseStamped
+import numpy as np
+from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
+from sensor_msgs.msg import JointState
+
+BASE_FRAME = 'base_link'
+
+
+def time_to_ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_time(ns: int) -> Time:
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def duration_to_ns(d) -> int:
+    return int(d.sec) * 1_000_000_000 + int(d.nanosec)
+
+
+def ns_to_duration(ns: int) -> Duration:
+    return Duration(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def motor_vector_from_joint_state(msg: JointState, field='joint_state'):
+    """Motor angles (joint1, joint2, joint5, joint4) from a JointState that names them.
+
+    Returns (q, '') or (None, reason). Extra passive joints (joint3, joint6, joint7) are
+    accepted and ignored; unknown names, missing motor joints, a length mismatch or a
+    non-finite value give a reason naming the field and the value.
+    """
+    names = list(msg.name)
+    positions = list(msg.position)
+    if len(names) != len(positions):
+        return None, (f'{field}: name has {len(names)} entries but position has '
+                      f'{len(positions)}')
+    values = {}
+    for i, (name, value) in enumerate(zip(names, positions)):
+        if name not in ALL_JOINTS:
+            return None, (f'{field}.name[{i}]: unknown joint {name!r} '
+                          f'(expected joint1..joint7)')
+        if name in values:
+            return None, f'{field}.name[{i}]: duplicate joint {name!r}'
+        if not math.isfinite(value):
+            return None, f'{field}.position[{i}] ({name}): not finite ({value!r})'
+        values[name] = float(value)
+    missing = [j for j in MOTOR_JOINTS if j not in values]
+    if missing:
+        return None, f'{field}.name: missing motor joint(s) {", ".join(missing)}'
+    return np.array([values[j] for j in MOTOR_JOINTS]), ''
+
+
+def joint_state_all(theta, stamp=None, velocity=None, effort=None) -> JointState:
+    """A JointState with all seven joints joint1..joint7 from the tree angles theta1..theta7."""
+    msg = JointState()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.name = list(ALL_JOINTS)
+    msg.position = [float(v) for v in theta]
+    if velocity is not None:
+        msg.velocity = [float(v) for v in velocity]
+    if effort is not None:
+        msg.effort = [float(v) for v in effort]
+    return msg
+
+
+def joint_state_motors(q, stamp=None, names=MOTOR_JOINTS) -> JointState:
+    msg = JointState()
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.name = list(names)
+    msg.position = [float(v) for v in q]
+    return msg
+
+
+def matrix_to_pose(T) -> Pose:
+    """Pose from a 4x4 homogeneous matrix (quaternion by Shepperd's method)."""
+    R = np.asarray(T)[:3, :3]
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, \
+            (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, \
+            (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, \
+            (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, \
+            (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    pose = Pose()
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in np.asarray(T)[:3, 3])
+    pose.orientation.w, pose.orientation.x = float(w), float(x)
+    pose.orientation.y, pose.orientation.z = float(y), float(z)
+    return pose
+
+
+def pose_stamped(T, stamp=None, frame_id=BASE_FRAME) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id = frame_id
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.pose = matrix_to_pose(T)
+    return msg
+
+
+def validate_pose_stamped(msg: PoseStamped, field='pose_stamped', frame=BASE_FRAME) -> str:
+    """'' if the pose is usable, else the reason naming the field and the value."""
+    if msg.header.frame_id == '':
+        return f'{field}.header.frame_id: empty (expected {frame!r})'
+    if msg.header.frame_id != frame:
+        return (f'{field}.header.frame_id: {msg.header.frame_id!r} is not {frame!r} '
+                f'(no TF lookup here: express the pose in {frame})')
+    p, o = msg.pose.position, msg.pose.orientation
+    for name, value in (('position.x', p.x), ('position.y', p.y), ('position.z', p.z),
+                        ('orientation.x', o.x), ('orientation.y', o.y),
+                        ('orientation.z', o.z), ('orientation.w', o.w)):
+        if not math.isfinite(value):
+            return f'{field}.pose.{name}: not finite ({value!r})'
+    norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
+    if abs(norm - 1.0) > 1e-6:
+        return (f'{field}.pose.orientation: quaternion norm {norm:.9g} is not 1 '
+                f'(tolerance 1e-6)')
+    return ''
+
+
+def pose_to_matrix(pose: Pose):
+    """4x4 homogeneous matrix from a Pose (quaternion assumed unit: validate first)."""
+    o = pose.orientation
+    x, y, z, w = o.x, o.y, o.z, o.w
+    T = np.eye(4)
+    T[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+    T[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
+    return T

@@ -1,0 +1,350 @@
+"""Inverse and direct dynamics of the parallelogram arm (thesis chapter 3).
+
+Reference implementation (numpy, batched over leading axis N):
+
+1. Newton–Euler on the tree cut at joint 7 (chains 1-2-3-4 and 1-5-6), each body's quantities
+   projected in its own frame (Luh et al., thesis 3.5–3.21):
+
+   forward,  j = 1..6 with antecedent i = a(j), ``A = iR_j``, ``P = iP_j``::
+
+       w_j   = A^T w_i + qd_j z                                  (3.5–3.6)
+       wd_j  = A^T wd_i + qdd_j z + (A^T w_i) x qd_j z           (3.9)
+       Vd_j  = A^T (Vd_i + wd_i x P + w_i x (w_i x P))           (3.11),   Vd_0 = -g
+       F_j   = M_j Vd_j + wd_j x MS_j + w_j x (w_j x MS_j)       (3.13)
+       N_j   = J_j wd_j + w_j x (J_j w_j) + MS_j x Vd_j          (3.14)
+
+   backward, children k of j, external wrench (fe_j, me_j) *exerted by body j* on its
+   environment (thesis convention)::
+
+       f_j = F_j + sum_k A_k f_k + fe_j                          (3.17–3.18)
+       m_j = N_j + sum_k (A_k m_k + P_k x A_k f_k) + me_j        (3.19)
+       tau_tree_j = m_j . z_j                                    (3.21)
+
+2. Projection on the motors ``tau_m = G^T tau_tree`` with ``G = d theta / d q`` (thesis 3.99b);
+   the closure (geometry.py) is linear in q, so G is a constant 7x4 matrix: it is read off the
+   geometry and its constancy checked at construction.
+3. Rotor inertia ``Ia qdd`` and friction ``Fs sign(qd) + Fv qd`` at the motor joints (3.20).
+
+The external wrench of the public API is the wrench the *tool exerts on the environment*
+(thesis 3.1), ``[fx, fy, fz, mx, my, mz]`` in the base frame, moment about the tool point.
+
+Joint reactions (for the sizing): the tree is closed again by the force of body 6 on body 3 at
+O7, restricted to the loop plane (2 unknowns, x7/y7; the out-of-plane part of a planar
+four-bar with five revolute joints is statically indeterminate and is assumed to be carried by
+the tree). It is the force that makes the passive joint torques (3 and 6) vanish, i.e. the
+Lagrange multipliers of thesis 3.95.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .description import MOTOR_JOINTS
+from .geometry import as_motor_array, mdh_matrix
+from .inertia import BODIES, InertialModel
+
+TREE_JOINTS = (1, 2, 3, 4, 5, 6)        # joint j moves body j; joint 7 is the cut
+MOTOR_INDEX = tuple(int(j[len('joint'):]) for j in MOTOR_JOINTS)   # (1, 2, 5, 4)
+PASSIVE_TREE = (3, 6)
+
+
+def _cross(a, b):
+    """Row-wise cross product of (N, 3) arrays (faster than np.cross for small N)."""
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=-1)
+
+
+def _mv(R, v):
+    """R (N,3,3) @ v (N,3)."""
+    return np.einsum('nij,nj->ni', R, v)
+
+
+def _mtv(R, v):
+    """R^T (N,3,3) @ v (N,3)."""
+    return np.einsum('nji,nj->ni', R, v)
+
+
+def as_wrench_array(wrench, n):
+    if wrench is None:
+        return None
+    w = np.asarray(wrench, dtype=float)
+    if w.shape[-1:] != (6,) or w.ndim > 2:
+        raise ValueError(f'wrench: expected shape (6,) or (N, 6) [fx, fy, fz, mx, my, mz], '
+                         f'got shape {w.shape}')
+    return np.broadcast_to(w.reshape(-1, 6), (n, 6))
+
+
+@dataclass(frozen=True)
+class JointReactions:
+    """Per joint j (keys 1..7): force and moment exerted ON body j BY its antecedent (for
+    joint 7: by body 6 on body 3), at O_j, in frame j (frame 7 for joint 7). Shapes (N, 3) or
+    (3,). ``tree_torque`` (N, 7) is m_j . z_j, ~0 at the passive joints 3, 6, 7 by construction.
+    """
+
+    force: dict
+    moment: dict
+    tree_torque: np.ndarray
+
+
+class Dynamics:
+    """Fixed dynamic model: geometry + standard parameters + drives (no per-call state)."""
+
+    def __init__(self, desc, geometry, model: InertialModel):
+        self.desc = desc
+        self.geometry = geometry
+        self.model = model
+        self.gravity = np.array(desc.gravity, dtype=float)
+        self.rows = {row.index: row for row in desc.mdh}
+        self.children = {j: [k for k in TREE_JOINTS if self.rows[k].antecedent == j]
+                         for j in (0,) + TREE_JOINTS}
+        self.mass = {j: model.bodies[j].mass_kg for j in BODIES}
+        self.ms = {j: np.asarray(model.bodies[j].first_moment_kg_m, dtype=float)
+                   for j in BODIES}
+        self.J = {j: np.asarray(model.bodies[j].inertia_kg_m2, dtype=float) for j in BODIES}
+        self.Ia = model.reflected_inertia
+        self.Fs = model.drive_vector('coulomb_friction_nm')
+        self.Fv = model.drive_vector('viscous_friction_nm_s_rad')
+        self.peak_torque = model.drive_vector('peak_torque_nm')
+        self.G = self._closure_jacobian()
+        self.T_4_tool = geometry.T_4_tool
+
+    # ------------------------------------------------------------------ closure
+    def _closure_jacobian(self):
+        """G = d theta / d q (7x4), read off the geometry; it must be constant (the parallelogram
+        closure is linear), which is checked on random configurations."""
+        ja = self.geometry.joint_angles
+        zero = ja(np.zeros(4))
+        G = np.stack([ja(np.eye(4)[i]) - zero for i in range(4)], axis=1)
+        rng = np.random.default_rng(1)
+        q = rng.uniform(-4.0, 4.0, size=(16, 4))
+        if not np.allclose(ja(q), zero + q @ G.T, atol=1e-12, rtol=0.0):
+            raise ValueError('loop closure is not linear in q: the constant-G projection of '
+                             'dynamics.py does not apply to this description')
+        return G
+
+    # ------------------------------------------------------------------ core recursion
+    def _kinematics(self, q):
+        """Per joint j: A_j = a(j)R_j (N,3,3), P_j = a(j)P_j (N,3); plus theta (N,7)."""
+        theta = self.geometry.joint_angles(q)
+        A, P = {}, {}
+        for j in TREE_JOINTS:
+            row = self.rows[j]
+            T = mdh_matrix(row.alpha, row.d, theta[:, j - 1] + row.theta_offset, row.r)
+            A[j] = T[:, :3, :3]
+            P[j] = T[:, :3, 3]
+        return theta, A, P
+
+    def _newton_euler(self, A, P, thd, thdd, gravity, ext):
+        """Tree NE. thd, thdd (N,7); ext: {body: (fe (N,3), me (N,3))} in frame j, moment about
+        O_j, exerted BY body j. Returns f, m dicts (N,3) per body."""
+        n = thd.shape[0]
+        zero = np.zeros((n, 3))
+        w = {0: zero}
+        wd = {0: zero}
+        vd = {0: np.broadcast_to(-np.asarray(gravity, dtype=float), (n, 3))}
+        F, N = {}, {}
+        for j in TREE_JOINTS:
+            i = self.rows[j].antecedent
+            Aj, Pj = A[j], P[j]
+            w_i_in_j = _mtv(Aj, w[i])
+            qdz = np.zeros((n, 3))
+            qdz[:, 2] = thd[:, j - 1]
+            w[j] = w_i_in_j + qdz
+            wd_j = _mtv(Aj, wd[i]) + _cross(w_i_in_j, qdz)
+            wd_j[:, 2] += thdd[:, j - 1]
+            wd[j] = wd_j
+            vd[j] = _mtv(Aj, vd[i] + _cross(wd[i], Pj) + _cross(w[i], _cross(w[i], Pj)))
+            ms, J, M = self.ms[j], self.J[j], self.mass[j]
+            msb = np.broadcast_to(ms, (n, 3))
+            F[j] = M * vd[j] + _cross(wd[j], msb) + _cross(w[j], _cross(w[j], msb))
+            N[j] = wd[j] @ J.T + _cross(w[j], w[j] @ J.T) + _cross(msb, vd[j])
+        f, m = {}, {}
+        for j in reversed(TREE_JOINTS):
+            fj = F[j].copy()
+            mj = N[j].copy()
+            for k in self.children[j]:
+                fk = _mv(A[k], f[k])
+                fj += fk
+                mj += _mv(A[k], m[k]) + _cross(P[k], fk)
+            if j in ext:
+                fj += ext[j][0]
+                mj += ext[j][1]
+            f[j], m[j] = fj, mj
+        return f, m
+
+    def _tool_load(self, A_frames, wrench):
+        """Tool wrench (base frame, about the tool point, exerted by the tool) -> (fe4, me4) in
+        frame 4 about O4."""
+        R04 = A_frames[:, :3, :3]
+        p4 = A_frames[:, :3, 3]
+        p_tool = p4 + _mv(R04, np.broadcast_to(self.T_4_tool[:3, 3], p4.shape))
+        f = wrench[:, :3]
+        m_o4 = wrench[:, 3:] + _cross(p_tool - p4, f)
+        return _mtv(R04, f), _mtv(R04, m_o4)
+
+    def _frame4(self, A, P):
+        """Base pose of frame 4 from the per-joint transforms (avoids recomputing frames)."""
+        R = A[1] @ A[2] @ A[3]
+        p = P[1] + _mv(A[1], P[2]) + _mv(A[1] @ A[2], P[3])
+        T = np.zeros(R.shape[:-2] + (4, 4))
+        T[:, :3, :3] = R @ A[4]
+        T[:, :3, 3] = p + _mv(R, P[4])
+        T[:, 3, 3] = 1.0
+        return T
+
+    def _states(self, q, qd, qdd):
+        q = as_motor_array(q, 'q')
+        single = q.ndim == 1
+        q2 = q.reshape(-1, 4)
+        n = q2.shape[0]
+        qd2 = np.broadcast_to(as_motor_array(qd, 'qd').reshape(-1, 4), (n, 4))
+        qdd2 = np.broadcast_to(as_motor_array(qdd, 'qdd').reshape(-1, 4), (n, 4))
+        return single, q2, qd2, qdd2
+
+    def tree_torques(self, q, qd, qdd, wrench=None, gravity=None):
+        """Torques of the cut tree at joints 1..7 (N,7) (joint 7 is the cut: 0)."""
+        single, q2, qd2, qdd2 = self._states(q, qd, qdd)
+        n = q2.shape[0]
+        _, A, P = self._kinematics(q2)
+        thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
+        w = as_wrench_array(wrench, n)
+        ext = {}
+        if w is not None:
+            ext[4] = self._tool_load(self._frame4(A, P), w)
+        g = self.gravity if gravity is None else gravity
+        f, m = self._newton_euler(A, P, thd, thdd, g, ext)
+        tau = np.zeros((n, 7))
+        for j in TREE_JOINTS:
+            tau[:, j - 1] = m[j][:, 2]
+        return tau[0] if single else tau
+
+    def friction(self, qd):
+        """Coulomb + viscous friction torques at the motor joints, motor order."""
+        qd = as_motor_array(qd, 'qd')
+        return self.Fs * np.sign(qd) + self.Fv * qd
+
+    def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True, gravity=None):
+        """Motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N,4):
+        G^T tau_tree + Ia qdd (+ friction)."""
+        single, q2, qd2, qdd2 = self._states(q, qd, qdd)
+        tau = self.tree_torques(q2, qd2, qdd2, wrench, gravity) @ self.G + self.Ia * qdd2
+        if include_friction:
+            tau = tau + self.friction(qd2)
+        return tau[0] if single else tau
+
+    def mass_matrix(self, q):
+        """Closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4), including
+        the reflected rotor inertias."""
+        q = as_motor_array(q, 'q')
+        single = q.ndim == 1
+        q2 = q.reshape(-1, 4)
+        n = q2.shape[0]
+        qs = np.repeat(q2, 4, axis=0)
+        qdd = np.tile(np.eye(4), (n, 1))
+        cols = self.motor_torques(qs, np.zeros_like(qs), qdd, include_friction=False,
+                                  gravity=np.zeros(3))
+        M = cols.reshape(n, 4, 4).transpose(0, 2, 1)    # column i = response to qdd = e_i
+        M = 0.5 * (M + M.transpose(0, 2, 1))
+        return M[0] if single else M
+
+    def bias_torques(self, q, qd, wrench=None):
+        """h(q, qd): Coriolis, centrifugal, gravity (and tool wrench) torques, no friction."""
+        return self.motor_torques(q, qd, np.zeros_like(np.asarray(q, dtype=float)), wrench,
+                                  include_friction=False)
+
+    def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
+        """qdd = A(q)^-1 (tau - h(q, qd) - friction(qd))."""
+        q = as_motor_array(q, 'q')
+        tau = as_motor_array(tau, 'tau')
+        rhs = tau - self.bias_torques(q, qd, wrench)
+        if include_friction:
+            rhs = rhs - self.friction(qd)
+        M = self.mass_matrix(q)
+        if M.ndim == 2:
+            return np.linalg.solve(M, rhs)
+        return np.linalg.solve(M, rhs.reshape(-1, 4, 1))[..., 0]
+
+    # ------------------------------------------------------------------ reactions
+    def joint_reactions(self, q, qd, qdd, wrench=None):
+        """Joint reaction forces and moments of the closed loop (see module doc)."""
+        single, q2, qd2, qdd2 = self._states(q, qd, qdd)
+        n = q2.shape[0]
+        _, A, P = self._kinematics(q2)
+        thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
+        w = as_wrench_array(wrench, n)
+        ext = {}
+        if w is not None:
+            ext[4] = self._tool_load(self._frame4(A, P), w)
+        f, m = self._newton_euler(A, P, thd, thdd, self.gravity, ext)
+        frames = self.geometry.frames(q2)
+        # force of body 6 on body 3 at O7: F = a x7 + b y7 (base frame)
+        z3, z6 = frames[3][:, :3, 2], frames[6][:, :3, 2]
+        o3, o6, o7 = frames[3][:, :3, 3], frames[6][:, :3, 3], frames['7c'][:, :3, 3]
+        x7, y7 = frames['7c'][:, :3, 0], frames['7c'][:, :3, 1]
+        # tau_tree += J^T fe: body 3 exerts -F at O7 on "its environment" (body 6), body 6
+        # exerts +F. Torque sensitivities of joint 3 and joint 6 to (a, b):
+        u3 = np.cross(z3, o7 - o3)          # d tau3 / dF = -u3
+        u6 = np.cross(z6, o7 - o6)          # d tau6 / dF = +u6
+        B = np.stack([np.stack([-np.einsum('ni,ni->n', u3, x7),
+                                -np.einsum('ni,ni->n', u3, y7)], axis=-1),
+                      np.stack([np.einsum('ni,ni->n', u6, x7),
+                                np.einsum('ni,ni->n', u6, y7)], axis=-1)], axis=1)
+        r = -np.stack([m[3][:, 2], m[6][:, 2]], axis=-1)
+        ab = np.linalg.solve(B, r[..., None])[..., 0]
+        F7 = ab[:, :1] * x7 + ab[:, 1:] * y7            # base frame, on body 3 by body 6
+        # apply it: in frame 3 about O3 on body 3 (fe = -F), in frame 6 about O6 on body 6
+        R3, R6 = frames[3][:, :3, :3], frames[6][:, :3, :3]
+        fe3 = _mtv(R3, -F7)
+        me3 = _mtv(R3, np.cross(o7 - o3, -F7))
+        fe6 = _mtv(R6, F7)
+        me6 = _mtv(R6, np.cross(o7 - o6, F7))
+        for body, (fe, me) in ((3, (fe3, me3)), (6, (fe6, me6))):
+            if body in ext:
+                ext[body] = (ext[body][0] + fe, ext[body][1] + me)
+            else:
+                ext[body] = (fe, me)
+        f, m = self._newton_euler(A, P, thd, thdd, self.gravity, ext)
+        R7 = frames['7c'][:, :3, :3]
+        force = {j: f[j] for j in TREE_JOINTS}
+        moment = {j: m[j] for j in TREE_JOINTS}
+        force[7] = _mtv(R7, F7)
+        moment[7] = np.zeros((n, 3))
+        tree = np.zeros((n, 7))
+        for j in TREE_JOINTS:
+            tree[:, j - 1] = m[j][:, 2]
+        if single:
+            force = {k: v[0] for k, v in force.items()}
+            moment = {k: v[0] for k, v in moment.items()}
+            tree = tree[0]
+        return JointReactions(force=force, moment=moment, tree_torque=tree)
+
+    # ------------------------------------------------------------------ energies
+    def potential_energy(self, q):
+        """Gravity potential energy (J), zero at the base origin (from body frames)."""
+        frames = self.geometry.frames(as_motor_array(q).reshape(-1, 4))
+        e = 0.0
+        for j in BODIES:
+            c = frames[j][:, :3, 3] + _mv(frames[j][:, :3, :3],
+                                          np.broadcast_to(self.model.bodies[j].com_m,
+                                                          (frames[j].shape[0], 3)))
+            e = e - self.mass[j] * (c @ self.gravity)
+        q = np.asarray(q)
+        return e[0] if q.ndim == 1 else e
+
+    def kinetic_energy(self, q, qd):
+        """0.5 qd^T A(q) qd (includes the rotors)."""
+        qd = as_motor_array(qd, 'qd')
+        M = self.mass_matrix(q)
+        return 0.5 * np.einsum('...i,...ij,...j->...', qd, M, qd)
+
+
+def quintic(t, t_f):
+    """Thesis eq. 4.45: r(t) = 10 s^3 - 15 s^4 + 6 s^5, s = t / t_f; returns r, rd, rdd."""
+    s = np.clip(np.asarray(t, dtype=float) / t_f, 0.0, 1.0)
+    r = s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
+    rd = 30.0 * s * s * (1.0 - s) ** 2 / t_f
+    rdd = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / t_f ** 2
+    return r, rd, rdd
+
+

@@ -1,0 +1,145 @@
+"""Internal loads (N, V, T, M) along a straight beam from the loads applied to it, and the
+stresses they cause in a tube section.
+
+A body is a beam along its local x axis from s = 0 to s = L. Loads: point forces and moments
+at stations s_i (the joint reactions, the payload) and a distributed load w(s) per metre that
+varies linearly (own weight, and the d'Alembert inertia of a rigid body, which is linear in s).
+All loads on a body in equilibrium sum to zero: ``BeamLoads.residual`` is what is left.
+
+Internal loads at s are those the part beyond s exerts on the part [0, s]:
+``F(s) = -(sum of loads on [0, s])``, ``M(s) = -(moments about the section point of the loads on
+[0, s])``; N = F_x (tension > 0), V = (F_y, F_z), T = M_x, bending (M_y, M_z). Checked against
+the cantilever PL and the simply supported beam qL^2/8 in test_sizing_strength.py.
+"""
+
+from dataclasses import dataclass, field
+import math
+from typing import List, Tuple
+
+import numpy as np
+
+
+@dataclass
+class BeamLoads:
+    length_m: float
+    stations_m: List[float] = field(default_factory=list)
+    forces_n: List[np.ndarray] = field(default_factory=list)     # each (3,), local frame
+    moments_nm: List[np.ndarray] = field(default_factory=list)   # each (3,), local frame
+    w0_n_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # load per metre at s = 0
+    w1_n_m: np.ndarray = field(default_factory=lambda: np.zeros(3))  # load per metre at s = L
+
+    def add_point(self, s_m, force_n=(0.0, 0.0, 0.0), moment_nm=(0.0, 0.0, 0.0)):
+        if not -1e-12 <= s_m <= self.length_m + 1e-12:
+            raise ValueError(f's_m: station {s_m!r} outside the beam [0, {self.length_m!r}]')
+        self.stations_m.append(float(min(max(s_m, 0.0), self.length_m)))
+        self.forces_n.append(np.asarray(force_n, dtype=float).reshape(3))
+        self.moments_nm.append(np.asarray(moment_nm, dtype=float).reshape(3))
+
+    def add_uniform(self, w_n_m):
+        w = np.asarray(w_n_m, dtype=float).reshape(3)
+        self.w0_n_m = self.w0_n_m + w
+        self.w1_n_m = self.w1_n_m + w
+
+    def add_linear(self, w0_n_m, w1_n_m):
+        self.w0_n_m = self.w0_n_m + np.asarray(w0_n_m, dtype=float).reshape(3)
+        self.w1_n_m = self.w1_n_m + np.asarray(w1_n_m, dtype=float).reshape(3)
+
+    @property
+    def residual(self):
+        """(force, moment about s = 0) left over by all loads: zero for a body in equilibrium."""
+        F, M = _cumulative(self, np.array([self.length_m]), 0.0, include_equal=True)
+        # _cumulative returns moments about the section point s = L; shift to s = 0.
+        shift = np.cross(np.array([self.length_m, 0.0, 0.0]), F[0])
+        return F[0], M[0] + shift
+
+
+@dataclass(frozen=True)
+class InternalLoads:
+    s_m: np.ndarray          # (n,)
+    axial_n: np.ndarray      # (n,) N, tension > 0
+    shear_n: np.ndarray      # (n, 2) V_y, V_z
+    torsion_nm: np.ndarray   # (n,) T
+    bending_nm: np.ndarray   # (n, 2) M_y, M_z
+
+
+def _cumulative(beam, s, eps, include_equal):
+    """Sum of forces and moments (about the section point) of the loads on [0, s]."""
+    s = np.asarray(s, dtype=float)
+    L = beam.length_m
+    w0, w1 = beam.w0_n_m, beam.w1_n_m
+    k = (w1 - w0) / L
+    F = np.outer(s, w0) + np.outer(0.5 * s ** 2, k)
+    # integral over [0, s] of (x - s) w(x) dx, then e_x x (that vector)
+    lever = -np.outer(0.5 * s ** 2, w0) - np.outer(s ** 3 / 6.0, k)
+    M = np.stack([np.zeros_like(s), -lever[:, 2], lever[:, 1]], axis=1)
+    for si, fi, mi in zip(beam.stations_m, beam.forces_n, beam.moments_nm):
+        on = (si <= s + eps) if include_equal else (si < s - eps)
+        on = on.astype(float)
+        F += np.outer(on, fi)
+        r = np.zeros((s.size, 3))
+        r[:, 0] = si - s
+        M += on[:, None] * (mi + np.cross(r, fi))
+    return F, M
+
+
+def sample_grid(length_m, stations_m, n_points=201):
+    """A grid on [0, L] with each load station sampled on both sides (eps apart)."""
+    eps = 1e-9 * length_m
+    extra = []
+    for si in stations_m:
+        extra += [si - eps, si + eps]
+    grid = np.linspace(0.0, length_m, n_points)
+    return np.unique(np.clip(np.concatenate([grid, extra]), 0.0, length_m))
+
+
+def internal_loads(beam: BeamLoads, n_points=201, s_m=None) -> InternalLoads:
+    """Internal loads on a grid of s (default: `sample_grid` of the beam's own stations)."""
+    s = sample_grid(beam.length_m, beam.stations_m, n_points) if s_m is None \
+        else np.asarray(s_m, dtype=float)
+    F, M = _cumulative(beam, s, 0.0, include_equal=True)
+    F, M = -F, -M
+    return InternalLoads(s_m=s, axial_n=F[:, 0], shear_n=F[:, 1:], torsion_nm=M[:, 0],
+                         bending_nm=M[:, 1:])
+
+
+@dataclass(frozen=True)
+class StressResult:
+    normal_pa: float           # max |N|/A + bending at the outer fibre
+    shear_pa: float            # max transverse shear (neutral axis) + torsion
+    combined_pa: float         # conservative von Mises sqrt(sigma^2 + 3 tau^2), both maxima
+    axial_n: float             # N at the section of largest normal stress (tension > 0)
+    max_compression_n: float   # largest compressive axial force (>= 0)
+    max_bending_nm: float
+    max_shear_n: float
+    s_at_max_m: float
+
+
+def stresses(loads: InternalLoads, section) -> StressResult:
+    A = section.area_m2
+    sig = np.abs(loads.axial_n) / A + np.array([
+        section.bending_stress_pa(my, mz) for my, mz in loads.bending_nm])
+    V = np.hypot(loads.shear_n[:, 0], loads.shear_n[:, 1])
+    tau = section.shear_factor * V / A + np.array(
+        [section.torsion_stress_pa(t) for t in loads.torsion_nm])
+    i = int(np.argmax(sig))
+    smax, tmax = float(sig[i]), float(np.max(tau))
+    return StressResult(
+        normal_pa=smax, shear_pa=tmax, combined_pa=math.sqrt(smax ** 2 + 3.0 * tmax ** 2),
+        axial_n=float(loads.axial_n[i]),
+        max_compression_n=float(max(0.0, -np.min(loads.axial_n))),
+        max_bending_nm=float(np.max(np.hypot(loads.bending_nm[:, 0], loads.bending_nm[:, 1]))),
+        max_shear_n=float(np.max(V)), s_at_max_m=float(loads.s_m[i]))
+
+
+def bending_deflection_integral(loads_a: InternalLoads, loads_b: InternalLoads, section,
+                                youngs_modulus_pa) -> Tuple[float, float]:
+    """Unit-load (virtual work) integrals over one beam: (bending, axial) parts of
+    ``int M_a M_b / (E I) ds + int N_a N_b / (E A) ds``. Both loads on the same grid."""
+    if loads_a.s_m.shape != loads_b.s_m.shape or not np.allclose(loads_a.s_m, loads_b.s_m):
+        raise ValueError('loads_a, loads_b: internal loads must be sampled on the same grid')
+    s = loads_a.s_m
+    EI = youngs_modulus_pa * section.second_moment_m4
+    EA = youngs_modulus_pa * section.area_m2
+    mm = np.sum(loads_a.bending_nm * loads_b.bending_nm, axis=1) / EI
+    nn = loads_a.axial_n * loads_b.axial_n / EA
+    return float(np.trapezoid(mm, s)), float(np.trapezoid(nn, s))
