@@ -6,12 +6,14 @@ NODE ?=
 BAG ?=
 ARGS ?=
 
-.PHONY: all setup demo test run bringup replay bench urdf clean
+.PHONY: all setup build demo test run bringup replay bench urdf clean
 
 all: demo
 
 setup:
 	@scripts/setup_env.sh
+
+build: setup
 
 demo: setup
 	@$(ENV) python -m parabot_control.demo $(ARGS)

@@ -63,6 +63,10 @@ if [ "$want" != "$have" ] || [ ! -x "$VENV/bin/python" ]; then
 fi
 
 # ---------------------------------------------------------------- colcon build
+# One build at a time in this tree (parallel `make test` runs share ros_ws/).
+mkdir -p "$WS"
+exec 9>"$WS/.build.lock"
+if command -v flock >/dev/null 2>&1; then flock 9; fi
 src_hash=$(cd "$ROOT" && find ros_ws/src config -type f -not -path '*/test/*' \
   -not -name '*.pyc' -not -path '*/__pycache__/*' -print0 | sort -z | xargs -0 sha1sum | sha1sum | cut -d' ' -f1)
 if [ "$src_hash" = "$(cat "$WS/install/.parabot-build-stamp" 2>/dev/null || true)" ] \
