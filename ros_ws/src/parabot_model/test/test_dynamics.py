@@ -1,0 +1,251 @@
+"""Dynamics: checks that do not trust the Newton–Euler code.
+
+Expected values come from hand statics (potential energy of the planar parallelogram written
+out below), the principle of virtual work, energy balance with the kinetic energy computed from
+the body poses (finite-differenced frames), and algebraic identities (round trips, symmetry).
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from parabot_model import load_robot
+from parabot_model.dynamics import quintic
+
+ROBOT = load_robot()
+DYN = ROBOT.dynamics
+G = 9.81
+Z4 = np.zeros(4)
+
+
+def random_states(n, seed=0):
+    """Motor states inside the joint limits and the parallelogram range."""
+    rng = np.random.default_rng(seed)
+    desc = ROBOT.description
+    lo = np.array([desc.limits[j].lower for j in ROBOT.motor_joints])
+    hi = np.array([desc.limits[j].upper for j in ROBOT.motor_joints])
+    pmin, pmax = desc.parallelogram_range
+    out = []
+    while len(out) < n:
+        q = rng.uniform(lo, hi)
+        if pmin <= q[1] - q[2] <= pmax:
+            out.append(q)
+    q = np.array(out)
+    return q, rng.normal(size=(n, 4)), rng.normal(size=(n, 4)) * 3.0
+
+
+# ----------------------------------------------------------------------- hand statics
+def hand_holding_torques(q):
+    """Gravity torques tau = dU/dq written out by hand for the planar parallelogram.
+
+    In the arm plane (positive angles down, heights z): upper arm point at s from O2:
+    z = -s sin t2; forearm point at s along body 3 from O3 (towards the wrist):
+    z = -d2 sin t2 + s sin t5; crank: z = -s sin t5; coupler (parallel to the upper arm,
+    from O6): z = -d3 sin t5 - s sin t2. With the first moments along each body (MX2, MY3,
+    MX5, MX6; the payload at L = d4 + tool_z on the forearm):
+        tau2 = -g cos t2 (MX2 + (M3 + M4) d2 + MX6)
+        tau5 =  g cos t5 (MY3 + M4 L - MX5 - M6 d3)
+    joint 1 (vertical axis) and joint 4 (payload on the roll axis) hold nothing.
+    """
+    b = ROBOT.inertial_model.bodies
+    d2, d3, L = DYN.geometry.d2, DYN.geometry.d3, DYN.geometry.L
+    t2, t5 = q[1], q[2]
+    tau2 = -G * math.cos(t2) * (b[2].first_moment_kg_m[0] + (b[3].mass_kg + b[4].mass_kg) * d2
+                                + b[6].first_moment_kg_m[0])
+    tau5 = G * math.cos(t5) * (b[3].first_moment_kg_m[1] + b[4].mass_kg * L
+                               - b[5].first_moment_kg_m[0] - b[6].mass_kg * d3)
+    return np.array([0.0, tau2, tau5, 0.0])
+
+
+def test_holding_torques_at_home_by_hand():
+    """Home: upper arm vertical (joint 2 holds nothing), forearm horizontal. Joint 5 holds the
+    forearm moment about the elbow, 9.81 * (0.631*0.1 + 0.6*0.4 + 1.0*0.4) = 6.897 N.m, less
+    what the crank and the translating coupler balance behind O2,
+    9.81 * (0.0518*0.1 + 0.298*0.2) = 0.636 N.m: 6.26 N.m."""
+    tau = ROBOT.motor_torques(ROBOT.home, Z4, Z4, include_friction=False)
+    by_hand = 9.81 * (0.6311 * 0.1 + 0.24 + 0.4 - 0.05184 * 0.1 - 0.29808 * 0.2)
+    assert abs(tau[2]) == pytest.approx(by_hand, abs=2e-3)
+    np.testing.assert_allclose(tau, hand_holding_torques(ROBOT.home), atol=1e-12)
+    assert tau[1] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_holding_torques_upper_arm_horizontal_by_hand():
+    """Upper arm horizontal forward (t2 = 0), forearm hanging down (t5 = -pi/2): joint 2 holds
+    everything at its lever arm, joint 5 nothing."""
+    q = np.array([0.3, 0.0, -0.5 * math.pi, 1.0])
+    tau = ROBOT.motor_torques(q, Z4, Z4, include_friction=False)
+    b = ROBOT.inertial_model.bodies
+    by_hand = -G * (b[2].mass_kg * 0.2 + (b[3].mass_kg + b[4].mass_kg) * 0.4
+                    + b[6].mass_kg * 0.2)
+    np.testing.assert_allclose(tau, [0.0, by_hand, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(tau, hand_holding_torques(q), atol=1e-12)
+
+
+def test_holding_torques_random_configurations_by_hand():
+    q, _, _ = random_states(50, seed=3)
+    tau = ROBOT.motor_torques(q, np.zeros_like(q), np.zeros_like(q), include_friction=False)
+    expected = np.array([hand_holding_torques(x) for x in q])
+    np.testing.assert_allclose(tau, expected, atol=1e-12)
+
+
+def test_tool_wrench_is_jacobian_transpose_by_virtual_work():
+    """A static wrench w exerted by the tool: tau . dq = w . (dx, dphi) for any small dq, with
+    the tool displacement taken from fk (finite differences), not from the dynamics."""
+    q, _, _ = random_states(5, seed=4)
+    rng = np.random.default_rng(5)
+    h = 1e-6
+    for x in q:
+        w = rng.normal(size=6) * 10.0
+        tau = (ROBOT.motor_torques(x, Z4, Z4, wrench=w, include_friction=False)
+               - ROBOT.motor_torques(x, Z4, Z4, include_friction=False))
+        for i in range(4):
+            e = np.eye(4)[i] * h
+            Tp, Tm = ROBOT.fk(x + e), ROBOT.fk(x - e)
+            dx = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+            dR = (Tp[:3, :3] - Tm[:3, :3]) / (2 * h) @ ROBOT.fk(x)[:3, :3].T
+            dphi = np.array([dR[2, 1], dR[0, 2], dR[1, 0]])
+            assert tau[i] == pytest.approx(w[:3] @ dx + w[3:] @ dphi, abs=1e-6)
+
+
+# ----------------------------------------------------------------------- projection
+def test_closure_jacobian_is_constant_and_matches_geometry():
+    """G = d theta / d q by central differences of geometry.joint_angles at random q."""
+    q, _, _ = random_states(20, seed=6)
+    h = 1e-6
+    for x in q:
+        num = np.stack([(ROBOT.joint_angles(x + h * e) - ROBOT.joint_angles(x - h * e)) / (2 * h)
+                        for e in np.eye(4)], axis=1)
+        np.testing.assert_allclose(num, DYN.G, atol=1e-8)
+    # thesis 3.101 (their 3-motor version): theta3 = theta5 + pi/2 - theta2, theta6 = theta2 -
+    # theta5 -> rows 3 and 6 of G in (q1, q2, q5, q4) order
+    np.testing.assert_array_equal(DYN.G[2], [0, -1, 1, 0])
+    np.testing.assert_array_equal(DYN.G[5], [0, 1, -1, 0])
+
+
+def test_projection_by_virtual_work_on_gravity():
+    """Holding torques = dU/dq with U from body poses (geometry frames + centres of mass),
+    finite-differenced in the motor coordinates: independent of both NE and G."""
+    q, _, _ = random_states(10, seed=7)
+    h = 1e-6
+
+    def potential(x):
+        f = ROBOT.frames(x)
+        u = 0.0
+        for j, b in ROBOT.inertial_model.bodies.items():
+            c = f[j][:3, 3] + f[j][:3, :3] @ b.com_m
+            u += b.mass_kg * G * c[2]
+        return u
+
+    for x in q:
+        dU = np.array([(potential(x + h * e) - potential(x - h * e)) / (2 * h)
+                       for e in np.eye(4)])
+        tau = ROBOT.motor_torques(x, Z4, Z4, include_friction=False)
+        np.testing.assert_allclose(tau, dU, atol=1e-7)
+
+
+def test_reactions_close_the_loop_consistently_with_projection():
+    """Two routes to the motor torques: G^T tau_tree (projection) and the tree torques at
+    joints 2 and 5 once the constraint force at O7 makes the passive torques vanish."""
+    q, qd, qdd = random_states(20, seed=8)
+    r = ROBOT.joint_reactions(q, qd, qdd)
+    np.testing.assert_allclose(r.tree_torque[:, [2, 5, 6]], 0.0, atol=1e-10)
+    tau = ROBOT.motor_torques(q, qd, qdd, include_friction=False) - DYN.Ia * qdd
+    np.testing.assert_allclose(r.tree_torque[:, [0, 1, 4, 3]], tau, atol=1e-10)
+    # joint 7 carries an in-plane force only
+    np.testing.assert_allclose(r.force[7][:, 2], 0.0, atol=1e-12)
+
+
+def test_static_coupler_force_at_home_by_hand():
+    """Home: the coupler (body 6) is vertical; the forearm moment about the elbow is carried by
+    the vertical coupler force at O7, 0.2 m behind the elbow, pulling that rear end down
+    (coupler in tension): F = -6.897 / 0.2 = -34.5 N along z0. Its horizontal part is zero:
+    the coupler has no torque at O6 and its own weight acts along its axis."""
+    r = ROBOT.joint_reactions(ROBOT.home, Z4, Z4)
+    b = ROBOT.inertial_model.bodies
+    moment = G * (b[3].first_moment_kg_m[1] + b[4].mass_kg * 0.4)
+    F7 = DYN.geometry.frames(ROBOT.home)['7c'][:3, :3] @ r.force[7]
+    np.testing.assert_allclose(F7, [0.0, 0.0, -moment / 0.2], atol=1e-9)
+
+
+# ----------------------------------------------------------------------- algebra
+def test_mass_matrix_symmetric_positive_definite_over_the_limits():
+    q, _, _ = random_states(300, seed=9)
+    M = ROBOT.mass_matrix(q)
+    np.testing.assert_allclose(M, M.transpose(0, 2, 1), atol=1e-13)
+    assert np.linalg.eigvalsh(M).min() > 0.0
+
+
+def test_mass_matrix_is_the_acceleration_part_of_the_torques():
+    """tau(q, 0, qdd) - tau(q, 0, 0) = A(q) qdd with gravity included (linear in qdd)."""
+    q, _, qdd = random_states(20, seed=10)
+    z = np.zeros_like(q)
+    lhs = (ROBOT.motor_torques(q, z, qdd, include_friction=False)
+           - ROBOT.motor_torques(q, z, z, include_friction=False))
+    np.testing.assert_allclose(lhs, np.einsum('nij,nj->ni', ROBOT.mass_matrix(q), qdd),
+                               atol=1e-12)
+
+
+def test_inverse_forward_round_trip():
+    q, qd, qdd = random_states(100, seed=11)
+    w = np.random.default_rng(12).normal(size=(100, 6))
+    tau = ROBOT.motor_torques(q, qd, qdd, wrench=w)
+    np.testing.assert_allclose(ROBOT.forward_dynamics(q, qd, tau, wrench=w), qdd, atol=1e-9)
+    # and the other way: tau -> qdd -> tau
+    tau2 = np.random.default_rng(13).normal(size=(100, 4)) * 5.0
+    qdd2 = ROBOT.forward_dynamics(q, qd, tau2)
+    np.testing.assert_allclose(ROBOT.motor_torques(q, qd, qdd2), tau2, atol=1e-9)
+
+
+def test_friction_and_rotor_inertia_terms():
+    q, qd, qdd = random_states(10, seed=14)
+    md = ROBOT.inertial_model
+    with_f = ROBOT.motor_torques(q, qd, qdd)
+    without = ROBOT.motor_torques(q, qd, qdd, include_friction=False)
+    fs = md.drive_vector('coulomb_friction_nm')
+    fv = md.drive_vector('viscous_friction_nm_s_rad')
+    np.testing.assert_allclose(with_f - without, fs * np.sign(qd) + fv * qd, atol=1e-13)
+    ratio = md.drive_vector('gear_ratio')
+    rotor = md.drive_vector('rotor_inertia_kg_m2')
+    M = ROBOT.mass_matrix(ROBOT.home)
+    # joint 4 carries only the point payload on its axis: A44 = rotor * ratio^2
+    assert M[3, 3] == pytest.approx(rotor[3] * ratio[3] ** 2, rel=1e-12)
+
+
+def test_batch_equals_single_calls():
+    q, qd, qdd = random_states(7, seed=15)
+    batch = ROBOT.motor_torques(q, qd, qdd)
+    single = np.array([ROBOT.motor_torques(a, b, c) for a, b, c in zip(q, qd, qdd)])
+    np.testing.assert_allclose(batch, single, atol=1e-13)
+    assert ROBOT.mass_matrix(q).shape == (7, 4, 4)
+    assert ROBOT.mass_matrix(q[0]).shape == (4, 4)
+    assert ROBOT.forward_dynamics(q[0], qd[0], batch[0]).shape == (4,)
+
+
+@pytest.mark.parametrize('args, name', [
+    (((3,), (4,), (4,)), 'q'),
+    (((4,), (2, 5), (4,)), 'qd'),
+    (((4,), (4,), (4, 1)), 'qdd'),
+])
+def test_wrong_shapes_raise_naming_the_argument(args, name):
+    arrays = [np.zeros(s) for s in args]
+    with pytest.raises(ValueError, match=f'^{name}: expected shape'):
+        ROBOT.motor_torques(*arrays)
+
+
+def test_wrong_wrench_shape_raises():
+    with pytest.raises(ValueError, match='^wrench: expected shape'):
+        ROBOT.motor_torques(ROBOT.home, Z4, Z4, wrench=np.zeros(3))
+
+
+def test_quintic_matches_thesis_4_45_peaks():
+    """Thesis 4.46: peak rate 15 D / (8 t_f) at mid-time; 4.47: peak acceleration
+    10 D / (sqrt(3) t_f^2) at s = 1/2 -/+ sqrt(3)/6."""
+    tf = 2.0
+    t = np.linspace(0.0, tf, 200001)
+    r, rd, rdd = quintic(t, tf)
+    assert r[0] == 0.0 and r[-1] == pytest.approx(1.0)
+    assert rd.max() == pytest.approx(15.0 / (8.0 * tf), rel=1e-9)
+    assert np.abs(rdd).max() == pytest.approx(10.0 / (math.sqrt(3.0) * tf ** 2), rel=1e-6)
+    # derivatives consistent with r (finite differences)
+    np.testing.assert_allclose(np.gradient(r, t), rd, atol=1e-6)
