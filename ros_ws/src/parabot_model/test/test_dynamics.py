@@ -249,3 +249,64 @@ def test_quintic_matches_thesis_4_45_peaks():
     assert np.abs(rdd).max() == pytest.approx(10.0 / (math.sqrt(3.0) * tf ** 2), rel=1e-6)
     # derivatives consistent with r (finite differences)
     np.testing.assert_allclose(np.gradient(r, t), rd, atol=1e-6)
+
+
+# ----------------------------------------------------------------------- energy balance
+def body_energy(q, qd):
+    """Total energy from the body poses only: frames from geometry.py, body velocities by
+    central differences of the frames along qd (dq = h qd), the centre of mass and inertia
+    about it from the inertial table; rotors 0.5 Ia qd^2. No Newton–Euler involved."""
+    h = 1e-6
+    fp, fm, f0 = ROBOT.frames(q + h * qd), ROBOT.frames(q - h * qd), ROBOT.frames(q)
+    e = 0.0
+    for j, b in ROBOT.inertial_model.bodies.items():
+        c = b.com_m
+        R = f0[j][:3, :3]
+        pos = f0[j][:3, 3] + R @ c
+        vel = ((fp[j][:3, 3] + fp[j][:3, :3] @ c) - (fm[j][:3, 3] + fm[j][:3, :3] @ c)) / (2 * h)
+        W = (fp[j][:3, :3] - fm[j][:3, :3]) / (2 * h) @ R.T
+        w = np.array([W[2, 1], W[0, 2], W[1, 0]])
+        Ic = R @ b.inertia_com_kg_m2 @ R.T
+        e += 0.5 * b.mass_kg * vel @ vel + 0.5 * w @ Ic @ w + b.mass_kg * G * pos[2]
+    return e + 0.5 * np.sum(DYN.Ia * qd * qd)
+
+
+def trajectory(t, seed):
+    """Smooth motor trajectory q(t) around a random state, analytic qd, qdd."""
+    rng = np.random.default_rng(seed)
+    q0, _, _ = random_states(1, seed=seed)
+    a = rng.uniform(-0.3, 0.3, 4)
+    w = rng.uniform(0.5, 3.0, 4)
+    p = rng.uniform(0.0, 2 * math.pi, 4)
+    q = q0[0] + a * np.sin(w * t + p)
+    qd = a * w * np.cos(w * t + p)
+    qdd = -a * w * w * np.sin(w * t + p)
+    return q, qd, qdd
+
+
+@pytest.mark.parametrize('seed', range(6))
+def test_power_balance_along_random_trajectories(seed):
+    """Without friction, sum tau . qd = dE/dt (+ the power the tool gives the environment),
+    E from the body poses and velocities only."""
+    w = np.random.default_rng(100 + seed).normal(size=6) * (5.0 if seed % 2 else 0.0)
+    dt = 1e-4
+    for t in (0.1, 0.7, 1.3):
+        q, qd, qdd = trajectory(t, seed)
+        tau = ROBOT.motor_torques(q, qd, qdd, wrench=w, include_friction=False)
+        qp, qdp, _ = trajectory(t + dt, seed)
+        qm, qdm, _ = trajectory(t - dt, seed)
+        dEdt = (body_energy(qp, qdp) - body_energy(qm, qdm)) / (2 * dt)
+        # power delivered by the tool to the environment: w . (v_tool, omega_tool)
+        Tp, Tm, T0 = ROBOT.fk(qp), ROBOT.fk(qm), ROBOT.fk(q)
+        v = (Tp[:3, 3] - Tm[:3, 3]) / (2 * dt)
+        Wm = (Tp[:3, :3] - Tm[:3, :3]) / (2 * dt) @ T0[:3, :3].T
+        om = np.array([Wm[2, 1], Wm[0, 2], Wm[1, 0]])
+        power_out = w[:3] @ v + w[3:] @ om
+        assert tau @ qd == pytest.approx(dEdt + power_out, abs=2e-6 + 1e-7 * abs(tau @ qd))
+
+
+def test_kinetic_energy_from_poses_equals_half_qd_A_qd():
+    q, qd, _ = random_states(10, seed=20)
+    for x, v in zip(q, qd):
+        e_pose = body_energy(x, v) - body_energy(x, np.zeros(4))
+        assert e_pose == pytest.approx(0.5 * v @ ROBOT.mass_matrix(x) @ v, rel=1e-7, abs=1e-10)
