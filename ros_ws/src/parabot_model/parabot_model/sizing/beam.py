@@ -116,11 +116,10 @@ class StressResult:
 
 def stresses(loads: InternalLoads, section) -> StressResult:
     A = section.area_m2
-    sig = np.abs(loads.axial_n) / A + np.array([
-        section.bending_stress_pa(my, mz) for my, mz in loads.bending_nm])
+    sig = np.abs(loads.axial_n) / A + section.bending_stress_pa(loads.bending_nm[:, 0],
+                                                                 loads.bending_nm[:, 1])
     V = np.hypot(loads.shear_n[:, 0], loads.shear_n[:, 1])
-    tau = section.shear_factor * V / A + np.array(
-        [section.torsion_stress_pa(t) for t in loads.torsion_nm])
+    tau = section.shear_factor * V / A + section.torsion_stress_pa(loads.torsion_nm)
     i = int(np.argmax(sig))
     smax, tmax = float(sig[i]), float(np.max(tau))
     return StressResult(

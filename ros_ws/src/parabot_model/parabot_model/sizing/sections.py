@@ -18,6 +18,8 @@ section and w the wall width cut there; written tau_max = k V / A with
 from dataclasses import dataclass
 import math
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class RoundTube:
@@ -66,12 +68,12 @@ class RoundTube:
         return 4.0 / 3.0 * (R * R + R * r + r * r) / (R * R + r * r)
 
     def torsion_stress_pa(self, torque_nm):
-        return abs(torque_nm) * self.outer_fibre_m / self.torsion_constant_m4
+        return np.abs(torque_nm) * self.outer_fibre_m / self.torsion_constant_m4
 
     def bending_stress_pa(self, moment_y_nm, moment_z_nm):
         """Largest normal stress from bending about the two transverse axes (a round section
         bends about the resultant axis)."""
-        return math.hypot(moment_y_nm, moment_z_nm) * self.outer_fibre_m / self.second_moment_m4
+        return np.hypot(moment_y_nm, moment_z_nm) * self.outer_fibre_m / self.second_moment_m4
 
     def label(self):
         return f'round {self.outer_diameter_m * 1e3:g} x {self.wall_m * 1e3:g} mm'
@@ -126,12 +128,13 @@ class SquareTube:
     def torsion_stress_pa(self, torque_nm):
         """Bredt: tau = T / (2 A_m t), A_m the area inside the wall's mid-line."""
         t = self.wall_m
-        return abs(torque_nm) / (2.0 * (self.outer_side_m - t) ** 2 * t)
+        return np.abs(torque_nm) / (2.0 * (self.outer_side_m - t) ** 2 * t)
 
     def bending_stress_pa(self, moment_y_nm, moment_z_nm):
         """Largest normal stress (at a corner) from bending about both axes parallel to the
         sides."""
-        return (abs(moment_y_nm) + abs(moment_z_nm)) * self.outer_fibre_m / self.second_moment_m4
+        return ((np.abs(moment_y_nm) + np.abs(moment_z_nm)) * self.outer_fibre_m
+                / self.second_moment_m4)
 
     def label(self):
         return f'square {self.outer_side_m * 1e3:g} x {self.wall_m * 1e3:g} mm'

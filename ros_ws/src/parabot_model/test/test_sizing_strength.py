@@ -1,0 +1,147 @@
+"""Beam internal loads and loop statics against hand calculations (thesis §4.4–4.5)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from parabot_model.robot import load_robot
+from parabot_model.sizing.beam import BeamLoads, internal_loads, stresses
+from parabot_model.sizing.loads import ArmDesign, LoopLoads, Material, plane_pose, solve_loop
+from parabot_model.sizing.sections import RoundTube, SquareTube
+from parabot_model.sizing.strength import check_pose, minimum_outer_size
+
+G = 9.81
+ALU = Material(2700.0, 70e9, 250e6)
+THESIS_SECTIONS = {'body3': RoundTube(0.064, 0.060), 'body6': SquareTube(0.026, 0.020),
+                   'body2': SquareTube(0.074, 0.070), 'body5': SquareTube(0.014, 0.010)}
+THESIS = ArmDesign(0.4, 0.2, 0.4, THESIS_SECTIONS, ALU)
+HOME = (-math.pi / 2, -math.pi)
+K = {'body2': 2.0, 'body6': 1.0}
+
+
+def test_cantilever_moment_and_stress():
+    P, L = 50.0, 0.5
+    beam = BeamLoads(length_m=L)
+    beam.add_point(0.0, (0.0, P, 0.0), (0.0, 0.0, P * L))   # clamp reaction
+    beam.add_point(L, (0.0, -P, 0.0))
+    il = internal_loads(beam)
+    M = il.bending_nm[:, 1]
+    assert np.max(np.abs(M)) == pytest.approx(P * L, rel=1e-9)
+    assert np.allclose(np.abs(M), P * (L - il.s_m), atol=1e-9)
+    assert np.allclose(np.abs(il.shear_n[:-1, 0]), P)
+    sec = RoundTube(0.03, 0.026)
+    st = stresses(il, sec)
+    I = math.pi / 64 * (0.03 ** 4 - 0.026 ** 4)
+    assert st.normal_pa == pytest.approx(P * L * 0.015 / I, rel=1e-9)
+    f, m = beam.residual
+    assert np.allclose(f, 0.0) and np.allclose(m, 0.0)
+
+
+def test_simply_supported_uniform_load_ql2_over_8():
+    q, L = 120.0, 0.8
+    beam = BeamLoads(length_m=L)
+    beam.add_point(0.0, (0.0, q * L / 2, 0.0))
+    beam.add_point(L, (0.0, q * L / 2, 0.0))
+    beam.add_uniform((0.0, -q, 0.0))
+    il = internal_loads(beam, n_points=401)
+    assert np.max(np.abs(il.bending_nm[:, 1])) == pytest.approx(q * L ** 2 / 8, rel=1e-9)
+    # an unbalanced beam leaves a residual
+    beam.add_point(L / 2, (0.0, -1.0, 0.0))
+    assert beam.residual[0][1] == pytest.approx(-1.0)
+
+
+def test_axial_sign_tension_positive():
+    beam = BeamLoads(length_m=1.0)
+    beam.add_point(0.0, (-10.0, 0.0, 0.0))
+    beam.add_point(1.0, (10.0, 0.0, 0.0))
+    assert np.allclose(internal_loads(beam).axial_n[1:-1], 10.0)
+
+
+def test_thesis_home_reactions_by_hand():
+    """Thesis 4.3–4.5 (with 4.5's double pi removed): body 3 on two supports, at home."""
+    P = 1.0 * G
+    S3 = math.pi / 4 * (0.064 ** 2 - 0.060 ** 2)
+    P3 = 2700 * G * S3 * 0.6
+    L1, L2 = 0.2, 0.4
+    R2 = (P3 / 2 + P) * (L1 + L2) / L1
+    R1 = R2 - P3 - P
+    sol = solve_loop(THESIS, *HOME, LoopLoads(payload_kg=1.0))
+    F23, F63 = sol.pin_forces_n['F23'], sol.pin_forces_n['F63']
+    assert F23 == pytest.approx([0.0, R2], abs=1e-9)      # body 2 pushes the elbow up
+    assert F63 == pytest.approx([0.0, -R1], abs=1e-9)     # body 6 pulls the rear end down
+    assert R2 == pytest.approx(38.716, abs=1e-3) and R1 == pytest.approx(22.715, abs=1e-3)
+    # upper arm vertical: no motor-2 torque; crank: coupler (tension R1 minus its weight)
+    # lifts the tip at d3 behind O2, its own weight acts at d3/2
+    P6 = 2700 * G * (0.026 ** 2 - 0.020 ** 2) * 0.4
+    P5 = 2700 * G * (0.014 ** 2 - 0.010 ** 2) * 0.2
+    assert sol.tau2_nm == pytest.approx(0.0, abs=1e-9)
+    assert abs(sol.tau5_nm) == pytest.approx((R1 - P6) * 0.2 - P5 * 0.1, rel=1e-9)
+    # largest bending moment of body 3 at the elbow: P L2 + q L2^2 / 2 (front overhang)
+    il = internal_loads(sol.beams['body3'])
+    q = P3 / 0.6
+    assert np.max(np.abs(il.bending_nm[:, 1])) == pytest.approx(P * L2 + q * L2 ** 2 / 2,
+                                                                rel=1e-7)
+    # body 2 compression at its base: R2 + own weight (thesis 4.21)
+    P2 = 2700 * G * (0.074 ** 2 - 0.070 ** 2) * 0.4
+    il2 = internal_loads(sol.beams['body2'])
+    assert -np.min(il2.axial_n) == pytest.approx(R2 + P2, rel=1e-9)
+
+
+def test_static_torques_are_the_gradient_of_gravity_potential():
+    """Virtual work: tau_j = dU/dq_j, U from the masses' heights computed here by hand."""
+    d = THESIS.replace(wrist_mass_kg=0.6)
+    m = {b: 2700 * d.sections[b].area_m2 * d.length_m(b) for b in THESIS_SECTIONS}
+
+    def U(t2, t5):
+        e2 = np.array([math.cos(t2), -math.sin(t2)])
+        e5 = np.array([math.cos(t5), -math.sin(t5)])
+        O3 = 0.4 * e2
+        mids = {'body2': 0.2 * e2, 'body5': 0.1 * e5, 'body6': 0.2 * e5 + 0.2 * e2,
+                'body3': O3 + 0.1 * (-e5)}     # rear end O3 + 0.2 e5, wrist O3 - 0.4 e5
+        h = sum(m[b] * mids[b][1] for b in m)
+        return G * (h + (1.0 + 0.6) * (O3 - 0.4 * e5)[1])
+
+    loads = LoopLoads(payload_kg=1.0)
+    h = 1e-6
+    for t2, t5 in [HOME, (-1.0, -2.5), (-2.6, -4.2), (-0.5, -2.2)]:
+        sol = solve_loop(d, t2, t5, loads)
+        assert sol.tau2_nm == pytest.approx((U(t2 + h, t5) - U(t2 - h, t5)) / (2 * h),
+                                            abs=1e-6)
+        assert sol.tau5_nm == pytest.approx((U(t2, t5 + h) - U(t2, t5 - h)) / (2 * h),
+                                            abs=1e-6)
+
+
+def test_plane_pose_matches_the_robot_fk():
+    robot = load_robot()
+    rng = np.random.default_rng(3)
+    d = THESIS.replace(d2_m=robot.geometry.d2, d3_m=robot.geometry.d3,
+                       d4_m=robot.geometry.d4, tool_z_m=robot.geometry.tool_z)
+    for _ in range(5):
+        t2, t5 = rng.uniform(-2.5, -0.5), rng.uniform(-4.0, -2.2)
+        T = robot.fk([0.0, t2, t5, 0.0])
+        p = plane_pose(d, t2, t5).points['T']
+        assert p == pytest.approx([T[0, 3], T[2, 3]], abs=1e-12)
+
+
+def test_thesis_minimum_sections():
+    """Thesis §4.5: with d = 60 mm, D >= 60.002 mm; body 6 with b = 20 mm, a >= 20.005 mm.
+    By hand (thin wall, own weight negligible at the minimum): body 3 needs
+    pi/32 (D^4 - d^4)/D >= M / (sigma_e/Fs) with M = P L2 = 3.924 N.m."""
+    loads = LoopLoads(payload_kg=1.0)
+    D = minimum_outer_size(THESIS, 'body3', 0.060, *HOME, loads, 2.0, K)
+    Z = 3.924 / 125e6
+    # (D^4 - d^4)/D ~ 4 d^2 (D - d) for a thin wall
+    assert D - 0.060 == pytest.approx(Z * 32 / math.pi / (4 * 0.060 ** 2), rel=0.01)
+    assert D == pytest.approx(0.06002, abs=5e-6)
+    a6 = minimum_outer_size(THESIS, 'body6', 0.020, *HOME, loads, 2.0, K)
+    R1 = 22.715
+    assert a6 == pytest.approx(math.sqrt(0.020 ** 2 + R1 / 125e6), rel=1e-6)
+
+
+def test_checks_pass_for_thesis_design_and_fail_when_overloaded():
+    ok = check_pose(THESIS, *HOME, LoopLoads(payload_kg=1.0), 2.0, K)
+    assert all(c.utilisation < 1.0 for c in ok.values())
+    bad = check_pose(THESIS, *HOME, LoopLoads(payload_kg=200.0), 2.0, K)
+    # crank: M ~ R1 d3 with R1 ~ 200 g d4/d3: sigma ~ 785 N.m * 7 mm / 2.37e-9 m^4 >> 125 MPa
+    assert bad['body5'].utilisation > 1.0 and bad['body5'].margin < 0.0
