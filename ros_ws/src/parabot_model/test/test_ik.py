@@ -1,0 +1,367 @@
+"""Inverse geometric model: round trips, branches, limits, reasons, closest orientation.
+
+Poses are built with the generic MDH chain product (Geometry.fk_generic), independent of the
+closed forms used by ik.py; expected failures come from hand calculations in the comments.
+"""
+
+import math
+from pathlib import Path
+
+from hypothesis import assume, given, settings, strategies as st
+import numpy as np
+from parabot_model import ik, load_robot
+from parabot_model.geometry import rotation_angle
+import pytest
+
+CONFIG_PATH = Path(__file__).resolve().parents[4] / 'config' / 'parabot.yaml'
+ROBOT = load_robot(CONFIG_PATH)
+GEO = ROBOT.geometry
+LIM = ROBOT.description.limits
+LO = np.array([LIM[j].lower for j in ROBOT.motor_joints])
+HI = np.array([LIM[j].upper for j in ROBOT.motor_joints])
+PSI_MIN, PSI_MAX = ROBOT.description.parallelogram_range
+
+
+def Rz(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def Rx(a):
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def pose(p, R=np.eye(3)):
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+def pose_errors(q, T):
+    A = GEO.fk_generic(np.asarray(q))
+    return (float(np.linalg.norm(A[:3, 3] - T[:3, 3])),
+            float(rotation_angle(A[:3, :3].T @ T[:3, :3])))
+
+
+@st.composite
+def motor_configs(draw):
+    """Uniform over the joint-limit box, restricted to the allowed parallelogram range."""
+    t1 = draw(st.floats(LO[0], HI[0]))
+    t2 = draw(st.floats(LO[1], HI[1]))
+    psi = draw(st.floats(PSI_MIN, PSI_MAX))
+    t5 = t2 - psi
+    assume(LO[2] <= t5 <= HI[2])
+    t4 = draw(st.floats(LO[3], HI[3]))
+    return np.array([t1, t2, t5, t4])
+
+
+# ----------------------------------------------------------------- round trips
+@settings(max_examples=200, deadline=None)
+@given(motor_configs())
+def test_fk_ik_round_trip_all_solutions(q):
+    T = GEO.fk_generic(q)
+    res = ROBOT.ik(T, seed=q)
+    assert res.success, (res.reason, res.message)
+    assert res.reason == ik.REASON_OK
+    # the seed itself is an exact solution, so it comes first
+    assert np.max(np.abs(res.solutions[0] - q)) <= 1e-9
+    assert res.position_error <= 1e-9 and res.orientation_error <= 1e-9
+    for sol in res.solutions:
+        assert ROBOT.within_limits(sol), ROBOT.limit_violation(sol)
+        dp, dr = GEO.closure_residual(sol)
+        assert dp <= 1e-12 and dr <= 1e-12
+        e_pos, e_rot = pose_errors(sol, T)
+        assert e_pos <= 1e-9
+    # solutions reaching the orientation exactly come first; any other one (the other
+    # shoulder) has a reported residual equal to its true orientation error
+    for sol, res_angle in zip(res.solutions, res.orientation_errors):
+        assert abs(pose_errors(sol, T)[1] - res_angle) <= 1e-9
+
+
+@settings(max_examples=200, deadline=None)
+@given(motor_configs())
+def test_position_only_round_trip(q):
+    p = GEO.fk_generic(q)[:3, 3]
+    res = ROBOT.ik(p, seed=q, position_only=True)
+    assert res.success
+    assert np.max(np.abs(res.solutions[0] - q)) <= 1e-9
+    assert math.isnan(res.orientation_error)
+    for sol in res.solutions:
+        assert np.linalg.norm(GEO.fk_generic(sol)[:3, 3] - p) <= 1e-9
+        assert ROBOT.within_limits(sol)
+
+
+def test_home_pose_hand_values():
+    # home: upper arm up (d2 = 0.4), forearm forward (d4 = 0.4): tool at (0.4, 0, 0.4),
+    # z_tool along +x0, x_tool along +z0 (config comments)
+    T = pose([0.4, 0.0, 0.4], np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]))
+    res = ROBOT.ik(T)
+    assert res.success
+    np.testing.assert_allclose(res.solutions[0], [0.0, -math.pi / 2, -math.pi, 0.0], atol=1e-12)
+    # joint4 = 0: 0 +- 2 pi is outside +-270 deg, so one solution only; the back shoulder
+    # needs joint1 = pi (outside +-170 deg)
+    assert len(res.solutions) == 1
+    back = [b for b in res.branches if b.shoulder == 'back' and b.elbow == 'open'][0]
+    assert back.status == ik.REASON_JOINT_LIMITS and 'joint1' in back.message
+    # rho = 0.4, sin(psi) = 1: measure = 0.4 / 0.8
+    assert res.singularity_measure == pytest.approx(0.5, abs=1e-12)
+
+
+def test_wrist_roll_two_windows_and_seed_order():
+    # joint4 spans [-3 pi / 2, 3 pi / 2]: t4 = 2.0 and 2.0 - 2 pi both fit
+    q = np.array([0.3, -1.2, -3.0, 2.0])
+    T = GEO.fk_generic(q)
+    res = ROBOT.ik(T, seed=q)
+    t4s = sorted(s[3] for s in res.solutions if abs(s[0] - 0.3) < 1e-9)
+    np.testing.assert_allclose(t4s, [2.0 - 2 * math.pi, 2.0], atol=1e-9)
+    res2 = ROBOT.ik(T, seed=[0.3, -1.2, -3.0, -4.0])
+    assert res2.solutions[0][3] == pytest.approx(2.0 - 2 * math.pi, abs=1e-9)
+    # |t4| < pi/2: only one window
+    q1 = np.array([0.3, -1.2, -3.0, 0.5])
+    res1 = ROBOT.ik(GEO.fk_generic(q1), seed=q1)
+    assert sum(abs(s[0] - 0.3) < 1e-9 for s in res1.solutions) == 1
+
+
+def test_both_shoulders_when_wrist_near_axis():
+    # wrist close to z0 behind the base: the back shoulder (joint1 + pi, rho < 0) also fits
+    q = np.array([-2.331, -2.537, -3.905, 0.5])
+    p = GEO.fk_generic(q)[:3, 3]
+    res = ROBOT.ik(p, seed=q, position_only=True)
+    t1s = sorted({round(float(s[0]), 9) for s in res.solutions})
+    assert len(t1s) == 2
+    assert t1s[1] - t1s[0] == pytest.approx(math.pi, abs=1e-9)
+    for sol in res.solutions:
+        assert np.linalg.norm(GEO.fk_generic(sol)[:3, 3] - p) <= 1e-12
+    shoulders = {b.shoulder for b in res.branches if b.status == ik.REASON_OK}
+    assert shoulders == {'front', 'back'}
+
+
+@settings(max_examples=100, deadline=None)
+@given(motor_configs())
+def test_crossed_elbow_never_a_solution(q):
+    res = ROBOT.ik(GEO.fk_generic(q), seed=q)
+    for b in res.branches:
+        if b.elbow == 'crossed':
+            assert b.status == ik.REASON_PARALLELOGRAM
+            assert b.n_solutions == 0
+            # psi' = -psi: the mirrored elbow is the crossed loop
+            assert b.q[1] - b.q[2] == pytest.approx(-(q[1] - q[2]), abs=1e-9)
+    for sol in res.solutions:
+        assert PSI_MIN - 1e-12 <= sol[1] - sol[2] <= PSI_MAX + 1e-12
+
+
+# ----------------------------------------------------------------- failures
+def test_out_of_reach():
+    # |p| = 0.9 > d2 + d4 = 0.8
+    res = ROBOT.ik(pose([0.9, 0.0, 0.0]))
+    assert not res.success and res.reason == ik.REASON_OUT_OF_REACH
+    assert res.solutions == () and res.q is None
+    assert '0.9' in res.message
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(0.0, 2 * math.pi), st.floats(-1.0, 1.0), st.floats(0.8 + 1e-9, 10.0))
+def test_outside_sphere_rejected(azimuth, cz, radius):
+    sz = math.sqrt(1.0 - cz * cz)
+    p = radius * np.array([sz * math.cos(azimuth), sz * math.sin(azimuth), cz])
+    res = ROBOT.ik(p, position_only=True)
+    assert not res.success and res.reason == ik.REASON_OUT_OF_REACH
+
+
+def test_too_close_is_parallelogram_limit():
+    # |p| = 2 * 0.4 * sin(psi / 2); |p| = 0.1 m gives psi = 14.4 deg < 20 deg
+    res = ROBOT.ik(pose([0.1, 0.0, 0.0]), position_only=True)
+    assert not res.success and res.reason == ik.REASON_PARALLELOGRAM
+    assert 'parallelogram angle' in res.message
+
+
+def test_full_extension_is_singular():
+    # |p| = 0.8: psi = pi, the flat loop
+    res = ROBOT.ik(np.array([0.0, 0.8, 0.0]), position_only=True)
+    assert not res.success and res.reason == ik.REASON_SINGULAR
+
+
+def test_below_the_base_is_joint_limit():
+    # p = (0.3, 0, -0.5): |p| = 0.583, psi = 2 asin(0.583 / 0.8) = 93.6 deg (allowed);
+    # elbow offset (pi - psi)/2 = 43.2 deg, so joint2 = atan2(0.5, 0.3) - 43.2 deg = +15.8 deg
+    # (front) or atan2(0.5, -0.3) - 43.2 deg = 77.8 deg (back): both outside [-160, -20] deg
+    res = ROBOT.ik(np.array([0.3, 0.0, -0.5]), position_only=True)
+    assert not res.success and res.reason == ik.REASON_JOINT_LIMITS
+    front = [b for b in res.branches if b.shoulder == 'front' and b.elbow == 'open'][0]
+    assert front.q[1] == pytest.approx(math.radians(15.82), abs=2e-3)
+    assert 'joint2' in front.message
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(LO[0], HI[0]), st.floats(LO[1], HI[1]), st.floats(LO[2], HI[2]),
+       st.floats(LO[3], HI[3]))
+def test_configurations_outside_limits_never_returned(t1, t2, t5, t4):
+    q = np.array([t1, t2, t5, t4])
+    res = ROBOT.ik(GEO.fk_generic(q), seed=q)
+    for sol in res.solutions:
+        assert ROBOT.within_limits(sol)
+    if not ROBOT.within_limits(q):
+        assert all(np.max(np.abs(s - q)) > 1e-6 for s in res.solutions)
+
+
+@pytest.mark.parametrize('bad', [math.nan, math.inf, -math.inf])
+def test_non_finite_rejected(bad):
+    T = GEO.fk_generic(np.array(ROBOT.home))
+    for idx in [(0, 3), (1, 1)]:
+        Tb = T.copy()
+        Tb[idx] = bad
+        res = ROBOT.ik(Tb)
+        assert not res.success and res.reason == ik.REASON_INVALID_INPUT
+        assert res.message.startswith('T:')
+    res = ROBOT.ik(np.array([0.4, bad, 0.4]), position_only=True)
+    assert res.reason == ik.REASON_INVALID_INPUT and 'position' in res.message
+    res = ROBOT.ik(T, seed=[0.0, bad, -3.0, 0.0])
+    assert res.reason == ik.REASON_INVALID_INPUT and 'seed' in res.message
+
+
+def test_non_rotation_and_bad_bottom_row_rejected():
+    T = GEO.fk_generic(np.array(ROBOT.home))
+    scaled = T.copy()
+    scaled[:3, :3] *= 1.01
+    assert ROBOT.ik(scaled).reason == ik.REASON_INVALID_INPUT
+    mirrored = T.copy()
+    mirrored[:3, 0] *= -1.0     # det = -1
+    res = ROBOT.ik(mirrored)
+    assert res.reason == ik.REASON_INVALID_INPUT and 'det' in res.message
+    bottom = T.copy()
+    bottom[3, 0] = 0.1
+    assert ROBOT.ik(bottom).reason == ik.REASON_INVALID_INPUT
+    # position-only ignores the rotation part
+    assert ROBOT.ik(scaled, position_only=True).success
+
+
+def test_wrong_shapes_raise():
+    with pytest.raises(ValueError):
+        ROBOT.ik(np.eye(3))
+    with pytest.raises(ValueError):
+        ROBOT.ik(np.eye(4), seed=[0.0, 1.0])
+
+
+def test_reason_vocabulary():
+    assert len(set(ik.REASONS)) == len(ik.REASONS)
+    assert ik.REASON_OK == ''
+    for name in ('out_of_reach', 'joint_limits', 'parallelogram_limit', 'singular',
+                 'invalid_input'):
+        assert name in ik.REASONS
+
+
+# ----------------------------------------------------------------- orientation
+def _brute_force_residual(q, R_target):
+    """min over the roll of the rotation angle, by a dense grid then golden-section search."""
+    def err(t4):
+        # closed-form fk (checked against the chain product in test_geometry.py) for speed
+        return float(rotation_angle(GEO.fk(np.array([q[0], q[1], q[2], t4]))[:3, :3].T
+                                    @ R_target))
+    grid = np.linspace(-math.pi, math.pi, 361)
+    k = int(np.argmin([err(t) for t in grid]))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    g = (math.sqrt(5) - 1) / 2
+    for _ in range(60):
+        c, d = b - g * (b - a), a + g * (b - a)
+        if err(c) < err(d):
+            b = d
+        else:
+            a = c
+    return err(0.5 * (a + b))
+
+
+@settings(max_examples=30, deadline=None)
+@given(motor_configs(), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0))
+def test_closest_orientation_is_optimal(q, tilt_x, tilt_z):
+    # tilt the reachable orientation out of reach by rotating about the base x and z axes
+    T = GEO.fk_generic(q)
+    R_target = Rz(tilt_z) @ Rx(tilt_x) @ T[:3, :3]
+    res = ROBOT.ik(pose(T[:3, 3], R_target), seed=q)
+    assert res.success
+    best = min(_brute_force_residual(s, R_target) for s in res.solutions)
+    assert res.orientation_error == pytest.approx(best, abs=1e-7)
+    assert res.orientation_error == pytest.approx(pose_errors(res.solutions[0],
+                                                             pose(T[:3, 3], R_target))[1],
+                                                  abs=1e-9)
+    assert res.position_error <= 1e-9
+
+
+def test_orientation_tolerance():
+    q = np.array([0.3, -1.2, -3.0, 0.5])
+    T = GEO.fk_generic(q)
+    Tt = pose(T[:3, 3], Rx(0.3) @ T[:3, :3])
+    loose = ROBOT.ik(Tt, orientation_tolerance=1.0)
+    assert loose.success and loose.orientation_error > 1e-3
+    strict = ROBOT.ik(Tt, orientation_tolerance=1e-6)
+    assert not strict.success and strict.reason == ik.REASON_ORIENTATION
+    assert strict.solutions        # the closest solutions are still reported
+
+
+# ----------------------------------------------------------------- shoulder singularity
+def test_wrist_on_base_axis():
+    # d2 cos t2 = d4 cos t5 with t2 = -2.0, t5 = 2.0 - 2 pi: rho = 0 (psi = 130.8 deg)
+    q = np.array([0.7, -2.0, 2.0 - 2 * math.pi, 0.4])
+    T = GEO.fk_generic(q)
+    assert np.hypot(T[0, 3], T[1, 3]) < 1e-15
+    res = ROBOT.ik(T, seed=ROBOT.home)
+    assert res.success
+    # joint1 is no longer fixed by the position; the roll axis z4 fixes it
+    np.testing.assert_allclose(res.solutions[0], q, atol=1e-9)
+    assert res.singularity_measure == 0.0
+    # position only: any joint1 works, the seed's is kept
+    res_p = ROBOT.ik(T[:3, 3], seed=[-1.1, -2.0, -4.0, 0.0], position_only=True)
+    assert res_p.success and res_p.solutions[0][0] == pytest.approx(-1.1)
+    assert np.linalg.norm(GEO.fk_generic(res_p.solutions[0])[:3, 3] - T[:3, 3]) < 1e-12
+
+
+# ----------------------------------------------------------------- batch
+def test_batch_matches_scalar():
+    rng = np.random.default_rng(7)
+    Q = rng.uniform(LO - 0.3, HI + 0.3, size=(300, 4))
+    T = GEO.fk_generic(Q)
+    T[:40, :3, 3] *= 1.8                       # some out of reach
+    T[40:60, :3, :3] = (Rx(0.4) @ T[40:60, :3, :3])  # unreachable orientations
+    T[60, 0, 3] = math.nan
+    T[61, :3, :3] *= 1.1
+    seeds = rng.uniform(LO, HI, size=(300, 4))
+    B = ROBOT.ik(T, seed=seeds)
+    for i in range(len(Q)):
+        s = ROBOT.ik(T[i], seed=seeds[i])
+        assert B.success[i] == s.success, i
+        assert B.reason[i] == s.reason, (i, B.reason[i], s.reason)
+        if s.success:
+            np.testing.assert_allclose(B.q[i], s.solutions[0], atol=1e-9)
+            assert B.orientation_error[i] == pytest.approx(s.orientation_error, abs=1e-9)
+            assert B.singularity_measure[i] == pytest.approx(s.singularity_measure, abs=1e-12)
+        else:
+            assert np.isnan(B.q[i]).all()
+    assert B.success.sum() > 50
+
+
+def test_batch_position_only():
+    rng = np.random.default_rng(8)
+    Q = rng.uniform(LO, HI, size=(200, 4))
+    Q = Q[ROBOT.within_limits(Q)]
+    P = GEO.fk_generic(Q)[:, :3, 3]
+    B = ROBOT.ik(P, seed=Q, position_only=True)
+    assert B.success.all()
+    np.testing.assert_allclose(B.q, Q, atol=1e-9)
+    assert np.isnan(B.orientation_error).all()
+
+
+# ----------------------------------------------------------------- limits
+def test_limit_violation_messages():
+    assert ROBOT.check_limits(ROBOT.home) == ('', '')
+    reason, msg = ROBOT.check_limits([0.0, 0.0, -3.0, 0.0])
+    assert reason == ik.REASON_JOINT_LIMITS and msg.startswith('joint2 = 0.0')
+    # joint2 - joint5 = -0.4 - (-2.1) = 1.7 fine; -0.4 - (-0.5)... use joint5 = -2.1,
+    # joint2 = -2.0: psi = 0.1 rad < 20 deg
+    reason, msg = ROBOT.check_limits([0.0, -2.0, -2.1, 0.0])
+    assert reason == ik.REASON_PARALLELOGRAM and 'parallelogram' in msg
+    reason, msg = ROBOT.check_limits([0.0, math.nan, -3.0, 0.0])
+    assert reason == ik.REASON_INVALID_INPUT and 'joint2' in msg
+    assert not ROBOT.within_limits([0.0, -2.0, -2.1, 0.0])
+    mask = ROBOT.within_limits(np.array([ROBOT.home, [0.0, -2.0, -2.1, 0.0]]))
+    assert mask.tolist() == [True, False]
