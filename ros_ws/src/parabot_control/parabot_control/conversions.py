@@ -116,19 +116,27 @@ def pose_stamped(T, stamp=None, frame_id=BASE_FRAME) -> PoseStamped:
     return msg
 
 
-def validate_pose_stamped(msg: PoseStamped, field='pose_stamped', frame=BASE_FRAME) -> str:
-    """'' if the pose is usable, else the reason naming the field and the value."""
+def validate_pose_stamped(msg: PoseStamped, field='pose_stamped', frame=BASE_FRAME,
+                          check_orientation=True) -> str:
+    """'' if the pose is usable, else the reason naming the field and the value.
+
+    check_orientation=False (position-only requests) ignores the quaternion entirely, so an
+    unset (all-zero) orientation is accepted."""
     if msg.header.frame_id == '':
         return f'{field}.header.frame_id: empty (expected {frame!r})'
     if msg.header.frame_id != frame:
         return (f'{field}.header.frame_id: {msg.header.frame_id!r} is not {frame!r} '
                 f'(no TF lookup here: express the pose in {frame})')
     p, o = msg.pose.position, msg.pose.orientation
-    for name, value in (('position.x', p.x), ('position.y', p.y), ('position.z', p.z),
-                        ('orientation.x', o.x), ('orientation.y', o.y),
-                        ('orientation.z', o.z), ('orientation.w', o.w)):
+    values = [('position.x', p.x), ('position.y', p.y), ('position.z', p.z)]
+    if check_orientation:
+        values += [('orientation.x', o.x), ('orientation.y', o.y), ('orientation.z', o.z),
+                   ('orientation.w', o.w)]
+    for name, value in values:
         if not math.isfinite(value):
             return f'{field}.pose.{name}: not finite ({value!r})'
+    if not check_orientation:
+        return ''
     norm = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
     if abs(norm - 1.0) > 1e-6:
         return (f'{field}.pose.orientation: quaternion norm {norm:.9g} is not 1 '
@@ -137,13 +145,16 @@ def validate_pose_stamped(msg: PoseStamped, field='pose_stamped', frame=BASE_FRA
 
 
 def pose_to_matrix(pose: Pose):
-    """4x4 homogeneous matrix from a Pose (quaternion assumed unit: validate first)."""
+    """4x4 homogeneous matrix from a Pose. The quaternion is normalised (s = 2 / |q|^2), so a
+    quaternion within validate_pose_stamped's 1e-6 norm tolerance gives an exact rotation;
+    validate first (a zero quaternion is not a rotation)."""
     o = pose.orientation
     x, y, z, w = o.x, o.y, o.z, o.w
+    s = 2.0 / (x * x + y * y + z * z + w * w)
     T = np.eye(4)
     T[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]]
+        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
+        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
+        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)]]
     T[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
     return T
