@@ -10,8 +10,13 @@ repo_config = os.path.relpath(os.path.join(here, '..', '..', '..', 'config'), he
 # One console script per node: install/parabot_control/lib/parabot_control/<name>, which is
 # what `ros2 run parabot_control <name>` execs on a full ROS 2 install.
 NODES = [
+    'dynamics_node',
     'ik_node',
+    'robot_sim_node',
+    'trajectory_node',
     'reference_echo_node',
+    'recorder_node',
+    'player_node',
 ]
 
 setup(

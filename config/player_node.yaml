@@ -1,0 +1,13 @@
+# player_node parameters (ROS 2 parameter file). Defaults shown. `make replay BAG=...` sets bag.
+player_node:
+  ros__parameters:
+    bag: ''                # bag directory (metadata.yaml + .mcap) or a bare .mcap file
+    rate: 1.0              # replay speed factor (2.0 = twice as fast)
+    loop: false            # start again at the end
+    topics: []             # only these topics (empty = every recorded topic)
+    start_offset_s: 0.0    # skip this much bag time (s) from the start
+    publish_clock: false   # publish the bag time on /clock (rosgraph_msgs/Clock)
+    clock_rate_hz: 100.0   # /clock rate (Hz, wall time) when publish_clock is true
+    start_delay_s: 1.0     # wait (s) after creating the publishers, for subscribers to match
+    qos_depth: 100         # smallest keep_last depth of the replay publishers
+    exit_when_done: true   # exit once the bag has played (ignored with loop)

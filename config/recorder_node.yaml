@@ -1,0 +1,16 @@
+# recorder_node parameters (ROS 2 parameter file). Defaults shown.
+recorder_node:
+  ros__parameters:
+    topics:                       # absolute topic names; each is subscribed once a publisher
+      - /joint_states             # is discovered, with a QoS matching the publishers' offers
+      - /parabot/reference
+      - /parabot/feedforward
+      - /parabot/planned_trajectory
+      - /diagnostics
+    output_dir: ''                # '' = <repo>/bags (PARABOT_ROOT) or ./bags
+    bag_name: ''                  # '' = parabot_<YYYYmmdd>_<HHMMSS>; must not exist yet
+    qos_depth: 1000               # subscription queue depth per topic (messages)
+    chunk_size_kib: 256           # MCAP chunk size (KiB); a SIGKILL loses at most one chunk
+    flush_period_s: 1.0           # close the chunk and flush the file at least this often (s)
+    discovery_period_s: 0.2       # look for publishers of unsubscribed topics this often (s)
+    compression: zstd             # chunk compression: zstd, lz4 or none

@@ -1,0 +1,270 @@
+"""player_node: replays a rosbag2 MCAP bag, like `ros2 bag play`.
+
+`bag` is a bag directory (metadata.yaml + .mcap files, as recorder_node or `ros2 bag record -s
+mcap` write it) or a bare .mcap file. Each recorded topic is published with its recorded type
+and QoS (the recorded `offered_qos_profiles`; keep_last depth at least `qos_depth`), in file
+order, each message at its recorded log_time offset divided by `rate`. Options: `loop`, a
+`topics` filter, `start_offset_s` (skip the first seconds of the bag), `publish_clock`
+(rosgraph_msgs/Clock on /clock at `clock_rate_hz`, carrying the bag time).
+
+Damaged input does not stop the replay: a topic whose type is not installed is reported
+(topic and type) and skipped; a truncated file or a corrupt chunk/record is reported with its
+byte offset, and every message that can be read is still played. The exit code is 0 when the
+whole bag played, 1 when something was skipped, 2 when nothing could be played.
+
+Parameters: see config/player_node.yaml.
+"""
+
+from dataclasses import dataclass
+import threading
+import time
+from typing import Tuple
+
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rosgraph_msgs.msg import Clock
+
+from . import bag
+from .conversions import ns_to_time
+from .node_util import declare
+
+NS_PER_S = 1_000_000_000
+_COMPAT_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
+                'liveliness_lease_duration')
+
+
+@dataclass(frozen=True)
+class PlayerParams:
+    bag: str
+    rate: float
+    loop: bool
+    topics: Tuple[str, ...]
+    start_offset_s: float
+    publish_clock: bool
+    clock_rate_hz: float
+    start_delay_s: float
+    qos_depth: int
+    exit_when_done: bool
+
+
+def validate_params(p: PlayerParams) -> str:
+    """'' if usable, else the reason naming the parameter and its value."""
+    if not p.bag:
+        return "bag: '' (give a bag directory or an .mcap file: -p bag:=/abs/path)"
+    if not p.rate > 0.0:
+        return f'rate: {p.rate!r} must be > 0'
+    if not p.start_offset_s >= 0.0:
+        return f'start_offset_s: {p.start_offset_s!r} must be >= 0'
+    if p.publish_clock and not p.clock_rate_hz > 0.0:
+        return f'clock_rate_hz: {p.clock_rate_hz!r} must be > 0 when publish_clock is true'
+    if p.qos_depth < 1:
+        return f'qos_depth: {p.qos_depth!r} must be >= 1'
+    for t in p.topics:
+        if not t.startswith('/'):
+            return f'topics: {t!r} is not an absolute topic name'
+    return ''
+
+
+def playback_qos(offers, depth: int) -> Tuple[QoSProfile, str]:
+    """The publisher QoS from the recorded offers (rosbag2's rule: if all offers agree on
+    the policies that decide compatibility, offer that profile; otherwise the default).
+    Returns (qos, warning or '')."""
+    if not offers:
+        return QoSProfile(depth=depth), ''
+    first = {k: offers[0].get(k) for k in _COMPAT_KEYS}
+    if any({k: o.get(k) for k in _COMPAT_KEYS} != first for o in offers[1:]):
+        return QoSProfile(depth=depth), ('the recorded publishers offered different QoS; '
+                                         'playing with the default QoS')
+    return bag.qos_from_dict(offers[0], default_depth=depth), ''
+
+
+class PlayerNode(Node):
+
+    def __init__(self, **kwargs):
+        super().__init__('player_node', **kwargs)
+        topics = self.declare_parameter(
+            'topics', [], ParameterDescriptor(
+                type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
+                description='Only replay these topics (empty = all)')).value
+        self.params = PlayerParams(
+            bag=declare(self, 'bag', '', 'Bag directory or .mcap file to replay',
+                        read_only=True),
+            rate=declare(self, 'rate', 1.0, 'Replay speed factor (2.0 = twice as fast)',
+                         read_only=True, low=1e-3, high=1e3),
+            loop=declare(self, 'loop', False, 'Start again at the end', read_only=True),
+            topics=tuple(topics or ()),
+            start_offset_s=declare(self, 'start_offset_s', 0.0,
+                                   'Skip this much (s, bag time) from the start of the bag',
+                                   read_only=True, low=0.0),
+            publish_clock=declare(self, 'publish_clock', False,
+                                  'Publish the bag time on /clock (rosgraph_msgs/Clock)',
+                                  read_only=True),
+            clock_rate_hz=declare(self, 'clock_rate_hz', 100.0,
+                                  'Rate of /clock messages (Hz, wall time)', read_only=True,
+                                  low=0.1, high=10000.0),
+            start_delay_s=declare(self, 'start_delay_s', 1.0,
+                                  'Wait this long (s) after creating the publishers, for '
+                                  'subscribers to match, before the first message',
+                                  read_only=True, low=0.0),
+            qos_depth=declare(self, 'qos_depth', 100,
+                              'Smallest keep_last depth of the replay publishers (messages)',
+                              read_only=True),
+            exit_when_done=declare(self, 'exit_when_done', True,
+                                   'Exit when the bag has played (ignored with loop)',
+                                   read_only=True))
+        reason = validate_params(self.params)
+        if reason:
+            raise ValueError(reason)
+        self.reader, reason = bag.open_bag(self.params.bag)
+        if self.reader is None:
+            raise ValueError(f'bag: {reason}')
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self.skipped = False
+        self.played = 0
+        self._reported = 0
+        self._publishers = {}
+        self._clock_pub = (self.create_publisher(Clock, '/clock', 10)
+                           if self.params.publish_clock else None)
+        info = self.reader.info()
+        self._start_ns = self._bag_start(info)
+        self._report_problems()
+        self._create_publishers(info)
+        self._thread = threading.Thread(target=self._run, name='player', daemon=True)
+        self._thread.start()
+
+    def _bag_start(self, info):
+        meta = info.metadata or {}
+        start = (meta.get('starting_time') or {}).get('nanoseconds_since_epoch')
+        return int(start) if isinstance(start, int) else None
+
+    def _create_publishers(self, info):
+        log = self.get_logger()
+        wanted = self.params.topics or tuple(info.topics)
+        for name in wanted:
+            topic = info.topics.get(name)
+            if topic is None:
+                log.error(f'topic {name}: not in the bag (it has: '
+                          f'{", ".join(sorted(info.topics)) or "no topic"})')
+                self.skipped = True
+                continue
+            cls, reason = bag.message_class(topic.type)
+            if cls is None:
+                log.error(f'topic {name}: unknown message type {topic.type!r} ({reason}); '
+                          f'its messages are skipped')
+                self.skipped = True
+                continue
+            if topic.serialization_format != bag.MESSAGE_ENCODING:
+                log.error(f'topic {name}: serialization format '
+                          f'{topic.serialization_format!r} is not cdr; skipped')
+                self.skipped = True
+                continue
+            qos, warning = playback_qos(topic.offered_qos_profiles, self.params.qos_depth)
+            if warning:
+                log.warning(f'topic {name}: {warning}')
+            self._publishers[name] = self.create_publisher(cls, name, qos)
+        log.info(f'replaying {self.params.bag}: {", ".join(self._publishers) or "nothing"} '
+                 f'(rate {self.params.rate:g}{", loop" if self.params.loop else ""})')
+
+    def _report_problems(self):
+        problems = self.reader.problems
+        for p in problems[self._reported:]:
+            self.get_logger().error(f'bag damaged: {p}; the readable rest still plays')
+            self.skipped = True
+        self._reported = len(problems)
+
+    def _sleep_until(self, t_wall):
+        while not self._stop.is_set():
+            dt = t_wall - time.monotonic()
+            if dt <= 0.0:
+                return True
+            time.sleep(min(dt, 0.05))
+        return False
+
+    def _run(self):
+        try:
+            if self._publishers and self.params.start_delay_s > 0.0:
+                self._stop.wait(self.params.start_delay_s)
+            while not self._stop.is_set():
+                self._play_once()
+                self._report_problems()
+                if not self.params.loop or not self._publishers:
+                    break
+        except Exception as exc:  # a thread must not die silently
+            self.get_logger().error(f'replay stopped: {type(exc).__name__}: {exc}')
+            self.skipped = True
+        finally:
+            self.get_logger().info(f'replay finished: {self.played} messages published')
+            self.done.set()
+
+    def _play_once(self):
+        p = self.params
+        offset_ns = int(round(p.start_offset_s * NS_PER_S))
+        period = 1.0 / p.clock_rate_hz if self._clock_pub else None
+        origin_ns = self._start_ns
+        wall0 = None
+        next_tick = None
+        for msg in self.reader.messages(tuple(self._publishers)):
+            if self._stop.is_set():
+                return
+            if len(self.reader.problems) > self._reported:
+                self._report_problems()
+            if origin_ns is None:
+                origin_ns = msg.log_time_ns
+            first_ns = origin_ns + offset_ns
+            if msg.log_time_ns < first_ns:
+                continue
+            if wall0 is None:
+                wall0 = time.monotonic()
+                next_tick = wall0
+            target = wall0 + (msg.log_time_ns - first_ns) / NS_PER_S / p.rate
+            while period is not None and next_tick <= target:
+                if not self._sleep_until(next_tick):
+                    return
+                bag_ns = first_ns + int((next_tick - wall0) * p.rate * NS_PER_S)
+                self._clock_pub.publish(Clock(clock=ns_to_time(bag_ns)))
+                next_tick += period
+            if not self._sleep_until(target):
+                return
+            self._publishers[msg.topic].publish(msg.data)
+            self.played += 1
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = PlayerNode()
+    except (ValueError, OSError) as exc:
+        rclpy.logging.get_logger('player_node').error(str(exc))
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    code = 0
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+            if node.done.is_set() and node.params.exit_when_done and not node.params.loop:
+                break
+        if node.played == 0:
+            code = 2
+        elif node.skipped:
+            code = 1
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.stop()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,236 @@
+"""recorder_node: records topics into a rosbag2 bag directory (MCAP), like `ros2 bag record`.
+
+The bag is `<output_dir>/<bag_name>/` with `metadata.yaml` and `<bag_name>_0.mcap` (layout in
+parabot_control/bag.py). A topic is subscribed as soon as a publisher for it is discovered,
+with a QoS compatible with every publisher's offer (reliable only if all publishers are,
+transient_local only if all are); the offers are stored as `offered_qos_profiles`, as rosbag2
+does, so that the player can publish with the recorded QoS.
+
+Subscriptions are raw (the bytes that came over the wire go into the file; nothing is
+re-serialised). log_time is the receive time on the node clock; publish_time is the header
+stamp for types that start with a std_msgs/Header, else the receive time.
+
+SIGINT / SIGTERM finish the file (last chunk, indexes, summary, metadata.yaml). The writer
+closes a chunk whenever it reaches chunk_size_kib or flush_period_s has passed, so a SIGKILL
+loses at most that last chunk; the rest of the .mcap stays readable (the player and
+bag.BagReader read a file without a summary, `ros2 bag reindex` rebuilds metadata.yaml).
+
+Parameters: see config/recorder_node.yaml.
+"""
+
+from dataclasses import dataclass
+import functools
+import os
+from pathlib import Path
+from typing import Tuple
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from . import bag
+from .node_util import declare
+
+DEFAULT_TOPICS = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
+                  '/parabot/planned_trajectory', '/diagnostics')
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    topics: Tuple[str, ...]
+    output_dir: str
+    bag_name: str
+    qos_depth: int
+    chunk_size_kib: int
+    flush_period_s: float
+    discovery_period_s: float
+    compression: str
+
+
+def default_output_dir() -> str:
+    """<repository>/bags when running from a checkout (PARABOT_ROOT), else ./bags."""
+    root = os.environ.get('PARABOT_ROOT')
+    return str(Path(root) / 'bags') if root else str(Path.cwd() / 'bags')
+
+
+def validate_params(p: RecorderParams) -> str:
+    """'' if usable, else the reason naming the parameter and its value."""
+    if not p.topics or any(not t.startswith('/') for t in p.topics):
+        return f'topics: {list(p.topics)!r} must be a non-empty list of absolute topic names'
+    if len(set(p.topics)) != len(p.topics):
+        return f'topics: {list(p.topics)!r} has duplicates'
+    if p.compression not in ('zstd', 'lz4', 'none'):
+        return f'compression: {p.compression!r} is not one of zstd, lz4, none'
+    if '/' in p.bag_name or p.bag_name in ('.', '..'):
+        return f'bag_name: {p.bag_name!r} must be a plain directory name'
+    bag_dir = Path(p.output_dir) / p.bag_name
+    if bag_dir.exists():
+        return f'bag_name: {str(bag_dir)!r} already exists (choose another bag_name)'
+    return ''
+
+
+def subscription_qos(offers, depth: int) -> QoSProfile:
+    """A request that matches every publisher's offer (rosbag2's rule): reliable only if all
+    offer reliable, transient_local only if all do; keep_last(depth)."""
+    reliable = bool(offers) and all(
+        o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
+    latched = bool(offers) and all(
+        o.durability == DurabilityPolicy.TRANSIENT_LOCAL for o in offers)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched
+                    else DurabilityPolicy.VOLATILE))
+
+
+class _Topic:
+    """Per-topic state of one recorded topic (kept small: the callback is the hot path)."""
+
+    __slots__ = ('name', 'type', 'stamp_of', 'subscription', 'count')
+
+    def __init__(self, name, type_name, stamp_of):
+        self.name = name
+        self.type = type_name
+        self.stamp_of = stamp_of
+        self.subscription = None
+        self.count = 0
+
+
+class RecorderNode(Node):
+
+    def __init__(self, **kwargs):
+        super().__init__('recorder_node', **kwargs)
+        self.params = RecorderParams(
+            topics=tuple(declare(self, 'topics', list(DEFAULT_TOPICS),
+                                 'Absolute names of the topics to record', read_only=True)),
+            output_dir=declare(self, 'output_dir', '',
+                               "Directory that receives the bag directory ('' = <repo>/bags "
+                               'or ./bags)', read_only=True) or default_output_dir(),
+            bag_name=declare(self, 'bag_name', '',
+                             "Name of the bag directory ('' = parabot_<date>_<time>)",
+                             read_only=True) or bag.default_bag_name(),
+            qos_depth=declare(self, 'qos_depth', 1000,
+                              'Subscription queue depth (messages) per topic', read_only=True),
+            chunk_size_kib=declare(self, 'chunk_size_kib', 256,
+                                   'MCAP chunk size (KiB): at most this much is lost on SIGKILL',
+                                   read_only=True),
+            flush_period_s=declare(self, 'flush_period_s', 1.0,
+                                   'Close the current chunk and flush the file at least this '
+                                   'often (s): bounds what a SIGKILL loses', read_only=True,
+                                   low=0.01, high=3600.0),
+            discovery_period_s=declare(self, 'discovery_period_s', 0.2,
+                                       'How often (s) to look for publishers of topics not yet '
+                                       'subscribed', read_only=True, low=0.01, high=60.0),
+            compression=declare(self, 'compression', 'zstd',
+                                'MCAP chunk compression: zstd, lz4 or none', read_only=True))
+        reason = validate_params(self.params)
+        if reason:
+            raise ValueError(reason)
+        p = self.params
+        self.bag_dir = Path(p.output_dir) / p.bag_name
+        self.writer = bag.BagWriter(self.bag_dir, chunk_size_bytes=p.chunk_size_kib * 1024,
+                                    compression=p.compression)
+        self._topics = {}
+        self._pending = list(p.topics)
+        self._failed = set()
+        self._discovery_timer = self.create_timer(p.discovery_period_s, self._discover)
+        self._flush_timer = self.create_timer(p.flush_period_s, self._flush)
+        self.get_logger().info(f'recording {", ".join(p.topics)} into {self.bag_dir}')
+        self._discover()
+
+    # Discovery: subscribe each topic once a publisher shows its type and QoS.
+    def _discover(self):
+        if not self._pending:
+            return
+        for name in list(self._pending):
+            infos = self.get_publishers_info_by_topic(name)
+            if not infos:
+                continue
+            types = sorted({i.topic_type for i in infos})
+            if len(types) != 1:
+                self._fail(name, f'publishers disagree on the type ({", ".join(types)})')
+                continue
+            type_name = types[0]
+            cls, reason = bag.message_class(type_name)
+            if cls is None:
+                self._fail(name, f'cannot record type {type_name}: {reason}')
+                continue
+            offers = [i.qos_profile for i in infos]
+            hashes = {str(i.topic_type_hash) for i in infos} - {'INVALID'}
+            try:
+                self.writer.add_topic(name, type_name, offers,
+                                      type_description_hash=(hashes.pop() if len(hashes) == 1
+                                                             else None))
+            except LookupError as exc:
+                self._fail(name, f'cannot record type {type_name}: {exc}')
+                continue
+            topic = _Topic(name, type_name, bag.header_stamp_getter(cls))
+            topic.subscription = self.create_subscription(
+                cls, name, functools.partial(self._on_message, topic),
+                subscription_qos(offers, self.params.qos_depth), raw=True)
+            self._topics[name] = topic
+            self._pending.remove(name)
+            self.get_logger().info(f'subscribed {name} ({type_name}, '
+                                   f'{len(offers)} publisher(s))')
+
+    def _fail(self, name, reason):
+        if name not in self._failed:
+            self._failed.add(name)
+            self.get_logger().error(f'topic {name}: {reason}; not recorded')
+        self._pending.remove(name)
+
+    def _on_message(self, topic, data):
+        now_ns = self.get_clock().now().nanoseconds
+        stamp_ns = now_ns
+        if topic.stamp_of is not None:
+            try:
+                stamp_ns = topic.stamp_of(data)
+            except Exception:  # undecodable payload: keep it, timed by its arrival
+                stamp_ns = now_ns
+        self.writer.write(topic.name, data, now_ns, stamp_ns)
+        topic.count += 1
+
+    def _flush(self):
+        try:
+            self.writer.flush()
+        except OSError as exc:
+            self.get_logger().error(f'writing {self.writer.path} failed: {exc}',
+                                    throttle_duration_sec=10.0)
+
+    def counts(self):
+        return {name: t.count for name, t in self._topics.items()}
+
+    def close(self):
+        """Finish the bag (idempotent); returns its directory."""
+        if not self.writer.closed:
+            self.writer.close()
+            total = self.writer.message_count
+            # After SIGINT the context is shut down: a logger without /rosout still prints.
+            rclpy.logging.get_logger(self.get_name()).info(
+                f'bag {self.bag_dir} closed: {total} messages '
+                f'({", ".join(f"{n} {c}" for n, c in self.counts().items()) or "no topic seen"})')
+        return self.bag_dir
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    try:
+        node = RecorderNode()
+    except (ValueError, OSError) as exc:
+        rclpy.logging.get_logger('recorder_node').error(str(exc))
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
