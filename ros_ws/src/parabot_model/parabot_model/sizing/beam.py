@@ -142,3 +142,53 @@ def bending_deflection_integral(loads_a: InternalLoads, loads_b: InternalLoads, 
     mm = np.sum(loads_a.bending_nm * loads_b.bending_nm, axis=1) / EI
     nn = loads_a.axial_n * loads_b.axial_n / EA
     return float(np.trapezoid(mm, s)), float(np.trapezoid(nn, s))
+
+
+@dataclass(frozen=True)
+class BatchBeam:
+    """The same beam under N load sets (stations shared): forces/moments (N, k, 3),
+    distributed loads per metre at the two ends (N, 3), local frame."""
+
+    length_m: float
+    stations_m: np.ndarray
+    forces_n: np.ndarray
+    moments_nm: np.ndarray
+    w0_n_m: np.ndarray
+    w1_n_m: np.ndarray
+
+    def beam(self, i) -> BeamLoads:
+        b = BeamLoads(length_m=self.length_m)
+        for k, s in enumerate(self.stations_m):
+            b.add_point(float(s), self.forces_n[i, k], self.moments_nm[i, k])
+        b.add_linear(self.w0_n_m[i], self.w1_n_m[i])
+        return b
+
+
+def batch_stresses(batch: BatchBeam, section, n_points=61):
+    """Per load set: (largest normal stress, largest shear stress, largest compression N)
+    over the beam, arrays (N,). Same formulas as `internal_loads` + `stresses`."""
+    L = batch.length_m
+    s = sample_grid(L, list(batch.stations_m), n_points)
+    w0, w1 = batch.w0_n_m, batch.w1_n_m
+    k = (w1 - w0) / L
+    s1, s2, s3 = s[None, :, None], (0.5 * s ** 2)[None, :, None], (s ** 3 / 6.0)[None, :, None]
+    F = s1 * w0[:, None, :] + s2 * k[:, None, :]
+    lever = -s2 * w0[:, None, :] - s3 * k[:, None, :]
+    M = np.zeros_like(F)
+    M[..., 1] = -lever[..., 2]
+    M[..., 2] = lever[..., 1]
+    for i, si in enumerate(batch.stations_m):
+        on = (si <= s).astype(float)[None, :, None]
+        f = batch.forces_n[:, i, None, :]
+        r = (si - s)[None, :, None]
+        F = F + on * f
+        cross = np.zeros_like(F)
+        cross[..., 1] = -r[..., 0] * f[..., 2]
+        cross[..., 2] = r[..., 0] * f[..., 1]
+        M = M + on * (batch.moments_nm[:, i, None, :] + cross)
+    N = -F[..., 0]
+    A = section.area_m2
+    sig = np.abs(N) / A + section.bending_stress_pa(M[..., 1], M[..., 2])
+    tau = section.shear_factor * np.hypot(F[..., 1], F[..., 2]) / A \
+        + section.torsion_stress_pa(M[..., 0])
+    return sig.max(axis=1), tau.max(axis=1), np.maximum(0.0, -N.min(axis=1))

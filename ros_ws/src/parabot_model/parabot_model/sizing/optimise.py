@@ -1,0 +1,215 @@
+"""Design optimisation (the thesis's first perspective): minimise the moving tube mass over
+standard tube sizes and the lengths d2, d3, d4, under the constraints of analysis.py.
+
+scipy is not available: `discrete_search` is a small optimiser of our own for variables that
+take values from ordered lists. Objective with an exact penalty:
+``f(x) = mass(x) + penalty * sum(max(0, c_i(x) - 1))``. Because the mass is cheap and the
+penalty is >= 0, any candidate whose mass alone is >= the best f so far is skipped without
+evaluating its constraints (the expensive part). Moves:
+1. coordinate sweeps: each variable in turn over all its values, the others fixed;
+2. when those stall, pair moves: two variables stepped together by (+-1, +-2) positions, which
+   gets out of the stair-case traps of pure coordinate search (e.g. trading wall for diameter).
+It stops when neither improves or the evaluation budget is spent, printing progress.
+"""
+
+from dataclasses import dataclass, field
+import itertools
+import math
+import sys
+from typing import Callable, Dict, List, Tuple
+
+import yaml
+
+from ..description import parse_description
+from .analysis import evaluate
+from .config import candidate_config
+from .loads import ArmDesign, BODIES
+from .sections import with_wall
+
+
+@dataclass
+class SearchResult:
+    x: Dict[str, int]                 # index into each variable's value list
+    mass: float
+    objective: float
+    constraints: Dict[str, float]
+    evaluations: int
+    history: List[Tuple[int, float, float]] = field(default_factory=list)  # (evals, f, mass)
+
+    @property
+    def feasible(self):
+        return all(v <= 1.0 for v in self.constraints.values())
+
+
+def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], float],
+                    constraints: Callable[[Dict[str, int]], Dict[str, float]],
+                    x0: Dict[str, int], penalty=100.0, max_evaluations=200,
+                    progress: Callable[[str], None] = None, pair_steps=(1, 2)) -> SearchResult:
+    """Minimise mass(x) s.t. constraints(x)[k] <= 1, x[name] in range(sizes[name]).
+    mass(x) may return inf for a candidate that is not allowed (never evaluated)."""
+    names = list(sizes)
+    cache = {}
+    state = {'evals': 0}
+
+    def key(x):
+        return tuple(x[n] for n in names)
+
+    def objective(x):
+        k = key(x)
+        if k not in cache:
+            if state['evals'] >= max_evaluations:
+                return math.inf, None
+            c = constraints(x)
+            state['evals'] += 1
+            viol = sum(max(0.0, v - 1.0) for v in c.values())
+            cache[k] = (mass(x) + penalty * viol, c)
+        return cache[k]
+
+    best = dict(x0)
+    if not math.isfinite(mass(best)):
+        raise ValueError(f'x0: the start point is not allowed (mass {mass(best)!r})')
+    best_f, best_c = objective(best)
+    history = [(state['evals'], best_f, mass(best))]
+
+    def say(msg):
+        if progress is not None:
+            progress(msg)
+
+    def try_candidates(cands):
+        nonlocal best, best_f, best_c
+        improved = False
+        for x in cands:
+            m = mass(x)
+            if not math.isfinite(m) or m >= best_f:
+                continue
+            f, c = objective(x)
+            if f < best_f - 1e-12:
+                best, best_f, best_c, improved = x, f, c, True
+                history.append((state['evals'], f, m))
+                worst = max(c, key=c.get)
+                say(f'  eval {state["evals"]:4d}: f = {f:.4f} mass = {m:.4f} '
+                    f'worst {worst} = {c[worst]:.3f}')
+        return improved
+
+    while state['evals'] < max_evaluations:
+        improved = False
+        for n in names:                       # coordinate sweeps
+            cands = []
+            for v in range(sizes[n]):
+                if v != best[n]:
+                    x = dict(best)
+                    x[n] = v
+                    cands.append(x)
+            cands.sort(key=mass)
+            improved |= try_candidates(cands)
+        if improved:
+            continue
+        say(f'  coordinate sweeps stalled after {state["evals"]} evaluations; pair moves')
+        cands = []
+        for a, b in itertools.combinations(names, 2):
+            for sa, sb in itertools.product(pair_steps, pair_steps):
+                for da, db in ((sa, -sb), (-sa, sb), (sa, sb), (-sa, -sb)):
+                    x = dict(best)
+                    x[a] += da
+                    x[b] += db
+                    if 0 <= x[a] < sizes[a] and 0 <= x[b] < sizes[b]:
+                        cands.append(x)
+        cands.sort(key=mass)
+        if not try_candidates(cands):
+            break
+    return SearchResult(x=best, mass=mass(best), objective=best_f, constraints=best_c,
+                        evaluations=state['evals'], history=history)
+
+
+# ------------------------------------------------------------------------- the arm problem
+def length_values(lo, hi, step):
+    n = int(round((hi - lo) / step))
+    return [round(lo + i * step, 10) for i in range(n + 1)]
+
+
+@dataclass
+class ArmProblem:
+    """The arm's optimisation variables and their values."""
+
+    base: ArmDesign
+    tube_values: Dict[str, List[Tuple[float, float]]]   # (outer, wall), lightest first
+    kinds: Dict[str, str]
+    length_values: Dict[str, List[float]]
+    min_reach_m: float
+
+    @property
+    def sizes(self):
+        s = {b: len(v) for b, v in self.tube_values.items()}
+        s.update({n: len(v) for n, v in self.length_values.items()})
+        return s
+
+    def design(self, x) -> ArmDesign:
+        secs = {b: with_wall(self.kinds[b], *self.tube_values[b][x[b]]) for b in BODIES}
+        return self.base.replace(sections=secs, d2_m=self.length_values['d2'][x['d2']],
+                                 d3_m=self.length_values['d3'][x['d3']],
+                                 d4_m=self.length_values['d4'][x['d4']])
+
+    def mass(self, x):
+        d = self.design(x)
+        if d.d2_m + d.d4_m < self.min_reach_m - 1e-12:
+            return math.inf
+        return d.moving_tube_mass_kg
+
+    def nearest(self, design: ArmDesign) -> Dict[str, int]:
+        """The catalogue point nearest to a design (to start from the thesis's)."""
+        x = {}
+        for b in BODIES:
+            sec = design.sections[b]
+            x[b] = min(range(len(self.tube_values[b])),
+                       key=lambda i: (abs(self.tube_values[b][i][0] - sec.outer_m)
+                                      + abs(self.tube_values[b][i][1] - sec.wall_m)))
+        for n, v in (('d2', design.d2_m), ('d3', design.d3_m), ('d4', design.d4_m)):
+            x[n] = min(range(len(self.length_values[n])),
+                       key=lambda i: abs(self.length_values[n][i] - v))
+        return x
+
+
+def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
+    return ArmProblem(
+        base=design, tube_values={b: cfg.tubes[b].sizes() for b in BODIES},
+        kinds={b: cfg.tubes[b].kind for b in BODIES},
+        length_values={n: length_values(*cfg.length_grid[n]) for n in ('d2', 'd3', 'd4')},
+        min_reach_m=cfg.min_reach_m)
+
+
+def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
+                 max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101):
+    """Run the search from the thesis design (snapped to the catalogue). Candidates are
+    evaluated on a coarser pose grid than the final report (re-evaluated there)."""
+    from ..robot import Robot
+    problem = arm_problem(design, cfg)
+    progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
+
+    def constraints(x):
+        d = problem.design(x)
+        robot = Robot(parse_description(candidate_config(raw_config, d)))
+        ev = evaluate(robot, d, payload_kg, cfg, moves, pose_grid_n=pose_grid_n,
+                      deflection_points=deflection_points)
+        return ev.constraints
+
+    x0 = problem.nearest(design)
+    progress(f'optimisation: {len(problem.sizes)} variables, '
+             f'{math.prod(problem.sizes.values()):.3g} combinations, budget '
+             f'{max_evaluations or cfg.max_evaluations} evaluations')
+    result = discrete_search(problem.sizes, problem.mass, constraints, x0,
+                             max_evaluations=max_evaluations or cfg.max_evaluations,
+                             progress=progress)
+    return problem, result
+
+
+def load_raw_config(path):
+    with open(path) as f:
+        return yaml.safe_load(f)
+
+
+def describe_x(problem: ArmProblem, x) -> Dict[str, str]:
+    d = problem.design(x)
+    out = {b: d.sections[b].label() for b in BODIES}
+    out.update({'d2': f'{d.d2_m:.3f} m', 'd3': f'{d.d3_m:.3f} m', 'd4': f'{d.d4_m:.3f} m'})
+    return out
+

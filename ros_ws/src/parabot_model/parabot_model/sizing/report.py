@@ -1,0 +1,305 @@
+"""The sizing report: Markdown tables and PNG plots in one folder.
+
+``python -m parabot_model.sizing --out docs/sizing [--config path] [--budget N]
+[--no-optimise]`` runs: the thesis's §4.5–4.6 figures beside ours; static strength, buckling
+and deflection of the configured design (worst pose of the grid); dynamic loads and motor
+check over the demanding trajectories; the design optimisation; and writes
+``<out>/README.md`` with ``<out>/*.png``.
+"""
+
+import math
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from ..description import load_description
+from ..robot import default_config_path, Robot
+from .analysis import evaluate, grid_poses, pose_label, static_loads
+from .config import arm_design, parse_sizing
+from .deflection import tool_deflection
+from .dynamic import demanding_moves, region_vertices
+from .loads import BODIES, solve_loop
+from .optimise import describe_x, load_raw_config, optimise_arm
+from .strength import check_pose
+from .thesis import comparison, HOME, thesis_design
+
+BODY_NAMES = {'body2': 'body 2 (upper arm)', 'body3': 'body 3 (forearm)',
+              'body5': 'body 5 (crank)', 'body6': 'body 6 (coupler)'}
+
+
+def _fmt(v, unit=''):
+    if isinstance(v, str):
+        return v
+    if v == math.inf:
+        return 'inf'
+    if unit == 'Pa':
+        return f'{v / 1e6:.4g} MPa'
+    if unit == 'm' and abs(v) < 1.0:
+        return f'{v * 1e3:.5g} mm'
+    return f'{v:.5g} {unit}'.strip()
+
+
+def _table(head, rows):
+    out = ['| ' + ' | '.join(head) + ' |', '|' + '---|' * len(head)]
+    out += ['| ' + ' | '.join(str(c) for c in r) + ' |' for r in rows]
+    return '\n'.join(out)
+
+
+def _plots(out, robot, design, payload, cfg, moves, ev, opt=None):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    files = {}
+    # 1. motor torques along the move with the largest peak, per motor
+    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=False)
+    for ax, joint in zip(axes, ('joint1', 'joint2', 'joint5')):
+        v = ev.motors[joint]
+        name = v.peak_where.split(' at ')[0]
+        mv = next((m for m in moves if m.name == name), moves[0])
+        k = ('joint1', 'joint2', 'joint5', 'joint4').index(joint)
+        tau = robot.motor_torques(mv.q, mv.qd, mv.qdd)[:, k]
+        ax.plot(mv.t_s, tau, label=f'{joint} on {mv.name}')
+        for sgn in (1, -1):
+            ax.axhline(sgn * v.peak_rating_nm, color='r', ls='--', lw=0.8)
+            ax.axhline(sgn * v.continuous_rating_nm, color='orange', ls=':', lw=0.8)
+        ax.set_ylabel('torque (N.m)')
+        ax.legend(loc='upper right', fontsize=8)
+    axes[-1].set_xlabel('t (s)')
+    fig.suptitle('Motor torques on the most demanding move (red: peak rating, '
+                 'orange: continuous, ASSUMED)', fontsize=9)
+    fig.tight_layout()
+    files['torques'] = 'motor_torques.png'
+    fig.savefig(out / files['torques'], dpi=110)
+    plt.close(fig)
+    # 2. static motor torque maps over the joint2/joint5 region
+    desc = robot.description
+    l2, l5 = desc.limits['joint2'], desc.limits['joint5']
+    t2 = np.linspace(l2.lower, l2.upper, 41)
+    t5 = np.linspace(l5.lower, l5.upper, 41)
+    T2, T5 = np.meshgrid(t2, t5, indexing='ij')
+    q = np.stack([np.zeros(T2.size), T2.ravel(), T5.ravel(), np.zeros(T2.size)], axis=1)
+    tau = robot.motor_torques(q, np.zeros_like(q), np.zeros_like(q), include_friction=False)
+    psi = T2 - T5
+    mask = (psi < desc.parallelogram_range[0]) | (psi > desc.parallelogram_range[1])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, k, joint in zip(axes, (1, 2), ('joint2', 'joint5')):
+        z = np.ma.array(tau[:, k].reshape(T2.shape), mask=mask)
+        c = ax.contourf(np.degrees(T2), np.degrees(T5), z, 20, cmap='RdBu_r')
+        ax.contour(np.degrees(T2), np.degrees(T5), np.abs(z), [9.0], colors='k')
+        fig.colorbar(c, ax=ax, label=f'{joint} static torque (N.m)')
+        ax.set_xlabel('q2 (deg)')
+        ax.set_ylabel('q5 (deg)')
+        ax.set_title(f'{joint}: gravity torque (black: |tau| = 9 N.m)', fontsize=9)
+    fig.tight_layout()
+    files['static_map'] = 'static_torque_map.png'
+    fig.savefig(out / files['static_map'], dpi=110)
+    plt.close(fig)
+    # 3. deflection contributions at home (thesis case) and at the worst pose
+    loads = static_loads(design, payload, cfg.include_wrist_motor)
+    d_home = tool_deflection(design, *HOME, loads)
+    d_worst, pose = ev.deflection_worst
+    fig, ax = plt.subplots(figsize=(8, 4))
+    labels, a, b = [], [], []
+    for body in BODIES:
+        for kind, src in (('bending', 'bending_m'), ('axial', 'axial_m')):
+            labels.append(f'{body}\n{kind}')
+            a.append(1e3 * np.hypot(*getattr(d_home, src)[body]))
+            b.append(1e3 * np.hypot(*getattr(d_worst, src)[body]))
+    x = np.arange(len(labels))
+    ax.bar(x - 0.2, a, 0.4, label='home')
+    ax.bar(x + 0.2, b, 0.4, label=f'worst pose {pose_label(pose)}')
+    ax.set_xticks(x, labels, fontsize=7)
+    ax.set_ylabel('tool displacement share (mm)')
+    ax.axhline(cfg.deflection_limit_m * 1e3, color='r', ls='--', lw=0.8, label='limit')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    files['deflection'] = 'deflection.png'
+    fig.savefig(out / files['deflection'], dpi=110)
+    plt.close(fig)
+    # 4. optimisation history
+    if opt is not None:
+        _, res, ev_opt = opt
+        h = np.array(res.history)
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.semilogy(h[:, 0], h[:, 1], 'o-', label='penalised objective f')
+        ax.semilogy(h[:, 0], h[:, 2], 's--', label='tube mass (kg)')
+        ax.set_xlabel('evaluations')
+        ax.legend()
+        fig.tight_layout()
+        files['history'] = 'optimisation_history.png'
+        fig.savefig(out / files['history'], dpi=110)
+        plt.close(fig)
+        fig, ax = plt.subplots(figsize=(9, 4))
+        names = list(ev.constraints)
+        x = np.arange(len(names))
+        ax.bar(x - 0.2, [ev.constraints[n] for n in names], 0.4, label='configured design')
+        ax.bar(x + 0.2, [ev_opt.constraints[n] for n in names], 0.4, label='optimum')
+        ax.axhline(1.0, color='r', ls='--', lw=0.8)
+        ax.set_xticks(x, [n.replace(' ', '\n', 1) for n in names], fontsize=6)
+        ax.set_ylabel('utilisation (<= 1 passes)')
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        files['constraints'] = 'constraints.png'
+        fig.savefig(out / files['constraints'], dpi=110)
+        plt.close(fig)
+    return files
+
+
+def _evaluation_sections(ev, cfg, title):
+    lines = [f'### {title}', '']
+    rows = []
+    for b in BODIES:
+        c, pose = ev.static_worst[b]
+        s = c.stress
+        rows.append([BODY_NAMES[b], ev.design.sections[b].label(),
+                     f'{ev.design.tube_mass_kg(b):.4f}', _fmt(s.normal_pa, 'Pa'),
+                     _fmt(s.shear_pa, 'Pa'), _fmt(s.combined_pa, 'Pa'),
+                     f'{s.max_compression_n:.1f}',
+                     'inf' if c.critical_load_n == math.inf else f'{c.critical_load_n:.4g}',
+                     f'{c.utilisation:.4f}', f'{c.margin:.3g}', c.governing,
+                     pose_label(pose)])
+    lines += ['Static strength, worst pose of the grid (load case: own weights, payload'
+              + (', wrist motor' if cfg.include_wrist_motor else '') + f'; Fs = '
+              f'{cfg.safety_factor:g}):', '',
+              _table(['body', 'section', 'mass kg', 'sigma max', 'tau max',
+                      'sqrt(s^2+3t^2)', 'compression N', 'Euler P_cr N', 'utilisation',
+                      'margin', 'governs', 'pose'], rows), '']
+    rows = []
+    for b in BODIES:
+        w = ev.dynamic_worst[b]
+        rows.append([BODY_NAMES[b], _fmt(w.normal_pa, 'Pa'), _fmt(w.shear_pa, 'Pa'),
+                     f'{w.compression_n:.1f}', f'{w.utilisation:.4f}',
+                     f'{1 / w.utilisation - 1:.3g}' if w.utilisation else 'inf', w.governing,
+                     w.where])
+    lines += ['Dynamic strength, worst sample over the demanding trajectories:', '',
+              _table(['body', 'sigma max', 'tau max', 'compression N', 'utilisation',
+                      'margin', 'governs', 'where'], rows), '']
+    d, pose = ev.deflection_worst
+    lines += [f'Worst static tool deflection: **{d.magnitude_m * 1e3:.3f} mm** at '
+              f'{pose_label(pose)} (limit {cfg.deflection_limit_m * 1e3:g} mm, ASSUMED).', '']
+    rows = []
+    for j, v in ev.motors.items():
+        rows.append([j, f'{v.peak_nm:.3f}', v.peak_where, f'{v.peak_margin:+.3f}',
+                     f'{v.static_peak_nm:.3f}', f'{v.rms_nm:.3f}', v.rms_where,
+                     f'{v.rms_margin:+.3f}', v.verdict])
+    lines += ['Motor check (peak rating from design.drives; continuous rating '
+              f'{cfg.motor.continuous_torque_nm:.3f} N.m, ASSUMED):', '',
+              _table(['motor', 'peak N.m', 'where', 'peak margin', 'static peak N.m',
+                      'RMS N.m (worst move)', 'move', 'RMS margin', 'verdict'], rows), '']
+    return lines
+
+
+def build_report(out, config_path=None, budget=None, optimise=True, progress=None):
+    progress = progress or (lambda m: print(m, file=sys.stderr, flush=True))
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    config_path = Path(config_path or default_config_path())
+    desc = load_description(config_path)
+    robot = Robot(desc)
+    cfg = parse_sizing(desc)
+    design, payload = arm_design(desc)
+    moves = demanding_moves(desc, cfg.samples_per_move)
+    t0 = time.time()
+    progress(f'sizing: {len(moves)} moves x {cfg.samples_per_move} samples, '
+             f'{len(grid_poses(desc, cfg.pose_grid))} static poses')
+    ev = evaluate(robot, design, payload, cfg, moves)
+    progress(f'  configured design evaluated in {time.time() - t0:.1f} s')
+
+    L = ['# Sizing report (thesis chapter 4)', '',
+         f'Generated by `python -m parabot_model.sizing --out {out}` from `{config_path}`.',
+         'SI units; stresses in MPa. Code: `parabot_model/sizing/`; checks against hand '
+         'calculations in `test_sizing_*.py`; thesis discrepancies in '
+         '`docs/seed-errata.md` (Chapter 4).', '', '## Inputs', '',
+         f'- material: rho = {design.material.density_kg_m3:g} kg/m^3, E = '
+         f'{design.material.youngs_modulus_pa / 1e9:g} GPa, sigma_e = '
+         f'{design.material.yield_strength_pa / 1e6:g} MPa (design.material); Fs = '
+         f'{cfg.safety_factor:g} (sizing.safety_factor)',
+         f'- lengths d2 = {design.d2_m} m, d3 = {design.d3_m} m, d4 = {design.d4_m} m; '
+         f'payload {payload} kg (design.bodies.body4), wrist point masses '
+         f'{design.wrist_mass_kg} kg (design.bodies.body3)',
+         '- sections: ' + ', '.join(f'{b} {design.sections[b].label()}' for b in BODIES),
+         f'- motors: {cfg.motor.name}, peak {cfg.motor.peak_torque_nm["joint2"]:g} N.m at '
+         f'the output (design.drives, thesis §4.7.3), ratio '
+         f'{cfg.motor.gear_ratio["joint2"]:g}; continuous '
+         f'{cfg.motor.continuous_torque_nm:.3f} N.m = {cfg.motor.motor_continuous_torque_nm}'
+         f' N.m x {cfg.motor.gear_ratio["joint2"]:g} x {cfg.motor.gear_efficiency} '
+         f'({cfg.motor.source})',
+         f'- buckling effective-length factors {cfg.k_factors}; deflection limit '
+         f'{cfg.deflection_limit_m * 1e3:g} mm (ASSUMED)',
+         f'- trajectories: {len(moves)} synchronised quintic moves between the '
+         f'{len(region_vertices(desc))} vertices of the joint2/joint5 region, at the '
+         'velocity/acceleration limits of `limits:` (half of them also sweeping joints 1 and '
+         '4 over their range); durations ' + ', '.join(sorted({f'{m.t_s[-1]:.2f}'
+                                                              for m in moves})) + ' s',
+         '']
+    # thesis comparison
+    rows = [[r.quantity, r.equation, r.thesis, _fmt(r.ours, r.unit), r.status, r.note]
+            for r in comparison(cfg.safety_factor, cfg.k_factors)]
+    L += ['## 1. The thesis\'s figures (§4.5–4.6), recomputed', '',
+          'Thesis load case: 1 kg payload at the wrist, own weights of the tubes, no wrist '
+          'motor, arm at home. Sections as printed (D = 64/60 mm; a/b = 26/20, 74/70, '
+          '14/10 mm).', '', _table(['quantity', 'eq.', 'thesis', 'recomputed', 'status',
+                                    'note'], rows), '']
+    td = thesis_design()
+    th_loads = static_loads(td, 1.0, False)
+    chk = check_pose(td, *HOME, th_loads, cfg.safety_factor, cfg.k_factors)
+    dh = tool_deflection(td, *HOME, th_loads)
+    rows = [[BODY_NAMES[b], f'{chk[b].utilisation:.4f}', f'{chk[b].margin:.3g}',
+             chk[b].governing, f'{1e3 * dh.bending_m[b][1]:+.4f}',
+             f'{1e3 * dh.axial_m[b][1]:+.5f}'] for b in BODIES]
+    L += ['Thesis design at home, thesis load case: utilisation and vertical tool '
+          'displacement (mm, + up) caused by each body (the thesis leaves both out):', '',
+          _table(['body', 'utilisation', 'margin', 'governs', 'bending share mm',
+                  'axial share mm'], rows), '',
+          f'Total tool deflection at home: {1e3 * dh.total_w_m:+.4f} mm (vertical). The '
+          'crank (body 5) bending dominates: its tip deflection is amplified by d4/d3 = '
+          f'{td.d4_m / td.d3_m:g} at the tool.', '']
+    sol = solve_loop(td, *HOME, th_loads)
+    L += [f'Static motor torques at home (thesis case): joint2 {sol.tau2_nm:+.3f} N.m, '
+          f'joint5 {sol.tau5_nm:+.3f} N.m.', '']
+    L += ['## 2. The configured design (`design:`), full load case', '']
+    L += _evaluation_sections(ev, cfg, 'Strength, deflection, motors')
+    opt = None
+    if optimise:
+        raw = load_raw_config(config_path)
+        t1 = time.time()
+        problem, res = optimise_arm(raw, design, payload, cfg, moves, max_evaluations=budget,
+                                    progress=progress)
+        progress(f'  optimisation: {res.evaluations} evaluations in {time.time() - t1:.1f} s')
+        d_opt = problem.design(res.x)
+        from ..description import parse_description
+        from .config import candidate_config
+        r_opt = Robot(parse_description(candidate_config(raw, d_opt)))
+        ev_opt = evaluate(r_opt, d_opt, payload, cfg, moves)
+        opt = (problem, res, ev_opt)
+        x0 = problem.nearest(design)
+        a, b = describe_x(problem, x0), describe_x(problem, res.x)
+        rows = [[k, a[k], b[k]] for k in a]
+        rows.append(['tube mass (moving)', f'{design.moving_tube_mass_kg:.4f} kg',
+                     f'{d_opt.moving_tube_mass_kg:.4f} kg'])
+        rows.append(['feasible (all constraints <= 1)', str(ev.feasible), str(ev_opt.feasible)])
+        wn, wv = ev.worst_constraint
+        on, ov = ev_opt.worst_constraint
+        rows.append(['worst constraint', f'{wn} = {wv:.3f}', f'{on} = {ov:.3f}'])
+        L += ['## 3. Design optimisation', '',
+              'Minimise the moving tube mass over the catalogue of `sizing.optimisation` and '
+              'the lengths, with d2 + d4 >= '
+              f'{cfg.min_reach_m} m, under static and dynamic strength, buckling, deflection '
+              'and peak motor torque constraints (optimise.py: penalised discrete '
+              'coordinate + pair search; candidates evaluated on a 5 x 5 pose grid and 33 '
+              f'samples per move, the optimum re-evaluated in full). {res.evaluations} '
+              'evaluations.', '', _table(['', 'thesis / configured (catalogue start)',
+                                          'optimum'], rows), '']
+        if not ev_opt.feasible:
+            L += ['**No feasible design found within the bounds**: the optimum above is the '
+                  'least-penalised one; see the worst constraint.', '']
+        L += _evaluation_sections(ev_opt, cfg, 'The optimum in full')
+    files = _plots(out, robot, design, payload, cfg, moves, ev, opt)
+    L += ['## Plots', '']
+    L += [f'![{k}]({v})' for k, v in files.items()]
+    L += ['']
+    (out / 'README.md').write_text('\n'.join(L))
+    progress(f'sizing report written to {out / "README.md"} ({time.time() - t0:.1f} s)')
+    return ev, opt
