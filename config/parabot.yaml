@@ -131,3 +131,72 @@ design:
              viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
     joint4: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
              viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+
+# Sizing (owned by parabot_model.sizing; thesis chapter 4). Material, tube sections, motors and
+# payload are read from `design:` above; only the sizing's own choices live here.
+# `python -m parabot_model.sizing --out docs/sizing` writes the report.
+sizing:
+  safety_factor: 2.0   # thesis §4.5 (Fs = 2): sigma <= sigma_e/Fs, tau <= sigma_e/(sqrt(3) Fs)
+  # Static load case (thesis §4.5): own weights of the tubes + the payload of design.bodies.body4
+  # at the tool point; `include_wrist_motor` adds the point masses of design.bodies.body3 (the
+  # thesis leaves the wrist motor out). Worst static poses: an n x n grid of the joint2/joint5
+  # limits kept inside the parallelogram range.
+  load_case:
+    include_wrist_motor: true
+    pose_grid: 9
+  # Euler buckling effective-length factors (buckling.py): body 2 clamped at O2 by its locked
+  # motor, top end free to sway with the parallelogram -> 2; body 6 pinned-pinned -> 1.
+  buckling_k_factor: {body2: 2.0, body6: 1.0}
+  # Static tool-point deflection allowed under the load case, worst pose. ASSUMED (the thesis
+  # states no precision requirement): 0.5 mm.
+  deflection_limit_m: 0.0005
+  # Motor check against the PITTMAN GM9236 (thesis §1.4.2, ratio 65.5 and 9 N.m peak from
+  # design.drives). Continuous output torque: ASSUMED = motor continuous torque x ratio x gear
+  # efficiency, with the motor continuous torque of the Ametek Pittman 9233S013 data sheet
+  # (Tc = 4.7 oz-in = 0.033 N.m; stall 0.22 N.m), the shorter sibling of the 9236 in the same
+  # 9230 frame, taken as a conservative stand-in because no 9236 sheet is at hand; gear
+  # efficiency 0.73 ASSUMED for a multi-stage spur gearbox. 0.033 * 65.5 * 0.73 = 1.58 N.m.
+  # (Cross-check: stall 0.22 * 65.5 * 0.73 = 10.5 N.m, the order of the thesis's 9 N.m peak.)
+  motor:
+    name: PITTMAN GM9236 (65.5:1)
+    motor_continuous_torque_nm: 0.033
+    gear_efficiency: 0.73
+    source: >-
+      ASSUMED: continuous torque of the Ametek Pittman 9233S013 data sheet (0.033 N.m, 9230
+      frame) as a conservative stand-in for the 9236; efficiency 0.73 assumed
+  # Demanding trajectories (dynamic loads and motor check): synchronised quintic moves (thesis
+  # 4.45) between the vertices of the joint2/joint5 region (limits x parallelogram range), the
+  # duration set so that the governing joint reaches its velocity or acceleration limit
+  # (limits: in this file); each move once with joint1 and joint4 still and once sweeping their
+  # whole range at the same time.
+  trajectories:
+    samples_per_move: 81
+  # Design optimisation (optimise.py): minimise the moving tube mass over standard tube sizes
+  # and the lengths, under stress (static + dynamic), buckling, deflection and peak motor torque
+  # constraints. Tube catalogue: common EN 755 aluminium extrusion sizes (outer m x wall m).
+  # Lengths on a grid [min, max, step]; the reach d2 + d4 is kept >= min_reach_m (the thesis
+  # design's reach) so the workspace does not shrink.
+  optimisation:
+    tubes:
+      body2:
+        kind: square
+        outer_m: [0.015, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.06, 0.07, 0.08]
+        wall_m: [0.001, 0.0015, 0.002, 0.003, 0.004]
+      body3:
+        kind: round
+        outer_m: [0.016, 0.02, 0.025, 0.03, 0.035, 0.04, 0.045, 0.05, 0.06, 0.07, 0.08]
+        wall_m: [0.001, 0.0015, 0.002, 0.003, 0.004]
+      body5:
+        kind: square
+        outer_m: [0.01, 0.012, 0.015, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05, 0.06]
+        wall_m: [0.001, 0.0015, 0.002, 0.003, 0.004]
+      body6:
+        kind: square
+        outer_m: [0.01, 0.012, 0.015, 0.02, 0.025, 0.03, 0.035, 0.04, 0.05]
+        wall_m: [0.001, 0.0015, 0.002, 0.003, 0.004]
+    lengths_m:
+      d2: [0.3, 0.5, 0.025]
+      d3: [0.1, 0.3, 0.025]
+      d4: [0.3, 0.5, 0.025]
+    min_reach_m: 0.8
+    max_evaluations: 400
