@@ -52,38 +52,79 @@ ROTATION_TOL = 1e-6        # |R^T R - I| and |det R - 1| accepted for a target r
 DEFAULT_WEIGHTS = (1.0, 1.0, 1.0, 1.0)  # seed distance: sum w_i (q_i - seed_i)^2
 
 
-@dataclass(frozen=True)
 class IkBranch:
-    """One geometric branch and what became of it."""
+    """One geometric branch and what became of it (``message`` is built on first access)."""
 
-    shoulder: str            # 'front' (theta1 = atan2(py, px)) or 'back' (theta1 + pi)
-    elbow: str               # 'open' (psi > 0) or 'crossed' (psi < 0: never a solution)
-    status: str              # REASON_OK if it gave at least one solution, else a reason
-    message: str             # human-readable detail naming the joint and the value
-    q: Tuple[float, ...]     # the branch's motor angles before 2 pi windowing (joint1, 2, 5, 4)
-    n_solutions: int
+    __slots__ = ('shoulder', 'elbow', 'status', 'q', 'n_solutions', '_explain')
+
+    def __init__(self, shoulder, elbow, status, q, n_solutions, explain=None):
+        self.shoulder = shoulder      # 'front' (theta1 = atan2(py, px)) or 'back' (+ pi)
+        self.elbow = elbow            # 'open' (psi > 0) or 'crossed' (psi < 0: never valid)
+        self.status = status          # REASON_OK if it gave at least one solution, else reason
+        self.q = q                    # motor angles before 2 pi windowing (joint1, 2, 5, 4);
+        #                               joint4 is NaN when the branch failed before the roll
+        self.n_solutions = n_solutions
+        self._explain = explain
+
+    @property
+    def message(self) -> str:
+        """Human-readable reason naming the joint and the value ('' for a valid branch)."""
+        if self.status == REASON_OK or self._explain is None:
+            return ''
+        return self._explain(self)
+
+    def __repr__(self):
+        return (f'IkBranch(shoulder={self.shoulder!r}, elbow={self.elbow!r}, '
+                f'status={self.status!r}, q={self.q!r}, n_solutions={self.n_solutions})')
 
 
-@dataclass(frozen=True)
 class IkResult:
-    """Result of :meth:`IkSolver.solve`. ``solutions[0]`` is the best (nearest the seed among
-    those with the smallest orientation residual). Errors refer to ``solutions[0]``;
-    ``orientation_error`` is NaN in position-only mode; all errors are NaN on failure."""
+    """Result of :meth:`IkSolver.solve`.
 
-    success: bool
-    reason: str
-    message: str
-    solutions: Tuple[np.ndarray, ...]
-    branches: Tuple[IkBranch, ...]
-    position_error: float          # m
-    orientation_error: float       # rad
-    singularity_measure: float     # |det J_position| / (d2 L (d2 + L)), 0 on a singularity
-    orientation_errors: Tuple[float, ...] = ()   # per solution, rad
+    success, reason (one of REASONS), message (names the field and the value at fault);
+    solutions: motor-angle arrays (joint1, joint2, joint5, joint4), best first = smallest
+    orientation residual, then nearest the seed; orientation_errors: per solution (rad);
+    position_error (m) and orientation_error (rad) of solutions[0] (orientation_error is NaN
+    in position-only mode; both NaN on failure); singularity_measure: |det J_position| /
+    (d2 L (d2 + L)), 0 on a singularity; branches: every geometric branch with its status
+    (built on first access).
+    """
+
+    __slots__ = ('success', 'reason', 'message', 'solutions', 'position_error',
+                 'orientation_error', 'singularity_measure', 'orientation_errors',
+                 '_branch_data', '_explain', '_branches')
+
+    def __init__(self, success, reason, message, solutions, position_error, orientation_error,
+                 singularity_measure, orientation_errors=(), branch_data=(), explain=None):
+        self.success = success
+        self.reason = reason
+        self.message = message
+        self.solutions = solutions
+        self.position_error = position_error
+        self.orientation_error = orientation_error
+        self.singularity_measure = singularity_measure
+        self.orientation_errors = orientation_errors
+        self._branch_data = branch_data
+        self._explain = explain
+        self._branches = None
+
+    @property
+    def branches(self) -> Tuple[IkBranch, ...]:
+        if self._branches is None:
+            self._branches = tuple(IkBranch(*b, self._explain) for b in self._branch_data)
+        return self._branches
 
     @property
     def q(self) -> Optional[np.ndarray]:
         """The best solution, or None."""
         return self.solutions[0] if self.solutions else None
+
+    def __repr__(self):
+        return (f'IkResult(success={self.success!r}, reason={self.reason!r}, '
+                f'message={self.message!r}, solutions={self.solutions!r}, '
+                f'position_error={self.position_error!r}, '
+                f'orientation_error={self.orientation_error!r}, '
+                f'singularity_measure={self.singularity_measure!r})')
 
 
 @dataclass(frozen=True)
@@ -109,9 +150,9 @@ def _windows(a, lo, hi):
     return out
 
 
-def _fail(reason, message, branches=()):
+def _fail(reason, message):
     nan = math.nan
-    return IkResult(False, reason, message, (), tuple(branches), nan, nan, nan)
+    return IkResult(False, reason, message, (), nan, nan, nan)
 
 
 class IkSolver:
@@ -126,6 +167,10 @@ class IkSolver:
         self.lo = tuple(desc.limits[j].lower for j in MOTOR_JOINTS)
         self.hi = tuple(desc.limits[j].upper for j in MOTOR_JOINTS)
         self.psi_min, self.psi_max = desc.parallelogram_range
+        self._narrow = all(self.hi[i] - self.lo[i] < TWO_PI for i in range(3))
+        # windows widened by the tolerance (a limit hit to rounding counts as inside)
+        self._window_consts = (tuple(v - LIMIT_TOL_RAD for v in self.lo)
+                               + tuple(v + LIMIT_TOL_RAD for v in self.hi))
         self.home = tuple(float(v) for v in desc.home)
         self.weights = tuple(float(w) for w in weights)
         R_tool = geometry.T_4_tool[:3, :3]
@@ -134,7 +179,8 @@ class IkSolver:
     # ----------------------------------------------------------------- input checks
     def _check_pose(self, T, position_only):
         """(position, R_target_4 as 9 floats row-major or None, message)."""
-        T = np.asarray(T, dtype=float)
+        if type(T) is not np.ndarray or T.dtype != np.float64:
+            T = np.asarray(T, dtype=float)
         if position_only and T.shape == (3,):
             p = T.tolist()
             if not math.isfinite(p[0] + p[1] + p[2]):
@@ -145,17 +191,16 @@ class IkSolver:
                              f'batch, or a (3,) position with position_only), got {T.shape}')
         m = T.tolist()
         r0, r1, r2, r3 = m
-        flat_sum = sum(r0) + sum(r1) + sum(r2) + sum(r3)
-        if not math.isfinite(flat_sum):
+        if not math.isfinite(sum(r0) + sum(r1) + sum(r2) + sum(r3)):
             return None, None, f'T: not finite, got {m!r}'
         if r3 != [0.0, 0.0, 0.0, 1.0]:
             return None, None, f'T: bottom row must be [0, 0, 0, 1], got {r3!r}'
         p = [r0[3], r1[3], r2[3]]
         if position_only:
             return p, None, ''
-        a00, a01, a02 = r0[0], r0[1], r0[2]
-        a10, a11, a12 = r1[0], r1[1], r1[2]
-        a20, a21, a22 = r2[0], r2[1], r2[2]
+        a00, a01, a02, _ = r0
+        a10, a11, a12, _ = r1
+        a20, a21, a22, _ = r2
         # columns orthonormal and right-handed
         e = max(abs(a00 * a00 + a10 * a10 + a20 * a20 - 1.0),
                 abs(a01 * a01 + a11 * a11 + a21 * a21 - 1.0),
@@ -174,6 +219,14 @@ class IkSolver:
         return p, R, ''
 
     # ----------------------------------------------------------------- scalar solve
+    def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
+        """Dispatch: T (4, 4) (or (3,) with position_only) -> solve; (N, 4, 4) or (N, 3) ->
+        solve_batch."""
+        nd = T.ndim if type(T) is np.ndarray else np.ndim(T)
+        if nd == 3 or (nd == 2 and position_only and np.shape(T)[-1] == 3):
+            return self.solve_batch(T, seed, position_only)
+        return self.solve(T, seed, position_only, orientation_tolerance)
+
     def solve(self, T, seed=None, position_only=False, orientation_tolerance=None):
         """All solutions for a tool pose T (4x4, base_link), best first. See module doc."""
         if not self.available:
@@ -186,7 +239,7 @@ class IkSolver:
             if seed.shape != (4,):
                 raise ValueError(f'seed: expected shape (4,) in motor order, got {seed.shape}')
             seed = seed.tolist()
-            if not all(map(math.isfinite, seed)):
+            if not math.isfinite(seed[0] + seed[1] + seed[2] + seed[3]):
                 return _fail(REASON_INVALID_INPUT, f'seed: not finite, got {seed!r}')
         p, R, msg = self._check_pose(T, position_only)
         if msg:
@@ -200,74 +253,137 @@ class IkSolver:
                          f'position: distance {r:.6g} m from the shoulder is outside the reach '
                          f'[{self.r_min:.6g}, {self.r_max:.6g}] m')
         c_psi = (d2 * d2 + L * L - r * r) / (2.0 * d2 * L)
-        c_psi = 1.0 if c_psi > 1.0 else (-1.0 if c_psi < -1.0 else c_psi)
-        psi0 = math.acos(c_psi)
-        s_psi = math.sin(psi0)
-        measure = rxy * s_psi / (d2 + L)
-
+        if c_psi > 1.0:
+            c_psi = 1.0
+        elif c_psi < -1.0:
+            c_psi = -1.0
+        psi = math.acos(c_psi)
+        s_psi = math.sin(psi)
         if rxy > AXIS_TOL_M:
             base = math.atan2(py, px)
+            measure = rxy * s_psi / (d2 + L)
         else:
-            base = self._axis_theta1(R, seed, pz, psi0)
+            base = self._axis_theta1(R, seed, pz, psi)
             measure = 0.0
-
-        lo, hi = self.lo, self.hi
-        w0, w1, w2, w3 = self.weights
-        s0, s1, s2, s3 = seed
-        psi_min, psi_max = self.psi_min, self.psi_max
+        # The open elbow needs psi in range; the crossed elbow (psi' = -psi in (-pi, 0], and
+        # -psi + 2 pi k never in (0, pi)) is never a solution: recorded, not windowed.
+        if s_psi < ELBOW_SINGULAR_TOL:
+            open_status = REASON_SINGULAR
+        elif psi < self.psi_min - LIMIT_TOL_RAD or psi > self.psi_max + LIMIT_TOL_RAD:
+            open_status = REASON_PARALLELOGRAM
+        else:
+            open_status = REASON_OK
+        offset = math.atan2(L * s_psi, d2 - L * c_psi)
+        nan = math.nan
         found = []          # (orientation residual, distance, q tuple)
-        branches = []
+        data = []           # branch records (shoulder, elbow, status, q, n)
         for shoulder, t1, rho in (('front', base, rxy), ('back', base + math.pi, -rxy)):
             phi = math.atan2(-pz, rho)
-            for elbow, psi in (('open', psi0), ('crossed', -psi0)):
-                t2 = phi - math.atan2(L * math.sin(psi), d2 - L * c_psi)
-                t5 = t2 - psi
-                t1w = _windows(t1, lo[0], hi[0])
-                t2w = _windows(t2, lo[1], hi[1])
-                t5w = _windows(t5, lo[2], hi[2])
-                combos = [(a, b, c) for a in t1w for b in t2w for c in t5w
-                          if psi_min - LIMIT_TOL_RAD <= b - c <= psi_max + LIMIT_TOL_RAD]
-                if R is None:
-                    t4, res = s3, math.nan
+            t2 = phi - offset
+            t5 = t2 - psi
+            if open_status:
+                data.append((shoulder, 'open', open_status, (t1, t2, t5, nan), 0))
+            elif self._narrow:
+                # joints 1, 2, 5 have windows narrower than 2 pi: one candidate each
+                lo0, lo1, lo2, lo3, hi0, hi1, hi2, hi3 = self._window_consts
+                a = t1 + math.ceil((lo0 - t1) / TWO_PI) * TWO_PI
+                b = t2 + math.ceil((lo1 - t2) / TWO_PI) * TWO_PI
+                c = t5 + math.ceil((lo2 - t5) / TWO_PI) * TWO_PI
+                if a > hi0 or b > hi1 or c > hi2 or abs(b - c - psi) > 1.0:
+                    data.append((shoulder, 'open', REASON_JOINT_LIMITS, (t1, t2, t5, nan), 0))
                 else:
-                    t4, res = self._roll(R, t1, t5, s3)
-                q_raw = (t1, t2, t5, t4)
-                if not combos:
-                    status, message = self._why(q_raw, psi, s_psi, t1w, t2w, t5w)
-                    branches.append(IkBranch(shoulder, elbow, status, message, q_raw, 0))
-                    continue
-                t4w = _windows(t4, lo[3], hi[3])
-                if not t4w:
-                    branches.append(IkBranch(
-                        shoulder, elbow, REASON_JOINT_LIMITS,
-                        f'joint4 = {t4!r} outside [{lo[3]!r}, {hi[3]!r}] for every 2 pi k',
-                        q_raw, 0))
-                    continue
-                n = 0
-                for a, b, c in combos:
-                    base_dist = w0 * (a - s0) ** 2 + w1 * (b - s1) ** 2 + w2 * (c - s2) ** 2
-                    for d in t4w:
-                        found.append((res, base_dist + w3 * (d - s3) ** 2, (a, b, c, d)))
+                    s0, s1, s2, s3 = seed
+                    if R is None:
+                        t4, res = s3, nan
+                    else:
+                        t4, res = self._roll(R, t1, t5, s3)
+                    w0, w1, w2, w3 = self.weights
+                    dist = w0 * (a - s0) ** 2 + w1 * (b - s1) ** 2 + w2 * (c - s2) ** 2
+                    v = t4 + math.ceil((lo3 - t4) / TWO_PI) * TWO_PI
+                    n = 0
+                    while v <= hi3:
+                        found.append((res, dist + w3 * (v - s3) ** 2, (a, b, c, v)))
                         n += 1
-                branches.append(IkBranch(shoulder, elbow, REASON_OK, '', q_raw, n))
+                        v += TWO_PI
+                    data.append((shoulder, 'open', REASON_OK if n else REASON_JOINT_LIMITS,
+                                 (t1, t2, t5, t4), n))
+            else:
+                n, t4 = self._expand(t1, t2, t5, psi, R, seed, found)
+                data.append((shoulder, 'open', REASON_OK if n else REASON_JOINT_LIMITS,
+                             (t1, t2, t5, t4), n))
+            t2x = phi + offset
+            data.append((shoulder, 'crossed', REASON_PARALLELOGRAM, (t1, t2x, t2x + psi, nan),
+                         0))
         if not found:
-            return self._no_solution(branches, psi0, s_psi)
-        if R is not None:
-            best_res = min(f[0] for f in found)
-            found.sort(key=lambda f: (f[0] > best_res + 1e-9, f[1]))
-        else:
-            found.sort(key=lambda f: f[1])
-        qb = found[0][2]
-        pos_err = self._position_error(qb, px, py, pz)
-        res0 = found[0][0]
+            res = IkResult(False, '', '', (), nan, nan, nan, (), data, self._explain)
+            b = res.branches[0]
+            res.reason, res.message = b.status, b.message
+            return res
+        if len(found) > 1:
+            if R is not None:
+                best_res = min([f[0] for f in found]) + 1e-9
+                found.sort(key=lambda f: (f[0] > best_res, f[1]))
+            else:
+                found.sort(key=lambda f: f[1])
+        res0, _, qb = found[0]
+        t1, t2, t5 = qb[0], qb[1], qb[2]
+        rho = d2 * math.cos(t2) - L * math.cos(t5)
+        dz = -d2 * math.sin(t2) + L * math.sin(t5) - pz
+        dx = rho * math.cos(t1) - px
+        dy = rho * math.sin(t1) - py
+        pos_err = math.sqrt(dx * dx + dy * dy + dz * dz)
+        sols = tuple([np.array(f[2]) for f in found])
+        errs = tuple([f[0] for f in found])
         if orientation_tolerance is not None and R is not None and res0 > orientation_tolerance:
             return IkResult(False, REASON_ORIENTATION,
                             f'orientation: closest reachable orientation is {res0:.6g} rad '
                             f'away (tolerance {orientation_tolerance!r} rad)',
-                            tuple(np.array(f[2]) for f in found), tuple(branches),
-                            pos_err, res0, measure, tuple(f[0] for f in found))
-        return IkResult(True, REASON_OK, '', tuple(np.array(f[2]) for f in found),
-                        tuple(branches), pos_err, res0, measure, tuple(f[0] for f in found))
+                            sols, pos_err, res0, measure, errs, data, self._explain)
+        return IkResult(True, REASON_OK, '', sols, pos_err, res0, measure, errs, data,
+                        self._explain)
+
+    def _expand(self, t1, t2, t5, psi, R, seed, found):
+        """Append every windowed solution of one open branch to `found`; return (number of
+        solutions, roll t4) (t4 NaN when joints 1, 2, 5 already fail)."""
+        lo0, lo1, lo2, lo3 = self.lo
+        hi0, hi1, hi2, hi3 = self.hi
+        tol = LIMIT_TOL_RAD
+        if self._narrow:
+            # joints 1, 2, 5 have windows narrower than 2 pi: one candidate each
+            a = t1 + math.ceil((lo0 - tol - t1) / TWO_PI) * TWO_PI
+            b = t2 + math.ceil((lo1 - tol - t2) / TWO_PI) * TWO_PI
+            c = t5 + math.ceil((lo2 - tol - t5) / TWO_PI) * TWO_PI
+            if a > hi0 + tol or b > hi1 + tol or c > hi2 + tol or abs(b - c - psi) > 1.0:
+                return 0, math.nan
+            combos = ((a, b, c),)
+        else:
+            combos = [(a, b, c) for a in _windows(t1, lo0, hi0)
+                      for b in _windows(t2, lo1, hi1) for c in _windows(t5, lo2, hi2)
+                      if abs(b - c - psi) < 1.0]
+            if not combos:
+                return 0, math.nan
+        s0, s1, s2, s3 = seed
+        if R is None:
+            t4, res = s3, math.nan
+        else:
+            t4, res = self._roll(R, t1, t5, s3)
+        d = t4 + math.ceil((lo3 - tol - t4) / TWO_PI) * TWO_PI
+        if d > hi3 + tol:
+            return 0, t4
+        w0, w1, w2, w3 = self.weights
+        n = 0
+        for a, b, c in combos:
+            a = lo0 if a < lo0 else (hi0 if a > hi0 else a)
+            b = lo1 if b < lo1 else (hi1 if b > hi1 else b)
+            c = lo2 if c < lo2 else (hi2 if c > hi2 else c)
+            dist = w0 * (a - s0) ** 2 + w1 * (b - s1) ** 2 + w2 * (c - s2) ** 2
+            v = d
+            while v <= hi3 + tol:
+                vc = lo3 if v < lo3 else (hi3 if v > hi3 else v)
+                found.append((res, dist + w3 * (vc - s3) ** 2, (a, b, c, vc)))
+                n += 1
+                v += TWO_PI
+        return n, t4
 
     def _axis_theta1(self, R, seed, pz, psi):
         """theta1 on the shoulder singularity (wrist on z0): any theta1 reaches the position.
@@ -316,41 +432,28 @@ class IkSolver:
         res = math.atan2(0.5 * math.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
         return t4, res
 
-    def _why(self, q_raw, psi, s_psi, t1w, t2w, t5w):
+    def _explain(self, branch):
+        """The message of a failed branch (built on demand)."""
+        q = branch.q
+        psi = q[1] - q[2]
         lo, hi = self.lo, self.hi
-        if s_psi < ELBOW_SINGULAR_TOL:
-            return REASON_SINGULAR, (f'parallelogram angle joint2 - joint5 = {psi!r}: the loop '
-                                     f'is flat (elbow singularity)')
-        if psi < 0.0:
-            return REASON_PARALLELOGRAM, (f'parallelogram angle joint2 - joint5 = {psi!r} < 0: '
-                                          f'crossed loop')
-        if not self.psi_min <= psi <= self.psi_max:
-            return REASON_PARALLELOGRAM, (
-                f'parallelogram angle joint2 - joint5 = {psi!r} outside '
-                f'[{self.psi_min!r}, {self.psi_max!r}]')
-        for i, wins in ((0, t1w), (1, t2w), (2, t5w)):
-            if not wins:
-                return REASON_JOINT_LIMITS, (f'{MOTOR_JOINTS[i]} = {q_raw[i]!r} outside '
-                                             f'[{lo[i]!r}, {hi[i]!r}] for every 2 pi k')
-        return REASON_JOINT_LIMITS, (f'joint2 = {q_raw[1]!r} and joint5 = {q_raw[2]!r}: no '
-                                     f'2 pi shift of both fits their limits with the '
-                                     f'parallelogram angle {psi!r}')
-
-    def _no_solution(self, branches, psi0, s_psi):
-        statuses = [b.status for b in branches if b.elbow == 'open']
-        for reason in (REASON_JOINT_LIMITS, REASON_PARALLELOGRAM, REASON_SINGULAR):
-            if reason in statuses:
-                msg = next(b.message for b in branches
-                           if b.elbow == 'open' and b.status == reason)
-                return _fail(reason, msg, branches)
-        return _fail(branches[0].status, branches[0].message, branches)
-
-    def _position_error(self, q, px, py, pz):
-        t1, t2, t5 = q[0], q[1], q[2]
-        rho = self.d2 * math.cos(t2) - self.L * math.cos(t5)
-        z = -self.d2 * math.sin(t2) + self.L * math.sin(t5)
-        return math.sqrt((rho * math.cos(t1) - px) ** 2 + (rho * math.sin(t1) - py) ** 2
-                         + (z - pz) ** 2)
+        if branch.status == REASON_SINGULAR:
+            return (f'parallelogram angle joint2 - joint5 = {psi!r}: the loop is flat '
+                    f'(elbow singularity)')
+        if branch.elbow == 'crossed':
+            return (f'parallelogram angle joint2 - joint5 = {psi!r} < 0: crossed loop '
+                    f'(mirrored elbow)')
+        if branch.status == REASON_PARALLELOGRAM:
+            return (f'parallelogram angle joint2 - joint5 = {psi!r} outside '
+                    f'[{self.psi_min!r}, {self.psi_max!r}]')
+        for i in range(3):
+            if not _windows(q[i], lo[i], hi[i]):
+                return (f'{MOTOR_JOINTS[i]} = {q[i]!r} outside [{lo[i]!r}, {hi[i]!r}] '
+                        f'for every 2 pi k')
+        if not math.isnan(q[3]) and not _windows(q[3], lo[3], hi[3]):
+            return f'joint4 = {q[3]!r} outside [{lo[3]!r}, {hi[3]!r}] for every 2 pi k'
+        return (f'joint2 = {q[1]!r} and joint5 = {q[2]!r}: no 2 pi shift of both fits their '
+                f'limits with the parallelogram angle {psi!r}')
 
     # ----------------------------------------------------------------- batch solve
     def solve_batch(self, T, seed=None, position_only=False):
@@ -375,83 +478,132 @@ class IkSolver:
         seed = np.broadcast_to(seed, (N, 4))
         d2, L = self.d2, self.L
         with np.errstate(invalid='ignore', over='ignore'):
-            valid = np.isfinite(P).all(axis=1) & np.isfinite(seed).all(axis=1)
+            px = np.ascontiguousarray(P[:, 0])
+            py = np.ascontiguousarray(P[:, 1])
+            pz = np.ascontiguousarray(P[:, 2])
+            # NaN / inf: explicit on the position and the seed; in the rotation part the
+            # orthonormality test below fails for them (NaN compares False, inf gives inf)
+            valid = np.isfinite(px + py + pz) & np.isfinite(seed.sum(axis=1))
             if T.ndim == 3:
-                valid &= np.isfinite(T).all(axis=(1, 2))
-                valid &= (np.abs(T[:, 3, :] - (0.0, 0.0, 0.0, 1.0)).max(axis=1) == 0.0)
+                valid &= ((T[:, 3, 0] == 0.0) & (T[:, 3, 1] == 0.0) & (T[:, 3, 2] == 0.0)
+                          & (T[:, 3, 3] == 1.0))
             if R is not None:
-                RtR = np.einsum('nki,nkj->nij', R, R)
-                e = np.abs(RtR - np.eye(3)).max(axis=(1, 2))
-                det = np.linalg.det(R)
-                valid &= (e <= ROTATION_TOL) & (np.abs(det - 1.0) <= ROTATION_TOL)
                 if self.R_tool is not None:
                     R = R @ self.R_tool.T
-            px, py, pz = P[:, 0], P[:, 1], P[:, 2]
+                # the 9 component views (row-major), then orthonormality and det
+                R = [R[:, i, j] for i in range(3) for j in range(3)]
+                a00, a01, a02, a10, a11, a12, a20, a21, a22 = R
+                e = np.abs(a00 * a00 + a10 * a10 + a20 * a20 - 1.0)
+                for x in (np.abs(a01 * a01 + a11 * a11 + a21 * a21 - 1.0),
+                          np.abs(a02 * a02 + a12 * a12 + a22 * a22 - 1.0),
+                          np.abs(a00 * a01 + a10 * a11 + a20 * a21),
+                          np.abs(a00 * a02 + a10 * a12 + a20 * a22),
+                          np.abs(a01 * a02 + a11 * a12 + a21 * a22)):
+                    np.maximum(e, x, out=e)
+                det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
+                       + a02 * (a10 * a21 - a11 * a20))
+                valid &= (e <= ROTATION_TOL) & (np.abs(det - 1.0) <= ROTATION_TOL)
             rxy = np.hypot(px, py)
             r = np.hypot(rxy, pz)
             reach = (r <= self.r_max + REACH_TOL_M) & (r >= self.r_min - REACH_TOL_M)
             c_psi = np.clip((d2 * d2 + L * L - r * r) / (2.0 * d2 * L), -1.0, 1.0)
             psi = np.arccos(c_psi)
-            s_psi = np.sin(psi)
+            s_psi = np.sqrt(1.0 - c_psi * c_psi)       # psi in [0, pi]
             psi_ok = (psi >= self.psi_min - LIMIT_TOL_RAD) & (psi <= self.psi_max + LIMIT_TOL_RAD)
             measure = rxy * s_psi / (d2 + L)
             base = np.arctan2(py, px)
+            c1 = px / rxy
+            s1 = py / rxy
             on_axis = rxy <= AXIS_TOL_M
             if on_axis.any():
                 for i in np.flatnonzero(on_axis & valid & reach):
-                    Ri = None if R is None else tuple(R[i].ravel().tolist())
+                    Ri = None if R is None else tuple(float(c[i]) for c in R)
                     base[i] = self._axis_theta1(Ri, seed[i].tolist(), pz[i], psi[i])
+                c1 = np.where(on_axis, np.cos(base), c1)
+                s1 = np.where(on_axis, np.sin(base), s1)
                 measure = np.where(on_axis, 0.0, measure)
-            elbow = np.arctan2(L * s_psi, d2 - L * c_psi)
-            best_q = np.full((N, 4), np.nan)
+            # arm plane: u = rho - i z = e^{i t2} w with w = d2 - L e^{-i psi}, |w| = r
+            wr = d2 - L * c_psi
+            wi = L * s_psi
+            r2 = r * r
+            lo0, lo1, lo2, lo3, hi0, hi1, hi2, hi3 = self._window_consts
+            if not self._narrow:
+                raise NotImplementedError('batch IK needs joint1, joint2, joint5 windows '
+                                          'narrower than 2 pi')
+            sd0, sd1, sd2, sd3 = (np.ascontiguousarray(seed[:, i]) for i in range(4))
+            wt0, wt1, wt2, wt3 = self.weights
+            bq = [np.full(N, np.nan) for _ in range(4)]
+            bcs = [np.full(N, np.nan) for _ in range(6)]   # c1 s1 c2 s2 c5 s5 of the best
             best_dist = np.full(N, np.inf)
             best_rkey = np.full(N, np.inf)
             best_res = np.full(N, np.nan)
+            n4 = self._n_windows(3)
             for sign in (1.0, -1.0):
+                rho = sign * rxy
                 t1 = base if sign > 0 else base + math.pi
-                t2 = np.arctan2(-pz, sign * rxy) - elbow
+                # e^{i t2} = u conj(w) / r^2, u = rho - i pz
+                c2 = (rho * wr - pz * wi) / r2
+                s2 = (-pz * wr - rho * wi) / r2
+                t2 = np.arctan2(s2, c2)
                 t5 = t2 - psi
-                w1, ok1 = self._window_first(t1, 0)
-                w2, ok2 = self._window_first(t2, 1)
-                w5, ok5 = self._window_first(t5, 2)
-                pw = w2 - w5
-                ok = (ok1 & ok2 & ok5 & (pw >= self.psi_min - LIMIT_TOL_RAD)
-                      & (pw <= self.psi_max + LIMIT_TOL_RAD))
+                w1 = t1 + np.ceil((lo0 - t1) / TWO_PI) * TWO_PI
+                w2 = t2 + np.ceil((lo1 - t2) / TWO_PI) * TWO_PI
+                w5 = t5 + np.ceil((lo2 - t5) / TWO_PI) * TWO_PI
+                ok = (psi_ok & (w1 <= hi0) & (w2 <= hi1) & (w5 <= hi2)
+                      & (np.abs(w2 - w5 - psi) < 1.0))
+                idx = np.flatnonzero(ok)
+                if idx.size == 0:
+                    continue
+                # the rest only on the rows where this shoulder fits joints 1, 2, 5
+                w1, w2, w5 = w1[idx], w2[idx], w5[idx]
+                c2, s2 = c2[idx], s2[idx]
+                cp, sp = c_psi[idx], s_psi[idx]
+                c5 = c2 * cp + s2 * sp                 # t5 = t2 - psi
+                s5 = s2 * cp - c2 * sp
+                cc1, ss1 = sign * c1[idx], sign * s1[idx]
+                s3 = sd3[idx]
                 if R is None:
-                    t4 = seed[:, 3].copy()
-                    res = np.full(N, np.nan)
-                    rkey = np.zeros(N)
+                    t4 = s3
+                    res = np.full(idx.size, np.nan)
+                    rkey = np.zeros(idx.size)
                 else:
-                    t4, res = self._roll_batch(R, t1, t5, seed[:, 3])
+                    t4, res = self._roll_batch([c[idx] for c in R], cc1, ss1, c5, s5, s3)
                     rkey = res
-                dist = (self.weights[0] * (w1 - seed[:, 0]) ** 2
-                        + self.weights[1] * (w2 - seed[:, 1]) ** 2
-                        + self.weights[2] * (w5 - seed[:, 2]) ** 2)
-                k0 = np.ceil((self.lo[3] - LIMIT_TOL_RAD - t4) / TWO_PI)
-                for j in range(self._n_windows(3)):
-                    w4 = t4 + (k0 + j) * TWO_PI
-                    ok4 = ok & (w4 <= self.hi[3] + LIMIT_TOL_RAD)
-                    w4 = np.clip(w4, self.lo[3], self.hi[3])
-                    d = dist + self.weights[3] * (w4 - seed[:, 3]) ** 2
+                dist = (wt0 * (w1 - sd0[idx]) ** 2 + wt1 * (w2 - sd1[idx]) ** 2
+                        + wt2 * (w5 - sd2[idx]) ** 2)
+                w4 = t4 + np.ceil((lo3 - t4) / TWO_PI) * TWO_PI
+                for _ in range(n4):
+                    d = dist + wt3 * (w4 - s3) ** 2
+                    br = best_rkey[idx]
                     # lexicographic: smallest orientation residual (to 1e-9 rad), then distance
-                    better = ok4 & ((rkey < best_rkey - 1e-9)
-                                    | ((rkey <= best_rkey + 1e-9) & (d < best_dist)))
-                    best_dist = np.where(better, d, best_dist)
-                    best_rkey = np.where(better, np.minimum(rkey, best_rkey), best_rkey)
-                    best_q[better] = np.stack([w1, w2, w5, w4], axis=1)[better]
-                    best_res = np.where(better, res, best_res)
+                    better = (w4 <= hi3) & ((rkey < br - 1e-9)
+                                            | ((rkey <= br + 1e-9) & (d < best_dist[idx])))
+                    j = idx[better]
+                    best_dist[j] = d[better]
+                    best_rkey[j] = np.minimum(rkey, br)[better]
+                    best_res[j] = res[better]
+                    for k, col in enumerate((w1, w2, w5, w4)):
+                        bq[k][j] = col[better]
+                    for k, col in enumerate((cc1, ss1, c2, s2, c5, s5)):
+                        bcs[k][j] = col[better]
+                    w4 = w4 + TWO_PI
             success = valid & reach & np.isfinite(best_dist)
-            reason = np.full(N, REASON_OK, dtype=object)
-            reason[~success] = REASON_JOINT_LIMITS
-            reason[~success & ~psi_ok] = REASON_PARALLELOGRAM
-            reason[~success & (s_psi < ELBOW_SINGULAR_TOL)] = REASON_SINGULAR
-            reason[~reach] = REASON_OUT_OF_REACH
-            reason[~valid] = REASON_INVALID_INPUT
+            # reason codes (indices into REASONS), by increasing precedence
+            code = np.where(success, 0, REASONS.index(REASON_JOINT_LIMITS))
+            code[~success & ~psi_ok] = REASONS.index(REASON_PARALLELOGRAM)
+            code[~success & (s_psi < ELBOW_SINGULAR_TOL)] = REASONS.index(REASON_SINGULAR)
+            code[~reach] = REASONS.index(REASON_OUT_OF_REACH)
+            code[~valid] = REASONS.index(REASON_INVALID_INPUT)
+            reason = np.array(REASONS, dtype=object)[code]
+            best_q = np.stack(bq, axis=1)
             best_q[~success] = np.nan
-            c1, s1 = np.cos(best_q[:, 0]), np.sin(best_q[:, 0])
-            rho = d2 * np.cos(best_q[:, 1]) - L * np.cos(best_q[:, 2])
-            z = -d2 * np.sin(best_q[:, 1]) + L * np.sin(best_q[:, 2])
-            pos_err = np.sqrt((rho * c1 - px) ** 2 + (rho * s1 - py) ** 2 + (z - pz) ** 2)
+            # position residual of the solution equations (from the cosines and sines the
+            # angles were computed from; the scalar solve recomputes them from the angles)
+            cc1, ss1, c2, s2, c5, s5 = bcs
+            rho = d2 * c2 - L * c5
+            pos_err = np.sqrt((rho * cc1 - px) ** 2 + (rho * ss1 - py) ** 2
+                              + (-d2 * s2 + L * s5 - pz) ** 2)
+            pos_err[~success] = np.nan
             best_res[~success] = np.nan
             measure = np.where(success, measure, np.nan)
         return BatchIkResult(success, reason, best_q, pos_err, best_res, measure)
@@ -459,36 +611,36 @@ class IkSolver:
     def _n_windows(self, i):
         return int(math.floor((self.hi[i] - self.lo[i]) / TWO_PI)) + 1
 
-    def _window_first(self, a, i):
-        """First a + 2 pi k >= lower limit and whether it is <= upper (joints 1, 2, 5 have
-        windows narrower than 2 pi, so that is the only candidate)."""
-        if self._n_windows(i) != 1:
-            raise NotImplementedError(f'{MOTOR_JOINTS[i]}: limit window wider than 2 pi is '
-                                      f'not supported by the batch solver')
-        lo, hi = self.lo[i], self.hi[i]
-        w = a + np.ceil((lo - LIMIT_TOL_RAD - a) / TWO_PI) * TWO_PI
-        return np.clip(w, lo, hi), w <= hi + LIMIT_TOL_RAD
-
     @staticmethod
-    def _roll_batch(R, t1, t5, seed_t4):
-        c1, s1 = np.cos(t1), np.sin(t1)
-        c5, s5 = np.cos(t5), np.sin(t5)
-        # U = Rz(t1) B(t5); N = U^T R
-        U = np.empty(R.shape)
-        U[:, 0, 0], U[:, 0, 1], U[:, 0, 2] = -c1 * s5, s1, -c1 * c5
-        U[:, 1, 0], U[:, 1, 1], U[:, 1, 2] = -s1 * s5, -c1, -s1 * c5
-        U[:, 2, 0], U[:, 2, 1], U[:, 2, 2] = -c5, 0.0, s5
-        Nm = np.einsum('nki,nkj->nij', U, R)
-        ys = Nm[:, 1, 0] - Nm[:, 0, 1]
-        xs = Nm[:, 0, 0] + Nm[:, 1, 1]
-        t4 = np.where(np.abs(ys) + np.abs(xs) > 1e-12, np.arctan2(ys, xs), seed_t4)
-        c4, s4 = np.cos(t4), np.sin(t4)
-        e01 = c4 * Nm[:, 0, 1] + s4 * Nm[:, 1, 1]
-        e10 = -s4 * Nm[:, 0, 0] + c4 * Nm[:, 1, 0]
-        e02 = c4 * Nm[:, 0, 2] + s4 * Nm[:, 1, 2]
-        e12 = -s4 * Nm[:, 0, 2] + c4 * Nm[:, 1, 2]
-        tr = c4 * xs + s4 * ys + Nm[:, 2, 2]
-        sx, sy, sz = Nm[:, 2, 1] - e12, e02 - Nm[:, 2, 0], e10 - e01
+    def _roll_batch(R, c1, s1, c5, s5, seed_t4):
+        """Vectorized _roll from the cosines/sines of t1 and t5; R: the 9 component arrays
+        of R_target_4 (row-major)."""
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+        u0x, u0y = -c1 * s5, -s1 * s5
+        u2x, u2y = -c1 * c5, -s1 * c5
+        n00 = u0x * r00 + u0y * r10 - c5 * r20
+        n01 = u0x * r01 + u0y * r11 - c5 * r21
+        n02 = u0x * r02 + u0y * r12 - c5 * r22
+        n10 = s1 * r00 - c1 * r10
+        n11 = s1 * r01 - c1 * r11
+        n12 = s1 * r02 - c1 * r12
+        n20 = u2x * r00 + u2y * r10 + s5 * r20
+        n21 = u2x * r01 + u2y * r11 + s5 * r21
+        n22 = u2x * r02 + u2y * r12 + s5 * r22
+        ys = n10 - n01
+        xs = n00 + n11
+        h = np.hypot(xs, ys)
+        fit = h > 1e-12
+        t4 = np.where(fit, np.arctan2(ys, xs), seed_t4)
+        hs = np.where(fit, h, 1.0)
+        c4 = np.where(fit, xs / hs, np.cos(seed_t4))
+        s4 = np.where(fit, ys / hs, np.sin(seed_t4))
+        e01 = c4 * n01 + s4 * n11
+        e10 = -s4 * n00 + c4 * n10
+        e02 = c4 * n02 + s4 * n12
+        e12 = -s4 * n02 + c4 * n12
+        tr = c4 * xs + s4 * ys + n22
+        sx, sy, sz = n21 - e12, e02 - n20, e10 - e01
         res = np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
         return t4, res
 

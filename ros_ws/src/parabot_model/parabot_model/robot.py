@@ -52,10 +52,7 @@ class Robot:
         .singularity_measure). T (N, 4, 4) -> ik.BatchIkResult (best solution per pose).
         Without position_only the orientation is the closest reachable one and its residual
         is reported; orientation_tolerance (rad) turns a larger residual into a failure."""
-        import numpy as np
-        if np.ndim(T) == 3 or (position_only and np.ndim(T) == 2 and np.shape(T)[-1] == 3):
-            return self.ik_solver.solve_batch(T, seed, position_only)
-        return self.ik_solver.solve(T, seed, position_only, orientation_tolerance)
+        return self.ik_solver.ik(T, seed, position_only, orientation_tolerance)
 
     def jacobian(self, q, frame='base'):
         """6x4 Jacobian [v; w] of the tool point in motor coordinates, projected on 'base'
