@@ -1,0 +1,118 @@
+"""URDF of the cut tree: committed file is fresh, an independent parser (yourdfpy) reproduces
+the model's forward kinematics and the closed parallelogram."""
+
+import io
+import math
+from pathlib import Path
+
+from hypothesis import assume, given, settings, strategies as st
+import numpy as np
+from parabot_model import load_robot
+from parabot_model.description import load_description
+from parabot_model.urdf import main, urdf_string
+import pytest
+import yourdfpy
+
+REPO = Path(__file__).resolve().parents[4]
+CONFIG_PATH = REPO / 'config' / 'parabot.yaml'
+URDF_PATH = REPO / 'ros_ws' / 'src' / 'parabot_model' / 'urdf' / 'parabot.urdf'
+ROBOT = load_robot(CONFIG_PATH)
+GEO = ROBOT.geometry
+LIM = ROBOT.description.limits
+LO = np.array([LIM[j].lower for j in ROBOT.motor_joints])
+HI = np.array([LIM[j].upper for j in ROBOT.motor_joints])
+PSI_MIN, PSI_MAX = ROBOT.description.parallelogram_range
+D2, D3 = 0.4, 0.2
+
+URDF = yourdfpy.URDF.load(str(URDF_PATH), load_meshes=False)
+
+
+def test_committed_urdf_is_fresh():
+    fresh = urdf_string(load_description(CONFIG_PATH))
+    assert URDF_PATH.read_text() == fresh, (
+        'regenerate: python -m parabot_model.urdf config/parabot.yaml '
+        '-o ros_ws/src/parabot_model/urdf/parabot.urdf')
+
+
+def test_command_writes_the_same_file(tmp_path):
+    out = tmp_path / 'sub' / 'parabot.urdf'
+    assert main([str(CONFIG_PATH), '-o', str(out)]) == 0
+    assert out.read_text() == URDF_PATH.read_text()
+
+
+def test_structure():
+    assert set(URDF.link_map) == {'base_link', 'link1', 'link2', 'link3', 'link4', 'link5',
+                                  'link6', 'tool0'}
+    assert URDF.base_link == 'base_link'
+    assert sorted(URDF.actuated_joint_names) == [f'joint{i}' for i in range(1, 7)]
+    assert all(URDF.joint_map[f'joint{i}'].type == 'revolute' for i in range(1, 7))
+    assert 'joint7' not in URDF.joint_map              # the cut joint
+    parents = {j.child: j.parent for j in URDF.joint_map.values()}
+    assert parents == {'link1': 'base_link', 'link2': 'link1', 'link3': 'link2',
+                       'link4': 'link3', 'link5': 'link1', 'link6': 'link5', 'tool0': 'link4'}
+
+
+def test_limits():
+    for joint in ROBOT.motor_joints:
+        lim = URDF.joint_map[joint].limit
+        assert (lim.lower, lim.upper) == (LIM[joint].lower, LIM[joint].upper)
+        assert lim.velocity == LIM[joint].velocity
+    # passive: theta6 = psi in [20, 160] deg, theta3 = 90 deg - psi in [-70, 70] deg
+    l6, l3 = URDF.joint_map['joint6'].limit, URDF.joint_map['joint3'].limit
+    assert (l6.lower, l6.upper) == pytest.approx((PSI_MIN, PSI_MAX), abs=1e-15)
+    assert (l3.lower, l3.upper) == pytest.approx((math.radians(-70), math.radians(70)),
+                                                 abs=1e-12)
+
+
+@st.composite
+def motor_configs(draw):
+    t2 = draw(st.floats(LO[1], HI[1]))
+    t5 = t2 - draw(st.floats(PSI_MIN, PSI_MAX))
+    assume(LO[2] <= t5 <= HI[2])
+    return np.array([draw(st.floats(LO[0], HI[0])), t2, t5, draw(st.floats(LO[3], HI[3]))])
+
+
+@settings(max_examples=50, deadline=None)
+@given(motor_configs())
+def test_urdf_fk_matches_model(q):
+    theta = ROBOT.joint_angles(q)
+    # the JointState a robot_state_publisher would get: joint1..joint6 = theta1..theta6
+    URDF.update_cfg({f'joint{i + 1}': float(theta[i]) for i in range(6)})
+    frames = GEO.frames(q)
+    np.testing.assert_allclose(URDF.get_transform('tool0', 'base_link'), ROBOT.fk(q),
+                               atol=1e-12)
+    for j in range(1, 7):
+        np.testing.assert_allclose(URDF.get_transform(f'link{j}', 'base_link'), frames[j],
+                                   atol=1e-12)
+    # the cut loop closes in the URDF too: the coupler end (link6, x6 = d2) meets the rear
+    # end of the forearm (link3, y3 = -d3)
+    A = URDF.get_transform('link6', 'base_link') @ np.array([D2, 0.0, 0.0, 1.0])
+    B = URDF.get_transform('link3', 'base_link') @ np.array([0.0, -D3, 0.0, 1.0])
+    np.testing.assert_allclose(A, B, atol=1e-12)
+
+
+def test_home_tool_by_hand():
+    theta = ROBOT.joint_angles(ROBOT.home)
+    URDF.update_cfg({f'joint{i + 1}': float(theta[i]) for i in range(6)})
+    T = URDF.get_transform('tool0', 'base_link')
+    np.testing.assert_allclose(T[:3, 3], [0.4, 0.0, 0.4], atol=1e-15)
+    np.testing.assert_allclose(T[:3, 2], [1.0, 0.0, 0.0], atol=1e-15)
+
+
+def test_inertials_hook():
+    desc = load_description(CONFIG_PATH)
+    text = urdf_string(desc, inertials={
+        'link2': {'mass': 1.5, 'com': (0.2, 0.0, 0.0),
+                  'inertia': (1e-4, 0.0, 0.0, 2e-2, 0.0, 2e-2)}})
+    u = yourdfpy.URDF.load(io.StringIO(text), load_meshes=False)
+    inertial = u.link_map['link2'].inertial
+    assert inertial.mass == 1.5
+    np.testing.assert_allclose(inertial.origin[:3, 3], [0.2, 0.0, 0.0])
+    np.testing.assert_allclose(np.diag(inertial.inertia), [1e-4, 2e-2, 2e-2])
+    assert u.link_map['link3'].inertial is None
+    with pytest.raises(ValueError, match='link9'):
+        urdf_string(desc, inertials={'link9': {'mass': 1.0, 'com': (0, 0, 0),
+                                               'inertia': (1, 0, 0, 1, 0, 1)}})
+    with pytest.raises(ValueError, match='mass'):
+        urdf_string(desc, inertials={'link2': {'mass': -1.0, 'com': (0, 0, 0),
+                                               'inertia': (1, 0, 0, 1, 0, 1)}})

@@ -1,0 +1,96 @@
+<?xml version="1.0"?>
+<!-- Generated from parabot.yaml by `python -m parabot_model.urdf`; do not edit by hand.
+     The parallelogram loop is cut at joint7 (closure theta3 = pi/2 - theta2 + theta5,
+     theta6 = theta2 - theta5): publish all of joint1..joint6. -->
+<robot name="parabot">
+  <link name="base_link">
+    <visual>
+      <origin xyz="0.0 0.0 -0.16" rpy="0.0 0.0 -1.5707963267948966"/>
+      <geometry><cylinder radius="0.02" length="0.27999999999999997"/></geometry>
+    </visual>
+  </link>
+  <link name="link1">
+    <visual>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 -1.5707963267948966"/>
+      <geometry><cylinder radius="0.02" length="0.04"/></geometry>
+    </visual>
+  </link>
+  <link name="link2">
+    <visual>
+      <origin xyz="0.2 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
+      <geometry><cylinder radius="0.02" length="0.4"/></geometry>
+    </visual>
+  </link>
+  <link name="link3">
+    <visual>
+      <origin xyz="0.0 0.1 0.0" rpy="-1.5707963267948966 -1.5707963267948966 0.0"/>
+      <geometry><cylinder radius="0.02" length="0.6000000000000001"/></geometry>
+    </visual>
+  </link>
+  <link name="link4">
+    <visual>
+      <origin xyz="0.0 0.0 0.015" rpy="0.0 0.0 -1.5707963267948966"/>
+      <geometry><cylinder radius="0.02" length="0.03"/></geometry>
+    </visual>
+  </link>
+  <link name="link5">
+    <visual>
+      <origin xyz="0.1 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
+      <geometry><cylinder radius="0.02" length="0.2"/></geometry>
+    </visual>
+  </link>
+  <link name="link6">
+    <visual>
+      <origin xyz="0.2 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
+      <geometry><cylinder radius="0.02" length="0.4"/></geometry>
+    </visual>
+  </link>
+  <link name="tool0"/>
+  <joint name="joint1" type="revolute">  <!-- motor -->
+    <parent link="base_link"/>
+    <child link="link1"/>
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-2.9670597283903604" upper="2.9670597283903604" effort="0.0" velocity="3.0"/>
+  </joint>
+  <joint name="joint2" type="revolute">  <!-- motor -->
+    <parent link="link1"/>
+    <child link="link2"/>
+    <origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-2.792526803190927" upper="-0.3490658503988659" effort="0.0" velocity="2.0"/>
+  </joint>
+  <joint name="joint3" type="revolute">  <!-- passive, from the loop closure -->
+    <parent link="link2"/>
+    <child link="link3"/>
+    <origin xyz="0.4 0.0 0.0" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-1.2217304763960306" upper="1.2217304763960306" effort="0.0" velocity="4.0"/>
+  </joint>
+  <joint name="joint4" type="revolute">  <!-- motor -->
+    <parent link="link3"/>
+    <child link="link4"/>
+    <origin xyz="0.0 0.4 0.0" rpy="-1.5707963267948966 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.71238898038469" upper="4.71238898038469" effort="0.0" velocity="4.0"/>
+  </joint>
+  <joint name="joint5" type="revolute">  <!-- motor -->
+    <parent link="link1"/>
+    <child link="link5"/>
+    <origin xyz="0.0 0.0 0.0" rpy="-1.5707963267948966 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="-4.363323129985824" upper="-2.0943951023931957" effort="0.0" velocity="2.0"/>
+  </joint>
+  <joint name="joint6" type="revolute">  <!-- passive, from the loop closure -->
+    <parent link="link5"/>
+    <child link="link6"/>
+    <origin xyz="0.2 0.0 0.0" rpy="0.0 0.0 0.0"/>
+    <axis xyz="0.0 0.0 1.0"/>
+    <limit lower="0.3490658503988659" upper="2.792526803190927" effort="0.0" velocity="4.0"/>
+  </joint>
+  <joint name="tool0_joint" type="fixed">
+    <parent link="link4"/>
+    <child link="tool0"/>
+    <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+  </joint>
+</robot>
