@@ -7,6 +7,7 @@ from geometry_msgs.msg import Pose, PoseStamped
 import numpy as np
 from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
 from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 BASE_FRAME = 'base_link'
 
@@ -158,3 +159,39 @@ def pose_to_matrix(pose: Pose):
         [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)]]
     T[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
     return T
+
+def reference_msg(q, qd, qdd, stamp_ns: int, names=MOTOR_JOINTS) -> JointTrajectory:
+    """The /parabot/reference sample: a JointTrajectory with ONE point (positions, velocities,
+    accelerations of the motor joints, time_from_start 0), header.stamp = the sample time."""
+    msg = JointTrajectory()
+    msg.header.stamp = ns_to_time(stamp_ns)
+    msg.joint_names = list(names)
+    point = JointTrajectoryPoint()
+    point.positions = [float(v) for v in q]
+    point.velocities = [float(v) for v in qd]
+    point.accelerations = [float(v) for v in qdd]
+    msg.points = [point]
+    return msg
+
+
+def joint_trajectory_msg(t_s, q, qd, qdd, effort=None, stamp_ns=None,
+                         names=MOTOR_JOINTS) -> JointTrajectory:
+    """A whole planned trajectory: points at times t_s (K,) from header.stamp with q, qd, qdd
+    (K, n) and optionally the feedforward effort (K, n), N.m (joint_trajectory_controller
+    format)."""
+    msg = JointTrajectory()
+    if stamp_ns is not None:
+        msg.header.stamp = ns_to_time(stamp_ns)
+    msg.joint_names = list(names)
+    points = []
+    for k, t in enumerate(np.asarray(t_s, dtype=float)):
+        point = JointTrajectoryPoint()
+        point.positions = q[k].tolist()
+        point.velocities = qd[k].tolist()
+        point.accelerations = qdd[k].tolist()
+        if effort is not None:
+            point.effort = effort[k].tolist()
+        point.time_from_start = ns_to_duration(int(round(t * 1e9)))
+        points.append(point)
+    msg.points = points
+    return msg

@@ -176,8 +176,11 @@ class RuckigPlan:
 
     profile = PROFILE_JERK_LIMITED
 
-    def __init__(self, start: MotionState, q_goal, trajectory: 'ruckig.Trajectory'):
+    def __init__(self, start: MotionState, q_goal, trajectory: 'ruckig.Trajectory',
+                 exact_extrema=True):
         self.start = start
+        self.exact_extrema = exact_extrema   # ruckig's position_extrema are valid (position
+        #                                      interface; not for the velocity interface)
         self.q_start = start.q.copy()
         self.q_goal = _vec(q_goal, 'q_goal').copy()
         self._trajectory = trajectory
@@ -284,20 +287,21 @@ def check_path(desc: RobotDescription, plan, dt_s=PATH_CHECK_DT_S) -> Tuple[str,
     lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS])
     hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
     qmin, qmax = smp.q.min(axis=0), smp.q.max(axis=0)
-    if isinstance(plan, RuckigPlan):
-        qmin, qmax = plan.position_extrema()
+    if isinstance(plan, RuckigPlan) and plan.exact_extrema:
+        emin, emax = plan.position_extrema()
+        qmin, qmax = np.minimum(qmin, emin), np.maximum(qmax, emax)
     for i, joint in enumerate(MOTOR_JOINTS):
         if qmin[i] < lo[i] - LIMIT_TOL_RAD or qmax[i] > hi[i] + LIMIT_TOL_RAD:
-            value = qmin[i] if qmin[i] < lo[i] - LIMIT_TOL_RAD else qmax[i]
+            value = float(qmin[i] if qmin[i] < lo[i] - LIMIT_TOL_RAD else qmax[i])
             return REASON_JOINT_LIMITS, (f'path: {joint} reaches {value!r} outside its limits '
-                                         f'[{lo[i]!r}, {hi[i]!r}]')
+                                         f'[{float(lo[i])!r}, {float(hi[i])!r}]')
     psi = smp.q[:, 1] - smp.q[:, 2]
     pmin, pmax = desc.parallelogram_range
     k_lo, k_hi = int(np.argmin(psi)), int(np.argmax(psi))
     if psi[k_lo] < pmin - LIMIT_TOL_RAD or psi[k_hi] > pmax + LIMIT_TOL_RAD:
         k = k_lo if psi[k_lo] < pmin - LIMIT_TOL_RAD else k_hi
         return REASON_PARALLELOGRAM, (f'path: parallelogram angle joint2 - joint5 reaches '
-                                      f'{psi[k]!r} at t = {smp.t[k]:.3f} s, outside '
+                                      f'{float(psi[k])!r} at t = {smp.t[k]:.3f} s, outside '
                                       f'[{pmin!r}, {pmax!r}]')
     return REASON_OK, ''
 
@@ -442,4 +446,5 @@ def stop_plan(start: MotionState, limits: KinematicLimits) -> Optional[PlanResul
     if result not in (ruckig.Result.Working, ruckig.Result.Finished):
         return _fail(REASON_PLANNER, f'ruckig: {result.name}')
     q_end, _, _ = traj.at_time(traj.duration)
-    return PlanResult(True, REASON_OK, '', RuckigPlan(start, np.array(q_end), traj))
+    return PlanResult(True, REASON_OK, '', RuckigPlan(start, np.array(q_end), traj,
+                                                      exact_extrema=False))

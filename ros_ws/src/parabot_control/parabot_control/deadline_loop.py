@@ -1,0 +1,92 @@
+"""A periodic loop on its own thread with absolute deadlines (no drift), for 1 kHz streams.
+
+Why not an rclpy timer: under `executor.spin()` an rclpy timer at 1 ms runs ~18 % of its
+periods late by more than half a period on this machine (issue 5; benchmarks/RESULTS.md), because
+the executor rebuilds its wait set and dispatches in Python between wake-ups. Here deadline k is
+``t0 + k * period`` from one fixed start (errors never accumulate: no drift of the mean period);
+the thread sleeps with `time.sleep` until ``busy_wait_s`` before the deadline, then busy-waits
+the rest (the kernel's sleep overshoot, ~50-100 us, would otherwise be added to every period).
+A period that is missed entirely (the callback, or the machine, took longer than a period) is
+skipped rather than caught up in a burst; skips are counted.
+"""
+
+import threading
+import time
+
+import numpy as np
+
+
+class DeadlineLoop:
+    """Call ``callback(k, deadline_s)`` every ``period_s`` on a dedicated daemon thread.
+
+    ``deadline_s`` is on the `time.perf_counter` clock. `stats()` gives the count of ticks,
+    of ticks that started late by more than half a period, and of skipped periods; with
+    ``record=N`` the start time of the first N callbacks is kept (`wake_times()`).
+    """
+
+    def __init__(self, period_s, callback, busy_wait_s=1e-4, name='deadline_loop',
+                 on_error=None, record=0):
+        if not period_s > 0.0:
+            raise ValueError(f'period_s: must be > 0, got {period_s!r}')
+        self.period_s = float(period_s)
+        self.busy_wait_s = max(0.0, float(busy_wait_s))
+        self._callback = callback
+        self._on_error = on_error
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+        self._record = np.full(int(record), np.nan)
+        self.ticks = 0
+        self.late = 0          # ticks started more than period/2 after their deadline
+        self.skipped = 0       # periods skipped because the loop was more than a period late
+        self.max_late_s = 0.0
+
+    def start(self):
+        self._thread.start()
+        return self
+
+    def stop(self, timeout_s=2.0):
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout_s)
+
+    def stats(self) -> dict:
+        return {'ticks': self.ticks, 'late': self.late, 'skipped': self.skipped,
+                'max_late_s': self.max_late_s}
+
+    def wake_times(self):
+        n = min(self.ticks, self._record.size)
+        return self._record[:n].copy()
+
+    def _run(self):
+        period, busy = self.period_s, self.busy_wait_s
+        clock = time.perf_counter
+        t0 = clock() + period
+        k = 0
+        while not self._stop.is_set():
+            deadline = t0 + k * period
+            remaining = deadline - clock()
+            if remaining > busy:
+                time.sleep(remaining - busy)
+            while clock() < deadline:
+                pass
+            now = clock()
+            late = now - deadline
+            if late > period:                       # missed whole periods: skip, no burst
+                k_now = int(late // period)
+                self.skipped += k_now
+                k += k_now
+                deadline = t0 + k * period
+                late = now - deadline
+            if late > 0.5 * period:
+                self.late += 1
+            if late > self.max_late_s:
+                self.max_late_s = late
+            if self.ticks < self._record.size:
+                self._record[self.ticks] = now
+            self.ticks += 1
+            try:
+                self._callback(k, deadline)
+            except Exception as exc:  # the stream must not die of one bad tick
+                if self._on_error is not None:
+                    self._on_error(exc)
+            k += 1

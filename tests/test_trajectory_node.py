@@ -1,0 +1,274 @@
+"""trajectory_node with the real rclpy: the Move action, the reference stream, the planned
+trajectory, rejections with their reasons, feedback, preemption and cancel continuity.
+
+The node runs in-process on a multi-threaded executor (its reference stream on its own
+thread, as in production); a client node on the same executor sends goals and records the
+topics. Continuity bounds come from the limits (a step in position over dt cannot exceed
+v_max dt, a step in velocity a_max dt), not from the planner's own output. No timing asserts.
+"""
+
+import math
+import threading
+import time
+
+import numpy as np
+from parabot_control.conversions import joint_state_motors, pose_stamped
+from parabot_control.trajectory_node import TrajectoryNode
+from parabot_interfaces.action import Move
+from parabot_model import load_robot
+import pytest
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from trajectory_msgs.msg import JointTrajectory
+
+ROBOT = load_robot()
+DESC = ROBOT.description
+HOME = np.array(ROBOT.home)
+MOTORS = list(ROBOT.motor_joints)
+V = np.array([DESC.limits[j].velocity for j in MOTORS])
+A = np.array([DESC.limits[j].acceleration for j in MOTORS])
+
+
+class Harness:
+    """The node under test and a client on one executor spinning in a thread."""
+
+    def __init__(self, context, rate_hz=250.0):
+        self.node = TrajectoryNode(context=context, parameter_overrides=[
+            Parameter('rate_hz', value=rate_hz), Parameter('feedback_rate_hz', value=20.0)])
+        self.client = rclpy.create_node('trajectory_test_client', context=context)
+        self.lock = threading.Lock()
+        self.reference = []      # (stamp_ns, q, qd, qdd)
+        self.plans = []
+        self.client.create_subscription(JointTrajectory, '/parabot/reference', self._on_ref,
+                                        QoSProfile(depth=100))
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.client.create_subscription(JointTrajectory, '/parabot/planned_trajectory',
+                                        self.plans.append, latched)
+        self.action = ActionClient(self.client, Move, '/parabot/move')
+        self.executor = MultiThreadedExecutor(num_threads=4, context=context)
+        self.executor.add_node(self.node)
+        self.executor.add_node(self.client)
+        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self.thread.start()
+        assert self.action.wait_for_server(timeout_sec=10.0)
+        assert wait_for(lambda: len(self.reference) > 5, 10.0), 'no reference stream'
+
+    def _on_ref(self, msg):
+        p = msg.points[0]
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self.lock:
+            self.reference.append((stamp, np.array(p.positions), np.array(p.velocities),
+                                   np.array(p.accelerations)))
+
+    def ref_arrays(self):
+        with self.lock:
+            ref = list(self.reference)
+        ns = np.array([r[0] for r in ref], dtype=np.int64)
+        self.t0_ns = int(ns[0])
+        t = (ns - ns[0]) * 1e-9     # s since the first sample: exact differences (int ns)
+        return t, np.array([r[1] for r in ref]), np.array([r[2] for r in ref])
+
+    def send(self, goal, feedback=None):
+        fut = self.action.send_goal_async(goal, feedback_callback=feedback)
+        assert wait_for(fut.done, 10.0), 'goal not answered'
+        handle = fut.result()
+        assert handle.accepted   # every well-formed goal is accepted (see the node docstring)
+        return handle
+
+    def result(self, handle, timeout_s=15.0):
+        fut = handle.get_result_async()
+        assert wait_for(fut.done, timeout_s), 'no result'
+        return fut.result().result
+
+    def close(self):
+        self.executor.shutdown()
+        self.thread.join(5.0)
+        self.node.destroy_node()
+        self.client.destroy_node()
+
+
+def wait_for(predicate, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.01)
+    return bool(predicate())
+
+
+def joint_goal(q, profile='', speed_scale=0.0, duration_s=0.0):
+    goal = Move.Goal()
+    goal.target_type = Move.Goal.TARGET_JOINTS
+    goal.joint_target = joint_state_motors(q)
+    goal.profile = profile
+    goal.speed_scale = float(speed_scale)
+    goal.duration.sec = int(duration_s)
+    goal.duration.nanosec = int(round((duration_s - int(duration_s)) * 1e9))
+    return goal
+
+
+@pytest.fixture
+def harness(ros_context):
+    h = Harness(ros_context)
+    yield h
+    h.close()
+
+
+def assert_continuous(t, q, qd, slack=1e-9):
+    """Consecutive reference samples: |dq| <= v_max dt and |dqd| <= a_max dt (dt from the
+    stamps, which are the sample times)."""
+    dt = np.diff(t)
+    assert np.all(dt > 0.0), 'stamps not increasing'
+    dq = np.abs(np.diff(q, axis=0))
+    dqd = np.abs(np.diff(qd, axis=0))
+    worst_q = np.max(dq / (V * dt[:, None]))
+    worst_qd = np.max(dqd / (A * dt[:, None]))
+    assert worst_q <= 1.0 + 1e-6 and np.all(dq <= V * dt[:, None] + slack), worst_q
+    assert worst_qd <= 1.0 + 1e-6 and np.all(dqd <= A * dt[:, None] + slack), worst_qd
+
+
+def test_idle_stream_holds_home(harness):
+    t, q, qd = harness.ref_arrays()
+    np.testing.assert_array_equal(q[-1], HOME)
+    assert np.all(qd == 0.0)
+    assert np.all(np.diff(t) > 0.0)
+
+
+def test_move_streams_reference_plan_and_feedback(harness):
+    target = HOME + [0.5, 0.25, -0.2, 1.0]
+    feedback = []
+    handle = harness.send(joint_goal(target, 'quintic'), lambda m: feedback.append(m.feedback))
+    res = harness.result(handle)
+    assert res.success and res.error_code == Move.Result.SUCCESS, res.message
+    np.testing.assert_array_equal(np.array(res.final_state.position), target)
+    assert list(res.final_state.name) == MOTORS
+
+    # feedback: progress in [0, 1] and non-decreasing, time left non-increasing
+    assert len(feedback) >= 3
+    progress = [f.progress for f in feedback]
+    left = [f.time_left.sec + 1e-9 * f.time_left.nanosec for f in feedback]
+    assert all(0.0 <= p <= 1.0 for p in progress)
+    assert progress == sorted(progress) and left == sorted(left, reverse=True)
+
+    # planned trajectory: the whole plan, final velocity zero, efforts filled
+    assert wait_for(lambda: harness.plans, 5.0)
+    plan = harness.plans[-1]
+    assert list(plan.joint_names) == MOTORS
+    last = plan.points[-1]
+    np.testing.assert_array_equal(np.array(last.positions), target)
+    assert list(last.velocities) == [0.0] * 4 and list(last.accelerations) == [0.0] * 4
+    np.testing.assert_allclose(np.array(plan.points[0].positions), HOME, atol=1e-12)
+    tfs = [p.time_from_start.sec + 1e-9 * p.time_from_start.nanosec for p in plan.points]
+    assert tfs[0] == 0.0 and np.all(np.diff(tfs) > 0.0)
+    # joint4 moves 1 rad at a = 10 rad/s^2 -> quintic T = sqrt(10 / (sqrt(3) * 10)) = 0.760 s;
+    # joint1 (0.5 rad, v 3, a 6): 0.694 s; joint2 (0.25, a 5): 0.537 s -> T = 0.760 s
+    assert tfs[-1] == pytest.approx(math.sqrt(1.0 / math.sqrt(3.0)), abs=1e-9)
+    effort = np.array([p.effort for p in plan.points])
+    assert effort.shape == (len(plan.points), 4) and np.all(np.isfinite(effort))
+    # at rest at the end: the base yaw axis is vertical, gravity has no moment about it, and
+    # the wrist roll axis carries a payload on its axis: both torques vanish; the shoulder
+    # motors hold the arm against gravity (non-zero)
+    assert abs(effort[-1, 0]) < 1e-9 and abs(effort[-1, 3]) < 1e-9
+    assert abs(effort[-1, 1]) > 0.1 and abs(effort[-1, 2]) > 0.1
+
+    # the reference stream went there continuously and holds the target
+    assert wait_for(lambda: np.array_equal(harness.ref_arrays()[1][-1], target), 2.0)
+    t, q, qd = harness.ref_arrays()
+    assert_continuous(t, q, qd)
+    assert np.max(np.abs(qd)) > 0.5      # it really moved
+    assert np.all(qd[-1] == 0.0)
+
+
+def test_rejections_give_the_reason_and_change_nothing(harness):
+    bad = []
+    g = joint_goal(HOME + [0.0, 2.0, 0.0, 0.0])
+    bad.append((g, 'joint2'))
+    g = joint_goal(HOME)
+    g.joint_target.name = ['joint1', 'joint2', 'joint9', 'joint4']
+    bad.append((g, "'joint9'"))
+    g = joint_goal(HOME)
+    g.joint_target.position[3] = float('nan')
+    bad.append((g, 'nan'))
+    bad.append((joint_goal(HOME + 0.1, 'trapezoid'), "'trapezoid'"))
+    for s in (1.5, -0.2, float('nan')):
+        bad.append((joint_goal(HOME + 0.1, 'quintic', s), 'speed_scale'))
+    bad.append((joint_goal(HOME + [0, 0, 0, 2.0], 'quintic', 1.0, 0.3), 'too short'))
+    g = Move.Goal()
+    g.target_type = Move.Goal.TARGET_POSE
+    far = np.eye(4)
+    far[:3, 3] = [3.0, 0.0, 0.4]
+    g.pose_target = pose_stamped(far)
+    bad.append((g, 'out_of_reach'))
+    g = Move.Goal()
+    g.target_type = Move.Goal.TARGET_POSE
+    g.pose_target = pose_stamped(ROBOT.fk(HOME), frame_id='world')
+    bad.append((g, "'world'"))
+    g = Move.Goal()
+    g.target_type = 7
+    bad.append((g, 'target_type'))
+    for goal, needle in bad:
+        res = harness.result(harness.send(goal))
+        assert not res.success and res.error_code == Move.Result.REJECTED, res.message
+        assert res.message.startswith('rejected: ') and needle in res.message, res.message
+    assert harness.plans == []         # nothing was planned
+    time.sleep(0.05)
+    t, q, qd = harness.ref_arrays()
+    assert np.all(q == HOME) and np.all(qd == 0.0)
+
+
+def test_pose_goal_solved_with_ik(harness):
+    q_target = HOME + [0.4, 0.2, -0.1, 0.3]
+    goal = Move.Goal()
+    goal.target_type = Move.Goal.TARGET_POSE
+    goal.pose_target = pose_stamped(ROBOT.fk(q_target))
+    goal.profile = 'jerk_limited'
+    res = harness.result(harness.send(goal))
+    assert res.success, res.message
+    # the tool pose of the final state is the requested one
+    T = ROBOT.fk(np.array(res.final_state.position))
+    np.testing.assert_allclose(T, ROBOT.fk(q_target), atol=1e-9)
+
+
+def test_preemption_mid_move_is_continuous(harness):
+    first = HOME + [1.2, 0.5, -0.4, 2.5]
+    h1 = harness.send(joint_goal(first, 'jerk_limited'))
+    time.sleep(0.4)
+    # a bad goal mid-move is refused and does not disturb the move
+    res_bad = harness.result(harness.send(joint_goal(HOME + [0, 2.0, 0, 0])))
+    assert res_bad.error_code == Move.Result.REJECTED
+    time.sleep(0.1)
+    second = HOME + [-0.8, -0.3, 0.2, -1.0]     # turn back while moving
+    t_switch = time.time()
+    h2 = harness.send(joint_goal(second, 'quintic'))
+    r1 = harness.result(h1)
+    assert not r1.success and r1.error_code == Move.Result.PREEMPTED, r1.message
+    r2 = harness.result(h2)
+    assert r2.success, r2.message
+    np.testing.assert_array_equal(np.array(r2.final_state.position), second)
+    assert wait_for(lambda: np.array_equal(harness.ref_arrays()[1][-1], second), 2.0)
+    t, q, qd = harness.ref_arrays()
+    assert_continuous(t, q, qd)
+    # the switch really happened while moving fast
+    near = np.abs(t - (t_switch - harness.t0_ns * 1e-9)) < 0.05
+    assert near.any() and np.max(np.abs(qd[near])) > 1.0
+    assert len(harness.plans) >= 2 or wait_for(lambda: len(harness.plans) >= 1, 1.0)
+
+
+def test_cancel_brakes_to_rest_continuously(harness):
+    target = HOME + [1.5, 0.0, 0.0, 3.0]
+    h = harness.send(joint_goal(target, 'jerk_limited'))
+    time.sleep(0.4)
+    fut = h.cancel_goal_async()
+    assert wait_for(fut.done, 5.0)
+    res = harness.result(h)
+    assert not res.success and res.error_code == Move.Result.CANCELED, res.message
+    time.sleep(0.05)
+    t, q, qd = harness.ref_arrays()
+    assert_continuous(t, q, qd)
+    assert np.all(qd[-1] == 0.0)
+    assert abs(q[-1, 0] - target[0]) > 0.1, res.message     # stopped short of the target
+    np.testing.assert_allclose(np.array(res.final_state.position), q[-1], atol=1e-12)
