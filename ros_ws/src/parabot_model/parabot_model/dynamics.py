@@ -39,13 +39,77 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import math
+
 from .description import MOTOR_JOINTS
-from .geometry import as_motor_array, mdh_matrix
+from .geometry import as_motor_array, Geometry, mdh_matrix
 from .inertia import BODIES, InertialModel
 
 TREE_JOINTS = (1, 2, 3, 4, 5, 6)        # joint j moves body j; joint 7 is the cut
 MOTOR_INDEX = tuple(int(j[len('joint'):]) for j in MOTOR_JOINTS)   # (1, 2, 5, 4)
-PASSIVE_TREE = (3, 6)
+MOTOR_NAMES = tuple(j[len('joint'):] for j in MOTOR_JOINTS)        # '1', '2', '5', '4'
+STD_NAMES = ('M', 'MX', 'MY', 'MZ', 'XX', 'XY', 'XZ', 'YY', 'YZ', 'ZZ')
+BATCH_CHUNK = 4096      # rows per chunk of the generated batch code (keeps arrays in cache)
+_NDARRAY = np.ndarray
+_SHAPE4 = (4,)
+_array = np.array
+
+
+# ---------------------------------------------------------------------------- generated code
+def parameter_values(desc, model):
+    """All numeric parameters of the generated code (_dynamics_generated.py), by name."""
+    p = {}
+    for j in BODIES:
+        b = model.bodies[j]
+        J, ms = b.inertia_kg_m2, b.first_moment_kg_m
+        vals = (b.mass_kg, ms[0], ms[1], ms[2], J[0, 0], J[0, 1], J[0, 2], J[1, 1], J[1, 2],
+                J[2, 2])
+        for name, v in zip(STD_NAMES, vals):
+            p[f'{name}{j}'] = float(v)
+    for joint, n in zip(MOTOR_JOINTS, MOTOR_NAMES):
+        d = model.drives[joint]
+        p[f'Ia{n}'] = d.reflected_inertia_kg_m2
+        p[f'Fs{n}'] = d.coulomb_friction_nm
+        p[f'Fv{n}'] = d.viscous_friction_nm_s_rad
+    for axis, v in zip('xyz', desc.gravity):
+        p[f'g{axis}'] = float(v)
+    for row in desc.mdh:
+        p[f'd_{row.index}'] = row.d
+        p[f'r_{row.index}'] = row.r
+    for axis, v in zip('xyz', desc.tool_xyz):
+        p[f'tool_{axis}'] = float(v)
+    return p
+
+
+def structure_key(desc):
+    """What the generated code hard-codes besides the zero pattern: the MDH alphas, theta
+    offsets and tree, the closure (G and its constant)."""
+    geo = Geometry(desc)
+    zero = geo.joint_angles(np.zeros(4))
+    G = np.stack([geo.joint_angles(np.eye(4)[i]) - zero for i in range(4)], axis=1)
+    rows = tuple((r.index, r.antecedent, round(r.alpha, 12), round(r.theta_offset, 12))
+                 for r in desc.mdh)
+    return (rows, tuple(tuple(float(x) for x in row) for row in np.round(G, 12)),
+            tuple(float(x) for x in np.round(zero, 12)))
+
+
+def pattern_matches(desc, model, module):
+    """'' if the generated module applies to this description, else the reason."""
+    values = parameter_values(desc, model)
+    nonzero = [n for n in module.ZERO_PARAMETERS if values.get(n, 0.0) != 0.0]
+    if nonzero:
+        return ('generated dynamics assume these parameters are 0: ' + ', '.join(
+            f'{n} = {values[n]!r}' for n in nonzero))
+    if structure_key(desc) != module.STRUCTURE:
+        return 'generated dynamics were made for another MDH table or loop closure'
+    return ''
+
+
+def _check_finite(name, values):
+    for i, v in enumerate(values):
+        if not math.isfinite(v):
+            raise ValueError(f'{name}[{i}] ({MOTOR_JOINTS[i] if len(values) == 4 else i}): '
+                             f'non-finite value {v!r}')
 
 
 def _cross(a, b):
@@ -65,14 +129,18 @@ def _mtv(R, v):
     return np.einsum('nji,nj->ni', R, v)
 
 
-def as_wrench_array(wrench, n):
-    if wrench is None:
-        return None
+def check_wrench(wrench):
     w = np.asarray(wrench, dtype=float)
     if w.shape[-1:] != (6,) or w.ndim > 2:
         raise ValueError(f'wrench: expected shape (6,) or (N, 6) [fx, fy, fz, mx, my, mz], '
                          f'got shape {w.shape}')
-    return np.broadcast_to(w.reshape(-1, 6), (n, 6))
+    return w
+
+
+def as_wrench_array(wrench, n):
+    if wrench is None:
+        return None
+    return np.broadcast_to(check_wrench(wrench).reshape(-1, 6), (n, 6))
 
 
 @dataclass(frozen=True)
@@ -108,6 +176,178 @@ class Dynamics:
         self.peak_torque = model.drive_vector('peak_torque_nm')
         self.G = self._closure_jacobian()
         self.T_4_tool = geometry.T_4_tool
+        self.fast_path_reason = self._setup_fast()
+
+    # ------------------------------------------------------------------ generated code
+    def _setup_fast(self):
+        """Bind the generated closed form (if it applies to this description and agrees with
+        the numeric Newton–Euler); returns '' or why the reference is used instead."""
+        self._fast = None
+        try:
+            from . import _dynamics_generated as gen
+        except ImportError as exc:      # pragma: no cover - the file is committed
+            return f'no generated dynamics ({exc})'
+        reason = pattern_matches(self.desc, self.model, gen)
+        if reason:
+            return reason
+        p = parameter_values(self.desc, self.model)
+        fast = {name: getattr(gen, f'make_{name}')(p) for name in (
+            'tau_scalar', 'tau_wrench_scalar', 'mass_scalar', 'bias_scalar', 'tau_batch',
+            'tau_wrench_batch', 'mass_batch', 'bias_batch')}
+        self._fast = fast
+        self._tau_scalar = fast['tau_scalar']
+        self._fs = tuple(float(x) for x in self.Fs)
+        self._fv = tuple(float(x) for x in self.Fv)
+        rng = np.random.default_rng(2)
+        q, qd, qdd = rng.uniform(-3.0, 3.0, size=(3, 8, 4))
+        w = rng.normal(size=(8, 6))
+        ref = self.motor_torques_reference(q, qd, qdd, w, include_friction=False)
+        got = self.motor_torques(q, qd, qdd, w, include_friction=False)
+        scale = 1.0 + np.abs(ref).max()
+        if not np.allclose(got, ref, atol=1e-9 * scale, rtol=0.0):
+            self._fast = None
+            return 'generated dynamics disagree with the numeric Newton-Euler (regenerate)'
+        return ''
+
+    @property
+    def uses_generated_code(self):
+        return self._fast is not None
+
+    def _scalar_args(self, x, name):
+        """Four floats from a (4,) array/list/tuple; raises ValueError (shape, non-finite)."""
+        if type(x) is np.ndarray:
+            if x.shape != (4,):
+                raise ValueError(f'{name}: expected shape (4,) or (N, 4) in motor order '
+                                 f'(joint1, joint2, joint5, joint4), got shape {x.shape}')
+            x = x.tolist()
+        elif len(x) != 4:
+            raise ValueError(f'{name}: expected 4 values in motor order, got {len(x)}')
+        a, b, c, d = x
+        s = a + b + c + d
+        if s - s != 0.0:
+            _check_finite(name, (a, b, c, d))
+        return a, b, c, d
+
+    def _batch(self, fn, n_out, *arrays):
+        """Run a generated batch function over (N, k) arrays in cache-sized chunks."""
+        n = arrays[0].shape[0]
+        out = np.empty((n, n_out))
+        for s in range(0, n, BATCH_CHUNK):
+            cols = []
+            for a in arrays:
+                cols.extend(np.ascontiguousarray(a[s:s + BATCH_CHUNK].T))
+            res = fn(*cols)
+            for i in range(n_out):
+                out[s:s + BATCH_CHUNK, i] = res[i]
+        return out
+
+    @staticmethod
+    def _batch_finite(name, a):
+        if not np.isfinite(a).all():
+            i, j = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(f'{name}[{i}, {j}] ({MOTOR_JOINTS[j] if a.shape[1] == 4 else j}):'
+                             f' non-finite value {a[i, j]!r}')
+
+    def _batch_inputs(self, names, arrays):
+        n = max(np.asarray(a).reshape(-1, np.shape(a)[-1]).shape[0] for a in arrays)
+        out = []
+        for name, a in zip(names, arrays):
+            a = np.asarray(a, dtype=float)
+            k = 6 if name == 'wrench' else 4
+            a = np.broadcast_to(a.reshape(-1, k), (n, k))
+            self._batch_finite(name, a)
+            out.append(a)
+        return out
+
+    # ------------------------------------------------------------------ public model
+    def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
+        """Motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N, 4):
+        G^T tau_tree + Ia qdd (+ Coulomb and viscous friction). Uses the generated closed form
+        when it applies, else the numeric Newton–Euler (identical to ~1e-12)."""
+        fast = self._fast
+        if fast is None:
+            return self.motor_torques_reference(q, qd, qdd, wrench, include_friction)
+        # hot path: three (4,) arrays, no wrench
+        if (type(q) is _NDARRAY and type(qd) is _NDARRAY and type(qdd) is _NDARRAY
+                and q.shape == _SHAPE4 and qd.shape == _SHAPE4 and qdd.shape == _SHAPE4):
+            q1, q2, q5, q4 = q.tolist()
+            v1, v2, v5, v4 = qd.tolist()
+            a1, a2, a5, a4 = qdd.tolist()
+            s = q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + a1 + a2 + a5 + a4
+            if s - s != 0.0:
+                _check_finite('q', (q1, q2, q5, q4))
+                _check_finite('qd', (v1, v2, v5, v4))
+                _check_finite('qdd', (a1, a2, a5, a4))
+            if wrench is None:
+                t1, t2, t5, t4 = self._tau_scalar(q1, q2, q5, q4, v1, v2, v5, v4,
+                                                  a1, a2, a5, a4)
+            else:
+                if type(wrench) is _NDARRAY and wrench.shape == (6,):
+                    w = wrench.tolist()
+                else:
+                    w = check_wrench(wrench)
+                    if w.shape != (6,):
+                        return self.motor_torques(q.reshape(1, 4), qd, qdd, wrench,
+                                                  include_friction)
+                    w = w.tolist()
+                if not math.isfinite(sum(w)):
+                    self._batch_finite('wrench', np.array([w]))
+                t1, t2, t5, t4 = fast['tau_wrench_scalar'](
+                    q1, q2, q5, q4, v1, v2, v5, v4, a1, a2, a5, a4, *w)
+            if include_friction:
+                fs1, fs2, fs5, fs4 = self._fs
+                fv1, fv2, fv5, fv4 = self._fv
+                t1 += fv1 * v1 + (fs1 if v1 > 0.0 else -fs1 if v1 < 0.0 else 0.0)
+                t2 += fv2 * v2 + (fs2 if v2 > 0.0 else -fs2 if v2 < 0.0 else 0.0)
+                t5 += fv5 * v5 + (fs5 if v5 > 0.0 else -fs5 if v5 < 0.0 else 0.0)
+                t4 += fv4 * v4 + (fs4 if v4 > 0.0 else -fs4 if v4 < 0.0 else 0.0)
+            return _array((t1, t2, t5, t4))
+        if np.ndim(q) == 1 and np.ndim(qd) == 1 and np.ndim(qdd) == 1:
+            q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
+            if q.shape == qd.shape == qdd.shape == _SHAPE4:
+                return self.motor_torques(q, qd, qdd, wrench, include_friction)
+        as_motor_array(q, 'q')
+        as_motor_array(qd, 'qd')
+        as_motor_array(qdd, 'qdd')
+        if wrench is None:
+            q2, qd2, qdd2 = self._batch_inputs(('q', 'qd', 'qdd'), (q, qd, qdd))
+            tau = self._batch(fast['tau_batch'], 4, q2, qd2, qdd2)
+        else:
+            check_wrench(wrench)
+            q2, qd2, qdd2, w2 = self._batch_inputs(('q', 'qd', 'qdd', 'wrench'),
+                                                   (q, qd, qdd, wrench))
+            tau = self._batch(fast['tau_wrench_batch'], 4, q2, qd2, qdd2, w2)
+        if include_friction:
+            tau += self.Fs * np.sign(qd2) + self.Fv * qd2
+        return tau
+
+    def mass_matrix(self, q):
+        """Closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4), including
+        the reflected rotor inertias."""
+        fast = self._fast
+        if fast is None:
+            return self.mass_matrix_reference(q)
+        if np.ndim(q) == 1:
+            return np.array(fast['mass_scalar'](*self._scalar_args(q, 'q'))).reshape(4, 4)
+        as_motor_array(q, 'q')
+        (q2,) = self._batch_inputs(('q',), (q,))
+        return self._batch(fast['mass_batch'], 16, q2).reshape(-1, 4, 4)
+
+    def bias_torques(self, q, qd, wrench=None):
+        """h(q, qd): Coriolis, centrifugal, gravity (and tool wrench) torques, no friction."""
+        fast = self._fast
+        if fast is None or wrench is not None:
+            if wrench is not None and fast is not None:
+                return self.motor_torques(q, qd, np.zeros(np.shape(q)), wrench,
+                                          include_friction=False)
+            return self.bias_torques_reference(q, qd, wrench)
+        if np.ndim(q) == 1 and np.ndim(qd) == 1:
+            return np.array(fast['bias_scalar'](*self._scalar_args(q, 'q'),
+                                                *self._scalar_args(qd, 'qd')))
+        as_motor_array(q, 'q')
+        as_motor_array(qd, 'qd')
+        q2, qd2 = self._batch_inputs(('q', 'qd'), (q, qd))
+        return self._batch(fast['bias_batch'], 4, q2, qd2)
 
     # ------------------------------------------------------------------ closure
     def _closure_jacobian(self):
@@ -224,39 +464,46 @@ class Dynamics:
         qd = as_motor_array(qd, 'qd')
         return self.Fs * np.sign(qd) + self.Fv * qd
 
-    def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True, gravity=None):
-        """Motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N,4):
-        G^T tau_tree + Ia qdd (+ friction)."""
+    def motor_torques_reference(self, q, qd, qdd, wrench=None, include_friction=True,
+                                gravity=None):
+        """Numeric Newton–Euler: G^T tau_tree + Ia qdd (+ friction), (4,) or (N,4)."""
         single, q2, qd2, qdd2 = self._states(q, qd, qdd)
         tau = self.tree_torques(q2, qd2, qdd2, wrench, gravity) @ self.G + self.Ia * qdd2
         if include_friction:
             tau = tau + self.friction(qd2)
         return tau[0] if single else tau
 
-    def mass_matrix(self, q):
-        """Closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4), including
-        the reflected rotor inertias."""
+    def mass_matrix_reference(self, q):
+        """A(q) from the numeric Newton–Euler (columns = torques for qdd = e_i, no gravity)."""
         q = as_motor_array(q, 'q')
         single = q.ndim == 1
         q2 = q.reshape(-1, 4)
         n = q2.shape[0]
         qs = np.repeat(q2, 4, axis=0)
         qdd = np.tile(np.eye(4), (n, 1))
-        cols = self.motor_torques(qs, np.zeros_like(qs), qdd, include_friction=False,
-                                  gravity=np.zeros(3))
+        cols = self.motor_torques_reference(qs, np.zeros_like(qs), qdd, include_friction=False,
+                                            gravity=np.zeros(3))
         M = cols.reshape(n, 4, 4).transpose(0, 2, 1)    # column i = response to qdd = e_i
         M = 0.5 * (M + M.transpose(0, 2, 1))
         return M[0] if single else M
 
-    def bias_torques(self, q, qd, wrench=None):
-        """h(q, qd): Coriolis, centrifugal, gravity (and tool wrench) torques, no friction."""
-        return self.motor_torques(q, qd, np.zeros_like(np.asarray(q, dtype=float)), wrench,
-                                  include_friction=False)
+    def bias_torques_reference(self, q, qd, wrench=None):
+        return self.motor_torques_reference(q, qd, np.zeros_like(np.asarray(q, dtype=float)),
+                                            wrench, include_friction=False)
 
     def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
-        """qdd = A(q)^-1 (tau - h(q, qd) - friction(qd))."""
+        """qdd = A(q)^-1 (tau - h(q, qd) - friction(qd)), (4,) or (N, 4)."""
         q = as_motor_array(q, 'q')
         tau = as_motor_array(tau, 'tau')
+        if not np.isfinite(tau).all():
+            self._batch_finite('tau', tau.reshape(-1, 4))
+        single = q.ndim == 1 and np.ndim(qd) == 1 and tau.ndim == 1
+        if not single:
+            n = max(q.reshape(-1, 4).shape[0], np.reshape(qd, (-1, 4)).shape[0],
+                    tau.reshape(-1, 4).shape[0])
+            q = np.broadcast_to(q.reshape(-1, 4), (n, 4))
+            qd = np.broadcast_to(np.reshape(qd, (-1, 4)), (n, 4))
+            tau = np.broadcast_to(tau.reshape(-1, 4), (n, 4))
         rhs = tau - self.bias_torques(q, qd, wrench)
         if include_friction:
             rhs = rhs - self.friction(qd)

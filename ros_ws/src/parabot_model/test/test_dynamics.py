@@ -310,3 +310,85 @@ def test_kinetic_energy_from_poses_equals_half_qd_A_qd():
     for x, v in zip(q, qd):
         e_pose = body_energy(x, v) - body_energy(x, np.zeros(4))
         assert e_pose == pytest.approx(0.5 * v @ ROBOT.mass_matrix(x) @ v, rel=1e-7, abs=1e-10)
+
+
+# ----------------------------------------------------------------------- generated code
+def test_generated_code_is_in_use_and_equals_reference_newton_euler():
+    assert DYN.uses_generated_code, DYN.fast_path_reason
+    rng = np.random.default_rng(30)
+    q = rng.uniform(-4.0, 4.0, size=(200, 4))
+    qd = rng.normal(size=(200, 4)) * 3.0
+    qdd = rng.normal(size=(200, 4)) * 10.0
+    w = rng.normal(size=(200, 6)) * 20.0
+    for wrench in (None, w):
+        ref = DYN.motor_torques_reference(q, qd, qdd, wrench)
+        np.testing.assert_allclose(DYN.motor_torques(q, qd, qdd, wrench), ref, rtol=0,
+                                   atol=1e-12 * (1.0 + np.abs(ref).max()))
+        for i in range(0, 200, 40):
+            single = DYN.motor_torques(q[i], qd[i], qdd[i],
+                                       None if wrench is None else wrench[i])
+            np.testing.assert_allclose(single, ref[i], rtol=0, atol=1e-12 * (1 + abs(ref).max()))
+    np.testing.assert_allclose(DYN.mass_matrix(q), DYN.mass_matrix_reference(q), atol=1e-13)
+    np.testing.assert_allclose(DYN.mass_matrix(q[3]), DYN.mass_matrix_reference(q[3]),
+                               atol=1e-13)
+    np.testing.assert_allclose(DYN.bias_torques(q, qd), DYN.bias_torques_reference(q, qd),
+                               atol=1e-12)
+
+
+def test_batch_larger_than_one_chunk():
+    from parabot_model.dynamics import BATCH_CHUNK
+    n = BATCH_CHUNK + 17
+    q, qd, qdd = (np.random.default_rng(31).normal(size=(n, 4)) for _ in range(3))
+    tau = DYN.motor_torques(q, qd, qdd)
+    np.testing.assert_allclose(tau[-5:], DYN.motor_torques_reference(q[-5:], qd[-5:],
+                                                                     qdd[-5:]), atol=1e-12)
+
+
+def test_committed_generated_file_is_what_the_generator_writes():
+    from parabot_model import codegen_dynamics
+    desc = ROBOT.description
+    text = codegen_dynamics.generate(desc, ROBOT.inertial_model)
+    assert codegen_dynamics.OUT_PATH.read_text() == text, \
+        'regenerate: python -m parabot_model.codegen_dynamics'
+
+
+def test_parameters_outside_the_generated_pattern_fall_back_to_reference():
+    """An identified body 3 with a product of inertia (generated as a structural zero): the
+    robot says why it does not use the generated code and the torques include the term."""
+    import copy
+    import yaml
+    from parabot_model.description import parse_description
+    from parabot_model.robot import default_config_path, Robot
+    raw = yaml.safe_load(default_config_path().read_text())
+    raw = copy.deepcopy(raw)
+    raw['design']['standard_parameters'] = {'body3': {
+        'mass_kg': 1.2, 'first_moment_kg_m': [0.0, 0.3, 0.0],
+        'inertia_kg_m2': [0.12, 0.001, 0.0, 0.01, 0.0, 0.12]}}
+    robot = Robot(parse_description(raw))
+    assert not robot.dynamics.uses_generated_code
+    assert 'XY3 = 0.001' in robot.dynamics.fast_path_reason
+    q, qd, qdd = random_states(3, seed=32)
+    np.testing.assert_allclose(robot.motor_torques(q, qd, qdd),
+                               robot.dynamics.motor_torques_reference(q, qd, qdd), atol=0)
+    # the product of inertia matters (so the fallback is needed)
+    raw['design']['standard_parameters']['body3']['inertia_kg_m2'][1] = 0.0
+    other = Robot(parse_description(raw))
+    assert other.dynamics.uses_generated_code
+    assert np.abs(other.motor_torques(q, qd, qdd) - robot.motor_torques(q, qd, qdd)).max() > 1e-4
+
+
+@pytest.mark.parametrize('field, index', [('q', 1), ('qd', 3), ('qdd', 0)])
+def test_non_finite_input_names_the_field(field, index):
+    args = {'q': np.array(ROBOT.home), 'qd': np.zeros(4), 'qdd': np.zeros(4)}
+    args[field] = args[field].copy()
+    args[field][index] = math.nan
+    with pytest.raises(ValueError, match=rf'^{field}\[{index}\] \(joint\d\): non-finite'):
+        ROBOT.motor_torques(args['q'], args['qd'], args['qdd'])
+    batch = {k: np.tile(v, (3, 1)) for k, v in args.items()}
+    with pytest.raises(ValueError, match=rf'^{field}\[0, {index}\] \(joint\d\): non-finite'):
+        ROBOT.motor_torques(batch['q'], batch['qd'], batch['qdd'])
+
+
+def test_list_inputs_accepted():
+    tau = ROBOT.motor_torques(list(ROBOT.home), [0.0] * 4, (0.0,) * 4)
+    np.testing.assert_allclose(tau, ROBOT.motor_torques(np.array(ROBOT.home), Z4, Z4))
