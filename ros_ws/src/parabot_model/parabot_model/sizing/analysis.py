@@ -16,7 +16,7 @@ from .beam import batch_stresses
 from .buckling import euler_critical_load_n
 from .deflection import Deflection, tool_deflection
 from .dynamic import dynamic_beams, Move
-from .loads import ArmDesign, BODIES, LoopLoads, pose_grid
+from .loads import ArmDesign, BODIES, LoopLoads, pose_grid, solve_loop
 from .motors import motor_verdicts, MotorVerdict
 from .strength import Allowables, BodyCheck, check_pose
 
@@ -76,7 +76,6 @@ def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
     static_worst = {}
     static_tau, static_names = [], []
     worst_defl = None
-    from .loads import solve_loop
     for pose in poses:
         checks = check_pose(design, *pose, loads, fs, cfg.k_factors)
         for b, c in checks.items():

@@ -76,9 +76,9 @@ def _cumulative(beam, s, eps, include_equal):
         on = (si <= s + eps) if include_equal else (si < s - eps)
         on = on.astype(float)
         F += np.outer(on, fi)
-        r = np.zeros((s.size, 3))
-        r[:, 0] = si - s
-        M += on[:, None] * (mi + np.cross(r, fi))
+        r = si - s                      # lever along x: (r, 0, 0) x f = (0, -r f_z, r f_y)
+        cross = np.stack([np.zeros_like(s), -r * fi[2], r * fi[1]], axis=1)
+        M += on[:, None] * (mi + cross)
     return F, M
 
 

@@ -129,49 +129,65 @@ def length_values(lo, hi, step):
 
 @dataclass
 class ArmProblem:
-    """The arm's optimisation variables and their values."""
+    """The arm's optimisation variables: per tube its outer size and its wall (two ordered
+    lists, so each step changes stiffness and mass monotonically), and d2, d3, d4."""
 
     base: ArmDesign
-    tube_values: Dict[str, List[Tuple[float, float]]]   # (outer, wall), lightest first
+    outer_values: Dict[str, List[float]]
+    wall_values: Dict[str, List[float]]
     kinds: Dict[str, str]
     length_values: Dict[str, List[float]]
     min_reach_m: float
 
     @property
     def sizes(self):
-        s = {b: len(v) for b, v in self.tube_values.items()}
+        s = {}
+        for b in BODIES:
+            s[f'{b}.outer'] = len(self.outer_values[b])
+            s[f'{b}.wall'] = len(self.wall_values[b])
         s.update({n: len(v) for n, v in self.length_values.items()})
         return s
 
+    def tube(self, x, b):
+        return self.outer_values[b][x[f'{b}.outer']], self.wall_values[b][x[f'{b}.wall']]
+
+    def allowed(self, x):
+        for b in BODIES:
+            outer, wall = self.tube(x, b)
+            if not 2.0 * wall < outer:
+                return False
+        lv = self.length_values
+        return lv['d2'][x['d2']] + lv['d4'][x['d4']] >= self.min_reach_m - 1e-12
+
     def design(self, x) -> ArmDesign:
-        secs = {b: with_wall(self.kinds[b], *self.tube_values[b][x[b]]) for b in BODIES}
+        secs = {b: with_wall(self.kinds[b], *self.tube(x, b)) for b in BODIES}
         return self.base.replace(sections=secs, d2_m=self.length_values['d2'][x['d2']],
                                  d3_m=self.length_values['d3'][x['d3']],
                                  d4_m=self.length_values['d4'][x['d4']])
 
     def mass(self, x):
-        d = self.design(x)
-        if d.d2_m + d.d4_m < self.min_reach_m - 1e-12:
+        if not self.allowed(x):
             return math.inf
-        return d.moving_tube_mass_kg
+        return self.design(x).moving_tube_mass_kg
 
     def nearest(self, design: ArmDesign) -> Dict[str, int]:
         """The catalogue point nearest to a design (to start from the thesis's)."""
+        def closest(values, v):
+            return min(range(len(values)), key=lambda i: abs(values[i] - v))
         x = {}
         for b in BODIES:
             sec = design.sections[b]
-            x[b] = min(range(len(self.tube_values[b])),
-                       key=lambda i: (abs(self.tube_values[b][i][0] - sec.outer_m)
-                                      + abs(self.tube_values[b][i][1] - sec.wall_m)))
+            x[f'{b}.outer'] = closest(self.outer_values[b], sec.outer_m)
+            x[f'{b}.wall'] = closest(self.wall_values[b], sec.wall_m)
         for n, v in (('d2', design.d2_m), ('d3', design.d3_m), ('d4', design.d4_m)):
-            x[n] = min(range(len(self.length_values[n])),
-                       key=lambda i: abs(self.length_values[n][i] - v))
+            x[n] = closest(self.length_values[n], v)
         return x
 
 
 def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
     return ArmProblem(
-        base=design, tube_values={b: cfg.tubes[b].sizes() for b in BODIES},
+        base=design, outer_values={b: sorted(cfg.tubes[b].outer_m) for b in BODIES},
+        wall_values={b: sorted(cfg.tubes[b].wall_m) for b in BODIES},
         kinds={b: cfg.tubes[b].kind for b in BODIES},
         length_values={n: length_values(*cfg.length_grid[n]) for n in ('d2', 'd3', 'd4')},
         min_reach_m=cfg.min_reach_m)
