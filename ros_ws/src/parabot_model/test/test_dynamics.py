@@ -392,3 +392,32 @@ def test_non_finite_input_names_the_field(field, index):
 def test_list_inputs_accepted():
     tau = ROBOT.motor_torques(list(ROBOT.home), [0.0] * 4, (0.0,) * 4)
     np.testing.assert_allclose(tau, ROBOT.motor_torques(np.array(ROBOT.home), Z4, Z4))
+
+
+# ----------------------------------------------------------------------- §4.7 report
+def test_report_move_respects_limits_and_files_written(tmp_path):
+    from parabot_model import dynamics_report as rep
+    tf = rep.fastest_duration(ROBOT, rep.Q_A, rep.Q_B)
+    t, q, qd, qdd = rep.sample_move(rep.Q_A, rep.Q_B, tf, n=2001)
+    lim = ROBOT.description.limits
+    vmax = np.array([lim[j].velocity for j in ROBOT.motor_joints])
+    amax = np.array([lim[j].acceleration for j in ROBOT.motor_joints])
+    assert (np.abs(qd).max(axis=0) <= vmax * (1 + 1e-9)).all()
+    assert (np.abs(qdd).max(axis=0) <= amax * (1 + 1e-6)).all()
+    # the limiting joint is at its limit (the duration is the shortest one)
+    assert max(np.max(np.abs(qd).max(axis=0) / vmax), np.max(np.abs(qdd).max(axis=0) / amax)) \
+        == pytest.approx(1.0, abs=1e-4)
+    psi = q[:, 1] - q[:, 2]
+    pmin, pmax = ROBOT.description.parallelogram_range
+    assert psi.min() >= pmin and psi.max() <= pmax
+    assert rep.main(['--out', str(tmp_path), '--tf', '2.5']) == 0
+    text = (tmp_path / 'dynamics_report.md').read_text()
+    assert 'Most loaded motor' in text and 't_f = 2.500 s' in text
+    assert (tmp_path / 'motor_torques.png').read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def test_report_rejects_bad_duration(tmp_path, capsys):
+    from parabot_model import dynamics_report as rep
+    assert rep.main(['--out', str(tmp_path), '--tf', 'nan']) == 2
+    assert '--tf must be a positive number of seconds, got nan' in capsys.readouterr().err
+    assert not (tmp_path / 'dynamics_report.md').exists()
