@@ -191,17 +191,18 @@ class IkSolver:
                              f'batch, or a (3,) position with position_only), got {T.shape}')
         m = T.tolist()
         r0, r1, r2, r3 = m
-        if not math.isfinite(sum(r0) + sum(r1) + sum(r2) + sum(r3)):
-            return None, None, f'T: not finite, got {m!r}'
-        if r3 != [0.0, 0.0, 0.0, 1.0]:
+        if r3 != [0.0, 0.0, 0.0, 1.0]:          # also False for NaN
             return None, None, f'T: bottom row must be [0, 0, 0, 1], got {r3!r}'
         p = [r0[3], r1[3], r2[3]]
+        if not math.isfinite(p[0] + p[1] + p[2]):
+            return None, None, f'T: position not finite, got {p!r}'
         if position_only:
             return p, None, ''
         a00, a01, a02, _ = r0
         a10, a11, a12, _ = r1
         a20, a21, a22, _ = r2
-        # columns orthonormal and right-handed
+        # columns orthonormal and right-handed; NaN / inf make det NaN / inf, so the
+        # "not (... <= tol)" form rejects them as well
         e = max(abs(a00 * a00 + a10 * a10 + a20 * a20 - 1.0),
                 abs(a01 * a01 + a11 * a11 + a21 * a21 - 1.0),
                 abs(a02 * a02 + a12 * a12 + a22 * a22 - 1.0),
@@ -210,7 +211,9 @@ class IkSolver:
                 abs(a01 * a02 + a11 * a12 + a21 * a22))
         det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
                + a02 * (a10 * a21 - a11 * a20))
-        if e > ROTATION_TOL or abs(det - 1.0) > ROTATION_TOL:
+        if not (e <= ROTATION_TOL and abs(det - 1.0) <= ROTATION_TOL):
+            if not all(map(math.isfinite, r0 + r1 + r2)):
+                return None, None, f'T: rotation part not finite, got {m!r}'
             return None, None, (f'T: rotation part is not a rotation matrix '
                                 f'(orthonormality error {e:.3g}, det {det:.6g})')
         R = (a00, a01, a02, a10, a11, a12, a20, a21, a22)

@@ -1,0 +1,126 @@
+"""Kinematics speed: fk and all-branch ik, single call and batch, against same-run baselines.
+
+    .venv/bin/python benchmarks/bench_kinematics.py [--quick]
+
+Targets (issue 3): ik (all branches, full pose) <= 20 us median per call; fk <= 10 us;
+batch fk and batch ik over 100 000 poses >= 1 000 000 poses/s. Baselines measured in the same
+run: a bare Python function call, np.array of 4 floats (the cost of returning one array), the
+generic MDH chain product (Geometry.fk_generic, single and batch) and np.sin over the (N, 4)
+batch. Single calls cycle over 1000 different reachable poses (random configurations within
+the limits), so every branch of the solver is exercised. Not a test: no assertion on time.
+"""
+
+from pathlib import Path
+import statistics
+import sys
+import time
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'ros_ws' / 'src' / 'parabot_model'))
+
+from parabot_model import load_robot  # noqa: E402
+
+
+def per_call_us(fn, args, repeats):
+    """Median and p99 (us per call) over `repeats` blocks, each calling fn on every arg."""
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for a in args:
+            fn(a)
+        samples.append((time.perf_counter() - t0) / len(args) * 1e6)
+    samples.sort()
+    return statistics.median(samples), samples[min(len(samples) - 1, int(0.99 * len(samples)))]
+
+
+def batch_rate(fn, arg, repeats):
+    """Median poses/s of fn(arg) over `repeats` runs."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(arg)
+        times.append(time.perf_counter() - t0)
+    return len(arg) / statistics.median(times), statistics.median(times)
+
+
+def random_configs(robot, n, rng):
+    lo = np.array([robot.description.limits[j].lower for j in robot.motor_joints])
+    hi = np.array([robot.description.limits[j].upper for j in robot.motor_joints])
+    out = np.empty((0, 4))
+    while len(out) < n:
+        q = rng.uniform(lo, hi, size=(2 * n, 4))
+        out = np.vstack([out, q[robot.within_limits(q)]])
+    return out[:n]
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    quick = '--quick' in argv
+    repeats = 5 if quick else 15
+    n_batch = 100_000
+    robot = load_robot()
+    geo = robot.geometry
+    rng = np.random.default_rng(2026)
+    Q = random_configs(robot, 1000, rng)
+    T = [geo.fk(q) for q in Q]
+    Qs = list(Q)
+    robot.ik(T[0])                                  # build the solver
+    print(f'single calls: {len(Qs)} different configurations x {repeats} blocks')
+
+    def noop(a):
+        return a
+
+    rows = []
+    base_call, _ = per_call_us(noop, Qs, repeats)
+    base_arr, _ = per_call_us(lambda a: np.array((1.0, 2.0, 3.0, 4.0)), Qs, repeats)
+    fk_gen, _ = per_call_us(geo.fk_generic, Qs, repeats)
+    fk_med, fk_p99 = per_call_us(robot.fk, Qs, repeats)
+    ik_med, ik_p99 = per_call_us(robot.ik, T, repeats)
+    P = [t[:3, 3].copy() for t in T]
+    ikp_med, ikp_p99 = per_call_us(lambda p: robot.ik(p, position_only=True), P, repeats)
+    ok = sum(robot.ik(t).success for t in T)
+    rows.append(('baseline: bare Python call', base_call, None))
+    rows.append(('baseline: np.array of 4 floats', base_arr, None))
+    rows.append(('baseline: generic MDH chain product', fk_gen, None))
+    rows.append(('fk (closed form)', fk_med, fk_p99))
+    rows.append(('ik all branches, full pose', ik_med, ik_p99))
+    rows.append(('ik all branches, position only', ikp_med, ikp_p99))
+    print(f'{"single call":40s} {"median us":>10s} {"p99 us":>8s} {"x chain product":>16s}')
+    for name, med, p99 in rows:
+        p99s = f'{p99:8.2f}' if p99 is not None else ' ' * 8
+        print(f'{name:40s} {med:10.2f} {p99s} {med / fk_gen:16.3f}')
+    print(f'ik solved {ok}/{len(T)} poses (all reachable by construction)')
+    print(f'targets: fk <= 10 us: {"met" if fk_med <= 10 else "MISSED"} ({fk_med:.2f}); '
+          f'ik <= 20 us: {"met" if ik_med <= 20 else "MISSED"} ({ik_med:.2f})')
+
+    QB = random_configs(robot, n_batch, rng)
+    TB = geo.fk(QB)
+    b_repeats = 3 if quick else 7
+    sin_rate, sin_t = batch_rate(np.sin, QB, b_repeats)
+    gen_rate, _ = batch_rate(geo.fk_generic, QB, 3 if quick else 5)
+    fkb_rate, fkb_t = batch_rate(robot.fk, QB, b_repeats)
+    ikb_rate, ikb_t = batch_rate(robot.ik, TB, b_repeats)
+    ikpb_rate, _ = batch_rate(lambda t: robot.ik(t[:, :3, 3], position_only=True), TB,
+                              b_repeats)
+    res = robot.ik(TB, seed=QB)
+    err = np.nanmax(np.abs(res.q - QB))
+    print(f'\nbatch of {n_batch} poses ({b_repeats} runs, median)')
+    print(f'{"batch":40s} {"poses/s":>12s} {"x np.sin":>10s}')
+    for name, rate in (('baseline: np.sin over (N, 4)', sin_rate),
+                       ('baseline: generic MDH chain product', gen_rate),
+                       ('fk batch (closed form)', fkb_rate),
+                       ('ik batch, full pose', ikb_rate),
+                       ('ik batch, position only', ikpb_rate)):
+        print(f'{name:40s} {rate:12.0f} {rate / sin_rate:10.3f}')
+    print(f'ik batch: success {res.success.mean():.4f}, max |q - q_true| {err:.2e} rad '
+          f'(seeded with the true q)')
+    print(f'targets: fk batch >= 1e6/s: {"met" if fkb_rate >= 1e6 else "MISSED"} '
+          f'({fkb_rate:.3g}); ik batch >= 1e6/s: {"met" if ikb_rate >= 1e6 else "MISSED"} '
+          f'({ikb_rate:.3g})')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
