@@ -122,11 +122,11 @@ class PlayerNode(Node):
         if self.reader is None:
             raise ValueError(f'bag: {reason}')
         self.done = threading.Event()
-        self._stop = threading.Event()
+        self._stop_event = threading.Event()
         self.skipped = False
         self.played = 0
         self._reported = 0
-        self._publishers = {}
+        self._replay_pubs = {}
         self._clock_pub = (self.create_publisher(Clock, '/clock', 10)
                            if self.params.publish_clock else None)
         info = self.reader.info()
@@ -165,8 +165,8 @@ class PlayerNode(Node):
             qos, warning = playback_qos(topic.offered_qos_profiles, self.params.qos_depth)
             if warning:
                 log.warning(f'topic {name}: {warning}')
-            self._publishers[name] = self.create_publisher(cls, name, qos)
-        log.info(f'replaying {self.params.bag}: {", ".join(self._publishers) or "nothing"} '
+            self._replay_pubs[name] = self.create_publisher(cls, name, qos)
+        log.info(f'replaying {self.params.bag}: {", ".join(self._replay_pubs) or "nothing"} '
                  f'(rate {self.params.rate:g}{", loop" if self.params.loop else ""})')
 
     def _report_problems(self):
@@ -177,7 +177,7 @@ class PlayerNode(Node):
         self._reported = len(problems)
 
     def _sleep_until(self, t_wall):
-        while not self._stop.is_set():
+        while not self._stop_event.is_set():
             dt = t_wall - time.monotonic()
             if dt <= 0.0:
                 return True
@@ -186,12 +186,12 @@ class PlayerNode(Node):
 
     def _run(self):
         try:
-            if self._publishers and self.params.start_delay_s > 0.0:
-                self._stop.wait(self.params.start_delay_s)
-            while not self._stop.is_set():
+            if self._replay_pubs and self.params.start_delay_s > 0.0:
+                self._stop_event.wait(self.params.start_delay_s)
+            while not self._stop_event.is_set():
                 self._play_once()
                 self._report_problems()
-                if not self.params.loop or not self._publishers:
+                if not self.params.loop or not self._replay_pubs:
                     break
         except Exception as exc:  # a thread must not die silently
             self.get_logger().error(f'replay stopped: {type(exc).__name__}: {exc}')
@@ -207,8 +207,8 @@ class PlayerNode(Node):
         origin_ns = self._start_ns
         wall0 = None
         next_tick = None
-        for msg in self.reader.messages(tuple(self._publishers)):
-            if self._stop.is_set():
+        for msg in self.reader.messages(tuple(self._replay_pubs)):
+            if self._stop_event.is_set():
                 return
             if len(self.reader.problems) > self._reported:
                 self._report_problems()
@@ -229,11 +229,11 @@ class PlayerNode(Node):
                 next_tick += period
             if not self._sleep_until(target):
                 return
-            self._publishers[msg.topic].publish(msg.data)
+            self._replay_pubs[msg.topic].publish(msg.data)
             self.played += 1
 
     def stop(self):
-        self._stop.set()
+        self._stop_event.set()
         self._thread.join(timeout=2.0)
 
 

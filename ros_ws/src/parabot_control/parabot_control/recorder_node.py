@@ -131,7 +131,7 @@ class RecorderNode(Node):
         self.bag_dir = Path(p.output_dir) / p.bag_name
         self.writer = bag.BagWriter(self.bag_dir, chunk_size_bytes=p.chunk_size_kib * 1024,
                                     compression=p.compression)
-        self._topics = {}
+        self._recorded = {}
         self._pending = list(p.topics)
         self._failed = set()
         self._discovery_timer = self.create_timer(p.discovery_period_s, self._discover)
@@ -169,7 +169,7 @@ class RecorderNode(Node):
             topic.subscription = self.create_subscription(
                 cls, name, functools.partial(self._on_message, topic),
                 subscription_qos(offers, self.params.qos_depth), raw=True)
-            self._topics[name] = topic
+            self._recorded[name] = topic
             self._pending.remove(name)
             self.get_logger().info(f'subscribed {name} ({type_name}, '
                                    f'{len(offers)} publisher(s))')
@@ -199,7 +199,7 @@ class RecorderNode(Node):
                                     throttle_duration_sec=10.0)
 
     def counts(self):
-        return {name: t.count for name, t in self._topics.items()}
+        return {name: t.count for name, t in self._recorded.items()}
 
     def close(self):
         """Finish the bag (idempotent); returns its directory."""
