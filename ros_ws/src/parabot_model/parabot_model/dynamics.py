@@ -375,9 +375,10 @@ class Dynamics:
             P[j] = T[:, :3, 3]
         return theta, A, P
 
-    def _newton_euler(self, A, P, thd, thdd, gravity, ext):
+    def _newton_euler(self, A, P, thd, thdd, gravity, ext, keep=None):
         """Tree NE. thd, thdd (N,7); ext: {body: (fe (N,3), me (N,3))} in frame j, moment about
-        O_j, exerted BY body j. Returns f, m dicts (N,3) per body."""
+        O_j, exerted BY body j. Returns f, m dicts (N,3) per body; `keep` (dict) receives the
+        forward-pass quantities w, wd, vd, F, N."""
         n = thd.shape[0]
         zero = np.zeros((n, 3))
         w = {0: zero}
@@ -399,6 +400,8 @@ class Dynamics:
             msb = np.broadcast_to(ms, (n, 3))
             F[j] = M * vd[j] + _cross(wd[j], msb) + _cross(w[j], _cross(w[j], msb))
             N[j] = wd[j] @ J.T + _cross(w[j], w[j] @ J.T) + _cross(msb, vd[j])
+        if keep is not None:
+            keep.update(w=w, wd=wd, vd=vd, F=F, N=N)
         f, m = {}, {}
         for j in reversed(TREE_JOINTS):
             fj = F[j].copy()
@@ -458,6 +461,23 @@ class Dynamics:
         for j in TREE_JOINTS:
             tau[:, j - 1] = m[j][:, 2]
         return tau[0] if single else tau
+
+    def tree_newton_euler(self, theta, thd, thdd, gravity=None):
+        """The open tree alone, on independent tree coordinates theta, thd, thdd (N, 7)
+        (theta7 unused): every body's w, wd, vd, F, N (forward pass, thesis 3.5–3.14) and f, m
+        (backward pass, 3.17–3.19), each a dict body -> (N, 3) in the body frame; for
+        cross-checks of the thesis's expanded expressions."""
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        A, P = {}, {}
+        for j in TREE_JOINTS:
+            row = self.rows[j]
+            T = mdh_matrix(row.alpha, row.d, theta[:, j - 1] + row.theta_offset, row.r)
+            A[j], P[j] = T[:, :3, :3], T[:, :3, 3]
+        keep = {}
+        g = self.gravity if gravity is None else gravity
+        f, m = self._newton_euler(A, P, np.atleast_2d(thd), np.atleast_2d(thdd), g, {}, keep)
+        keep.update(f=f, m=m)
+        return keep
 
     def friction(self, qd):
         """Coulomb + viscous friction torques at the motor joints, motor order."""

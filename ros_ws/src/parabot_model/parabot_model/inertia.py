@@ -356,6 +356,22 @@ def parse_design(desc: RobotDescription) -> InertialModel:
     return InertialModel(material=material, parts=parts, bodies=bodies, drives=drives)
 
 
+def urdf_inertials(model: InertialModel):
+    """The URDF inertial blocks of the cut tree (urdf.urdf_string's ``inertials`` hook): link j
+    = body j, mass, centre of mass (link frame) and inertia about the centre of mass
+    (ixx, ixy, ixz, iyy, iyz, izz). Massless bodies get no block."""
+    out = {}
+    for j in BODIES:
+        b = model.bodies[j]
+        if b.mass_kg <= 0.0:
+            continue
+        Jc = b.inertia_com_kg_m2
+        out[f'link{j}'] = {'mass': b.mass_kg, 'com': [float(x) for x in b.com_m],
+                           'inertia': [float(Jc[0, 0]), float(Jc[0, 1]), float(Jc[0, 2]),
+                                       float(Jc[1, 1]), float(Jc[1, 2]), float(Jc[2, 2])]}
+    return out
+
+
 # ---------------------------------------------------------------------------- report
 def format_table(model: InertialModel) -> str:
     head = ('body', 'M kg', 'MX kg.m', 'MY kg.m', 'MZ kg.m', 'XX kg.m2', 'XY', 'XZ',

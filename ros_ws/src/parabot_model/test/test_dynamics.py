@@ -421,3 +421,118 @@ def test_report_rejects_bad_duration(tmp_path, capsys):
     assert rep.main(['--out', str(tmp_path), '--tf', 'nan']) == 2
     assert '--tf must be a positive number of seconds, got nan' in capsys.readouterr().err
     assert not (tmp_path / 'dynamics_report.md').exists()
+
+
+# ----------------------------------------------------------------------- thesis expressions
+# Cross-checks of the thesis's expanded Newton–Euler expressions (docs/seed-errata.md, chapter
+# 3) against the numeric tree recursion on random *independent* tree states. The thesis's g is
+# the signed vertical component of gravity: its V0dot = (0, 0, -g) equals ours (-gravity) for
+# g = -9.81 with z0 up.
+G_T = -9.81
+
+
+def _thesis_robot(pattern, seed, drop=()):
+    """A Dynamics on random standard parameters: pattern[j] = axis of MS_j (None: full MS),
+    diagonal inertia tensors (thesis 3.2); bodies in `drop` are massless."""
+    import dataclasses
+    from parabot_model.dynamics import Dynamics
+    from parabot_model.inertia import BodyParameters
+    rng = np.random.default_rng(seed)
+    bodies = {}
+    for j in range(1, 7):
+        ms = rng.normal(size=3) * 0.3
+        if pattern.get(j) is not None:
+            ms = np.zeros(3)
+            ms[pattern[j]] = rng.uniform(0.1, 0.5)
+        mass = rng.uniform(0.5, 2.0)
+        J = np.diag(rng.uniform(0.1, 0.3, 3))
+        if j in drop or j == 4:
+            mass, ms, J = 0.0, np.zeros(3), np.zeros((3, 3))
+        bodies[j] = BodyParameters(body=j, mass_kg=mass, first_moment_kg_m=ms,
+                                   inertia_kg_m2=J, source='test')
+    model = dataclasses.replace(ROBOT.inertial_model, bodies=bodies)
+    dyn = Dynamics(ROBOT.description, ROBOT.geometry, model)
+    th, thd, thdd = rng.uniform(-3, 3, 7), rng.normal(size=7), rng.normal(size=7)
+    return dyn, bodies, th, thd, thdd, dyn.tree_newton_euler(th, thd, thdd)
+
+
+def _ms(b, j):
+    return (b[j].mass_kg,) + tuple(b[j].first_moment_kg_m) + tuple(np.diag(b[j].inertia_kg_m2))
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_thesis_bodies_1_and_2_forward_pass(seed):
+    """3.23, 3.25–3.27, 3.29, 3.30, 3.32, 3.34 hold as printed; 3.33 with theta1d theta2d for
+    the printed theta1d theta2dd; 3.35 z with (C2 MX2 - S2 MY2) theta1dd for the printed
+    (C2 MX2 - C2 MY2); 3.36 x with -g C2 MZ2 for the printed +g C2 MZ2."""
+    _, b, th, thd, thdd, k = _thesis_robot({}, seed)
+    g = G_T
+    S2, C2 = math.sin(th[1]), math.cos(th[1])
+    d1, d2 = thd[0], thd[1]
+    a1, a2 = thdd[0], thdd[1]
+    M1, MX1, MY1, MZ1, XX1, YY1, ZZ1 = _ms(b, 1)
+    M2, MX2, MY2, MZ2, XX2, YY2, ZZ2 = _ms(b, 2)
+    np.testing.assert_allclose(k['w'][1][0], [0, 0, d1], atol=1e-14)                  # 3.23
+    np.testing.assert_allclose(k['wd'][1][0], [0, 0, a1], atol=1e-14)                 # 3.25
+    np.testing.assert_allclose(k['vd'][1][0], [0, 0, -g], atol=1e-14)                 # 3.26
+    np.testing.assert_allclose(k['F'][1][0], [-MY1 * a1 - MX1 * d1 ** 2,              # 3.27
+                                              -MY1 * d1 ** 2 + MX1 * a1, -M1 * g], atol=1e-12)
+    np.testing.assert_allclose(k['N'][1][0], [-MY1 * g, MX1 * g, ZZ1 * a1], atol=1e-12)  # 3.29
+    np.testing.assert_allclose(k['w'][2][0], [-S2 * d1, -C2 * d1, d2], atol=1e-14)     # 3.32
+    np.testing.assert_allclose(k['wd'][2][0], [-C2 * d1 * d2 - S2 * a1,                # 3.33c
+                                               S2 * d1 * d2 - C2 * a1, a2], atol=1e-14)
+    np.testing.assert_allclose(k['vd'][2][0], [S2 * g, C2 * g, 0.0], atol=1e-13)       # 3.34
+    F2 = [g * M2 * S2 - C2 ** 2 * MX2 * d1 ** 2 + C2 * (MY2 * S2 * d1 ** 2 - MZ2 * a1)
+          - MX2 * d2 ** 2 - MY2 * a2,
+          g * M2 * C2 + C2 * S2 * MX2 * d1 ** 2 + MX2 * a2 - MY2 * (S2 ** 2 * d1 ** 2 + d2 ** 2)
+          + MZ2 * S2 * a1,
+          -MZ2 * d1 ** 2 + (C2 * MX2 - S2 * MY2) * a1 - 2 * (MY2 * C2 + MX2 * S2) * d1 * d2]
+    np.testing.assert_allclose(k['F'][2][0], F2, atol=1e-12)                          # 3.35c
+    N2 = [-g * C2 * MZ2 + C2 * (YY2 - ZZ2 - XX2) * d1 * d2 - S2 * XX2 * a1,
+          g * MZ2 * S2 - C2 * YY2 * a1 - S2 * (XX2 - YY2 - ZZ2) * d1 * d2,
+          g * (C2 * MX2 - S2 * MY2) + C2 * S2 * d1 ** 2 * (YY2 - XX2) + ZZ2 * a2]
+    np.testing.assert_allclose(k['N'][2][0], N2, atol=1e-12)                          # 3.36c
+    # and the printed 3.33 / 3.35z / 3.36x do NOT hold (so the corrections are needed)
+    assert abs(k['wd'][2][0][0] - (-C2 * d1 * a2 - S2 * a1)) > 1e-6
+    assert abs(k['F'][2][0][2] - (-MZ2 * d1 ** 2 + (C2 * MX2 - C2 * MY2) * a1
+                                  - 2 * (MY2 * C2 + MX2 * S2) * d1 * d2)) > 1e-6
+    assert abs(k['N'][2][0][0] - (g * C2 * MZ2 + C2 * (YY2 - ZZ2 - XX2) * d1 * d2
+                                  - S2 * XX2 * a1)) > 1e-6
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_thesis_annex_c_tree_torques(seed):
+    """Annex C pattern (MS1 on z, MS2 on x, MS3 on y, MS5, MS6 on x, diagonal J, no wrist
+    body). A3.19 holds with d2 S3 MY3 (printed S3 MY3) and theta2d^2 (printed theta2d);
+    A3.20 corrected (theta1d^2 bracket regrouped, theta2d theta3d term doubled into
+    -(theta3d^2 + 2 theta2d theta3d) d2 C3 MY3, missing -g MY3 S23 added); A3.21 corrected
+    and, like 3.68–3.71, for the chain 1-2-3 only: the thesis's body-1 balance omits the second
+    child (body 5)."""
+    pattern = {1: 2, 2: 0, 3: 1, 5: 0, 6: 0}
+    dyn, b, th, thd, thdd, k = _thesis_robot(pattern, 10 + seed)
+    g, L2 = G_T, ROBOT.geometry.d2
+    S2, C2, S3, C3 = math.sin(th[1]), math.cos(th[1]), math.sin(th[2]), math.cos(th[2])
+    S23, C23 = math.sin(th[1] + th[2]), math.cos(th[1] + th[2])
+    d1, d2, d3 = thd[:3]
+    a1, a2, a3 = thdd[:3]
+    M2, MX2, _, _, XX2, YY2, ZZ2 = _ms(b, 2)
+    M3, _, MY3, _, XX3, YY3, ZZ3 = _ms(b, 3)
+    ZZ1 = b[1].inertia_kg_m2[2, 2]
+    tau = {j: k['m'][j][0][2] for j in (1, 2, 3)}
+    a319 = (a2 * (-L2 * S3 * MY3 + ZZ3) + ZZ3 * a3 - g * MY3 * S23
+            + (L2 * C2 * C23 * MY3 + C23 * S23 * (YY3 - XX3)) * d1 ** 2 + d2 ** 2 * L2 * C3 * MY3)
+    assert tau[3] == pytest.approx(a319, abs=1e-12)
+    a320 = (d1 ** 2 * (L2 * C2 * C23 * MY3 + L2 ** 2 * C2 * S2 * M3 + C2 * S2 * (YY2 - XX2)
+                       - C23 * S23 * (XX3 - YY3) - L2 * S2 * S23 * MY3)
+            - (d3 ** 2 + 2 * d2 * d3) * MY3 * C3 * L2
+            + a2 * (L2 ** 2 * M3 - 2 * L2 * MY3 * S3 + ZZ3 + ZZ2) + a3 * (ZZ3 - L2 * MY3 * S3)
+            + g * (L2 * C2 * M3 + C2 * MX2 - MY3 * S23))
+    assert tau[2] == pytest.approx(a320, abs=1e-12)
+    a321 = (a1 * (L2 ** 2 * C2 ** 2 * M3 - 2 * L2 * C2 * S23 * MY3 + ZZ1 + S23 ** 2 * XX3
+                  + S2 ** 2 * XX2 + YY3 * C23 ** 2 + YY2 * C2 ** 2)
+            + 2 * d1 * (d2 + d3) * (C23 * S23 * (XX3 - YY3) - L2 * C2 * C23 * MY3)
+            + 2 * d1 * d2 * (-L2 ** 2 * C2 * S2 * M3 + L2 * S2 * S23 * MY3 + S2 * C2 * (XX2 - YY2)))
+    _, _, _, _, _, k123 = _thesis_robot(pattern, 10 + seed, drop=(5, 6))
+    assert k123['m'][1][0][2] == pytest.approx(a321, abs=1e-12)
+    # with the second chain present, joint 1 carries more than A3.21
+    assert abs(tau[1] - a321) > 1e-6

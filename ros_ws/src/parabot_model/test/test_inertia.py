@@ -150,3 +150,28 @@ def test_command_reports_bad_file(tmp_path, capsys):
     bad.write_text('name: [unclosed\n')
     assert main([str(bad)]) == 2
     assert 'malformed YAML' in capsys.readouterr().err
+
+
+def test_urdf_inertials_feed_the_urdf_hook():
+    """link j = body j: mass, centre of mass, inertia about it; back to J about O_j by
+    Huygens-Steiner gives the standard parameters; urdf_string accepts them."""
+    import xml.etree.ElementTree as ET
+    from parabot_model.inertia import urdf_inertials
+    from parabot_model.urdf import urdf_string
+    raw = _raw()
+    m = _model(raw)
+    spec = urdf_inertials(m)
+    assert set(spec) == {'link1', 'link2', 'link3', 'link4', 'link5', 'link6'}
+    for j in range(1, 7):
+        s = spec[f'link{j}']
+        ixx, ixy, ixz, iyy, iyz, izz = s['inertia']
+        Jc = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+        c = np.array(s['com'])
+        J = Jc + s['mass'] * (c @ c * np.eye(3) - np.outer(c, c))
+        np.testing.assert_allclose(J, m.bodies[j].inertia_kg_m2, atol=1e-15)
+        np.testing.assert_allclose(s['mass'] * c, m.bodies[j].first_moment_kg_m, atol=1e-15)
+    root = ET.fromstring(urdf_string(parse_description(raw), inertials=spec))
+    masses = {link.get('name'): float(link.find('inertial/mass').get('value'))
+              for link in root.iter('link') if link.find('inertial') is not None}
+    assert masses['link3'] == pytest.approx(m.bodies[3].mass_kg)
+    assert sum(masses.values()) == pytest.approx(m.total_mass_kg)
