@@ -11,6 +11,7 @@ the limits), so every branch of the solver is exercised. Not a test: no assertio
 """
 
 from pathlib import Path
+import os
 import statistics
 import sys
 import time
@@ -24,25 +25,25 @@ from parabot_model import load_robot  # noqa: E402
 
 
 def per_call_us(fn, args, repeats):
-    """Median and p99 (us per call) over `repeats` blocks, each calling fn on every arg."""
+    """Median and best (us per call) over `repeats` blocks, each calling fn on every arg
+    (the best block is the least disturbed by other processes on a shared machine)."""
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         for a in args:
             fn(a)
         samples.append((time.perf_counter() - t0) / len(args) * 1e6)
-    samples.sort()
-    return statistics.median(samples), samples[min(len(samples) - 1, int(0.99 * len(samples)))]
+    return statistics.median(samples), min(samples)
 
 
 def batch_rate(fn, arg, repeats):
-    """Median poses/s of fn(arg) over `repeats` runs."""
+    """Median and best poses/s of fn(arg) over `repeats` runs."""
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn(arg)
         times.append(time.perf_counter() - t0)
-    return len(arg) / statistics.median(times), statistics.median(times)
+    return len(arg) / statistics.median(times), len(arg) / min(times)
 
 
 def random_configs(robot, n, rng):
@@ -67,7 +68,8 @@ def main(argv=None):
     T = [geo.fk(q) for q in Q]
     Qs = list(Q)
     robot.ik(T[0])                                  # build the solver
-    print(f'single calls: {len(Qs)} different configurations x {repeats} blocks')
+    print(f'single calls: {len(Qs)} different configurations x {repeats} blocks; '
+          f'load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores')
 
     def noop(a):
         return a
@@ -76,21 +78,21 @@ def main(argv=None):
     base_call, _ = per_call_us(noop, Qs, repeats)
     base_arr, _ = per_call_us(lambda a: np.array((1.0, 2.0, 3.0, 4.0)), Qs, repeats)
     fk_gen, _ = per_call_us(geo.fk_generic, Qs, repeats)
-    fk_med, fk_p99 = per_call_us(robot.fk, Qs, repeats)
-    ik_med, ik_p99 = per_call_us(robot.ik, T, repeats)
+    fk_med, fk_min = per_call_us(robot.fk, Qs, repeats)
+    ik_med, ik_min = per_call_us(robot.ik, T, repeats)
     P = [t[:3, 3].copy() for t in T]
-    ikp_med, ikp_p99 = per_call_us(lambda p: robot.ik(p, position_only=True), P, repeats)
+    ikp_med, ikp_min = per_call_us(lambda p: robot.ik(p, position_only=True), P, repeats)
     ok = sum(robot.ik(t).success for t in T)
     rows.append(('baseline: bare Python call', base_call, None))
     rows.append(('baseline: np.array of 4 floats', base_arr, None))
     rows.append(('baseline: generic MDH chain product', fk_gen, None))
-    rows.append(('fk (closed form)', fk_med, fk_p99))
-    rows.append(('ik all branches, full pose', ik_med, ik_p99))
-    rows.append(('ik all branches, position only', ikp_med, ikp_p99))
-    print(f'{"single call":40s} {"median us":>10s} {"p99 us":>8s} {"x chain product":>16s}')
-    for name, med, p99 in rows:
-        p99s = f'{p99:8.2f}' if p99 is not None else ' ' * 8
-        print(f'{name:40s} {med:10.2f} {p99s} {med / fk_gen:16.3f}')
+    rows.append(('fk (closed form)', fk_med, fk_min))
+    rows.append(('ik all branches, full pose', ik_med, ik_min))
+    rows.append(('ik all branches, position only', ikp_med, ikp_min))
+    print(f'{"single call":40s} {"median us":>10s} {"best us":>8s} {"x chain product":>16s}')
+    for name, med, best in rows:
+        bests = f'{best:8.2f}' if best is not None else ' ' * 8
+        print(f'{name:40s} {med:10.2f} {bests} {med / fk_gen:16.3f}')
     print(f'ik solved {ok}/{len(T)} poses (all reachable by construction)')
     print(f'targets: fk <= 10 us: {"met" if fk_med <= 10 else "MISSED"} ({fk_med:.2f}); '
           f'ik <= 20 us: {"met" if ik_med <= 20 else "MISSED"} ({ik_med:.2f})')
@@ -98,22 +100,22 @@ def main(argv=None):
     QB = random_configs(robot, n_batch, rng)
     TB = geo.fk(QB)
     b_repeats = 3 if quick else 7
-    sin_rate, sin_t = batch_rate(np.sin, QB, b_repeats)
-    gen_rate, _ = batch_rate(geo.fk_generic, QB, 3 if quick else 5)
-    fkb_rate, fkb_t = batch_rate(robot.fk, QB, b_repeats)
-    ikb_rate, ikb_t = batch_rate(robot.ik, TB, b_repeats)
-    ikpb_rate, _ = batch_rate(lambda t: robot.ik(t[:, :3, 3], position_only=True), TB,
-                              b_repeats)
+    sin_rate, sin_best = batch_rate(np.sin, QB, b_repeats)
+    gen_rate, gen_best = batch_rate(geo.fk_generic, QB, 3 if quick else 5)
+    fkb_rate, fkb_best = batch_rate(robot.fk, QB, b_repeats)
+    ikb_rate, ikb_best = batch_rate(robot.ik, TB, b_repeats)
+    ikpb_rate, ikpb_best = batch_rate(lambda t: robot.ik(t[:, :3, 3], position_only=True),
+                                      TB, b_repeats)
     res = robot.ik(TB, seed=QB)
     err = np.nanmax(np.abs(res.q - QB))
     print(f'\nbatch of {n_batch} poses ({b_repeats} runs, median)')
-    print(f'{"batch":40s} {"poses/s":>12s} {"x np.sin":>10s}')
-    for name, rate in (('baseline: np.sin over (N, 4)', sin_rate),
-                       ('baseline: generic MDH chain product', gen_rate),
-                       ('fk batch (closed form)', fkb_rate),
-                       ('ik batch, full pose', ikb_rate),
-                       ('ik batch, position only', ikpb_rate)):
-        print(f'{name:40s} {rate:12.0f} {rate / sin_rate:10.3f}')
+    print(f'{"batch":40s} {"median/s":>12s} {"best/s":>12s} {"x np.sin":>10s}')
+    for name, rate, best in (('baseline: np.sin over (N, 4)', sin_rate, sin_best),
+                             ('baseline: generic MDH chain product', gen_rate, gen_best),
+                             ('fk batch (closed form)', fkb_rate, fkb_best),
+                             ('ik batch, full pose', ikb_rate, ikb_best),
+                             ('ik batch, position only', ikpb_rate, ikpb_best)):
+        print(f'{name:40s} {rate:12.0f} {best:12.0f} {rate / sin_rate:10.3f}')
     print(f'ik batch: success {res.success.mean():.4f}, max |q - q_true| {err:.2e} rad '
           f'(seeded with the true q)')
     print(f'targets: fk batch >= 1e6/s: {"met" if fkb_rate >= 1e6 else "MISSED"} '

@@ -493,8 +493,8 @@ class IkSolver:
             if R is not None:
                 if self.R_tool is not None:
                     R = R @ self.R_tool.T
-                # the 9 component views (row-major), then orthonormality and det
-                R = [R[:, i, j] for i in range(3) for j in range(3)]
+                # the 9 components (row-major, contiguous copies), then orthonormality, det
+                R = [np.ascontiguousarray(R[:, i, j]) for i in range(3) for j in range(3)]
                 a00, a01, a02, a10, a11, a12, a20, a21, a22 = R
                 e = np.abs(a00 * a00 + a10 * a10 + a20 * a20 - 1.0)
                 for x in (np.abs(a01 * a01 + a11 * a11 + a21 * a21 - 1.0),
