@@ -215,3 +215,78 @@ def test_ik_velocity_bad_input():
         ROBOT.ik_velocity(ROBOT.home, [math.nan, 0, 0, 0, 0, 0])
     with pytest.raises(ValueError, match='damping'):
         ROBOT.ik_velocity(ROBOT.home, np.zeros(6), damping=-1.0)
+
+
+# ----------------------------------------------------------------- thesis 2.56, 2.59, 2.60
+def serial_jacobian(theta, h=1e-6):
+    """Base-frame Jacobian of frame 4 in the serial coordinates (theta1, theta2, theta3,
+    theta4) of the main chain (theta3 free), by central differences of the MDH chain."""
+    def T4(th):
+        full = np.zeros(7)
+        full[:4] = th
+        return GEO.frames_from_angles(full)[4]
+    T0 = T4(theta)
+    J = np.zeros((6, 4))
+    for i in range(4):
+        dq = np.zeros(4)
+        dq[i] = h
+        Tp, Tm = T4(theta + dq), T4(theta - dq)
+        J[:3, i] = (Tp[:3, 3] - Tm[:3, 3]) / (2 * h)
+        J[3:, i] = T0[:3, :3] @ vee(T0[:3, :3].T @ (Tp[:3, :3] - Tm[:3, :3]) / (2 * h))
+    return J, T0
+
+
+@settings(max_examples=50, deadline=None)
+@given(any_config)
+def test_thesis_2_56_and_2_59_with_corrections(q):
+    t1, t2, t5, t4 = q
+    t3 = math.pi / 2 - t2 + t5
+    J0, T0 = serial_jacobian(np.array([t1, t2, t3, t4]))
+    R04 = T0[:3, :3]
+    J4 = np.vstack([R04.T @ J0[:3], R04.T @ J0[3:]])
+    C2, S2, C3, S3 = math.cos(t2), math.sin(t2), math.cos(t3), math.sin(t3)
+    C4, S4, C5, S5 = math.cos(t4), math.sin(t4), math.cos(t5), math.sin(t5)
+    # 2.56 as printed, except entry (2, 1): printed d4 C4 C5 - d2 C2 S4, correct d2 C2 C4
+    J4_thesis = np.array([
+        [D4 * S4 * C5 - D2 * C2 * S4, -D4 * C4 + D2 * S3 * C4, -D4 * C4, 0],
+        [D4 * C4 * C5 - D2 * C2 * C4, D4 * S4 - D2 * S3 * S4, D4 * S4, 0],
+        [0, D2 * C3, 0, 0],
+        [-C5 * C4, -S4, -S4, 0],
+        [C5 * S4, -C4, -C4, 0],
+        [S5, 0, 0, 1]])
+    np.testing.assert_allclose(J4, J4_thesis, atol=1e-8)
+    R02 = GEO.frames(q)[2][:3, :3]
+    J2 = np.vstack([R02.T @ J0[:3], R02.T @ J0[3:]])
+    # 2.59 as printed, except row 5: printed [-S3 C5 (S4 + C4 S4), S3 (C4 S4 - S4^2),
+    # S3 (S4 C4 - S4^2), C3], correct [-C2, 0, 0, C3] (z0 in frame 2 is (-S2, -C2, 0))
+    J2_thesis = np.array([
+        [0, -C3 * D4, -C3 * D4, 0],
+        [0, -S3 * D4 + D2, -S3 * D4, 0],
+        [-(C5 * D4 - C2 * D2), 0, 0, 0],
+        [-(C3 * C5 + S3 * S5), 0, 0, -S3],
+        [-C2, 0, 0, C3],
+        [0, 1, 1, 0]])
+    np.testing.assert_allclose(J2, J2_thesis, atol=1e-8)
+    # 2.60 (theta3' = -theta2' + theta5'): motor Jacobian = serial J times d theta / d q
+    Jm = np.column_stack([J0[:, 0], J0[:, 1] - J0[:, 2], J0[:, 2], J0[:, 3]])
+    np.testing.assert_allclose(ROBOT.jacobian(q), Jm, atol=1e-8)
+
+
+def test_thesis_2_56_entry_as_printed_is_wrong():
+    q = np.array([0.3, -1.2, -3.0, 0.7])
+    t3 = math.pi / 2 - q[1] + q[2]
+    J0, T0 = serial_jacobian(np.array([q[0], q[1], t3, q[3]]))
+    J4 = T0[:3, :3].T @ J0[:3]
+    C2, C4, S4, C5 = math.cos(q[1]), math.cos(q[3]), math.sin(q[3]), math.cos(q[2])
+    printed = D4 * C4 * C5 - D2 * C2 * S4
+    assert abs(J4[1, 0] - printed) > 1e-2
+
+
+def test_annex_b_rank_deficient_formula():
+    # A2.6: W+ = W2^T (W1^T W W2^T)^-1 W1^T with W11 (r x r) regular, W1 = [W11; W21]
+    # (first r columns), W2 = [W11 W12] (first r rows)
+    rng = np.random.default_rng(4)
+    W = rng.normal(size=(6, 2)) @ rng.normal(size=(2, 4))      # rank 2
+    W1, W2 = W[:, :2], W[:2, :]
+    Wp = W2.T @ np.linalg.inv(W1.T @ W @ W2.T) @ W1.T
+    np.testing.assert_allclose(Wp, np.linalg.pinv(W), atol=1e-10)

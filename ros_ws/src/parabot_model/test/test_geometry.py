@@ -153,3 +153,34 @@ def test_rpy_singular_case(pitch):
 def test_rotation_angle_near_zero_and_pi():
     for a in (1e-10, 0.5, math.pi - 1e-9):
         assert rotation_angle(rot('y', a)[:3, :3]) == pytest.approx(a, rel=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(any_config)
+def test_thesis_orientation_equations_with_corrections(q):
+    # thesis 2.10 / 2.14–2.16 with the serial theta3; A = C2 C3 - S2 S3, B = C2 S3 + S2 C3.
+    # Corrected OCR/typing slips: r2 = S1 C4 - C1 A S4 (printed C4.S4 - ...), r3 = -C1 B
+    # (printed C1 (-C2.C3 - S2.C3)), r6 = -A S1 S4 - C1 C4 (printed (C2.C3 - S2.C3)).
+    t1, t2, t5, t4 = q
+    t3 = math.pi / 2 - t2 + t5
+    C1, S1, C4, S4 = math.cos(t1), math.sin(t1), math.cos(t4), math.sin(t4)
+    C2, S2, C3, S3 = math.cos(t2), math.sin(t2), math.cos(t3), math.sin(t3)
+    A, B = C2 * C3 - S2 * S3, C2 * S3 + S2 * C3
+    expected = np.array([
+        [S1 * S4 + C1 * A * C4, S1 * C4 - C1 * A * S4, -C1 * B],
+        [A * C4 * S1 - C1 * S4, -A * S1 * S4 - C1 * C4, -B * S1],
+        [-B * C4, B * S4, S2 * S3 - C2 * C3]])
+    np.testing.assert_allclose(GEO.fk_generic(q)[:3, :3], expected, atol=1e-14)
+
+
+def test_thesis_7T3_as_printed_does_not_close():
+    # thesis 2.6 prints 7T3 = Rz(theta3) with translation (-d3, 0, 0); the loop closes with
+    # the constant 7T3 = Tx(d3) Rz(-pi/2) of config/parabot.yaml instead (test_loop_closes)
+    q = np.array([0.2, -1.1, -2.9, 0.3])
+    f = GEO.frames(q)
+    t3 = math.pi / 2 - q[1] + q[2]
+    printed = mdh_matrix(0.0, 0.0, t3, 0.0)
+    printed[0, 3] = -D3
+    assert np.abs(f[7] @ printed - f[3]).max() > 0.1
+    constant = mdh_matrix(0.0, D3, -math.pi / 2, 0.0)
+    np.testing.assert_allclose(f[7] @ constant, f[3], atol=1e-12)

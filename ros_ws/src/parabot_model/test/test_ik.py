@@ -365,3 +365,52 @@ def test_limit_violation_messages():
     assert not ROBOT.within_limits([0.0, -2.0, -2.1, 0.0])
     mask = ROBOT.within_limits(np.array([ROBOT.home, [0.0, -2.0, -2.1, 0.0]]))
     assert mask.tolist() == [True, False]
+
+
+# ----------------------------------------------------------------- thesis 2.30–2.39
+@settings(max_examples=100, deadline=None)
+@given(motor_configs())
+def test_thesis_paul_method_with_corrected_2_34(q):
+    """The thesis's IGM route (2.30, 2.33–2.37, serial theta3) recovers the configuration
+    once the sign in 2.34 is fixed: S2 = (X Z + eps Y sqrt(X^2 + Y^2 - Z^2)) / (X^2 + Y^2)."""
+    d2 = d4 = 0.4
+    T = GEO.fk_generic(q)
+    px, py, pz = T[:3, 3]
+    t1 = math.atan2(py, px)                                  # 2.30 (front branch)
+    assert abs(math.remainder(t1 - q[0], 2 * math.pi)) < 1e-9 or \
+        abs(math.remainder(t1 + math.pi - q[0], 2 * math.pi)) < 1e-9
+    t1 = q[0]                    # the branch the configuration is on
+    B1 = px * math.cos(t1) + py * math.sin(t1)
+    X, Y, Z = 2 * pz * d2, -2 * B1 * d2, d4 ** 2 - d2 ** 2 - pz ** 2 - B1 ** 2   # 2.33
+    root = math.sqrt(max(X * X + Y * Y - Z * Z, 0.0))
+    t3_true = math.pi / 2 - q[1] + q[2]
+    found = False
+    for eps in (1.0, -1.0):
+        C2 = (Y * Z - eps * X * root) / (X * X + Y * Y)     # 2.34 as printed
+        S2 = (X * Z + eps * Y * root) / (X * X + Y * Y)     # 2.34 corrected sign
+        assert C2 * C2 + S2 * S2 == pytest.approx(1.0, abs=1e-9)
+        t2 = math.atan2(S2, C2)                              # 2.35
+        S3 = (pz * S2 - B1 * C2 + d2) / d4                   # 2.36
+        C3 = (-B1 * S2 - pz * C2) / d4
+        t3 = math.atan2(S3, C3)                              # 2.37
+        if abs(math.remainder(t2 - q[1], 2 * math.pi)) < 1e-7:
+            assert abs(math.remainder(t3 - t3_true, 2 * math.pi)) < 1e-7
+            found = True
+    assert found
+    # 2.38–2.39: tan t4 = -nz / sz; atan2(-nz, sz) is t4 because cos t5 < 0 on the whole
+    # joint5 window (nz = C5 S4, sz = -C5 C4)
+    assert math.cos(q[2]) < 0
+    t4 = math.atan2(-T[2, 1], T[2, 0])
+    assert abs(math.remainder(t4 - q[3], 2 * math.pi)) < 1e-9
+
+
+def test_thesis_2_34_as_printed_is_not_a_solution():
+    q = np.array([0.3, -1.2, -3.0, 0.5])
+    T = GEO.fk_generic(q)
+    px, py, pz = T[:3, 3]
+    B1 = px * math.cos(q[0]) + py * math.sin(q[0])
+    X, Y, Z = 2 * pz * 0.4, -2 * B1 * 0.4, -pz ** 2 - B1 ** 2
+    root = math.sqrt(X * X + Y * Y - Z * Z)
+    C2 = (Y * Z - X * root) / (X * X + Y * Y)
+    S2 = (X * Z - Y * root) / (X * X + Y * Y)                # printed: both with -eps
+    assert abs(C2 * C2 + S2 * S2 - 1.0) > 1e-2
