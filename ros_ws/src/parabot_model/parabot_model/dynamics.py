@@ -25,6 +25,12 @@ Reference implementation (numpy, batched over leading axis N):
    geometry and its constancy checked at construction.
 3. Rotor inertia ``Ia qdd`` and friction ``Fs sign(qd) + Fv qd`` at the motor joints (3.20).
 
+Fast path: ``_dynamics_generated.py`` (written by ``codegen_dynamics.py`` from the same
+recursion in sympy) gives tau = A(q) qdd + c(q, qd) + g(q) [+ J^T w] in closed form, in a
+``math`` flavour for single states and a numpy flavour for batches. It is bound at
+construction only if the description fits the generated zero pattern and it agrees with the
+numeric recursion; otherwise ``fast_path_reason`` says why and the reference is used.
+
 The external wrench of the public API is the wrench the *tool exerts on the environment*
 (thesis 3.1), ``[fx, fy, fz, mx, my, mz]`` in the base frame, moment about the tool point.
 

@@ -327,7 +327,8 @@ def test_generated_code_is_in_use_and_equals_reference_newton_euler():
         for i in range(0, 200, 40):
             single = DYN.motor_torques(q[i], qd[i], qdd[i],
                                        None if wrench is None else wrench[i])
-            np.testing.assert_allclose(single, ref[i], rtol=0, atol=1e-12 * (1 + abs(ref).max()))
+            np.testing.assert_allclose(single, ref[i], rtol=0,
+                                       atol=1e-12 * (1 + abs(ref).max()))
     np.testing.assert_allclose(DYN.mass_matrix(q), DYN.mass_matrix_reference(q), atol=1e-13)
     np.testing.assert_allclose(DYN.mass_matrix(q[3]), DYN.mass_matrix_reference(q[3]),
                                atol=1e-13)
@@ -531,7 +532,8 @@ def test_thesis_annex_c_tree_torques(seed):
     a321 = (a1 * (L2 ** 2 * C2 ** 2 * M3 - 2 * L2 * C2 * S23 * MY3 + ZZ1 + S23 ** 2 * XX3
                   + S2 ** 2 * XX2 + YY3 * C23 ** 2 + YY2 * C2 ** 2)
             + 2 * d1 * (d2 + d3) * (C23 * S23 * (XX3 - YY3) - L2 * C2 * C23 * MY3)
-            + 2 * d1 * d2 * (-L2 ** 2 * C2 * S2 * M3 + L2 * S2 * S23 * MY3 + S2 * C2 * (XX2 - YY2)))
+            + 2 * d1 * d2 * (-L2 ** 2 * C2 * S2 * M3 + L2 * S2 * S23 * MY3
+                             + S2 * C2 * (XX2 - YY2)))
     _, _, _, _, _, k123 = _thesis_robot(pattern, 10 + seed, drop=(5, 6))
     assert k123['m'][1][0][2] == pytest.approx(a321, abs=1e-12)
     # with the second chain present, joint 1 carries more than A3.21
