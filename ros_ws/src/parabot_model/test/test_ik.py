@@ -10,8 +10,11 @@ from pathlib import Path
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 from parabot_model import ik, load_robot
+from parabot_model.description import parse_description
 from parabot_model.geometry import rotation_angle
+from parabot_model.robot import Robot
 import pytest
+import yaml
 
 CONFIG_PATH = Path(__file__).resolve().parents[4] / 'config' / 'parabot.yaml'
 ROBOT = load_robot(CONFIG_PATH)
@@ -414,3 +417,22 @@ def test_thesis_2_34_as_printed_is_not_a_solution():
     C2 = (Y * Z - X * root) / (X * X + Y * Y)
     S2 = (X * Z - Y * root) / (X * X + Y * Y)                # printed: both with -eps
     assert abs(C2 * C2 + S2 * S2 - 1.0) > 1e-2
+
+
+def test_tool_offset_and_rotation():
+    # a tool 0.1 m along the roll axis, rotated: IK must undo the tool transform
+    data = yaml.safe_load(CONFIG_PATH.read_text())
+    data['tool'] = {'xyz': [0.0, 0.0, 0.1], 'rpy': [0.1, -0.2, 0.3]}
+    robot = Robot(parse_description(data))
+    assert robot.geometry.L == pytest.approx(0.5)
+    rng = np.random.default_rng(12)
+    Q = rng.uniform(LO, HI, size=(400, 4))
+    Q = Q[robot.within_limits(Q)][:100]
+    T = robot.geometry.fk_generic(Q)
+    B = robot.ik(T, seed=Q)
+    assert B.success.all()
+    np.testing.assert_allclose(B.q, Q, atol=1e-9)
+    for q, t in zip(Q[:20], T[:20]):
+        res = robot.ik(t, seed=q)
+        assert res.success and np.max(np.abs(res.solutions[0] - q)) < 1e-9
+        assert res.orientation_error < 1e-9
