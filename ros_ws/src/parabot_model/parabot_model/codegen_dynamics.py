@@ -223,9 +223,8 @@ def regroup(e, state_symbols, coefficients):
     return out
 
 
-def _function_text(name, args, exprs, param_names, flavour, doc):
-    """One factory ``make_<name>(p)`` returning the function of `args`; the regrouped
-    parameter coefficients are computed in the factory."""
+def _prepare(args, exprs):
+    """Regroup and CSE once: (hoisted parameter assignments, body assignments, outputs)."""
     states = [sp.Symbol(a) for a in args]
     coefficients = {}
     exprs = [regroup(e, states, coefficients) for e in exprs]
@@ -234,7 +233,13 @@ def _function_text(name, args, exprs, param_names, flavour, doc):
                          optimizations='basic')
     hoisted = list(krepl) + list(zip(ksyms, kred))
     repl, reduced = sp.cse(exprs, symbols=sp.numbered_symbols('x'), optimizations='basic')
-    body = list(repl)
+    return hoisted, list(repl), reduced
+
+
+def _function_text(name, args, prepared, param_names, flavour, doc):
+    """One factory ``make_<name>(p)`` returning the function of `args`; the regrouped
+    parameter coefficients are computed in the factory."""
+    hoisted, body, reduced = prepared
     printer = _Printer({'fully_qualified_modules': True})
     prefix = '' if flavour == 'scalar' else 'np.'
 
@@ -316,12 +321,13 @@ def generate(desc, model, source='config/parabot.yaml'):
         ('mass', qn, mass, 'A(q) row-major, 16 entries'),
         ('bias', qn + qdn, bias, 'c(q, qd) + g(q)'),
     ]
+    prepared = [_prepare(args, exprs) for _, args, exprs, _ in specs]
     for flavour in ('scalar', 'batch'):
-        for name, args, exprs, what in specs:
+        for (name, args, _, what), prep in zip(specs, prepared):
             doc = (f'Bind parameters (dict); {what}: floats in, tuple of floats out.'
                    if flavour == 'scalar' else
                    f'Bind parameters (dict); {what}: arrays (N,) in, tuple of arrays out.')
-            text, n = _function_text(f'{name}_{flavour}', args, exprs, names, flavour, doc)
+            text, n = _function_text(f'{name}_{flavour}', args, prep, names, flavour, doc)
             pieces.append(text)
             ops[f'{name}_{flavour}'] = n
     record = CLOSED_FORM_DOC.format(

@@ -7,6 +7,7 @@ the body poses (finite-differenced frames), and algebraic identities (round trip
 
 import math
 
+from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -538,3 +539,27 @@ def test_thesis_annex_c_tree_torques(seed):
     assert k123['m'][1][0][2] == pytest.approx(a321, abs=1e-12)
     # with the second chain present, joint 1 carries more than A3.21
     assert abs(tau[1] - a321) > 1e-6
+
+
+def _limit_box():
+    desc = ROBOT.description
+    return [(desc.limits[j].lower, desc.limits[j].upper) for j in ROBOT.motor_joints]
+
+
+_angles = st.tuples(*[st.floats(lo, hi) for lo, hi in _limit_box()])
+_rates = st.tuples(*[st.floats(-5.0, 5.0)] * 4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_angles, _rates, _rates)
+def test_property_round_trip_and_positive_inertia_over_the_limits(q, qd, qdd):
+    pmin, pmax = ROBOT.description.parallelogram_range
+    assume(pmin <= q[1] - q[2] <= pmax)
+    q, qd, qdd = np.array(q), np.array(qd), np.array(qdd)
+    tau = ROBOT.motor_torques(q, qd, qdd)
+    np.testing.assert_allclose(ROBOT.forward_dynamics(q, qd, tau), qdd, atol=1e-9)
+    M = ROBOT.mass_matrix(q)
+    assert np.linalg.eigvalsh(M).min() > 0.0
+    # kinetic energy 0.5 qd^T A qd from the body poses (independent of A)
+    e = body_energy(q, qd) - body_energy(q, np.zeros(4))
+    assert e == pytest.approx(0.5 * qd @ M @ qd, rel=1e-6, abs=1e-9)
