@@ -10,4 +10,6 @@ player_node:
     clock_rate_hz: 100.0   # /clock rate (Hz, wall time) when publish_clock is true
     start_delay_s: 1.0     # wait (s) after creating the publishers, for subscribers to match
     qos_depth: 100         # smallest keep_last depth of the replay publishers
+    wait_for_subscribers: 0 # before playing, wait for this many subscribers per topic
+    ack_timeout_s: 2.0     # at the end, wait (s) for reliable subscribers to acknowledge
     exit_when_done: true   # exit once the bag has played (ignored with loop)

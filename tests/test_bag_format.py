@@ -116,6 +116,11 @@ def test_qos_from_older_integer_layout_and_discovery_unknowns():
     q = bag.qos_from_dict({'history': 'unknown', 'depth': 0, 'reliability': 'reliable',
                            'durability': 'volatile'})
     assert q.history == HistoryPolicy.KEEP_LAST and q.depth == 10
+    # Foxy-era Fast DDS wrote "infinite" as 0x7FFFFFFF s + 0xFFFFFFFF ns.
+    q = bag.qos_from_dict({'deadline': {'sec': 2147483647, 'nsec': 4294967295},
+                           'lifespan': {'sec': 3, 'nsec': 4}})
+    assert q.deadline.nanoseconds == 2 ** 63 - 1
+    assert q.lifespan.nanoseconds == 3_000_000_004
 
 
 def test_malformed_qos_names_field_and_value():

@@ -201,7 +201,7 @@ def test_rosbags_written_bag_plays_through_player(ros_context, node_processes, t
     node.create_subscription(String, '/parabot/note', notes.append,
                              QoSProfile(depth=5, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     proc = node_processes('player_node', ros_args=[
-        '-p', f'bag:={tmp_path / "theirs"}', '-p', 'start_delay_s:=3.0'],
+        '-p', f'bag:={tmp_path / "theirs"}', '-p', 'wait_for_subscribers:=1'],
         log_path=tmp_path / 'play.log')
     deadline = time.monotonic() + 30.0
     offer = None

@@ -18,7 +18,6 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from parabot_control import bag
 import rclpy
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState

@@ -237,11 +237,13 @@ def qos_from_dict(d: dict, default_depth: int = 10):
     def duration(key):
         value = d.get(key) or {}
         try:
-            ns = int(value.get('sec', 0)) * 1_000_000_000 + int(value.get('nsec', 0))
+            sec, nsec = int(value.get('sec', 0)), int(value.get('nsec', 0))
         except (AttributeError, TypeError, ValueError):
             raise ValueError(f'offered_qos_profiles: {key} {value!r} is not a duration')
-        # Foxy-era "infinite" values (Fast DDS 0x7FFFFFFF s + 0xFFFFFFFF ns, ...) map to infinite.
-        return Duration(nanoseconds=min(ns, INFINITE_NS) if ns < 2 ** 63 else INFINITE_NS)
+        # The "infinite" of Foxy-era Fast DDS / Connext bags is infinite (as rosbag2 reads it).
+        if sec == 0x7FFFFFFF and nsec in (0xFFFFFFFF, 0x7FFFFFFF):
+            return Duration(nanoseconds=INFINITE_NS)
+        return Duration(nanoseconds=min(sec * 1_000_000_000 + nsec, INFINITE_NS))
 
     history = policy('history', HistoryPolicy)
     depth = d.get('depth', 0)

@@ -20,10 +20,13 @@ import threading
 import time
 from typing import Tuple
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
+from rclpy.exceptions import ParameterException
+from rclpy.duration import Duration
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 
@@ -47,6 +50,8 @@ class PlayerParams:
     clock_rate_hz: float
     start_delay_s: float
     qos_depth: int
+    wait_for_subscribers: int
+    ack_timeout_s: float
     exit_when_done: bool
 
 
@@ -60,6 +65,8 @@ def validate_params(p: PlayerParams) -> str:
         return f'start_offset_s: {p.start_offset_s!r} must be >= 0'
     if p.publish_clock and not p.clock_rate_hz > 0.0:
         return f'clock_rate_hz: {p.clock_rate_hz!r} must be > 0 when publish_clock is true'
+    if p.wait_for_subscribers < 0:
+        return f'wait_for_subscribers: {p.wait_for_subscribers!r} must be >= 0'
     if p.qos_depth < 1:
         return f'qos_depth: {p.qos_depth!r} must be >= 1'
     for t in p.topics:
@@ -85,10 +92,11 @@ class PlayerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('player_node', **kwargs)
+        # Typed but unset by default: an empty list literal would be taken as a byte array.
         topics = self.declare_parameter(
-            'topics', [], ParameterDescriptor(
-                type=ParameterType.PARAMETER_STRING_ARRAY, read_only=True,
-                description='Only replay these topics (empty = all)')).value
+            'topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+                read_only=True, description='Only replay these topics (unset or empty = all)'
+            )).value
         self.params = PlayerParams(
             bag=declare(self, 'bag', '', 'Bag directory or .mcap file to replay',
                         read_only=True),
@@ -112,6 +120,14 @@ class PlayerNode(Node):
             qos_depth=declare(self, 'qos_depth', 100,
                               'Smallest keep_last depth of the replay publishers (messages)',
                               read_only=True),
+            wait_for_subscribers=declare(self, 'wait_for_subscribers', 0,
+                                         'Before playing, wait until every replayed topic has '
+                                         'this many subscribers (0 = do not wait)',
+                                         read_only=True),
+            ack_timeout_s=declare(self, 'ack_timeout_s', 2.0,
+                                  'At the end, wait up to this long (s) for reliable '
+                                  'subscribers to acknowledge the replay', read_only=True,
+                                  low=0.0),
             exit_when_done=declare(self, 'exit_when_done', True,
                                    'Exit when the bag has played (ignored with loop)',
                                    read_only=True))
@@ -188,6 +204,7 @@ class PlayerNode(Node):
         try:
             if self._replay_pubs and self.params.start_delay_s > 0.0:
                 self._stop_event.wait(self.params.start_delay_s)
+            self._wait_for_subscribers()
             while not self._stop_event.is_set():
                 self._play_once()
                 self._report_problems()
@@ -197,8 +214,37 @@ class PlayerNode(Node):
             self.get_logger().error(f'replay stopped: {type(exc).__name__}: {exc}')
             self.skipped = True
         finally:
+            self._wait_acked()
             self.get_logger().info(f'replay finished: {self.played} messages published')
             self.done.set()
+
+    def _wait_for_subscribers(self):
+        need = self.params.wait_for_subscribers
+        if need <= 0:
+            return
+        t_log = time.monotonic()
+        while not self._stop_event.is_set():
+            missing = [n for n, pub in self._replay_pubs.items()
+                       if pub.get_subscription_count() < need]
+            if not missing:
+                self._stop_event.wait(0.2)   # let the reliable handshakes complete
+                return
+            if time.monotonic() - t_log > 5.0:
+                t_log = time.monotonic()
+                self.get_logger().info(f'waiting for {need} subscriber(s) on '
+                                       f'{", ".join(missing)}')
+            self._stop_event.wait(0.05)
+
+    def _wait_acked(self):
+        """Before exiting, let reliable subscribers acknowledge what was sent (DDS drops a
+        writer's unacknowledged samples when its process ends)."""
+        deadline = time.monotonic() + self.params.ack_timeout_s
+        for name, pub in self._replay_pubs.items():
+            left = deadline - time.monotonic()
+            if left <= 0.0 or not pub.wait_for_all_acked(Duration(seconds=left)):
+                self.get_logger().warning(f'topic {name}: not every subscriber acknowledged '
+                                          f'the replay within ack_timeout_s')
+                return
 
     def _play_once(self):
         p = self.params
@@ -241,7 +287,7 @@ def main(args=None):
     rclpy.init(args=args)
     try:
         node = PlayerNode()
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, ParameterException) as exc:
         rclpy.logging.get_logger('player_node').error(str(exc))
         rclpy.try_shutdown()
         return 2

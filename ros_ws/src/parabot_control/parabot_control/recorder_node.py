@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Tuple
 
 import rclpy
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -217,7 +218,7 @@ def main(args=None):
     rclpy.init(args=args)
     try:
         node = RecorderNode()
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, ParameterException) as exc:
         rclpy.logging.get_logger('recorder_node').error(str(exc))
         rclpy.try_shutdown()
         return 2
