@@ -150,6 +150,40 @@ def _windows(a, lo, hi):
     return out
 
 
+def _roll(R, c1, s1, c5, s5, seed_t4):
+    """Closest roll t4 and the residual angle (rad) for the target rotation R (R_0_4 as 9
+    floats, row-major), given cos/sin of t1 and t5 (see the module doc)."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
+    # N = (Rz(t1) B(t5))^T R
+    u0x, u0y = -c1 * s5, -s1 * s5
+    u2x, u2y = -c1 * c5, -s1 * c5
+    n00 = u0x * r00 + u0y * r10 - c5 * r20
+    n01 = u0x * r01 + u0y * r11 - c5 * r21
+    n02 = u0x * r02 + u0y * r12 - c5 * r22
+    n10 = s1 * r00 - c1 * r10
+    n11 = s1 * r01 - c1 * r11
+    n12 = s1 * r02 - c1 * r12
+    n20 = u2x * r00 + u2y * r10 + s5 * r20
+    n21 = u2x * r01 + u2y * r11 + s5 * r21
+    n22 = u2x * r02 + u2y * r12 + s5 * r22
+    ys, xs = n10 - n01, n00 + n11
+    h = math.sqrt(xs * xs + ys * ys)
+    if h > 1e-12:
+        t4 = math.atan2(ys, xs)
+        c4, s4 = xs / h, ys / h
+    else:                       # every roll is equally close: keep the seed's
+        t4 = seed_t4
+        c4, s4 = math.cos(t4), math.sin(t4)
+    # E = Rz(t4)^T N; residual = rotation angle of E (atan2 form: accurate near 0)
+    e01 = c4 * n01 + s4 * n11
+    e10 = -s4 * n00 + c4 * n10
+    e02 = c4 * n02 + s4 * n12
+    e12 = -s4 * n02 + c4 * n12
+    tr = c4 * xs + s4 * ys + n22
+    sx, sy, sz = n21 - e12, e02 - n20, e10 - e01
+    return t4, math.atan2(0.5 * math.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
+
+
 def _fail(reason, message):
     nan = math.nan
     return IkResult(False, reason, message, (), nan, nan, nan)
@@ -278,11 +312,22 @@ class IkSolver:
             open_status = REASON_OK
         offset = math.atan2(L * s_psi, d2 - L * c_psi)
         nan = math.nan
+        # arm plane: u = rho - i z = e^{i t2} w, w = d2 - L e^{-i psi} (|w| = r), so
+        # (cos t2, sin t2) = u conj(w) / r^2 and t5 = t2 - psi; the crossed elbow has
+        # t2x = t2 + 2 atan2(L sin psi, d2 - L cos psi)
+        wr, wi = d2 - L * c_psi, L * s_psi
+        r2 = r * r
+        if rxy > AXIS_TOL_M:
+            c1, s1 = px / rxy, py / rxy
+        else:
+            c1, s1 = math.cos(base), math.sin(base)
         found = []          # (orientation residual, distance, q tuple)
         data = []           # branch records (shoulder, elbow, status, q, n)
-        for shoulder, t1, rho in (('front', base, rxy), ('back', base + math.pi, -rxy)):
-            phi = math.atan2(-pz, rho)
-            t2 = phi - offset
+        for shoulder, t1, rho, sg in (('front', base, rxy, 1.0),
+                                      ('back', base + math.pi, -rxy, -1.0)):
+            c2 = (rho * wr - pz * wi) / r2
+            s2 = (-pz * wr - rho * wi) / r2
+            t2 = math.atan2(s2, c2)
             t5 = t2 - psi
             if open_status:
                 data.append((shoulder, 'open', open_status, (t1, t2, t5, nan), 0))
@@ -295,17 +340,18 @@ class IkSolver:
                 if a > hi0 or b > hi1 or c > hi2 or abs(b - c - psi) > 1.0:
                     data.append((shoulder, 'open', REASON_JOINT_LIMITS, (t1, t2, t5, nan), 0))
                 else:
-                    s0, s1, s2, s3 = seed
+                    sd0, sd1, sd2, sd3 = seed
                     if R is None:
-                        t4, res = s3, nan
+                        t4, res = sd3, nan
                     else:
-                        t4, res = self._roll(R, t1, t5, s3)
+                        t4, res = _roll(R, sg * c1, sg * s1, c2 * c_psi + s2 * s_psi,
+                                        s2 * c_psi - c2 * s_psi, sd3)
                     w0, w1, w2, w3 = self.weights
-                    dist = w0 * (a - s0) ** 2 + w1 * (b - s1) ** 2 + w2 * (c - s2) ** 2
+                    dist = w0 * (a - sd0) ** 2 + w1 * (b - sd1) ** 2 + w2 * (c - sd2) ** 2
                     v = t4 + math.ceil((lo3 - t4) / TWO_PI) * TWO_PI
                     n = 0
                     while v <= hi3:
-                        found.append((res, dist + w3 * (v - s3) ** 2, (a, b, c, v)))
+                        found.append((res, dist + w3 * (v - sd3) ** 2, (a, b, c, v)))
                         n += 1
                         v += TWO_PI
                     data.append((shoulder, 'open', REASON_OK if n else REASON_JOINT_LIMITS,
@@ -314,7 +360,7 @@ class IkSolver:
                 n, t4 = self._expand(t1, t2, t5, psi, R, seed, found)
                 data.append((shoulder, 'open', REASON_OK if n else REASON_JOINT_LIMITS,
                              (t1, t2, t5, t4), n))
-            t2x = phi + offset
+            t2x = t2 + 2.0 * offset
             data.append((shoulder, 'crossed', REASON_PARALLELOGRAM, (t1, t2x, t2x + psi, nan),
                          0))
         if not found:
@@ -369,7 +415,7 @@ class IkSolver:
         if R is None:
             t4, res = s3, math.nan
         else:
-            t4, res = self._roll(R, t1, t5, s3)
+            t4, res = _roll(R, math.cos(t1), math.sin(t1), math.cos(t5), math.sin(t5), s3)
         d = t4 + math.ceil((lo3 - tol - t4) / TWO_PI) * TWO_PI
         if d > hi3 + tol:
             return 0, t4
@@ -402,38 +448,6 @@ class IkSolver:
                 a = math.atan2(zy, zx)
                 return a if -c5 >= 0.0 else a + math.pi
         return seed[0]
-
-    @staticmethod
-    def _roll(R, t1, t5, seed_t4):
-        """Closest roll t4 and the residual angle (rad) for target rotation R (R_0_4)."""
-        c1, s1 = math.cos(t1), math.sin(t1)
-        c5, s5 = math.cos(t5), math.sin(t5)
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-        # rows of (Rz(t1) B(t5))^T
-        u0x, u0y, u0z = -c1 * s5, -s1 * s5, -c5
-        u1x, u1y = s1, -c1
-        u2x, u2y, u2z = -c1 * c5, -s1 * c5, s5
-        n00 = u0x * r00 + u0y * r10 + u0z * r20
-        n01 = u0x * r01 + u0y * r11 + u0z * r21
-        n02 = u0x * r02 + u0y * r12 + u0z * r22
-        n10 = u1x * r00 + u1y * r10
-        n11 = u1x * r01 + u1y * r11
-        n12 = u1x * r02 + u1y * r12
-        n20 = u2x * r00 + u2y * r10 + u2z * r20
-        n21 = u2x * r01 + u2y * r11 + u2z * r21
-        n22 = u2x * r02 + u2y * r12 + u2z * r22
-        ys, xs = n10 - n01, n00 + n11
-        t4 = math.atan2(ys, xs) if abs(ys) + abs(xs) > 1e-12 else seed_t4
-        c4, s4 = math.cos(t4), math.sin(t4)
-        # E = Rz(t4)^T N; residual = angle of E
-        e01 = c4 * n01 + s4 * n11
-        e10 = -s4 * n00 + c4 * n10
-        e02 = c4 * n02 + s4 * n12
-        e12 = -s4 * n02 + c4 * n12
-        tr = c4 * (n00 + n11) + s4 * (n10 - n01) + n22
-        sx, sy, sz = n21 - e12, e02 - n20, e10 - e01
-        res = math.atan2(0.5 * math.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
-        return t4, res
 
     def _explain(self, branch):
         """The message of a failed branch (built on demand)."""
