@@ -563,3 +563,96 @@ def test_property_round_trip_and_positive_inertia_over_the_limits(q, qd, qdd):
     # kinetic energy 0.5 qd^T A qd from the body poses (independent of A)
     e = body_energy(q, qd) - body_energy(q, np.zeros(4))
     assert e == pytest.approx(0.5 * qd @ M @ qd, rel=1e-6, abs=1e-9)
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_base_reaction_is_rate_of_momentum(seed):
+    """Newton for the whole arm: the force of the base on body 1 equals
+    sum m_j (a_Gj - gravity) + the tool force on the environment, with the accelerations of
+    the centres of mass from second differences of the body poses along a trajectory."""
+    w = np.random.default_rng(200 + seed).normal(size=6) * 10.0
+    dt = 1e-4
+    t = 0.4
+    q, qd, qdd = trajectory(t, seed)
+    r = ROBOT.joint_reactions(q, qd, qdd, wrench=w)
+    gvec = np.array(ROBOT.description.gravity)
+
+    def centres(x):
+        f = ROBOT.frames(x)
+        return {j: f[j][:3, 3] + f[j][:3, :3] @ b.com_m
+                for j, b in ROBOT.inertial_model.bodies.items()}
+
+    cp, c0, cm = (centres(trajectory(t + s, seed)[0]) for s in (dt, 0.0, -dt))
+    expected = w[:3].copy()
+    for j, b in ROBOT.inertial_model.bodies.items():
+        a = (cp[j] - 2 * c0[j] + cm[j]) / dt ** 2
+        expected += b.mass_kg * (a - gvec)
+    R1 = ROBOT.frames(q)[1][:3, :3]
+    np.testing.assert_allclose(R1 @ r.force[1], expected, atol=2e-5 * (1 + abs(expected).max()))
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_base_reaction_moment_is_rate_of_angular_momentum(seed):
+    """Euler for the whole arm about the base origin O1: the moment of the base on body 1 is
+    d/dt sum (r_G x m v_G + I_G w) - sum r_G x m g + (r_tool x f + m) of the tool on the
+    environment; momenta from body poses only (differences along the trajectory)."""
+    w = np.random.default_rng(300 + seed).normal(size=6) * 10.0
+    dt, h = 1e-4, 1e-6
+    t = 0.9
+    q, qd, qdd = trajectory(t, seed)
+    r = ROBOT.joint_reactions(q, qd, qdd, wrench=w)
+    gvec = np.array(ROBOT.description.gravity)
+    bodies = ROBOT.inertial_model.bodies
+
+    def momentum(s):
+        x, xd, _ = trajectory(s, seed)
+        fp, f0, fm = ROBOT.frames(x + h * xd), ROBOT.frames(x), ROBOT.frames(x - h * xd)
+        total = np.zeros(3)
+        for j, b in bodies.items():
+            c0 = f0[j][:3, 3] + f0[j][:3, :3] @ b.com_m
+            v = ((fp[j][:3, 3] + fp[j][:3, :3] @ b.com_m)
+                 - (fm[j][:3, 3] + fm[j][:3, :3] @ b.com_m)) / (2 * h)
+            W = (fp[j][:3, :3] - fm[j][:3, :3]) / (2 * h) @ f0[j][:3, :3].T
+            om = np.array([W[2, 1], W[0, 2], W[1, 0]])
+            Ic = f0[j][:3, :3] @ b.inertia_com_kg_m2 @ f0[j][:3, :3].T
+            total += b.mass_kg * np.cross(c0, v) + Ic @ om
+        return total
+
+    dH = (momentum(t + dt) - momentum(t - dt)) / (2 * dt)
+    f = ROBOT.frames(q)
+    grav = sum(b.mass_kg * np.cross(f[j][:3, 3] + f[j][:3, :3] @ b.com_m, gvec)
+               for j, b in bodies.items())
+    p_tool = ROBOT.fk(q)[:3, 3]
+    expected = dH - grav + np.cross(p_tool, w[:3]) + w[3:]
+    np.testing.assert_allclose(f[1][:3, :3] @ r.moment[1], expected,
+                               atol=2e-5 * (1 + abs(expected).max()))
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_inner_reactions_balance_each_subsystem(seed):
+    """Newton on subsystems cut at the joints, accelerations of the centres of mass from the
+    body poses: {forearm 3 + wrist 4} receives f3 (from body 2 at O3) and F7 (from body 6 at
+    O7); the coupler 6 receives f6 (from body 5) and -F7; the crank 5 receives f5 and -f6."""
+    w = np.random.default_rng(400 + seed).normal(size=6) * 10.0
+    dt = 1e-4
+    t = 1.1
+    q, qd, qdd = trajectory(t, seed)
+    r = ROBOT.joint_reactions(q, qd, qdd, wrench=w)
+    gvec = np.array(ROBOT.description.gravity)
+    bodies = ROBOT.inertial_model.bodies
+    f = ROBOT.frames(q)
+
+    def com(x, j):
+        fr = ROBOT.frames(x)
+        return fr[j][:3, 3] + fr[j][:3, :3] @ bodies[j].com_m
+
+    def ma(j):
+        c = [com(trajectory(t + s, seed)[0], j) for s in (dt, 0.0, -dt)]
+        return bodies[j].mass_kg * ((c[0] - 2 * c[1] + c[2]) / dt ** 2 - gvec)
+
+    base = {j: f[j][:3, :3] @ r.force[j] for j in range(1, 7)}
+    F7 = f['7c'][:3, :3] @ r.force[7]
+    tol = 2e-5 * (1 + abs(F7).max())
+    np.testing.assert_allclose(base[3] + F7 - w[:3], ma(3) + ma(4), atol=tol)
+    np.testing.assert_allclose(base[6] - F7, ma(6), atol=tol)
+    np.testing.assert_allclose(base[5] - base[6], ma(5), atol=tol)
