@@ -316,7 +316,7 @@ class IkSolver:
         # (cos t2, sin t2) = u conj(w) / r^2 and t5 = t2 - psi; the crossed elbow has
         # t2x = t2 + 2 atan2(L sin psi, d2 - L cos psi)
         wr, wi = d2 - L * c_psi, L * s_psi
-        r2 = r * r
+        r2 = r * r if r > 0.0 else 1.0     # r = 0 (d2 = L only): folded flat, singular
         if rxy > AXIS_TOL_M:
             c1, s1 = px / rxy, py / rxy
         else:

@@ -186,6 +186,14 @@ def test_full_extension_is_singular():
     assert not res.success and res.reason == ik.REASON_SINGULAR
 
 
+def test_shoulder_point_is_singular():
+    # |p| = 0 = |d2 - d4|: psi = 0, the loop folded flat
+    res = ROBOT.ik(np.zeros(3), position_only=True)
+    assert not res.success and res.reason == ik.REASON_SINGULAR
+    B = ROBOT.ik(np.zeros((2, 3)), position_only=True)
+    assert B.reason.tolist() == [ik.REASON_SINGULAR] * 2
+
+
 def test_below_the_base_is_joint_limit():
     # p = (0.3, 0, -0.5): |p| = 0.583, psi = 2 asin(0.583 / 0.8) = 93.6 deg (allowed);
     # elbow offset (pi - psi)/2 = 43.2 deg, so joint2 = atan2(0.5, 0.3) - 43.2 deg = +15.8 deg
