@@ -160,6 +160,68 @@ def pose_to_matrix(pose: Pose):
     T[:3, 3] = [pose.position.x, pose.position.y, pose.position.z]
     return T
 
+
+class MotorReferenceReader:
+    """Motor vectors (joint1, joint2, joint5, joint4) from a one-point JointTrajectory that
+    names the motor joints (the /parabot/reference stream).
+
+    `read(msg)` returns (q, qd, qdd, '') or (None, None, None, reason naming the field and the
+    value). Passive joint names are accepted and ignored; empty velocities or accelerations
+    read as zeros (a position-only reference). The name -> index map is cached while the
+    joint_names list stays the same (the stream's normal case), to keep the reader cheap.
+    """
+
+    def __init__(self, field='reference'):
+        self.field = field
+        self._names = None
+        self._index = None
+
+    def _index_of(self, names):
+        f = self.field
+        seen = {}
+        for i, name in enumerate(names):
+            if name not in ALL_JOINTS:
+                return None, (f'{f}.joint_names[{i}]: unknown joint {name!r} '
+                              f'(expected joint1..joint7)')
+            if name in seen:
+                return None, f'{f}.joint_names[{i}]: duplicate joint {name!r}'
+            seen[name] = i
+        missing = [j for j in MOTOR_JOINTS if j not in seen]
+        if missing:
+            return None, f'{f}.joint_names: missing motor joint(s) {", ".join(missing)}'
+        return np.array([seen[j] for j in MOTOR_JOINTS]), ''
+
+    def read(self, msg):
+        f = self.field
+        names = msg.joint_names
+        if names != self._names:
+            index, reason = self._index_of(names)
+            if reason:
+                return None, None, None, reason
+            self._names, self._index = list(names), index
+        if len(msg.points) != 1:
+            return None, None, None, (f'{f}.points: {len(msg.points)} points '
+                                      f'(expected exactly one)')
+        point = msg.points[0]
+        n = len(names)
+        out = []
+        for attr in ('positions', 'velocities', 'accelerations'):
+            values = getattr(point, attr)
+            if len(values) == 0 and attr != 'positions':
+                out.append(np.zeros(4))
+                continue
+            if len(values) != n:
+                return None, None, None, (f'{f}.points[0].{attr}: {len(values)} values for '
+                                          f'{n} joint_names')
+            v = np.asarray(values, dtype=float)[self._index]
+            if not np.isfinite(v).all():
+                j = int(np.flatnonzero(~np.isfinite(v))[0])
+                return None, None, None, (f'{f}.points[0].{attr}[{int(self._index[j])}] '
+                                          f'({MOTOR_JOINTS[j]}): not finite ({v[j]!r})')
+            out.append(v)
+        return out[0], out[1], out[2], ''
+
+
 def reference_msg(q, qd, qdd, stamp_ns: int, names=MOTOR_JOINTS) -> JointTrajectory:
     """The /parabot/reference sample: a JointTrajectory with ONE point (positions, velocities,
     accelerations of the motor joints, time_from_start 0), header.stamp = the sample time."""

@@ -1,0 +1,10 @@
+# dynamics_node parameters (ROS 2 parameter file). Defaults shown.
+dynamics_node:
+  ros__parameters:
+    robot_config: ''                      # '' = the installed share/parabot_model/config/parabot.yaml
+    effort_command_topic: /effort_controller/commands   # Float64MultiArray [joint1, joint2, joint5], N.m
+    singularity_threshold: 0.05           # WARN below this singularity measure (0 = singular)
+    expected_period_s: 0.004              # period of /parabot/reference (250 Hz)
+    late_periods: 2.0                     # WARN: reference arrives > 2 periods after its stamp
+    stale_periods: 25.0                   # STALE: no reference for > 25 periods (0.1 s)
+    diagnostics_period_s: 1.0             # /diagnostics report period (worse levels at once)

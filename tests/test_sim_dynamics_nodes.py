@@ -1,0 +1,402 @@
+"""dynamics_node and robot_sim_node across processes (real rclpy, this process is the peer).
+
+Independent expectations:
+  * holding torques at home from a hand virtual-work sum over the design data (tube sections
+    times the density, point masses), not from the dynamics code;
+  * passive joints from the loop closure theta3 = pi/2 - t2 + t5, theta6 = t2 - t5,
+    theta7 = pi - t2 + t5 (and their time derivatives);
+  * the quintic reference s = 10 tau^3 - 15 tau^4 + 6 tau^5 (thesis eq. 4.45) written here;
+  * a singular configuration by hand: d2 = L, t5 = -t2 (mod 2 pi) puts the wrist on the base
+    axis (rho = d2 cos t2 - L cos t5 = 0).
+The moving-reference feedforward is compared with robot.motor_torques, whose physics is checked
+in parabot_model's own tests (power balance, statics): here it checks the node's plumbing
+(joint order, stamps, both topics).
+"""
+
+import contextlib
+import math
+import os
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+from parabot_control.processes import config_dir
+from parabot_model import load_robot
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+import yaml
+
+MOTORS = ['joint1', 'joint2', 'joint5', 'joint4']
+ALL = [f'joint{i}' for i in range(1, 8)]
+HOME = np.array([0.0, -math.pi / 2, -math.pi, 0.0])
+G_ACC = 9.81
+
+
+@pytest.fixture(scope='module')
+def robot():
+    return load_robot()
+
+
+class Peer:
+    """This process's node: publishes references, records what comes back (with arrival time)."""
+
+    TOPICS = (('/parabot/feedforward', JointState),
+              ('/effort_controller/commands', Float64MultiArray),
+              ('/joint_states', JointState),
+              ('/diagnostics', DiagnosticArray))
+
+    def __init__(self, context, topics=None):
+        self.node = rclpy.create_node('sim_dynamics_test_peer', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.received = {}
+        self.pub = self.node.create_publisher(JointTrajectory, '/parabot/reference', 10)
+        for topic, kind in self.TOPICS:
+            self.received[topic] = []
+            if topics is None or topic in topics:
+                self.node.create_subscription(
+                    kind, topic,
+                    lambda m, t=topic: self.received[t].append((time.monotonic(), m)), 500)
+
+    def spin_for(self, seconds):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def wait_for(self, topic, predicate=lambda msgs: bool(msgs), timeout_s=20.0):
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if predicate([m for _, m in self.received[topic]]):
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return False
+
+    def wait_matched(self, timeout_s=20.0):
+        end = time.monotonic() + timeout_s
+        while self.pub.get_subscription_count() == 0 and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        self.spin_for(0.3)   # let the other direction match too
+
+    def reference(self, q, qd=(0.0,) * 4, qdd=(0.0,) * 4, stamp_ns=None, names=MOTORS):
+        msg = JointTrajectory()
+        ns = self.node.get_clock().now().nanoseconds if stamp_ns is None else stamp_ns
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(int(ns), 1_000_000_000)
+        msg.joint_names = list(names)
+        msg.points = [JointTrajectoryPoint(positions=[float(v) for v in q],
+                                           velocities=[float(v) for v in qd],
+                                           accelerations=[float(v) for v in qdd])]
+        self.pub.publish(msg)
+        return msg
+
+    def clear(self):
+        for v in self.received.values():
+            v.clear()
+
+    def destroy(self):
+        self.node.destroy_node()
+
+
+@pytest.fixture
+def peer(ros_context):
+    p = Peer(ros_context)
+    yield p
+    p.destroy()
+
+
+def start(node_processes, tmp_path, node, *params):
+    """config/<node>.yaml, then the `name:=value` overrides (a -p before --params-file would
+    lose to the file: the last assignment wins)."""
+    ros_args = ['--params-file', str(config_dir() / f'{node}.yaml')]
+    for p in params:
+        ros_args += ['-p', p]
+    return node_processes(node, None, ros_args, log_path=tmp_path / f'{node}.log')
+
+
+def stamp_ns(msg):
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def statuses(peer, name):
+    return [s for _, a in peer.received['/diagnostics'] for s in a.status if s.name == name]
+
+
+# ---------------------------------------------------------------- hand statics
+def home_holding_torque_joint5_nm(robot):
+    """Virtual work at home (upper arm vertical, forearm horizontal forward, crank horizontal
+    backward): turning the crank (joint5) by d turns the forearm (body 3) by d about the
+    elbow and translates the coupler (body 6) with the crank tip. Masses from the design data:
+    tube cross-sections times the density; the wrist motor and the payload at the wrist."""
+    design = robot.description.sections['design']
+    rho = design['material']['density_kg_m3']
+    d2, d3, d4 = (robot.description.lengths_m[k] for k in ('d2', 'd3', 'd4'))
+    forearm_tube = rho * math.pi / 4 * (0.064 ** 2 - 0.060 ** 2) * (d3 + d4)   # y3 in [-d3, d4]
+    crank = rho * (0.014 ** 2 - 0.010 ** 2) * d3
+    coupler = rho * (0.026 ** 2 - 0.020 ** 2) * d2
+    wrist_motor, payload = 0.6, 1.0
+    forearm_moment = forearm_tube * (d4 - d3) / 2 + (wrist_motor + payload) * d4
+    # forearm forward of the elbow; crank centroid d3/2 and coupler (translating with the
+    # crank tip) d3 behind the shoulder: they counter the forearm
+    moment = forearm_moment - crank * d3 / 2 - coupler * d3
+    # positive joint angles point down: holding against gravity is a negative torque
+    return -G_ACC * moment
+
+
+def test_home_holding_torques_by_hand(robot):
+    """The hand sum itself against the published design numbers (a check of the check)."""
+    tau5 = home_holding_torque_joint5_nm(robot)
+    assert -6.5 < tau5 < -6.0      # 0.70 kg m forearm moment minus 0.064 kg m behind
+
+
+# ---------------------------------------------------------------- dynamics_node
+def test_feedforward_follows_the_reference_with_matching_stamps(peer, node_processes,
+                                                                tmp_path, robot):
+    proc = start(node_processes, tmp_path, 'dynamics_node')
+    peer.wait_matched()
+    # until the node answers at all
+    end = time.monotonic() + 20.0
+    while not peer.received['/parabot/feedforward'] and time.monotonic() < end:
+        peer.reference(HOME)
+        peer.spin_for(0.1)
+    assert peer.received['/parabot/feedforward'], (tmp_path / 'dynamics_node.log').read_text()
+    peer.clear()
+    # 1) at rest at home: the hand statics
+    home_msg = peer.reference(HOME, stamp_ns=1_000_000_123)
+    assert peer.wait_for('/parabot/feedforward', lambda m: any(
+        stamp_ns(x) == 1_000_000_123 for x in m), 5.0)
+    ff = next(m for _, m in peer.received['/parabot/feedforward']
+              if stamp_ns(m) == stamp_ns(home_msg))
+    assert list(ff.name) == ['joint1', 'joint2', 'joint5']
+    assert ff.effort[0] == pytest.approx(0.0, abs=1e-9)     # vertical axis
+    assert ff.effort[1] == pytest.approx(0.0, abs=1e-9)     # upper arm vertical
+    assert ff.effort[2] == pytest.approx(home_holding_torque_joint5_nm(robot), abs=2e-3)
+    # 2) a moving reference: every message answered, same stamp, same torques on both topics
+    peer.spin_for(0.3)
+    peer.clear()
+    rng = np.random.default_rng(3)
+    sent = {}
+    for k in range(100):
+        q = HOME + rng.uniform(-0.3, 0.3, 4)
+        qd, qdd = rng.uniform(-1, 1, 4), rng.uniform(-3, 3, 4)
+        names = MOTORS if k % 2 else ['joint4', 'joint5', 'joint2', 'joint1']   # by name
+        order = [MOTORS.index(n) for n in names]
+        msg = peer.reference(q[order], qd[order], qdd[order],
+                             stamp_ns=2_000_000_000 + k * 4_000_000, names=names)
+        sent[stamp_ns(msg)] = robot.motor_torques(q, qd, qdd)
+        peer.spin_for(0.004)
+    assert peer.wait_for('/parabot/feedforward', lambda m: len(m) >= 100, 10.0)
+    assert peer.wait_for('/effort_controller/commands', lambda m: len(m) >= 100, 5.0)
+    ffs = [m for _, m in peer.received['/parabot/feedforward']]
+    cmds = [m for _, m in peer.received['/effort_controller/commands']]
+    assert sorted(stamp_ns(m) for m in ffs) == sorted(sent)
+    assert len(cmds) == len(ffs)
+    for m, cmd in zip(ffs, cmds):      # both topics published per reference, in order
+        tau = sent[stamp_ns(m)]
+        np.testing.assert_allclose(m.effort, tau[:3], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(cmd.data, tau[:3], rtol=0, atol=1e-9)
+    assert proc.running()
+
+
+def test_diagnostics_on_over_limit_singular_malformed_and_stale(peer, node_processes,
+                                                                 tmp_path, robot):
+    proc = start(node_processes, tmp_path, 'dynamics_node', 'diagnostics_period_s:=0.5')
+    peer.wait_matched()
+    assert peer.wait_for('/diagnostics', timeout_s=20.0), \
+        (tmp_path / 'dynamics_node.log').read_text()
+    # never received: STALE
+    assert statuses(peer, 'dynamics_node: reference stream')[0].level == DiagnosticStatus.STALE
+    for _ in range(30):   # a healthy stream at home
+        peer.reference(HOME)
+        peer.spin_for(0.004)
+    assert peer.wait_for('/diagnostics', lambda a: any(
+        s.name == 'dynamics_node: reference stream' and s.level == DiagnosticStatus.OK
+        for x in a for s in x.status), 5.0)
+    peer.clear()
+    # joint1 acceleration 100 rad/s^2: A11 >= the reflected rotor inertia 65.5^2 * 7.1e-6
+    # = 0.030 kg m^2 plus the arm (> 0.09 kg m^2) -> > 9 N.m
+    peer.reference(HOME, qdd=(100.0, 0.0, 0.0, 0.0))
+    assert peer.wait_for('/diagnostics', lambda a: any(
+        s.name == 'dynamics_node: motor torque' and s.level == DiagnosticStatus.WARN
+        for x in a for s in x.status), 5.0)
+    torque = [s for s in statuses(peer, 'dynamics_node: motor torque')
+              if s.level == DiagnosticStatus.WARN][0]
+    assert 'joint1' in torque.message and 'exceeds the motor limit 9.000 N.m' in torque.message
+    # wrist on the base axis (rho = 0)
+    t2 = math.radians(-100.0)
+    peer.reference([0.0, t2, -t2 - 2 * math.pi, 0.0])
+    assert peer.wait_for('/diagnostics', lambda a: any(
+        s.name == 'dynamics_node: singularity' and s.level == DiagnosticStatus.WARN
+        for x in a for s in x.status), 5.0)
+    # malformed: unknown joint name, NaN
+    peer.reference(HOME, names=['joint1', 'joint2', 'joint5', 'joint9'])
+    assert peer.wait_for('/diagnostics', lambda a: any(
+        s.name == 'dynamics_node: reference input' and s.level == DiagnosticStatus.ERROR
+        for x in a for s in x.status), 5.0)
+    err = [s for s in statuses(peer, 'dynamics_node: reference input')
+           if s.level == DiagnosticStatus.ERROR][0]
+    assert "reference.joint_names[3]: unknown joint 'joint9'" in err.message, err.message
+    peer.spin_for(0.6)        # next window: the error clears
+    peer.clear()
+    peer.reference(HOME, qd=(0.0, math.nan, 0.0, 0.0))
+    assert peer.wait_for('/diagnostics', lambda a: any(
+        s.name == 'dynamics_node: reference input' and s.level == DiagnosticStatus.ERROR
+        and 'reference.points[0].velocities[1] (joint2): not finite' in s.message
+        for x in a for s in x.status), 5.0)
+    # a healthy stream again, then none: STALE after 25 periods of 4 ms
+    for _ in range(30):
+        peer.reference(HOME)
+        peer.spin_for(0.004)
+    peer.clear()
+    t0 = time.monotonic()
+    assert peer.wait_for('/diagnostics', lambda a: any(
+        s.name == 'dynamics_node: reference stream' and s.level == DiagnosticStatus.STALE
+        for x in a for s in x.status), 5.0)
+    assert time.monotonic() - t0 < 1.0
+    # a late reference (stamped 50 ms ago): WARN late
+    peer.clear()
+    peer.reference(HOME, stamp_ns=peer.node.get_clock().now().nanoseconds - 50_000_000)
+    assert peer.wait_for('/diagnostics', lambda a: any(
+        s.name == 'dynamics_node: reference stream' and s.level == DiagnosticStatus.WARN
+        and 'after its stamp' in s.message for x in a for s in x.status), 5.0)
+    assert proc.running()
+
+
+# ---------------------------------------------------------------- robot_sim_node
+def check_seven_joints(js, q, qd):
+    t1, t2, t5, t4 = q
+    w1, w2, w5, w4 = qd
+    assert list(js.name) == ALL
+    expected = [t1, t2, math.pi / 2 - t2 + t5, t4, t5, t2 - t5, math.pi - t2 + t5]
+    np.testing.assert_allclose(js.position, expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(js.velocity, [w1, w2, -w2 + w5, w4, w5, w2 - w5, -w2 + w5],
+                               rtol=0, atol=1e-12)
+
+
+def test_sim_starts_at_home_and_follows_in_kinematic_mode(peer, node_processes, tmp_path):
+    proc = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=kinematic')
+    assert peer.wait_for('/joint_states', timeout_s=20.0), \
+        (tmp_path / 'robot_sim_node.log').read_text()
+    check_seven_joints(peer.received['/joint_states'][-1][1], HOME, np.zeros(4))
+    peer.wait_matched()
+    peer.clear()
+    peer.spin_for(1.0)
+    n = len(peer.received['/joint_states'])
+    assert 200 <= n <= 300, n          # 250 Hz default
+    q = HOME + np.array([0.3, 0.2, -0.1, 1.0])
+    qd = np.array([0.5, -0.2, 0.4, 1.5])
+    peer.reference(q, qd)
+    assert peer.wait_for('/joint_states', lambda m: abs(m[-1].position[0] - q[0]) < 1e-12, 5.0)
+    check_seven_joints(peer.received['/joint_states'][-1][1], q, qd)
+    efforts = peer.received['/joint_states'][-1][1].effort
+    assert len(efforts) == 7 and efforts[2] == 0.0 and efforts[5] == 0.0 and efforts[6] == 0.0
+    assert proc.running()
+
+
+def quintic(q0, q1, T, t):
+    """Thesis eq. 4.45: q = q0 + D s(tau), s = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T."""
+    tau = min(max(t / T, 0.0), 1.0)
+    D = q1 - q0
+    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+    sd = (30 * tau ** 2 - 60 * tau ** 3 + 30 * tau ** 4) / T
+    sdd = (60 * tau - 180 * tau ** 2 + 120 * tau ** 3) / T ** 2
+    return q0 + D * s, D * sd, D * sdd
+
+
+@contextlib.contextmanager
+def realtime_thread(priority=10):
+    """SCHED_FIFO for this thread while streaming (the trajectory node streams from a
+    SCHED_FIFO thread too): a reference stream starved by other processes on this shared
+    machine would measure the machine's load, not the sim's tracking."""
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):
+        old = None                 # not allowed here: stream at normal priority
+    try:
+        yield
+    finally:
+        if old is not None:
+            os.sched_setscheduler(0, old[0], old[1])
+
+
+def run_quintic(peer, q0, q1, T, settle_s=0.5, period_s=0.004):
+    """Stream the quintic reference at 250 Hz (stamp = sample time); returns the start time."""
+    t0_ns = peer.node.get_clock().now().nanoseconds
+    k = 0
+    while True:
+        t_ns = t0_ns + int(k * period_s * 1e9)
+        q, qd, qdd = quintic(q0, q1, T, (t_ns - t0_ns) * 1e-9)
+        peer.reference(q, qd, qdd, stamp_ns=t_ns)
+        k += 1
+        if (t_ns - t0_ns) * 1e-9 > T + settle_s:
+            break
+        # pace on the ROS clock, spinning meanwhile
+        while peer.node.get_clock().now().nanoseconds < t0_ns + int(k * period_s * 1e9):
+            peer.executor.spin_once(timeout_sec=0.001)
+    return t0_ns
+
+
+def tracking_errors(peer, q0, q1, T, t0_ns):
+    """Max |q_ref(t) - q(t)| per motor joint over the move and the settling, with q_ref the
+    analytic quintic at each /joint_states stamp."""
+    errs = []
+    for _, js in peer.received['/joint_states']:
+        t = (stamp_ns(js) - t0_ns) * 1e-9
+        if t < 0.0:
+            continue
+        th = dict(zip(js.name, js.position))
+        q = np.array([th[j] for j in MOTORS])
+        errs.append(np.abs(q - quintic(q0, q1, T, t)[0]))
+    return np.max(errs, axis=0), len(errs)
+
+
+@pytest.mark.parametrize('with_feedforward', [True, False])
+def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp_path, robot,
+                                                record_property, with_feedforward):
+    # a light peer (it paces the stream): /joint_states, and /parabot/feedforward to know when
+    # the dynamics node is up
+    peer = Peer(ros_context, topics=('/joint_states', '/parabot/feedforward'))
+    if with_feedforward:
+        start(node_processes, tmp_path, 'dynamics_node')
+    sim = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=dynamic')
+    assert peer.wait_for('/joint_states', timeout_s=20.0), \
+        (tmp_path / 'robot_sim_node.log').read_text()
+    peer.wait_matched()
+    if with_feedforward:
+        end = time.monotonic() + 20.0
+        while not peer.received['/parabot/feedforward'] and time.monotonic() < end:
+            peer.reference(HOME)
+            peer.spin_for(0.05)
+        assert peer.received['/parabot/feedforward'], \
+            (tmp_path / 'dynamics_node.log').read_text()
+    # hold home with the reference for 1 s (settles the PD sag, warms up the feedforward)
+    q0 = HOME.copy()
+    q1 = HOME + np.array([0.6, 0.35, -0.4, 1.2])
+    T = 1.5
+    with realtime_thread():
+        run_quintic(peer, q0, q0, 1.0, settle_s=0.0)
+        peer.clear()
+        t0_ns = run_quintic(peer, q0, q1, T)
+        peer.spin_for(0.05)
+    err, n = tracking_errors(peer, q0, q1, T, t0_ns)
+    efforts = np.array([m.effort for _, m in peer.received['/joint_states']])
+    peer.destroy()
+    assert n > 0.5 * (T + 0.5) * 250, n      # most of the 250 Hz states over the move
+    # the move's torques stay within 9 N.m: no saturation (checked on the sim's efforts)
+    peak = np.max(np.abs(efforts), axis=0)
+    print(f'\ndynamic sim, feedforward {"on" if with_feedforward else "off"}: max tracking '
+          f'error (rad) joint1 {err[0]:.2e} joint2 {err[1]:.2e} joint5 {err[2]:.2e} '
+          f'joint4 {err[3]:.2e}; peak |tau| (N.m) {np.round(peak[[0, 1, 4, 3]], 3)}')
+    record_property('max_tracking_error_rad', err.tolist())
+    assert sim.running()
+    assert np.all(peak[[0, 1, 4, 3]] < 9.0)
+    if with_feedforward:
+        assert np.max(err) < 5e-3, err
+    else:
+        # PD alone sags under gravity: about the joint5 static torque over its stiffness
+        kp5 = yaml.safe_load((config_dir() / 'robot_sim_node.yaml').read_text())[
+            'robot_sim_node']['ros__parameters']['kp_nm_rad'][2]
+        assert err[2] > 0.5 * abs(home_holding_torque_joint5_nm(robot)) / kp5, err
