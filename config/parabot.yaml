@@ -199,4 +199,4 @@ sizing:
       d3: [0.1, 0.3, 0.025]
       d4: [0.3, 0.5, 0.025]
     min_reach_m: 0.8
-    max_evaluations: 400
+    max_evaluations: 250          # per run (two runs: without and with the motor constraint)

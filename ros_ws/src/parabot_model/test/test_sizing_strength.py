@@ -145,3 +145,16 @@ def test_checks_pass_for_thesis_design_and_fail_when_overloaded():
     bad = check_pose(THESIS, *HOME, LoopLoads(payload_kg=200.0), 2.0, K)
     # crank: M ~ R1 d3 with R1 ~ 200 g d4/d3: sigma ~ 785 N.m * 7 mm / 2.37e-9 m^4 >> 125 MPa
     assert bad['body5'].utilisation > 1.0 and bad['body5'].margin < 0.0
+
+
+def test_parallelogram_decouples_gravity_torques():
+    """A parallelogram arm's potential splits U(q2, q5) = f(q2) + g(q5): the static torque of
+    motor 2 does not depend on q5 and that of motor 5 not on q2."""
+    d = THESIS.replace(wrist_mass_kg=0.6)
+    loads = LoopLoads(payload_kg=1.0)
+    a = solve_loop(d, -1.0, -2.5, loads)
+    b = solve_loop(d, -1.0, -3.9, loads)
+    c = solve_loop(d, -2.2, -2.5, loads)
+    assert a.tau2_nm == pytest.approx(b.tau2_nm, abs=1e-12)
+    assert a.tau5_nm == pytest.approx(c.tau5_nm, abs=1e-12)
+    assert a.tau2_nm != pytest.approx(c.tau2_nm)

@@ -99,3 +99,40 @@ def motor_verdicts(move_names: Sequence[str], move_times: Sequence[np.ndarray],
                                   peak_rating_nm=peak_rating[joint],
                                   continuous_rating_nm=continuous_rating_nm)
     return out
+
+
+def scaled_moves(moves, scale):
+    """The same paths run with accelerations times `scale` (durations / sqrt(scale),
+    velocities times sqrt(scale))."""
+    from .dynamic import Move
+    r = math.sqrt(scale)
+    return [Move(m.name, m.t_s / r, m.q, m.qd * r, m.qdd * scale) for m in moves]
+
+
+def acceleration_scale(robot, moves, static_peak_nm: Dict[str, float],
+                       peak_rating: Dict[str, float], tol=1e-3, s_max=4.0):
+    """Largest factor s <= s_max on the joint acceleration limits (velocities by sqrt(s)) for
+    which motors 1, 2, 5 stay within their peak rating on every move; 0 if a static pose
+    already exceeds it. Bisection on s (the peak grows with s)."""
+    if any(static_peak_nm[j] > peak_rating[j] for j in CHECKED_MOTORS):
+        return 0.0
+    q = np.concatenate([m.q for m in moves])
+    qd = np.concatenate([m.qd for m in moves])
+    qdd = np.concatenate([m.qdd for m in moves])
+    idx = [MOTOR_ORDER.index(j) for j in CHECKED_MOTORS]
+    limit = np.array([peak_rating[j] for j in CHECKED_MOTORS])
+
+    def ok(s):
+        tau = robot.motor_torques(q, qd * math.sqrt(s), qdd * s)[:, idx]
+        return bool(np.all(np.max(np.abs(tau), axis=0) <= limit))
+
+    if ok(s_max):
+        return s_max
+    lo, hi = 0.0, s_max
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo

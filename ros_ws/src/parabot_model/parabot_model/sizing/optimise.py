@@ -194,9 +194,11 @@ def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
 
 
 def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
-                 max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101):
+                 max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
+                 include_motors=True):
     """Run the search from the thesis design (snapped to the catalogue). Candidates are
-    evaluated on a coarser pose grid than the final report (re-evaluated there)."""
+    evaluated on a coarser pose grid than the final report (re-evaluated there).
+    include_motors=False leaves the peak motor torques out (the structural optimum)."""
     from ..robot import Robot
     problem = arm_problem(design, cfg)
     progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
@@ -206,7 +208,9 @@ def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
         robot = Robot(parse_description(candidate_config(raw_config, d)))
         ev = evaluate(robot, d, payload_kg, cfg, moves, pose_grid_n=pose_grid_n,
                       deflection_points=deflection_points)
-        return ev.constraints
+        if include_motors:
+            return ev.constraints
+        return {k: v for k, v in ev.constraints.items() if not k.startswith('peak torque')}
 
     x0 = problem.nearest(design)
     progress(f'optimisation: {len(problem.sizes)} variables, '

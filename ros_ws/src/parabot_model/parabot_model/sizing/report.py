@@ -14,13 +14,14 @@ import time
 
 import numpy as np
 
-from ..description import load_description
+from ..description import load_description, parse_description
 from ..robot import default_config_path, Robot
 from .analysis import evaluate, grid_poses, pose_label, static_loads
-from .config import arm_design, parse_sizing
+from .config import arm_design, candidate_config, parse_sizing
 from .deflection import tool_deflection
 from .dynamic import demanding_moves, region_vertices
 from .loads import BODIES, solve_loop
+from .motors import acceleration_scale
 from .optimise import describe_x, load_raw_config, optimise_arm
 from .strength import check_pose
 from .thesis import comparison, HOME, thesis_design
@@ -135,7 +136,8 @@ def _plots(out, robot, design, payload, cfg, moves, ev, opt=None):
         names = list(ev.constraints)
         x = np.arange(len(names))
         ax.bar(x - 0.2, [ev.constraints[n] for n in names], 0.4, label='configured design')
-        ax.bar(x + 0.2, [ev_opt.constraints[n] for n in names], 0.4, label='optimum')
+        ax.bar(x + 0.2, [ev_opt.constraints.get(n, 0.0) for n in names], 0.4,
+               label='structural optimum')
         ax.axhline(1.0, color='r', ls='--', lw=0.8)
         ax.set_xticks(x, [n.replace(' ', '\n', 1) for n in names], fontsize=6)
         ax.set_ylabel('utilisation (<= 1 passes)')
@@ -264,38 +266,85 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
     opt = None
     if optimise:
         raw = load_raw_config(config_path)
-        t1 = time.time()
-        problem, res = optimise_arm(raw, design, payload, cfg, moves, max_evaluations=budget,
-                                    progress=progress)
-        progress(f'  optimisation: {res.evaluations} evaluations in {time.time() - t1:.1f} s')
-        d_opt = problem.design(res.x)
-        from ..description import parse_description
-        from .config import candidate_config
-        r_opt = Robot(parse_description(candidate_config(raw, d_opt)))
-        ev_opt = evaluate(r_opt, d_opt, payload, cfg, moves)
-        opt = (problem, res, ev_opt)
+        runs = {}
+        for label, with_motors in (('structural optimum', False), ('full optimum', True)):
+            t1 = time.time()
+            progress(f'{label}: constraints strength, buckling, deflection'
+                     + (', peak motor torque' if with_motors else ''))
+            problem, res = optimise_arm(raw, design, payload, cfg, moves,
+                                        max_evaluations=budget, progress=progress,
+                                        include_motors=with_motors)
+            progress(f'  {label}: {res.evaluations} evaluations in {time.time() - t1:.1f} s')
+            d_opt = problem.design(res.x)
+            r_opt = Robot(parse_description(candidate_config(raw, d_opt)))
+            ev_opt = evaluate(r_opt, d_opt, payload, cfg, moves)
+            s_acc = acceleration_scale(r_opt, moves, {j: v.static_peak_nm for j, v in
+                                                      ev_opt.motors.items()},
+                                       cfg.motor.peak_torque_nm)
+            runs[label] = (problem, res, ev_opt, s_acc)
+        s_conf = acceleration_scale(robot, moves, {j: v.static_peak_nm for j, v in
+                                                   ev.motors.items()},
+                                    cfg.motor.peak_torque_nm)
+        problem = runs['full optimum'][0]
         x0 = problem.nearest(design)
-        a, b = describe_x(problem, x0), describe_x(problem, res.x)
-        rows = [[k, a[k], b[k]] for k in a]
-        rows.append(['tube mass (moving)', f'{design.moving_tube_mass_kg:.4f} kg',
-                     f'{d_opt.moving_tube_mass_kg:.4f} kg'])
-        rows.append(['feasible (all constraints <= 1)', str(ev.feasible), str(ev_opt.feasible)])
-        wn, wv = ev.worst_constraint
-        on, ov = ev_opt.worst_constraint
-        rows.append(['worst constraint', f'{wn} = {wv:.3f}', f'{on} = {ov:.3f}'])
+        cols = [('configured design', design, ev, s_conf, None)]
+        cols += [(k, v[2].design, v[2], v[3], v[1]) for k, v in runs.items()]
+        head = ['']
+        descs = []
+        for name, d_, ev_, s_, res_ in cols:
+            head.append(name)
+            descs.append({b: d_.sections[b].label() for b in BODIES})
+            descs[-1].update({'d2': f'{d_.d2_m:.3f} m', 'd3': f'{d_.d3_m:.3f} m',
+                              'd4': f'{d_.d4_m:.3f} m'})
+        rows = [[k] + [dd[k] for dd in descs] for k in descs[0]]
+        rows.append(['moving tube mass'] + [f'{c[1].moving_tube_mass_kg:.4f} kg'
+                                            for c in cols])
+        rows.append(['total moving mass (tubes + wrist + payload)']
+                     + [f'{c[1].moving_tube_mass_kg + c[1].wrist_mass_kg + payload:.4f} kg'
+                        for c in cols])
+        for key in ('tool deflection', 'peak torque joint1', 'peak torque joint2',
+                    'peak torque joint5'):
+            rows.append([key + ' (utilisation)'] + [f'{c[2].constraints[key]:.3f}'
+                                                    for c in cols])
+        rows.append(['strongest body utilisation (static / dynamic)']
+                    + [f'{max(c[2].static_worst[b][0].utilisation for b in BODIES):.3f} / '
+                       f'{max(c[2].dynamic_worst[b].utilisation for b in BODIES):.3f}'
+                       for c in cols])
+        def own(c):
+            """The constraints of the column's own problem (structural: no motors)."""
+            if c[0] == 'structural optimum':
+                return {k: v for k, v in c[2].constraints.items()
+                        if not k.startswith('peak torque')}
+            return c[2].constraints
+
+        rows.append(['feasible (its own constraints)']
+                    + [str(all(v <= 1.0 for v in own(c).values())) for c in cols])
+        rows.append(['worst of its own constraints']
+                    + ['{} = {:.3f}'.format(max(own(c), key=own(c).get), max(own(c).values()))
+                       for c in cols])
+        rows.append(['acceleration limits within the motor peak (x configured; 0: static)']
+                    + [f'{c[3]:.3f}' for c in cols])
+        rows.append(['evaluations'] + ['-'] + [str(c[4].evaluations) for c in cols[1:]])
         L += ['## 3. Design optimisation', '',
-              'Minimise the moving tube mass over the catalogue of `sizing.optimisation` and '
-              'the lengths, with d2 + d4 >= '
-              f'{cfg.min_reach_m} m, under static and dynamic strength, buckling, deflection '
-              'and peak motor torque constraints (optimise.py: penalised discrete '
-              'coordinate + pair search; candidates evaluated on a 5 x 5 pose grid and 33 '
-              f'samples per move, the optimum re-evaluated in full). {res.evaluations} '
-              'evaluations.', '', _table(['', 'thesis / configured (catalogue start)',
-                                          'optimum'], rows), '']
-        if not ev_opt.feasible:
-            L += ['**No feasible design found within the bounds**: the optimum above is the '
-                  'least-penalised one; see the worst constraint.', '']
-        L += _evaluation_sections(ev_opt, cfg, 'The optimum in full')
+              'Minimise the moving tube mass over the catalogue of `sizing.optimisation` '
+              '(outer size and wall of each tube) and the lengths, with d2 + d4 >= '
+              f'{cfg.min_reach_m} m, from the thesis design snapped to the catalogue '
+              f'({", ".join(f"{k} {v}" for k, v in describe_x(problem, x0).items())}). '
+              'optimise.py: penalised discrete coordinate + pair search; candidates are '
+              'evaluated on a 5 x 5 pose grid, 101-point deflection integrals and the moves '
+              'of the report; each optimum is re-evaluated in full here. Two runs: without '
+              'the motor constraint (the structural optimum) and with it. The last rows give '
+              'the factor on the configured joint acceleration limits (velocities x its '
+              'square root) up to which motors 1, 2, 5 stay within their 9 N.m peak (0: a '
+              'static pose already exceeds it).', '',
+              _table(head, rows), '']
+        for label, (problem, res, ev_opt, _) in runs.items():
+            if not res.feasible:
+                L += [f'**{label}: no feasible design found** within the bounds and budget '
+                      '(least-penalised design shown; worst constraint above).', '']
+            L += _evaluation_sections(ev_opt, cfg, f'The {label} in full')
+        opt = (runs['full optimum'][0], runs['structural optimum'][1],
+               runs['structural optimum'][2])
     files = _plots(out, robot, design, payload, cfg, moves, ev, opt)
     L += ['## Plots', '']
     L += [f'![{k}]({v})' for k, v in files.items()]
