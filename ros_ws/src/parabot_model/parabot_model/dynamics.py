@@ -111,6 +111,42 @@ def pattern_matches(desc, model, module):
     return ''
 
 
+def _solve_spd4(A, b):
+    """Solve A x = b for a symmetric positive definite 4x4 A (16 floats, row-major) by an
+    unrolled Cholesky factorisation on floats (no numpy small-array overhead)."""
+    a00, a01, a02, a03 = A[0], A[1], A[2], A[3]
+    a11, a12, a13 = A[5], A[6], A[7]
+    a22, a23, a33 = A[10], A[11], A[15]
+    if a00 <= 0.0:
+        raise ValueError(f'mass matrix not positive definite (A[0][0] = {a00!r})')
+    l00 = math.sqrt(a00)
+    l10, l20, l30 = a01 / l00, a02 / l00, a03 / l00
+    d = a11 - l10 * l10
+    if d <= 0.0:
+        raise ValueError('mass matrix not positive definite (pivot 1)')
+    l11 = math.sqrt(d)
+    l21 = (a12 - l20 * l10) / l11
+    l31 = (a13 - l30 * l10) / l11
+    d = a22 - l20 * l20 - l21 * l21
+    if d <= 0.0:
+        raise ValueError('mass matrix not positive definite (pivot 2)')
+    l22 = math.sqrt(d)
+    l32 = (a23 - l30 * l20 - l31 * l21) / l22
+    d = a33 - l30 * l30 - l31 * l31 - l32 * l32
+    if d <= 0.0:
+        raise ValueError('mass matrix not positive definite (pivot 3)')
+    l33 = math.sqrt(d)
+    y0 = b[0] / l00
+    y1 = (b[1] - l10 * y0) / l11
+    y2 = (b[2] - l20 * y0 - l21 * y1) / l22
+    y3 = (b[3] - l30 * y0 - l31 * y1 - l32 * y2) / l33
+    x3 = y3 / l33
+    x2 = (y2 - l32 * x3) / l22
+    x1 = (y1 - l21 * x2 - l31 * x3) / l11
+    x0 = (y0 - l10 * x1 - l20 * x2 - l30 * x3) / l00
+    return (x0, x1, x2, x3)
+
+
 def _check_finite(name, values):
     for i, v in enumerate(values):
         if not math.isfinite(v):
@@ -307,7 +343,7 @@ class Dynamics:
                 t2 += fv2 * v2 + (fs2 if v2 > 0.0 else -fs2 if v2 < 0.0 else 0.0)
                 t5 += fv5 * v5 + (fs5 if v5 > 0.0 else -fs5 if v5 < 0.0 else 0.0)
                 t4 += fv4 * v4 + (fs4 if v4 > 0.0 else -fs4 if v4 < 0.0 else 0.0)
-            return _array((t1, t2, t5, t4))
+            return _array([t1, t2, t5, t4])
         if np.ndim(q) == 1 and np.ndim(qd) == 1 and np.ndim(qdd) == 1:
             q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
             if q.shape == qd.shape == qdd.shape == _SHAPE4:
@@ -519,6 +555,11 @@ class Dynamics:
 
     def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
         """qdd = A(q)^-1 (tau - h(q, qd) - friction(qd)), (4,) or (N, 4)."""
+        fast = self._fast
+        if (fast is not None and wrench is None and type(q) is _NDARRAY
+                and type(qd) is _NDARRAY and type(tau) is _NDARRAY and q.shape == _SHAPE4
+                and qd.shape == _SHAPE4 and tau.shape == _SHAPE4):
+            return self._forward_dynamics_scalar(q, qd, tau, include_friction)
         q = as_motor_array(q, 'q')
         tau = as_motor_array(tau, 'tau')
         if not np.isfinite(tau).all():
@@ -537,6 +578,25 @@ class Dynamics:
         if M.ndim == 2:
             return np.linalg.solve(M, rhs)
         return np.linalg.solve(M, rhs.reshape(-1, 4, 1))[..., 0]
+
+    def _forward_dynamics_scalar(self, q, qd, tau, include_friction):
+        """Single state on floats: generated A and h, then a 4x4 Cholesky solve in Python."""
+        fast = self._fast
+        q1, q2, q5, q4 = q.tolist()
+        v1, v2, v5, v4 = qd.tolist()
+        t = tau.tolist()
+        if not math.isfinite(q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + sum(t)):
+            _check_finite('q', (q1, q2, q5, q4))
+            _check_finite('qd', (v1, v2, v5, v4))
+            _check_finite('tau', t)
+        h = fast['bias_scalar'](q1, q2, q5, q4, v1, v2, v5, v4)
+        A = fast['mass_scalar'](q1, q2, q5, q4)
+        b = [t[0] - h[0], t[1] - h[1], t[2] - h[2], t[3] - h[3]]
+        if include_friction:
+            fs, fv = self._fs, self._fv
+            for i, v in enumerate((v1, v2, v5, v4)):
+                b[i] -= fv[i] * v + (fs[i] if v > 0.0 else -fs[i] if v < 0.0 else 0.0)
+        return _array(list(_solve_spd4(A, b)))
 
     # ------------------------------------------------------------------ reactions
     def joint_reactions(self, q, qd, qdd, wrench=None):

@@ -97,6 +97,9 @@ class Robot:
             from .inertia import parse_design
             dyn = Dynamics(self.description, self.geometry, parse_design(self.description))
             self.__dict__['_dynamics'] = dyn
+            # hot path (1 kHz feedforward): the instance attribute shadows the delegating
+            # method below, same signature and result, one Python call less
+            self.__dict__['motor_torques'] = dyn.motor_torques
         return dyn
 
     @property
@@ -108,7 +111,8 @@ class Robot:
         """Motor torques (N.m) in `motor_joints` order for (4,) or (N, 4) states, including
         rotor inertia and friction. `wrench` (6,) or (N, 6): [fx, fy, fz, mx, my, mz] the tool
         exerts on the environment, base frame, moment about the tool point."""
-        return self.dynamics.motor_torques(q, qd, qdd, wrench, include_friction)
+        return self.dynamics.motor_torques(q, qd, qdd, wrench=wrench,
+                                           include_friction=include_friction)
 
     def mass_matrix(self, q):
         """Closed-loop inertia matrix A(q) (4x4 or Nx4x4) in motor coordinates."""
