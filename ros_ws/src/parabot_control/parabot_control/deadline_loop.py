@@ -8,8 +8,14 @@ the thread sleeps with `time.sleep` until ``busy_wait_s`` before the deadline, t
 the rest (the kernel's sleep overshoot, ~50-100 us, would otherwise be added to every period).
 A period that is missed entirely (the callback, or the machine, took longer than a period) is
 skipped rather than caught up in a burst; skips are counted.
+
+On a loaded machine a normal-priority thread waits for a CPU for milliseconds: with
+``priority > 0`` the loop thread (only it) asks for SCHED_FIFO at that priority, as ros2_control's
+controller manager does; if the system refuses (no CAP_SYS_NICE / rtprio limit) it runs at normal
+priority and `realtime_error` says why.
 """
 
+import os
 import threading
 import time
 
@@ -25,7 +31,7 @@ class DeadlineLoop:
     """
 
     def __init__(self, period_s, callback, busy_wait_s=1e-4, name='deadline_loop',
-                 on_error=None, record=0):
+                 on_error=None, record=0, priority=0):
         if not period_s > 0.0:
             raise ValueError(f'period_s: must be > 0, got {period_s!r}')
         self.period_s = float(period_s)
@@ -39,10 +45,31 @@ class DeadlineLoop:
         self.late = 0          # ticks started more than period/2 after their deadline
         self.skipped = 0       # periods skipped because the loop was more than a period late
         self.max_late_s = 0.0
+        self.slow_callbacks = 0    # callbacks that took more than half a period
+        self.max_callback_s = 0.0
+        self.priority = int(priority)
+        self.realtime_error = ''   # why SCHED_FIFO could not be set ('' = set, or not asked)
+        self._started = threading.Event()
+        self._tick = threading.Condition()
 
     def start(self):
+        """Start the thread; returns once it runs (and has set its scheduling policy)."""
         self._thread.start()
+        self._started.wait(2.0)
         return self
+
+    def wait_for_tick(self, timeout_s=None) -> bool:
+        """Block until the loop has finished its next callback (False on timeout). Work that
+        holds the GIL for a while without releasing it (converting a big message in
+        `publish`) is best started right after a tick: it then has a whole period."""
+        if not self._thread.is_alive():
+            return False
+        with self._tick:
+            return self._tick.wait(timeout_s if timeout_s is not None else 2 * self.period_s)
+
+    @property
+    def realtime(self) -> bool:
+        return self.priority > 0 and not self.realtime_error
 
     def stop(self, timeout_s=2.0):
         self._stop.set()
@@ -51,13 +78,24 @@ class DeadlineLoop:
 
     def stats(self) -> dict:
         return {'ticks': self.ticks, 'late': self.late, 'skipped': self.skipped,
-                'max_late_s': self.max_late_s}
+                'max_late_s': self.max_late_s, 'slow_callbacks': self.slow_callbacks,
+                'max_callback_s': self.max_callback_s}
 
     def wake_times(self):
         n = min(self.ticks, self._record.size)
         return self._record[:n].copy()
 
+    def _set_priority(self):
+        if self.priority <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        except (OSError, AttributeError) as exc:   # PermissionError: not allowed here
+            self.realtime_error = f'SCHED_FIFO priority {self.priority} refused: {exc}'
+
     def _run(self):
+        self._set_priority()
+        self._started.set()
         period, busy = self.period_s, self.busy_wait_s
         clock = time.perf_counter
         t0 = clock() + period
@@ -89,4 +127,11 @@ class DeadlineLoop:
             except Exception as exc:  # the stream must not die of one bad tick
                 if self._on_error is not None:
                     self._on_error(exc)
+            with self._tick:
+                self._tick.notify_all()
+            spent = clock() - now
+            if spent > 0.5 * period:
+                self.slow_callbacks += 1
+            if spent > self.max_callback_s:
+                self.max_callback_s = spent
             k += 1

@@ -26,6 +26,7 @@ Topics:
 """
 
 from dataclasses import dataclass
+import os
 import sys
 import threading
 import time
@@ -61,6 +62,8 @@ class TrajectoryNodeParams:
     start_lead_s: float                 # a new plan starts this far ahead of now
     busy_wait_s: float
     gil_switch_interval_s: float
+    realtime_priority: int
+    executor_priority: int
 
 
 @dataclass(frozen=True)
@@ -86,7 +89,7 @@ class TrajectoryNode(Node):
                             'Rate of the /parabot/reference stream, Hz', read_only=True,
                             low=1.0, high=5000.0),
             planned_trajectory_rate_hz=declare(
-                self, 'planned_trajectory_rate_hz', 100.0,
+                self, 'planned_trajectory_rate_hz', 50.0,
                 'Point rate of /parabot/planned_trajectory, Hz', read_only=True,
                 low=1.0, high=5000.0),
             feedback_rate_hz=declare(self, 'feedback_rate_hz', 10.0,
@@ -103,10 +106,21 @@ class TrajectoryNode(Node):
                                 'Reference thread: busy-wait this long before each deadline '
                                 'instead of sleeping, s', read_only=True, low=0.0, high=0.01),
             gil_switch_interval_s=declare(
-                self, 'gil_switch_interval_s', 5e-4,
+                self, 'gil_switch_interval_s', 1e-4,
                 'sys.setswitchinterval for this process, s (Python default 0.005: a busy '
                 'executor thread could hold the GIL that long)', read_only=True,
-                low=1e-5, high=0.1))
+                low=1e-5, high=0.1),
+            realtime_priority=declare(
+                self, 'realtime_priority', 20,
+                'SCHED_FIFO priority of the reference thread (1..99; 0 = normal scheduling). '
+                'Refused without CAP_SYS_NICE / an rtprio limit: then a warning and normal '
+                'scheduling', read_only=True),
+            executor_priority=declare(
+                self, 'executor_priority', 10,
+                'SCHED_FIFO priority of the executor threads (0 = normal scheduling; keep it '
+                'below realtime_priority). They share the GIL with the reference thread: at '
+                'normal priority a loaded machine preempts them while they hold it, and the '
+                'reference thread waits (priority inversion)', read_only=True))
         if self.params.default_profile not in tj.PROFILES:
             raise SystemExit(f'trajectory_node: default_profile: unknown '
                              f'{self.params.default_profile!r} (expected one of '
@@ -116,6 +130,10 @@ class TrajectoryNode(Node):
         except (ConfigError, OSError) as exc:
             raise SystemExit(f'trajectory_node: robot_config: {exc}') from None
         self._desc = self.robot.description
+        # build the dynamic model and the IK solver now, not on the first goal
+        self.robot.motor_torques(np.array([self.robot.home]), np.zeros((1, 4)),
+                                 np.zeros((1, 4)))
+        self.robot.ik_solver
         self._stop_limits = tj.KinematicLimits.from_description(self._desc)
         sys.setswitchinterval(self.params.gil_switch_interval_s)
 
@@ -138,10 +156,16 @@ class TrajectoryNode(Node):
         self._stream_errors = 0
         self._stream = DeadlineLoop(1.0 / self.params.rate_hz, self._publish_reference,
                                     self.params.busy_wait_s, name='reference_stream',
-                                    on_error=self._on_stream_error).start()
+                                    on_error=self._on_stream_error,
+                                    priority=self.params.realtime_priority).start()
+        if self._stream.realtime_error:
+            self.get_logger().warning(
+                f'reference stream at normal priority: {self._stream.realtime_error} (under '
+                f'CPU load it will run late; see benchmarks/RESULTS.md)')
         self.get_logger().info(
-            f'trajectory_node ready: /parabot/reference at {self.params.rate_hz:g} Hz, '
-            f'action /parabot/move (robot {self.params.robot_config})')
+            f'trajectory_node ready: /parabot/reference at {self.params.rate_hz:g} Hz'
+            f'{" (SCHED_FIFO)" if self._stream.realtime else ""}, action /parabot/move '
+            f'(robot {self.params.robot_config})')
 
     # --- the reference stream (dedicated thread) -------------------------------------------
     def _now_ns(self) -> int:
@@ -156,11 +180,15 @@ class TrajectoryNode(Node):
         return seg.plan.evaluate((t_ns - seg.start_ns) / NS)
 
     def _publish_reference(self, k, deadline_s):
+        if not self.context.ok():    # shutting down (SIGINT): the publisher is gone
+            return
         t_ns = self._now_ns()
         st = self._state_at(t_ns)
         self._ref_pub.publish(reference_msg(st.q, st.qd, st.qdd, t_ns))
 
     def _on_stream_error(self, exc):
+        if not self.context.ok():
+            return
         self._stream_errors += 1
         self.get_logger().error(f'reference stream: {exc!r}', throttle_duration_sec=5.0)
 
@@ -240,8 +268,11 @@ class TrajectoryNode(Node):
     def _publish_plan(self, plan, start_ns):
         smp = tj.sample(plan, self.params.planned_trajectory_rate_hz)
         effort = np.asarray(self.robot.motor_torques(smp.q, smp.qd, smp.qdd))
-        self._plan_pub.publish(joint_trajectory_msg(smp.t, smp.q, smp.qd, smp.qdd, effort,
-                                                    start_ns))
+        msg = joint_trajectory_msg(smp.t, smp.q, smp.qd, smp.qdd, effort, start_ns)
+        # rclpy converts the message to C holding the GIL (~6 us per point): start right
+        # after a reference sample so that the stream does not wait for it
+        self._stream.wait_for_tick()
+        self._plan_pub.publish(msg)
 
     def _handle_move(self, goal_handle):
         key = object()   # identity of this goal on the timeline
@@ -331,13 +362,40 @@ class TrajectoryNode(Node):
         return self._result(goal_handle, Move.Result.CANCELED,
                             f'canceled: braked to rest{note}', q, 'canceled')
 
+    def set_executor_priority(self):
+        """SCHED_FIFO executor_priority for every other thread of this process (executor,
+        DDS, logging; as if started with `chrt -f <executor_priority>`): they share the GIL and
+        DDS locks with the reference thread, and a normal-priority holder preempted by the
+        rest of the machine would stall it (priority inversion). Threads created later
+        inherit the policy from the spinning thread. main() calls this before spinning."""
+        prio = self.params.executor_priority
+        if prio <= 0:
+            return
+        try:
+            tids = [int(t) for t in os.listdir('/proc/self/task')]
+        except OSError:
+            tids = [0]
+        refused = ''
+        for tid in tids:
+            try:
+                if os.sched_getscheduler(tid) == os.SCHED_OTHER:
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(prio))
+            except ProcessLookupError:
+                continue              # the thread ended meanwhile
+            except (OSError, AttributeError) as exc:
+                refused = str(exc)
+        if refused:
+            self.get_logger().warning(f'executor threads at normal priority: SCHED_FIFO '
+                                      f'priority {prio} refused: {refused}')
+
     def destroy_node(self):
         self._stream.stop()
         stats = self._stream.stats()
         self.get_logger().info(
             f'reference stream: {stats["ticks"]} samples, {stats["late"]} late > half a '
             f'period, {stats["skipped"]} periods skipped, max lateness '
-            f'{stats["max_late_s"] * 1e3:.3f} ms')
+            f'{stats["max_late_s"] * 1e3:.3f} ms, {stats["slow_callbacks"]} publishes longer '
+            f'than half a period (max {stats["max_callback_s"] * 1e3:.3f} ms)')
         self._action.destroy()
         return super().destroy_node()
 
@@ -349,6 +407,7 @@ def main(args=None):
     try:
         node = TrajectoryNode()
         executor.add_node(node)
+        node.set_executor_priority()   # before spin: the executor's threads inherit it
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
