@@ -272,3 +272,44 @@ def test_cancel_brakes_to_rest_continuously(harness):
     assert np.all(qd[-1] == 0.0)
     assert abs(q[-1, 0] - target[0]) > 0.1, res.message     # stopped short of the target
     np.testing.assert_allclose(np.array(res.final_state.position), q[-1], atol=1e-12)
+
+
+def test_node_process_at_1khz_moves_and_streams(ros_context, node_processes, tmp_path):
+    """The installed executable (main(), params file, rate_hz 1000) serves a move across
+    processes; the stream received here reaches the target continuously."""
+    from parabot_control.processes import config_dir
+    log = tmp_path / 'trajectory_node.log'
+    proc = node_processes('trajectory_node', config_dir() / 'trajectory_node.yaml',
+                          ros_args=['-p', 'rate_hz:=1000.0'], log_path=log)
+    client = rclpy.create_node('trajectory_process_client', context=ros_context)
+    ref = []
+    client.create_subscription(JointTrajectory, '/parabot/reference', ref.append,
+                               QoSProfile(depth=1000))
+    action = ActionClient(client, Move, '/parabot/move')
+    executor = MultiThreadedExecutor(num_threads=2, context=ros_context)
+    executor.add_node(client)
+    thread = threading.Thread(target=executor.spin, daemon=True)
+    thread.start()
+    try:
+        assert action.wait_for_server(timeout_sec=20.0), log.read_text()
+        assert wait_for(lambda: len(ref) > 10, 10.0)
+        target = HOME + [-0.4, 0.2, 0.1, -1.0]
+        fut = action.send_goal_async(joint_goal(target, 'jerk_limited'))
+        assert wait_for(fut.done, 10.0) and fut.result().accepted
+        res_fut = fut.result().get_result_async()
+        assert wait_for(res_fut.done, 15.0)
+        res = res_fut.result().result
+        assert res.success, res.message
+        assert wait_for(lambda: list(ref[-1].points[0].positions) == list(target), 2.0)
+    finally:
+        executor.shutdown()
+        thread.join(5.0)
+        client.destroy_node()
+    assert proc.running(), log.read_text()
+    ns = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in ref],
+                  dtype=np.int64)
+    t = (ns - ns[0]) * 1e-9
+    q = np.array([m.points[0].positions for m in ref])
+    qd = np.array([m.points[0].velocities for m in ref])
+    assert_continuous(t, q, qd)
+    assert np.max(np.abs(qd)) > 0.5
