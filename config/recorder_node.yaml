@@ -14,3 +14,5 @@ recorder_node:
     flush_period_s: 1.0           # close the chunk and flush the file at least this often (s)
     discovery_period_s: 0.2       # look for publishers of unsubscribed topics this often (s)
     compression: zstd             # chunk compression: zstd, lz4 or none
+    drain_timeout_s: 10.0         # on SIGINT/SIGTERM, write the queued backlog for at most this (s)
+    realtime_priority: 0          # SCHED_FIFO priority of the recording thread (0 = normal)

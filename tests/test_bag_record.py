@@ -18,6 +18,7 @@ from mcap.records import Message
 from mcap.stream_reader import StreamReader
 from parabot_control import bag
 import rclpy
+from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
@@ -125,6 +126,24 @@ def test_sigterm_finishes_the_file(ros_context, node_processes, tmp_path):
     with open(tmp_path / 'term' / 'term_0.mcap', 'rb') as f:
         summary = make_reader(f).get_summary()
     assert summary is not None and summary.statistics.message_count == 20
+
+
+def test_sigint_writes_the_backlog_received_before_it(ros_context, node_processes, tmp_path):
+    """A burst, then SIGINT at once: what was queued in the subscription is still written."""
+    node = rclpy.create_node('burst_peer', context=ros_context)
+    pub = node.create_publisher(JointState, '/joint_states', QoSProfile(depth=1000))
+    proc = _recorder(node_processes, tmp_path, ['/joint_states'], name='burst')
+    _wait_matched([pub], proc, tmp_path / 'burst.log')
+    n = 800                       # below the recorder's queue depth (1000)
+    for k in range(n):
+        pub.publish(_joint_state(k, k))
+    pub.wait_for_all_acked(Duration(seconds=10))   # delivered to the recorder's queue
+    assert proc.stop() == 0, (tmp_path / 'burst.log').read_text()
+    node.destroy_node()
+    msgs, problems = bag.read_messages(tmp_path / 'burst')
+    assert problems == []
+    assert [deserialize_message(m.data, JointState).position[0] for m in msgs] == \
+        [float(k) for k in range(n)]
 
 
 def _count_with_mcap_stream_reader(path):

@@ -7,10 +7,13 @@ transient_local only if all are); the offers are stored as `offered_qos_profiles
 does, so that the player can publish with the recorded QoS.
 
 Subscriptions are raw (the bytes that came over the wire go into the file; nothing is
-re-serialised). log_time is the receive time on the node clock; publish_time is the header
-stamp for types that start with a std_msgs/Header, else the receive time.
+re-serialised). log_time is the receive time the middleware reports (system clock; the node
+clock under use_sim_time); publish_time is the header stamp for types that start with a
+std_msgs/Header, else the receive time.
 
-SIGINT / SIGTERM finish the file (last chunk, indexes, summary, metadata.yaml). The writer
+SIGINT / SIGTERM: the messages received before the signal that still wait in the queues are
+written (for at most drain_timeout_s), then the file is finished (last chunk, indexes,
+summary, metadata.yaml). The writer
 closes a chunk whenever it reaches chunk_size_kib or flush_period_s has passed, so a SIGKILL
 loses at most that last chunk; the rest of the .mcap stays readable (the player and
 bag.BagReader read a file without a summary, `ros2 bag reindex` rebuilds metadata.yaml).
@@ -22,13 +25,17 @@ from dataclasses import dataclass
 import functools
 import os
 from pathlib import Path
+import signal
+import threading
+import time
 from typing import Tuple
 
 import rclpy
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from . import bag
 from .node_util import declare
@@ -47,6 +54,8 @@ class RecorderParams:
     flush_period_s: float
     discovery_period_s: float
     compression: str
+    drain_timeout_s: float
+    realtime_priority: int
 
 
 def default_output_dir() -> str:
@@ -124,7 +133,14 @@ class RecorderNode(Node):
                                        'How often (s) to look for publishers of topics not yet '
                                        'subscribed', read_only=True, low=0.01, high=60.0),
             compression=declare(self, 'compression', 'zstd',
-                                'MCAP chunk compression: zstd, lz4 or none', read_only=True))
+                                'MCAP chunk compression: zstd, lz4 or none', read_only=True),
+            drain_timeout_s=declare(self, 'drain_timeout_s', 10.0,
+                                    'On SIGINT/SIGTERM, keep writing what arrived before the '
+                                    'signal for at most this long (s)', read_only=True,
+                                    low=0.0, high=600.0),
+            realtime_priority=declare(self, 'realtime_priority', 0,
+                                      'SCHED_FIFO priority of the recording thread (0 = normal '
+                                      'scheduling)', read_only=True))
         reason = validate_params(self.params)
         if reason:
             raise ValueError(reason)
@@ -135,6 +151,11 @@ class RecorderNode(Node):
         self._recorded = {}
         self._pending = list(p.topics)
         self._failed = set()
+        # log_time: the middleware's receive time (system clock), unaffected by how long a
+        # message waited in the queue; the node clock when it runs on simulated time.
+        self._rmw_receive_time = not self.get_parameter('use_sim_time').value
+        self._stop_ns = None       # set by stop(): messages received later are not written
+        self._last_write = time.monotonic()
         self._discovery_timer = self.create_timer(p.discovery_period_s, self._discover)
         self._flush_timer = self.create_timer(p.flush_period_s, self._flush)
         self.get_logger().info(f'recording {", ".join(p.topics)} into {self.bag_dir}')
@@ -181,8 +202,13 @@ class RecorderNode(Node):
             self.get_logger().error(f'topic {name}: {reason}; not recorded')
         self._pending.remove(name)
 
-    def _on_message(self, topic, data):
-        now_ns = self.get_clock().now().nanoseconds
+    def _on_message(self, topic, data, info):
+        now_ns = info.get('received_timestamp', 0) if self._rmw_receive_time else 0
+        if not now_ns:
+            now_ns = self.get_clock().now().nanoseconds
+        if self._stop_ns is not None and now_ns > self._stop_ns:
+            return
+        self._last_write = time.monotonic()
         stamp_ns = now_ns
         if topic.stamp_of is not None:
             try:
@@ -199,6 +225,33 @@ class RecorderNode(Node):
             self.get_logger().error(f'writing {self.writer.path} failed: {exc}',
                                     throttle_duration_sec=10.0)
 
+    def stop(self):
+        """From now on, only messages received before this call are written."""
+        self._stop_ns = time.time_ns() if self._rmw_receive_time else \
+            self.get_clock().now().nanoseconds
+
+    def drain(self, executor):
+        """After stop(): run the callbacks until the messages that arrived before it are
+        written (no such message for 0.3 s) or drain_timeout_s has passed."""
+        deadline = time.monotonic() + self.params.drain_timeout_s
+        self._last_write = time.monotonic()
+        while time.monotonic() < deadline and time.monotonic() - self._last_write < 0.3:
+            executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() >= deadline:
+            rclpy.logging.get_logger('parabot_bag').warning(
+                f'drain_timeout_s ({self.params.drain_timeout_s} s) reached while writing '
+                f'the backlog; messages still queued are not in the bag')
+
+    def set_realtime(self):
+        prio = self.params.realtime_priority
+        if prio <= 0:
+            return
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+        except (OSError, AttributeError, ValueError) as exc:
+            self.get_logger().warning(f'realtime_priority {prio}: SCHED_FIFO refused ({exc}); '
+                                      f'normal scheduling')
+
     def counts(self):
         return {name: t.count for name, t in self._recorded.items()}
 
@@ -208,22 +261,34 @@ class RecorderNode(Node):
             self.writer.close()
             total = self.writer.message_count
             # After SIGINT the context is shut down: a logger without /rosout still prints.
-            rclpy.logging.get_logger(self.get_name()).info(
+            rclpy.logging.get_logger('parabot_bag').info(
                 f'bag {self.bag_dir} closed: {total} messages '
                 f'({", ".join(f"{n} {c}" for n, c in self.counts().items()) or "no topic seen"})')
         return self.bag_dir
 
 
 def main(args=None):
-    rclpy.init(args=args)
+    # Our own SIGINT/SIGTERM handling: rclpy's would shut the context down at once, before
+    # the messages already received (queued in the subscriptions) are written.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     try:
         node = RecorderNode()
     except (ValueError, OSError, ParameterException) as exc:
         rclpy.logging.get_logger('recorder_node').error(str(exc))
         rclpy.try_shutdown()
         return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    node.set_realtime()
     try:
-        rclpy.spin(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+        node.stop()
+        if rclpy.ok():
+            node.drain(executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
