@@ -25,25 +25,28 @@ from parabot_model import load_robot  # noqa: E402
 
 
 def per_call_us(fn, args, repeats):
-    """Median and best (us per call) over `repeats` blocks, each calling fn on every arg
-    (the best block is the least disturbed by other processes on a shared machine)."""
-    samples = []
+    """Median wall-clock and median CPU time of this process (us per call) over `repeats`
+    blocks, each calling fn on every arg. On a shared machine the CPU time excludes the
+    time the process waits for a core."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for a in args:
             fn(a)
-        samples.append((time.perf_counter() - t0) / len(args) * 1e6)
-    return statistics.median(samples), min(samples)
+        cpu.append((time.process_time() - c0) / len(args) * 1e6)
+        wall.append((time.perf_counter() - t0) / len(args) * 1e6)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def batch_rate(fn, arg, repeats):
-    """Median and best poses/s of fn(arg) over `repeats` runs."""
-    times = []
+    """Median poses/s of fn(arg) over `repeats` runs, wall-clock and CPU time."""
+    wall, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn(arg)
-        times.append(time.perf_counter() - t0)
-    return len(arg) / statistics.median(times), len(arg) / min(times)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - t0)
+    return len(arg) / statistics.median(wall), len(arg) / statistics.median(cpu)
 
 
 def random_configs(robot, n, rng):
@@ -75,27 +78,29 @@ def main(argv=None):
         return a
 
     rows = []
-    base_call, _ = per_call_us(noop, Qs, repeats)
-    base_arr, _ = per_call_us(lambda a: np.array((1.0, 2.0, 3.0, 4.0)), Qs, repeats)
-    fk_gen, _ = per_call_us(geo.fk_generic, Qs, repeats)
-    fk_med, fk_min = per_call_us(robot.fk, Qs, repeats)
-    ik_med, ik_min = per_call_us(robot.ik, T, repeats)
+    base_call, base_call_cpu = per_call_us(noop, Qs, repeats)
+    base_arr, base_arr_cpu = per_call_us(lambda a: np.array((1.0, 2.0, 3.0, 4.0)), Qs, repeats)
+    fk_gen, fk_gen_cpu = per_call_us(geo.fk_generic, Qs, repeats)
+    fk_med, fk_cpu = per_call_us(robot.fk, Qs, repeats)
+    ik_med, ik_cpu = per_call_us(robot.ik, T, repeats)
     P = [t[:3, 3].copy() for t in T]
-    ikp_med, ikp_min = per_call_us(lambda p: robot.ik(p, position_only=True), P, repeats)
+    ikp_med, ikp_cpu = per_call_us(lambda p: robot.ik(p, position_only=True), P, repeats)
     ok = sum(robot.ik(t).success for t in T)
-    rows.append(('baseline: bare Python call', base_call, None))
-    rows.append(('baseline: np.array of 4 floats', base_arr, None))
-    rows.append(('baseline: generic MDH chain product', fk_gen, None))
-    rows.append(('fk (closed form)', fk_med, fk_min))
-    rows.append(('ik all branches, full pose', ik_med, ik_min))
-    rows.append(('ik all branches, position only', ikp_med, ikp_min))
-    print(f'{"single call":40s} {"median us":>10s} {"best us":>8s} {"x chain product":>16s}')
-    for name, med, best in rows:
-        bests = f'{best:8.2f}' if best is not None else ' ' * 8
-        print(f'{name:40s} {med:10.2f} {bests} {med / fk_gen:16.3f}')
+    rows.append(('baseline: bare Python call', base_call, base_call_cpu))
+    rows.append(('baseline: np.array of 4 floats', base_arr, base_arr_cpu))
+    rows.append(('baseline: generic MDH chain product', fk_gen, fk_gen_cpu))
+    rows.append(('fk (closed form)', fk_med, fk_cpu))
+    rows.append(('ik all branches, full pose', ik_med, ik_cpu))
+    rows.append(('ik all branches, position only', ikp_med, ikp_cpu))
+    print(f'{"single call":40s} {"wall us":>9s} {"cpu us":>8s} {"cpu x chain product":>20s}')
+    for name, med, cpu in rows:
+        print(f'{name:40s} {med:9.2f} {cpu:8.2f} {cpu / fk_gen_cpu:20.3f}')
     print(f'ik solved {ok}/{len(T)} poses (all reachable by construction)')
-    print(f'targets: fk <= 10 us: {"met" if fk_med <= 10 else "MISSED"} ({fk_med:.2f}); '
-          f'ik <= 20 us: {"met" if ik_med <= 20 else "MISSED"} ({ik_med:.2f})')
+    print(f'targets (median wall / cpu): fk <= 10 us: '
+          f'{"met" if fk_med <= 10 else "MISSED"} / {"met" if fk_cpu <= 10 else "MISSED"} '
+          f'({fk_med:.2f} / {fk_cpu:.2f}); ik <= 20 us: '
+          f'{"met" if ik_med <= 20 else "MISSED"} / {"met" if ik_cpu <= 20 else "MISSED"} '
+          f'({ik_med:.2f} / {ik_cpu:.2f})')
 
     QB = random_configs(robot, n_batch, rng)
     TB = geo.fk(QB)
@@ -109,18 +114,20 @@ def main(argv=None):
     res = robot.ik(TB, seed=QB)
     err = np.nanmax(np.abs(res.q - QB))
     print(f'\nbatch of {n_batch} poses ({b_repeats} runs, median)')
-    print(f'{"batch":40s} {"median/s":>12s} {"best/s":>12s} {"x np.sin":>10s}')
+    print(f'{"batch":40s} {"wall /s":>12s} {"cpu /s":>12s} {"cpu x np.sin":>13s}')
     for name, rate, best in (('baseline: np.sin over (N, 4)', sin_rate, sin_best),
                              ('baseline: generic MDH chain product', gen_rate, gen_best),
                              ('fk batch (closed form)', fkb_rate, fkb_best),
                              ('ik batch, full pose', ikb_rate, ikb_best),
                              ('ik batch, position only', ikpb_rate, ikpb_best)):
-        print(f'{name:40s} {rate:12.0f} {best:12.0f} {rate / sin_rate:10.3f}')
+        print(f'{name:40s} {rate:12.0f} {best:12.0f} {best / sin_best:13.3f}')
     print(f'ik batch: success {res.success.mean():.4f}, max |q - q_true| {err:.2e} rad '
           f'(seeded with the true q)')
-    print(f'targets: fk batch >= 1e6/s: {"met" if fkb_rate >= 1e6 else "MISSED"} '
-          f'({fkb_rate:.3g}); ik batch >= 1e6/s: {"met" if ikb_rate >= 1e6 else "MISSED"} '
-          f'({ikb_rate:.3g})')
+    print(f'targets (median wall / cpu): fk batch >= 1e6/s: '
+          f'{"met" if fkb_rate >= 1e6 else "MISSED"} / {"met" if fkb_best >= 1e6 else "MISSED"} '
+          f'({fkb_rate:.3g} / {fkb_best:.3g}); ik batch >= 1e6/s: '
+          f'{"met" if ikb_rate >= 1e6 else "MISSED"} / {"met" if ikb_best >= 1e6 else "MISSED"} '
+          f'({ikb_rate:.3g} / {ikb_best:.3g})')
     return 0
 
 

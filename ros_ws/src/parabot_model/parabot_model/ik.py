@@ -50,6 +50,7 @@ AXIS_TOL_M = 1e-12         # wrist this close to z0: shoulder singularity, theta
 ELBOW_SINGULAR_TOL = 1e-9  # |sin psi| below this: flat loop (elbow singularity)
 ROTATION_TOL = 1e-6        # |R^T R - I| and |det R - 1| accepted for a target rotation
 DEFAULT_WEIGHTS = (1.0, 1.0, 1.0, 1.0)  # seed distance: sum w_i (q_i - seed_i)^2
+BATCH_BLOCK = 16384        # poses per vectorized block (temporaries stay in cache)
 
 
 class IkBranch:
@@ -493,6 +494,17 @@ class IkSolver:
         if seed.shape not in ((4,), (N, 4)):
             raise ValueError(f'seed: expected shape (4,) or ({N}, 4), got {seed.shape}')
         seed = np.broadcast_to(seed, (N, 4))
+        if N <= BATCH_BLOCK:
+            return self._solve_block(T, P, R, seed)
+        # blocks small enough for the temporaries to stay in cache (and off mmap)
+        parts = [self._solve_block(T[i:i + BATCH_BLOCK], P[i:i + BATCH_BLOCK],
+                                   None if R is None else R[i:i + BATCH_BLOCK],
+                                   seed[i:i + BATCH_BLOCK]) for i in range(0, N, BATCH_BLOCK)]
+        return BatchIkResult(*(np.concatenate([getattr(p, f) for p in parts])
+                               for f in BatchIkResult.__dataclass_fields__))
+
+    def _solve_block(self, T, P, R, seed):
+        N = P.shape[0]
         d2, L = self.d2, self.L
         with np.errstate(invalid='ignore', over='ignore'):
             px = np.ascontiguousarray(P[:, 0])
@@ -588,22 +600,28 @@ class IkSolver:
                     rkey = res
                 dist = (wt0 * (w1 - sd0[idx]) ** 2 + wt1 * (w2 - sd1[idx]) ** 2
                         + wt2 * (w5 - sd2[idx]) ** 2)
+                # best 2 pi window of joint4 for this shoulder (same residual for all)
                 w4 = t4 + np.ceil((lo3 - t4) / TWO_PI) * TWO_PI
-                for _ in range(n4):
-                    d = dist + wt3 * (w4 - s3) ** 2
-                    br = best_rkey[idx]
-                    # lexicographic: smallest orientation residual (to 1e-9 rad), then distance
-                    better = (w4 <= hi3) & ((rkey < br - 1e-9)
-                                            | ((rkey <= br + 1e-9) & (d < best_dist[idx])))
-                    j = idx[better]
-                    best_dist[j] = d[better]
-                    best_rkey[j] = np.minimum(rkey, br)[better]
-                    best_res[j] = res[better]
-                    for k, col in enumerate((w1, w2, w5, w4)):
-                        bq[k][j] = col[better]
-                    for k, col in enumerate((cc1, ss1, c2, s2, c5, s5)):
-                        bcs[k][j] = col[better]
-                    w4 = w4 + TWO_PI
+                ok4 = w4 <= hi3
+                d = np.where(ok4, dist + wt3 * (w4 - s3) ** 2, np.inf)
+                for _ in range(n4 - 1):
+                    v = w4 + TWO_PI
+                    dv = np.where(v <= hi3, dist + wt3 * (v - s3) ** 2, np.inf)
+                    take = dv < d
+                    w4 = np.where(take, v, w4)
+                    d = np.where(take, dv, d)
+                br = best_rkey[idx]
+                # lexicographic: smallest orientation residual (to 1e-9 rad), then distance
+                better = np.isfinite(d) & ((rkey < br - 1e-9)
+                                           | ((rkey <= br + 1e-9) & (d < best_dist[idx])))
+                j = idx[better]
+                best_dist[j] = d[better]
+                best_rkey[j] = np.minimum(rkey, br)[better]
+                best_res[j] = res[better]
+                for k, col in enumerate((w1, w2, w5, w4)):
+                    bq[k][j] = col[better]
+                for k, col in enumerate((cc1, ss1, c2, s2, c5, s5)):
+                    bcs[k][j] = col[better]
             success = valid & reach & np.isfinite(best_dist)
             # reason codes (indices into REASONS), by increasing precedence
             code = np.where(success, 0, REASONS.index(REASON_JOINT_LIMITS))
@@ -646,12 +664,13 @@ class IkSolver:
         n22 = u2x * r02 + u2y * r12 + s5 * r22
         ys = n10 - n01
         xs = n00 + n11
-        h = np.hypot(xs, ys)
-        fit = h > 1e-12
-        t4 = np.where(fit, np.arctan2(ys, xs), seed_t4)
-        hs = np.where(fit, h, 1.0)
-        c4 = np.where(fit, xs / hs, np.cos(seed_t4))
-        s4 = np.where(fit, ys / hs, np.sin(seed_t4))
+        h = np.sqrt(xs * xs + ys * ys)
+        t4 = np.arctan2(ys, xs)
+        c4, s4 = xs / h, ys / h
+        free = ~(h > 1e-12)
+        if free.any():          # every roll equally close: keep the seed's
+            t4[free] = seed_t4[free]
+            c4[free], s4[free] = np.cos(seed_t4[free]), np.sin(seed_t4[free])
         e01 = c4 * n01 + s4 * n11
         e10 = -s4 * n00 + c4 * n10
         e02 = c4 * n02 + s4 * n12
