@@ -444,3 +444,17 @@ def test_tool_offset_and_rotation():
         res = robot.ik(t, seed=q)
         assert res.success and np.max(np.abs(res.solutions[0] - q)) < 1e-9
         assert res.orientation_error < 1e-9
+
+
+def test_batch_blocks_concatenate(monkeypatch):
+    rng = np.random.default_rng(9)
+    Q = rng.uniform(LO - 0.2, HI + 0.2, size=(500, 4))
+    T = GEO.fk_generic(Q)
+    T[::7, :3, 3] *= 2.0
+    whole = ROBOT.ik(T, seed=Q)
+    monkeypatch.setattr(ik, 'BATCH_BLOCK', 64)
+    blocked = ROBOT.ik(T, seed=Q)
+    assert blocked.q.shape == (500, 4)
+    np.testing.assert_array_equal(blocked.success, whole.success)
+    np.testing.assert_array_equal(blocked.reason, whole.reason)
+    np.testing.assert_array_equal(blocked.q, whole.q)
