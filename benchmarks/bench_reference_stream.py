@@ -13,6 +13,9 @@ received by a subscriber in ANOTHER process:
   node     the real trajectory_node (rate_hz := rate), idle for the first half, then executing
            back-to-back Move goals sent by the subscriber process (action load)
 
+--sub-priority N runs the subscriber at SCHED_FIFO N (a receiver at normal priority on a
+loaded machine loses messages and sees late arrivals whatever the publisher does).
+
 Each publisher evaluates a quintic plan at the sample time and publishes the one-point
 JointTrajectory that trajectory_node publishes. Measured: the header stamps (the sample times)
 received by the subscriber, the arrival times at the subscriber, and, for timer and thread,
@@ -106,6 +109,8 @@ def role_subscriber(args):
     from rclpy.qos import QoSProfile
     from trajectory_msgs.msg import JointTrajectory
 
+    if args.priority > 0:   # before the node exists: its DDS threads inherit the policy
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.priority))
     rclpy.init()
     node = rclpy.create_node('bench_stream_subscriber')
     n_max = int(args.seconds * args.rate * 2) + 1000
@@ -255,7 +260,8 @@ def run_case(name, role, priority, args, tmp, env):
     sub_out = tmp / f'sub_{name}.npz'
     send_out = tmp / f'send_{name}.npy'
     me = [sys.executable, __file__, '--seconds', str(args.seconds), '--rate', str(args.rate)]
-    sub = subprocess.Popen(me + ['--role', 'subscriber', '--topic', topic, '--out', str(sub_out)]
+    sub = subprocess.Popen(me + ['--role', 'subscriber', '--topic', topic, '--out', str(sub_out),
+                                 '--priority', str(args.sub_priority)]
                            + (['--moves'] if role == 'node' else []),
                            env=env, start_new_session=True)
     log = open(tmp / f'{name}.log', 'wb')
@@ -310,6 +316,8 @@ def main():
     ap.add_argument('--moves', action='store_true')
     ap.add_argument('--json', default='')
     ap.add_argument('--priority', type=int, default=0)
+    ap.add_argument('--sub-priority', type=int, default=0,
+                    help='SCHED_FIFO priority of the subscriber process (0 = normal)')
     ap.add_argument('--cases', default=','.join(c[0] for c in CASES),
                     help='comma-separated subset of ' + ', '.join(c[0] for c in CASES))
     ap.add_argument('--node-param', action='append', default=[],
@@ -323,7 +331,8 @@ def main():
     import tempfile
     env = _env()
     print(f'reference streaming at {args.rate:g} Hz, {args.seconds:g} s per case '
-          f'(ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, {os.cpu_count()} cores)', flush=True)
+          f'(ROS_DOMAIN_ID {env["ROS_DOMAIN_ID"]}, {os.cpu_count()} cores, load average '
+          f'{os.getloadavg()[0]:.2f}, subscriber priority {args.sub_priority})', flush=True)
     results = {}
     with tempfile.TemporaryDirectory() as d:
         for name, role, priority in [c for c in CASES if c[0] in args.cases.split(',')]:
