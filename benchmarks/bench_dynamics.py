@@ -7,6 +7,7 @@ states. Baselines measured in the same run: a bare Python function call, np.arra
 the numeric reference Newton–Euler (single and batch), and the generated function alone.
 """
 
+import os
 from pathlib import Path
 import statistics
 import sys
@@ -21,15 +22,20 @@ from parabot_model import load_robot  # noqa: E402
 
 
 def per_call_us(fn, calls, repeats):
-    """Median and p99 over `repeats` blocks of `calls` calls (us per call)."""
-    samples = []
+    """Wall-clock median and p99, and CPU-time (this process) median, over `repeats` blocks
+    of `calls` calls (us per call). On a shared machine the CPU time shows the intrinsic cost
+    when other jobs steal the cores; the targets are judged on the wall-clock median."""
+    samples, cpu = [], []
     for _ in range(repeats):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         for _ in range(calls):
             fn()
         samples.append((time.perf_counter() - t0) / calls * 1e6)
+        cpu.append((time.process_time() - c0) / calls * 1e6)
     samples.sort()
-    return statistics.median(samples), samples[min(len(samples) - 1, int(0.99 * len(samples)))]
+    p99 = samples[min(len(samples) - 1, int(0.99 * len(samples)))]
+    return statistics.median(samples), p99, statistics.median(cpu)
 
 
 def main(argv=None):
@@ -49,7 +55,8 @@ def main(argv=None):
     floats = [float(x) for x in np.concatenate([q, qd, qdd])]
     gen = dyn._fast['tau_scalar'] if dyn.uses_generated_code else None
     rows = []
-    print('single call (us per call, median / p99):', flush=True)
+    print(f'load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores')
+    print('single call (us per call: wall median / wall p99 / CPU median):', flush=True)
     cases = [
         ('bare Python call f(a, b, c)', lambda: bare(q, qd, qdd), calls),
         ('np.array of 4 floats', lambda: np.array(a4), calls),
@@ -66,10 +73,10 @@ def main(argv=None):
     for name, fn, n in cases + slow:
         if fn is None:
             continue
-        med, p99 = per_call_us(fn, max(n, 10), repeats if n >= 100 else 11)
+        med, p99, cpu = per_call_us(fn, max(n, 10), repeats if n >= 100 else 11)
         results[name] = med
-        rows.append((name, med, p99))
-        print(f'  {name:<36} {med:9.2f} {p99:9.2f}', flush=True)
+        rows.append((name, med, p99, cpu))
+        print(f'  {name:<36} {med:9.2f} {p99:9.2f} {cpu:9.2f}', flush=True)
     base = results['bare Python call f(a, b, c)']
     single = results['robot.motor_torques (generated)']
     ref = results['reference numeric Newton-Euler']
