@@ -31,7 +31,7 @@ import numpy as np
 import ruckig
 
 from .description import MOTOR_JOINTS, RobotDescription
-from .ik import (limit_violation, LIMIT_TOL_RAD, REASON_INVALID_INPUT, REASON_JOINT_LIMITS,
+from .ik import (LIMIT_TOL_RAD, limit_violation, REASON_INVALID_INPUT, REASON_JOINT_LIMITS,
                  REASON_PARALLELOGRAM)
 
 PROFILE_QUINTIC = 'quintic'
