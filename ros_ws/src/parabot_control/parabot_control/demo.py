@@ -1,58 +1,534 @@
-"""`make demo`: the main job.
+"""`make demo`: the main job — the whole product in one command.
 
-Smoke version (workspace foundation): starts ik_node as its own process, makes a ComputeFK
-round trip at the home configuration from this process, checks the answer against the model,
-stops the node by its PID (SIGINT) and exits 0.
+1. Starts robot_sim_node (dynamic mode: forward dynamics under PD + feedforward, motors
+   saturated at their peak torque), ik_node, trajectory_node, dynamics_node and recorder_node,
+   each in its own process (config/<node>.yaml), logs in <output-dir>/<name>.logs/.
+2. Runs a pick-and-place cycle between tool positions: each pose is solved by the IK service
+   (/parabot/solve_ik, seeded with the previous solution) and reached with the Move action
+   (/parabot/move) on the motor-joint solution; the wrist turns the part by 90 degrees between
+   pick and place. The cycle runs once with the quintic profile and once jerk-limited.
+3. Stops everything (SIGINT to each PID, recorder first so the bag is finished).
+4. Reads the bag back and prints, per motor: peak and RMS torque against the motor's peak
+   torque, peak velocity against its limit, maximum tracking error (reference - simulated
+   state); and the smallest singularity margin on the way; writes torques.png,
+   velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8) beside the
+   bag, in the bag directory.
+
+Usage: python -m parabot_control.demo [--name NAME] [--output-dir DIR] [--speed-scale S]
+                                      [--cycles N] [--force]
+Exit code 0 when every move succeeded and the bag was read back whole.
 """
 
+import argparse
+from dataclasses import dataclass, field
+import math
+import os
+from pathlib import Path
+import shutil
 import sys
 import time
+from typing import Dict, List, Tuple
 
 import numpy as np
-from parabot_interfaces.srv import ComputeFK
-from parabot_model import load_robot
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
 
-from .client_util import call
-from .conversions import joint_state_motors
-from .node_util import installed_robot_config
-from .processes import config_dir, NodeProcess
+NODES = ('robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node')
+PROFILES = ('quintic', 'jerk_limited')
+MOTORS = ('joint1', 'joint2', 'joint5', 'joint4')
+# Tool positions in base_link (m) and the wrist roll (rad) held at each; 'home' is the robot
+# config's home configuration (joint target, no IK).
+POSES = {
+    'above_pick': ((0.35, -0.30, 0.30), 0.0),
+    'pick': ((0.35, -0.30, 0.12), 0.0),
+    'above_place': ((0.35, 0.30, 0.30), math.pi / 2),
+    'place': ((0.35, 0.30, 0.12), math.pi / 2),
+}
+CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_place', 'home')
+RECORDED = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
+            '/parabot/planned_trajectory', '/diagnostics')
+
+
+def say(text):
+    print(f'demo: {text}', flush=True)
+
+
+@dataclass
+class Move:
+    profile: str
+    target: str
+    start_ns: int
+    end_ns: int = 0
+    ok: bool = False
+    message: str = ''
+
+
+@dataclass
+class Run:
+    moves: List[Move] = field(default_factory=list)
+
+
+# --------------------------------------------------------------------------------------------
+# Talking to the nodes
+
+
+class DemoClient:
+    """The demo's own node: IK client, Move action client, a /joint_states watcher."""
+
+    def __init__(self, rclpy, robot):
+        from parabot_interfaces.action import Move as MoveAction
+        from parabot_interfaces.srv import SolveIK
+        from rclpy.action import ActionClient
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+        self.rclpy = rclpy
+        self.robot = robot
+        self.MoveAction = MoveAction
+        self.SolveIK = SolveIK
+        self.node = rclpy.create_node('parabot_demo')
+        self.executor = SingleThreadedExecutor()
+        self.executor.add_node(self.node)
+        self.ik = self.node.create_client(SolveIK, '/parabot/solve_ik')
+        self.move = ActionClient(self.node, MoveAction, '/parabot/move')
+        self.last_js = None
+        self.node.create_subscription(JointState, '/joint_states', self._on_js, 10)
+
+    def _on_js(self, msg):
+        self.last_js = msg
+
+    def spin_for(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
+
+    def wait_ready(self, procs, timeout_s=60.0):
+        """Until the sim publishes, the IK service and the Move server answer, and the
+        recorder has subscribed every recorded topic that has a publisher."""
+        deadline = time.monotonic() + timeout_s
+        steps = [('robot_sim_node publishing /joint_states', lambda: self.last_js is not None),
+                 ('ik_node /parabot/solve_ik', self.ik.service_is_ready),
+                 ('trajectory_node /parabot/move', self.move.server_is_ready),
+                 ('recorder_node subscribed', self._recorder_ready)]
+        for what, ready in steps:
+            while not ready():
+                dead = [p for p in procs if not p.running()]
+                if dead:
+                    return f'{dead[0].node} exited (code {dead[0].proc.returncode}) during start-up'
+                if time.monotonic() > deadline:
+                    return f'timed out after {timeout_s:.0f} s waiting for {what}'
+                self.executor.spin_once(timeout_sec=0.05)
+            say(f'  ready: {what}')
+        return ''
+
+    def _recorder_ready(self):
+        for topic in RECORDED:
+            if not self.node.get_publishers_info_by_topic(topic):
+                return False
+            subs = self.node.get_subscriptions_info_by_topic(topic)
+            if not any(s.node_name == 'recorder_node' for s in subs):
+                return False
+        return True
+
+    def solve(self, xyz, seed_q):
+        from geometry_msgs.msg import PoseStamped
+        from .client_util import call
+        from .conversions import joint_state_motors
+        req = self.SolveIK.Request()
+        pose = PoseStamped()
+        pose.header.frame_id = 'base_link'
+        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = xyz
+        pose.pose.orientation.w = 1.0
+        req.pose_stamped = pose
+        req.seed = joint_state_motors(seed_q)
+        req.position_only = True
+        resp = call(self.executor, self.ik, req, timeout_s=10.0)
+        if resp is None:
+            return None, 'solve_ik did not answer within 10 s'
+        if not resp.success:
+            return None, f'solve_ik: {resp.message} (error_code {resp.error_code})'
+        sol = dict(zip(resp.solution.name, resp.solution.position))
+        return np.array([sol[j] for j in MOTORS]), ''
+
+    def move_to(self, q, profile, speed_scale, timeout_s=30.0):
+        from .client_util import spin_until
+        from .conversions import joint_state_motors
+        goal = self.MoveAction.Goal()
+        goal.target_type = self.MoveAction.Goal.TARGET_JOINTS
+        goal.joint_target = joint_state_motors(q)
+        goal.profile = profile
+        goal.speed_scale = float(speed_scale)
+        send = self.move.send_goal_async(goal)
+        if not spin_until(self.executor, send, 10.0):
+            return False, 'the Move goal was not answered within 10 s'
+        handle = send.result()
+        if not handle.accepted:
+            return False, 'the Move goal was rejected'
+        result = handle.get_result_async()
+        if not spin_until(self.executor, result, timeout_s):
+            return False, f'the move did not finish within {timeout_s:.0f} s'
+        r = result.result().result
+        return bool(r.success), r.message
+
+    def close(self):
+        self.move.destroy()
+        self.node.destroy_node()
+
+
+def run_cycles(client, robot, cycles, speed_scale) -> Tuple[Run, str]:
+    run = Run()
+    total = len(PROFILES) * cycles * len(CYCLE)
+    q = np.asarray(robot.home, dtype=float)
+    k = 0
+    for profile in PROFILES:
+        for _ in range(cycles):
+            for target in CYCLE:
+                k += 1
+                if target == 'home':
+                    q_target = np.asarray(robot.home, dtype=float)
+                else:
+                    xyz, roll = POSES[target]
+                    q_target, reason = client.solve(xyz, q)
+                    if q_target is None:
+                        return run, f'{target}: {reason}'
+                    q_target[3] = roll
+                move = Move(profile, target, time.time_ns())
+                ok, message = client.move_to(q_target, profile, speed_scale)
+                move.end_ns, move.ok, move.message = time.time_ns(), ok, message
+                run.moves.append(move)
+                say(f'[{k:2d}/{total}] {profile:12s} -> {target:12s} '
+                    f'{(move.end_ns - move.start_ns) / 1e9:5.2f} s  '
+                    f'{"ok" if ok else "FAILED: " + message}')
+                if not ok:
+                    return run, f'move to {target} ({profile}) failed: {message}'
+                q = q_target
+    client.spin_for(0.5)     # let the arm settle on the recording
+    return run, ''
+
+
+# --------------------------------------------------------------------------------------------
+# Reading the bag back
+
+
+@dataclass
+class Series:
+    t_s: np.ndarray           # since the first /joint_states stamp
+    q: np.ndarray             # (N, 4) simulated motor angles, rad
+    qd: np.ndarray            # (N, 4) rad/s
+    tau: np.ndarray           # (N, 4) applied motor torque, N.m
+    q_ref: np.ndarray         # (N, 4) reference interpolated at t_s (NaN outside)
+    t_ff_s: np.ndarray        # /parabot/feedforward times, same origin
+    tau_ff: np.ndarray        # (M, 3) feedforward torques joint1, joint2, joint5, N.m
+    t0_ns: int
+    diagnostics: Dict[str, int]
+    counts: Dict[str, int]
+    problems: list
+
+
+def read_run(bag_dir) -> Series:
+    from rclpy.serialization import deserialize_message
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import JointState
+    from trajectory_msgs.msg import JointTrajectory
+    from . import bag
+    reader = bag.BagReader(bag_dir)
+    t, q, qd, tau = [], [], [], []
+    t_ref, q_ref = [], []
+    t_ff, tau_ff = [], []
+    diag = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
+    levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
+    counts = {}
+    for m in reader.messages():
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+        if m.topic == '/joint_states':
+            js = deserialize_message(m.data, JointState)
+            idx = [list(js.name).index(j) for j in MOTORS]
+            t.append(js.header.stamp.sec * 1_000_000_000 + js.header.stamp.nanosec)
+            q.append([js.position[i] for i in idx])
+            qd.append([js.velocity[i] for i in idx] if js.velocity else [0.0] * 4)
+            tau.append([js.effort[i] for i in idx] if js.effort else [0.0] * 4)
+        elif m.topic == '/parabot/reference':
+            ref = deserialize_message(m.data, JointTrajectory)
+            if ref.points:
+                idx = [list(ref.joint_names).index(j) for j in MOTORS]
+                t_ref.append(ref.header.stamp.sec * 1_000_000_000 + ref.header.stamp.nanosec)
+                q_ref.append([ref.points[0].positions[i] for i in idx])
+        elif m.topic == '/parabot/feedforward':
+            ff = deserialize_message(m.data, JointState)
+            idx = [list(ff.name).index(j) for j in MOTORS[:3]]
+            t_ff.append(ff.header.stamp.sec * 1_000_000_000 + ff.header.stamp.nanosec)
+            tau_ff.append([ff.effort[i] for i in idx])
+        elif m.topic == '/diagnostics':
+            for s in deserialize_message(m.data, DiagnosticArray).status:
+                level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
+                diag[levels.get(level, 'ERROR')] += 1
+    t = np.array(t, dtype=np.int64)
+    order = np.argsort(t, kind='stable')
+    t = t[order]
+    t0 = int(t[0]) if len(t) else 0
+    q, qd, tau = (np.array(a, dtype=float).reshape(-1, 4)[order] for a in (q, qd, tau))
+    t_ref = np.array(t_ref, dtype=np.int64)
+    q_ref = np.array(q_ref, dtype=float).reshape(-1, 4)
+    ro = np.argsort(t_ref, kind='stable')
+    t_ref, q_ref = t_ref[ro], q_ref[ro]
+    q_ref_at = np.full_like(q, np.nan)
+    if len(t_ref) >= 2:
+        x = (t - t0) / 1e9
+        xr = (t_ref - t0) / 1e9
+        inside = (x >= xr[0]) & (x <= xr[-1])
+        for j in range(4):
+            q_ref_at[inside, j] = np.interp(x[inside], xr, q_ref[:, j])
+    t_ff = (np.array(t_ff, dtype=np.int64) - t0) / 1e9
+    tau_ff = np.array(tau_ff, dtype=float).reshape(-1, 3)
+    return Series((t - t0) / 1e9, q, qd, tau, q_ref_at, t_ff, tau_ff, t0, diag, counts,
+                  list(reader.problems))
+
+
+@dataclass
+class MotorSummary:
+    joint: str
+    peak_torque_nm: float
+    rms_torque_nm: float
+    torque_limit_nm: float
+    peak_velocity_rad_s: float
+    velocity_limit_rad_s: float
+    max_tracking_error_rad: float
+    peak_feedforward_nm: float    # NaN for joint4 (not on /parabot/feedforward)
+
+
+def cycle_window(series: Series, run: Run):
+    """(start, end) in s of the pick-and-place cycle: first move start - 0.2 s to last move
+    end + 0.5 s (the start-up before the first move is left out of the summary)."""
+    if not run.moves:
+        return float(series.t_s[0]), float(series.t_s[-1])
+    return ((run.moves[0].start_ns - series.t0_ns) / 1e9 - 0.2,
+            (run.moves[-1].end_ns - series.t0_ns) / 1e9 + 0.5)
+
+
+def summarise(series: Series, robot, run: Run):
+    limits = np.asarray(robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
+    vlim = [robot.description.limits[j].velocity for j in MOTORS]
+    a, b = cycle_window(series, run)
+    w = (series.t_s >= a) & (series.t_s <= b)
+    wff = (series.t_ff_s >= a) & (series.t_ff_s <= b)
+    err = (series.q_ref - series.q)[w]
+    tau, qd, q = series.tau[w], series.qd[w], series.q[w]
+    motors = []
+    for j, name in enumerate(MOTORS):
+        e = err[:, j]
+        e = e[np.isfinite(e)]
+        ff = (float(np.max(np.abs(series.tau_ff[wff, j]))) if j < 3 and wff.any()
+              else float('nan'))
+        motors.append(MotorSummary(
+            name, float(np.max(np.abs(tau[:, j]))), float(np.sqrt(np.mean(tau[:, j] ** 2))),
+            float(limits[j]), float(np.max(np.abs(qd[:, j]))), float(vlim[j]),
+            float(np.max(np.abs(e))) if len(e) else float('nan'), ff))
+    t_w = series.t_s[w]
+    step = max(1, len(q) // 2000)
+    margins = [(float(robot.singularity_measure(q[i])), float(t_w[i]))
+               for i in range(0, len(q), step)]
+    per_profile = {}
+    for profile in PROFILES:
+        spans = [((m.start_ns - series.t0_ns) / 1e9, (m.end_ns - series.t0_ns) / 1e9)
+                 for m in run.moves if m.profile == profile]
+        if not spans:
+            continue
+        mask = np.zeros(len(series.t_s), dtype=bool)
+        for a, b in spans:
+            mask |= (series.t_s >= a) & (series.t_s <= b)
+        if mask.any():
+            per_profile[profile] = (np.max(np.abs(series.tau[mask]), axis=0),
+                                    sum(b - a for a, b in spans))
+    return motors, min(margins) if margins else (float('nan'), 0.0), per_profile
+
+
+def print_summary(motors, margin, per_profile, series, bag_dir, window):
+    say(f'summary per motor over the cycle (t = {window[0]:.1f} .. {window[1]:.1f} s; applied '
+        f'torque = /joint_states effort of the dynamic simulation, feedforward = '
+        f'/parabot/feedforward, error = reference - state):')
+    print(f'  {"motor":7s} {"peak |tau|":>11s} {"RMS tau":>9s} {"limit":>7s} {"peak/limit":>10s}'
+          f' {"peak |ff|":>10s} {"peak |qd|":>10s} {"qd limit":>9s} {"max |e|":>11s}')
+    for m in motors:
+        ff = '      n/a' if math.isnan(m.peak_feedforward_nm) else \
+            f'{m.peak_feedforward_nm:6.3f} Nm'
+        print(f'  {m.joint:7s} {m.peak_torque_nm:8.3f} Nm {m.rms_torque_nm:6.3f} Nm '
+              f'{m.torque_limit_nm:4.1f} Nm {100 * m.peak_torque_nm / m.torque_limit_nm:8.1f} % '
+              f'{ff:>10s} {m.peak_velocity_rad_s:6.3f} r/s {m.velocity_limit_rad_s:5.2f} r/s '
+              f'{1e3 * m.max_tracking_error_rad:7.3f} mrad')
+    for profile, (peaks, dur) in per_profile.items():
+        print(f'  {profile:12s} moves {dur:5.2f} s, peak |tau| '
+              + ', '.join(f'{j} {p:.3f}' for j, p in zip(MOTORS, peaks)) + ' N.m')
+    print(f'  smallest singularity margin {margin[0]:.3f} (0 = singular) at t = {margin[1]:.2f} s')
+    d = series.diagnostics
+    print(f'  /diagnostics statuses: {d["OK"]} OK, {d["WARN"]} WARN, {d["ERROR"]} ERROR, '
+          f'{d["STALE"]} STALE')
+    size = sum(f.stat().st_size for f in Path(bag_dir).iterdir() if f.suffix == '.mcap')
+    print(f'  bag {bag_dir}: ' + ', '.join(f'{t} {n}' for t, n in sorted(series.counts.items()))
+          + f' messages; {size / 1024:.0f} KiB')
+
+
+def plot(series: Series, motors, run: Run, out_dir):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    colors = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red')
+    shade = {'quintic': '#f2f2f2', 'jerk_limited': '#e3ecf7'}
+    err = (series.q_ref - series.q) * 1e3
+    panels = [
+        ('torques.png', series.tau, 'motor torque (N.m)', 'torque_limit_nm',
+         'Motor torques, pick-and-place cycle (dynamic simulation)'),
+        ('velocities.png', series.qd, 'joint velocity (rad/s)', 'velocity_limit_rad_s',
+         'Motor joint velocities'),
+        ('tracking_error.png', err, 'reference - state (mrad)', None,
+         'Tracking error (reference minus simulated state)'),
+    ]
+    written = []
+    for name, data, ylabel, limit_attr, title in panels:
+        fig, ax = plt.subplots(figsize=(10, 4.2), dpi=100)
+        for m in run.moves:
+            a = (m.start_ns - series.t0_ns) / 1e9
+            b = (m.end_ns - series.t0_ns) / 1e9
+            ax.axvspan(a, b, color=shade[m.profile], lw=0)
+        for j, m in enumerate(motors):
+            ax.plot(series.t_s, data[:, j], color=colors[j], lw=1.0, label=m.joint)
+            if limit_attr:
+                lim = getattr(m, limit_attr)
+                for sign in (1, -1):
+                    ax.axhline(sign * lim, color=colors[j], lw=0.8, ls='--', alpha=0.6)
+        ax.set_xlabel('time (s)')
+        ax.set_ylabel(ylabel)
+        ax.set_title(title + ' — grey: quintic, blue: jerk-limited')
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc='upper right', ncol=4, fontsize=8)
+        fig.tight_layout()
+        path = Path(out_dir) / name
+        fig.savefig(path)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def parse_args(argv):
+    root = Path(os.environ.get('PARABOT_ROOT', Path.cwd()))
+    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p.add_argument('--name', default=time.strftime('demo_%Y%m%d_%H%M%S'),
+                   help='bag directory name (default: demo_<date>_<time>)')
+    p.add_argument('--output-dir', default=str(root / 'bags'),
+                   help='where the bag directory goes (default: %(default)s)')
+    p.add_argument('--speed-scale', type=float, default=1.0,
+                   help='Move speed_scale in (0, 1] (default: %(default)s)')
+    p.add_argument('--cycles', type=int, default=1,
+                   help='pick-and-place cycles per profile (default: %(default)s)')
+    p.add_argument('--rate-hz', type=float, default=None,
+                   help='rate of /joint_states and /parabot/reference (default: the configs, '
+                        '250 Hz); the committed bags/demo uses 100 to stay small')
+    p.add_argument('--force', action='store_true',
+                   help='replace an existing bag directory of that name')
+    args = p.parse_args(argv)
+    if not 0.0 < args.speed_scale <= 1.0:
+        p.error(f'--speed-scale {args.speed_scale}: must be in (0, 1]')
+    if args.rate_hz is not None and not 10.0 <= args.rate_hz <= 1000.0:
+        p.error(f'--rate-hz {args.rate_hz}: must be in [10, 1000]')
+    if args.cycles < 1:
+        p.error(f'--cycles {args.cycles}: must be >= 1')
+    return args
+
+
+def _prepare_bag_dir(args):
+    bag_dir = Path(args.output_dir) / args.name
+    if bag_dir.exists():
+        if not args.force:
+            return None, f'{bag_dir} exists (use --force to replace it, or another --name)'
+        if not (bag_dir / 'metadata.yaml').exists() and not list(bag_dir.glob('*.mcap')):
+            return None, f'{bag_dir} exists and is not a bag: not replacing it'
+        shutil.rmtree(bag_dir)
+    return bag_dir, ''
 
 
 def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    t_start = time.monotonic()
+    from parabot_model import load_robot
+    import rclpy
+    from .node_util import installed_robot_config
+    from .processes import config_dir, NodeProcess, stop_all
+
     robot = load_robot(installed_robot_config())
-    print('demo: starting ik_node ...', flush=True)
-    proc = NodeProcess('ik_node', config_dir() / 'ik_node.yaml')
-    rclpy.init()
-    node = rclpy.create_node('parabot_demo')
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
+    bag_dir, reason = _prepare_bag_dir(args)
+    if bag_dir is None:
+        say(reason)
+        return 2
+    log_dir = Path(args.output_dir) / f'{args.name}.logs'
+    if log_dir.exists():
+        shutil.rmtree(log_dir)
+    log_dir.mkdir(parents=True)
+    cfg = config_dir()
+    say(f'starting {", ".join(NODES)} and recorder_node (logs in {log_dir}) ...')
+    # The overrides come after --params-file: with ROS 2 arguments the last one wins.
+    rate = [] if args.rate_hz is None else ['-p', f'rate_hz:={args.rate_hz}']
+    period = [] if args.rate_hz is None else ['-p', f'expected_period_s:={1.0 / args.rate_hz}']
+    procs = []
     code = 1
+    run = Run()
+    client = None
+    rclpy.init()
     try:
-        client = node.create_client(ComputeFK, '/parabot/compute_fk')
-        req = ComputeFK.Request(robot_state=joint_state_motors(robot.home))
-        t0 = time.monotonic()
-        resp = call(executor, client, req, timeout_s=20.0)
-        if resp is None:
-            print('demo: /parabot/compute_fk did not answer within 20 s', file=sys.stderr)
-        elif not resp.success:
-            print(f'demo: compute_fk failed: {resp.message}', file=sys.stderr)
+        for node, extra in (('robot_sim_node', ['-p', 'mode:=dynamic'] + rate),
+                            ('ik_node', []), ('trajectory_node', rate),
+                            ('dynamics_node', period)):
+            procs.append(NodeProcess(node, None, [
+                '--params-file', str(cfg / f'{node}.yaml')] + extra,
+                log_path=log_dir / f'{node}.log'))
+        recorder = NodeProcess('recorder_node', None, [
+            '--params-file', str(cfg / 'recorder_node.yaml'),
+            '-p', f'output_dir:={bag_dir.parent}', '-p', f'bag_name:={bag_dir.name}',
+            # below the sim (10) and trajectory_node (20), above everything else
+            '-p', 'realtime_priority:=5'],
+            log_path=log_dir / 'recorder_node.log')
+        procs.append(recorder)
+        client = DemoClient(rclpy, robot)
+        reason = client.wait_ready(procs)
+        if reason:
+            say(f'start-up failed: {reason}; see the logs in {log_dir}')
+            return 1
+        say(f'all nodes up after {time.monotonic() - t_start:.1f} s; recording into {bag_dir}')
+        run, reason = run_cycles(client, robot, args.cycles, args.speed_scale)
+        if reason:
+            say(f'cycle stopped: {reason}')
         else:
-            p = resp.pose_stamped.pose.position
-            expected = robot.fk(robot.home)[:3, 3]
-            err = float(np.linalg.norm(np.array([p.x, p.y, p.z]) - expected))
-            print(f'demo: compute_fk(home) -> tool0 at ({p.x:.3f}, {p.y:.3f}, {p.z:.3f}) m in '
-                  f'{resp.pose_stamped.header.frame_id} after {time.monotonic() - t0:.2f} s '
-                  f'(model mismatch {err:.1e} m)', flush=True)
-            code = 0 if err < 1e-9 else 1
+            code = 0
+    except KeyboardInterrupt:
+        say('interrupted; stopping the nodes')
     finally:
-        node.destroy_node()
+        if client is not None:
+            client.close()
         rclpy.try_shutdown()
-        rc = proc.stop()
-        print(f'demo: ik_node stopped (exit code {rc})', flush=True)
+        say('stopping the recorder, then the nodes ...')
+        rec = [p for p in procs if p.node == 'recorder_node']
+        codes = stop_all(rec)
+        codes.update(stop_all([p for p in procs if p.node != 'recorder_node']))
+        say('stopped: ' + ', '.join(f'{n} ({c})' for n, c in codes.items()))
+        if any(c != 0 for c in codes.values()):
+            code = 1
+    if not (bag_dir / 'metadata.yaml').is_file():
+        say(f'no finished bag in {bag_dir}')
+        return 1
+    say(f'reading {bag_dir} back ...')
+    series = read_run(bag_dir)
+    if series.problems:
+        for p in series.problems:
+            say(f'bag problem: {p}')
+        code = 1
+    if len(series.t_s) < 2:
+        say('the bag holds no /joint_states: nothing to summarise')
+        return 1
+    motors, margin, per_profile = summarise(series, robot, run)
+    print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run))
+    for path in plot(series, motors, run, bag_dir):
+        say(f'wrote {path}')
+    say(f'done in {time.monotonic() - t_start:.1f} s; replay it with: make replay BAG={bag_dir}')
     return code
 
 
 if __name__ == '__main__':
-    sys.exit(main(sys.argv[1:]))
+    sys.exit(main())
