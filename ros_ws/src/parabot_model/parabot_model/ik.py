@@ -393,25 +393,17 @@ class IkSolver:
                         self._explain)
 
     def _expand(self, t1, t2, t5, psi, R, seed, found):
-        """Append every windowed solution of one open branch to `found`; return (number of
-        solutions, roll t4) (t4 NaN when joints 1, 2, 5 already fail)."""
+        """General windowing (joint1, joint2 or joint5 window wider than 2 pi): append every
+        windowed solution of one open branch to `found`; return (number of solutions, roll t4)
+        (t4 NaN when joints 1, 2, 5 already fail)."""
         lo0, lo1, lo2, lo3 = self.lo
         hi0, hi1, hi2, hi3 = self.hi
         tol = LIMIT_TOL_RAD
-        if self._narrow:
-            # joints 1, 2, 5 have windows narrower than 2 pi: one candidate each
-            a = t1 + math.ceil((lo0 - tol - t1) / TWO_PI) * TWO_PI
-            b = t2 + math.ceil((lo1 - tol - t2) / TWO_PI) * TWO_PI
-            c = t5 + math.ceil((lo2 - tol - t5) / TWO_PI) * TWO_PI
-            if a > hi0 + tol or b > hi1 + tol or c > hi2 + tol or abs(b - c - psi) > 1.0:
-                return 0, math.nan
-            combos = ((a, b, c),)
-        else:
-            combos = [(a, b, c) for a in _windows(t1, lo0, hi0)
-                      for b in _windows(t2, lo1, hi1) for c in _windows(t5, lo2, hi2)
-                      if abs(b - c - psi) < 1.0]
-            if not combos:
-                return 0, math.nan
+        combos = [(a, b, c) for a in _windows(t1, lo0, hi0)
+                  for b in _windows(t2, lo1, hi1) for c in _windows(t5, lo2, hi2)
+                  if abs(b - c - psi) < 1.0]
+        if not combos:
+            return 0, math.nan
         s0, s1, s2, s3 = seed
         if R is None:
             t4, res = s3, math.nan
@@ -494,6 +486,8 @@ class IkSolver:
         if seed.shape not in ((4,), (N, 4)):
             raise ValueError(f'seed: expected shape (4,) or ({N}, 4), got {seed.shape}')
         seed = np.broadcast_to(seed, (N, 4))
+        if not self._narrow:
+            return self._solve_batch_by_scalar(T, P, R is None, seed)
         if N <= BATCH_BLOCK:
             return self._solve_block(T, P, R, seed)
         # blocks small enough for the temporaries to stay in cache (and off mmap)
@@ -502,6 +496,24 @@ class IkSolver:
                                    seed[i:i + BATCH_BLOCK]) for i in range(0, N, BATCH_BLOCK)]
         return BatchIkResult(*(np.concatenate([getattr(p, f) for p in parts])
                                for f in BatchIkResult.__dataclass_fields__))
+
+    def _solve_batch_by_scalar(self, T, P, position_only, seed):
+        """Batch through the scalar solver (limit windows wider than 2 pi for joint1, joint2
+        or joint5, which the vectorized path does not enumerate)."""
+        N = P.shape[0]
+        out = BatchIkResult(np.zeros(N, dtype=bool), np.full(N, REASON_OK, dtype=object),
+                            np.full((N, 4), np.nan), np.full(N, np.nan), np.full(N, np.nan),
+                            np.full(N, np.nan))
+        for i in range(N):
+            target = P[i] if (position_only and T.ndim == 2) else T[i]
+            res = self.solve(target, seed[i], position_only)
+            out.success[i], out.reason[i] = res.success, res.reason
+            if res.success:
+                out.q[i] = res.solutions[0]
+                out.position_error[i] = res.position_error
+                out.orientation_error[i] = res.orientation_error
+                out.singularity_measure[i] = res.singularity_measure
+        return out
 
     def _solve_block(self, T, P, R, seed):
         N = P.shape[0]
@@ -556,9 +568,6 @@ class IkSolver:
             wi = L * s_psi
             r2 = r * r
             lo0, lo1, lo2, lo3, hi0, hi1, hi2, hi3 = self._window_consts
-            if not self._narrow:
-                raise NotImplementedError('batch IK needs joint1, joint2, joint5 windows '
-                                          'narrower than 2 pi')
             sd0, sd1, sd2, sd3 = (np.ascontiguousarray(seed[:, i]) for i in range(4))
             wt0, wt1, wt2, wt3 = self.weights
             bq = [np.full(N, np.nan) for _ in range(4)]

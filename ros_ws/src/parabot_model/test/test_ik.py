@@ -458,3 +458,21 @@ def test_batch_blocks_concatenate(monkeypatch):
     np.testing.assert_array_equal(blocked.success, whole.success)
     np.testing.assert_array_equal(blocked.reason, whole.reason)
     np.testing.assert_array_equal(blocked.q, whole.q)
+
+
+def test_joint1_window_wider_than_2pi():
+    # joint1 limits +-200 deg: theta1 = 170 deg is also reachable as -190 deg
+    data = yaml.safe_load(CONFIG_PATH.read_text())
+    data['limits']['joint1']['position'] = [math.radians(-200), math.radians(200)]
+    robot = Robot(parse_description(data))
+    q = np.array([math.radians(170), -1.2, -3.0, 0.5])
+    T = robot.geometry.fk_generic(q)
+    res = robot.ik(T, seed=q)
+    t1s = sorted(round(float(s[0]), 9) for s in res.solutions)
+    assert t1s == pytest.approx([math.radians(-190), math.radians(170)], abs=1e-9)
+    np.testing.assert_allclose(res.solutions[0], q, atol=1e-9)
+    for sol in res.solutions:
+        assert robot.within_limits(sol)
+        assert pose_errors(sol, T)[0] < 1e-9
+    B = robot.ik(T[None], seed=[math.radians(-185), -1.2, -3.0, 0.5])
+    assert B.success[0] and B.q[0][0] == pytest.approx(math.radians(-190), abs=1e-9)
