@@ -224,33 +224,34 @@ class IkSolver:
         if T.shape != (4, 4):
             raise ValueError(f'T: expected a (4, 4) homogeneous transform (or (N, 4, 4) for a '
                              f'batch, or a (3,) position with position_only), got {T.shape}')
-        m = T.tolist()
-        r0, r1, r2, r3 = m
-        if r3 != [0.0, 0.0, 0.0, 1.0]:          # also False for NaN
-            return None, None, f'T: bottom row must be [0, 0, 0, 1], got {r3!r}'
-        p = [r0[3], r1[3], r2[3]]
-        if not math.isfinite(p[0] + p[1] + p[2]):
+        (a00, a01, a02, px, a10, a11, a12, py, a20, a21, a22, pz,
+         b0, b1, b2, b3) = T.ravel().tolist()
+        if not (b0 == 0.0 and b1 == 0.0 and b2 == 0.0 and b3 == 1.0):   # also for NaN
+            return None, None, f'T: bottom row must be [0, 0, 0, 1], got {[b0, b1, b2, b3]!r}'
+        p = [px, py, pz]
+        if not math.isfinite(px + py + pz):
             return None, None, f'T: position not finite, got {p!r}'
         if position_only:
             return p, None, ''
-        a00, a01, a02, _ = r0
-        a10, a11, a12, _ = r1
-        a20, a21, a22, _ = r2
         # columns orthonormal and right-handed; NaN / inf make det NaN / inf, so the
         # "not (... <= tol)" form rejects them as well
-        e = max(abs(a00 * a00 + a10 * a10 + a20 * a20 - 1.0),
-                abs(a01 * a01 + a11 * a11 + a21 * a21 - 1.0),
-                abs(a02 * a02 + a12 * a12 + a22 * a22 - 1.0),
-                abs(a00 * a01 + a10 * a11 + a20 * a21),
-                abs(a00 * a02 + a10 * a12 + a20 * a22),
-                abs(a01 * a02 + a11 * a12 + a21 * a22))
+        n0 = a00 * a00 + a10 * a10 + a20 * a20 - 1.0
+        n1 = a01 * a01 + a11 * a11 + a21 * a21 - 1.0
+        n2 = a02 * a02 + a12 * a12 + a22 * a22 - 1.0
+        o01 = a00 * a01 + a10 * a11 + a20 * a21
+        o02 = a00 * a02 + a10 * a12 + a20 * a22
+        o12 = a01 * a02 + a11 * a12 + a21 * a22
         det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
-               + a02 * (a10 * a21 - a11 * a20))
-        if not (e <= ROTATION_TOL and abs(det - 1.0) <= ROTATION_TOL):
-            if not all(map(math.isfinite, r0 + r1 + r2)):
-                return None, None, f'T: rotation part not finite, got {m!r}'
+               + a02 * (a10 * a21 - a11 * a20)) - 1.0
+        tol = ROTATION_TOL
+        if not (-tol <= n0 <= tol and -tol <= n1 <= tol and -tol <= n2 <= tol
+                and -tol <= o01 <= tol and -tol <= o02 <= tol and -tol <= o12 <= tol
+                and -tol <= det <= tol):
+            if not all(map(math.isfinite, (a00, a01, a02, a10, a11, a12, a20, a21, a22))):
+                return None, None, f'T: rotation part not finite, got {T.tolist()!r}'
+            e = max(map(abs, (n0, n1, n2, o01, o02, o12)))
             return None, None, (f'T: rotation part is not a rotation matrix '
-                                f'(orthonormality error {e:.3g}, det {det:.6g})')
+                                f'(orthonormality error {e:.3g}, det {det + 1.0:.6g})')
         R = (a00, a01, a02, a10, a11, a12, a20, a21, a22)
         if self.R_tool is not None:
             R = tuple((np.array(R).reshape(3, 3) @ self.R_tool.T).ravel().tolist())
@@ -369,7 +370,15 @@ class IkSolver:
             b = res.branches[0]
             res.reason, res.message = b.status, b.message
             return res
-        if len(found) > 1:
+        if len(found) == 2:
+            f0, f1 = found
+            if R is not None and abs(f0[0] - f1[0]) > 1e-9:
+                swap = f1[0] < f0[0]
+            else:
+                swap = f1[1] < f0[1]
+            if swap:
+                found.reverse()
+        elif len(found) > 2:
             if R is not None:
                 best_res = min([f[0] for f in found]) + 1e-9
                 found.sort(key=lambda f: (f[0] > best_res, f[1]))
