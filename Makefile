@@ -35,5 +35,8 @@ replay: setup
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(ENV) python $$b || exit 1; done
 
+urdf: setup
+	@$(ENV) python -m parabot_model.urdf config/parabot.yaml -o ros_ws/src/parabot_model/urdf/parabot.urdf
+
 clean:
 	rm -rf ros_ws/build ros_ws/install ros_ws/log
