@@ -21,6 +21,8 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 import yaml
@@ -181,6 +183,19 @@ def test_sigkill_leaves_a_readable_file(ros_context, node_processes, tmp_path):
     assert [deserialize_message(m.data, JointState).position[0] for m in msgs] == \
         [float(k) for k in range(300)]
     assert len(problems) == 1 and 'without a footer' in problems[0].message
+    # Reindexed (as `ros2 bag reindex` would), the directory opens in rosbags again.
+    killed = mcap_path.read_bytes()
+    problems, reason = bag.reindex(bag_dir)
+    assert reason == '' and len(problems) == 1
+    assert (bag_dir / 'kill_0.mcap.damaged').read_bytes() == killed    # the original, kept
+    with Reader(bag_dir) as reader:
+        assert reader.message_count == 300
+        assert [c.msgcount for c in reader.connections] == [300]
+        typestore = get_typestore(Stores.ROS2_JAZZY)
+        values = [typestore.deserialize_cdr(raw, c.msgtype).position[0]
+                  for c, _, raw in reader.messages()]
+    assert values == [float(k) for k in range(300)]
+    assert 'exists' in bag.reindex(bag_dir)[1]
 
 
 def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path):

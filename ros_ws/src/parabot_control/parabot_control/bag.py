@@ -295,6 +295,41 @@ def dump_yaml(doc) -> str:
 # Writing
 
 
+def metadata_document(files, topics, ros_distro=DEFAULT_ROS_DISTRO) -> dict:
+    """rosbag2_bagfile_information (version 9) of files [(name, start_ns, end_ns, count)]
+    and TopicInfo objects (with their message counts)."""
+    starts = [f[1] for f in files if f[1] is not None]
+    ends = [f[2] for f in files if f[2] is not None]
+    start = min(starts) if starts else 0
+    duration = (max(ends) - start) if starts else 0
+
+    def span(s_ns, e_ns):
+        return ({'nanoseconds_since_epoch': s_ns or 0},
+                {'nanoseconds': (e_ns - s_ns) if s_ns is not None else 0})
+    return {
+        'version': METADATA_VERSION,
+        'storage_identifier': 'mcap',
+        'duration': {'nanoseconds': duration},
+        'starting_time': {'nanoseconds_since_epoch': start},
+        'message_count': sum(f[3] for f in files),
+        'topics_with_message_count': [{
+            'topic_metadata': {
+                'name': t.name, 'type': t.type,
+                'serialization_format': t.serialization_format,
+                'offered_qos_profiles': list(t.offered_qos_profiles),
+                'type_description_hash': t.type_description_hash},
+            'message_count': t.message_count} for t in topics],
+        'compression_format': '',
+        'compression_mode': '',
+        'relative_file_paths': [f[0] for f in files],
+        'files': [{'path': name, 'starting_time': span(s_ns, e_ns)[0],
+                   'duration': span(s_ns, e_ns)[1], 'message_count': n}
+                  for name, s_ns, e_ns, n in files],
+        'custom_data': None,
+        'ros_distro': ros_distro,
+    }
+
+
 @dataclass
 class TopicInfo:
     """One topic of a bag, as in metadata.yaml."""
@@ -394,32 +429,9 @@ class BagWriter:
 
     def metadata(self) -> dict:
         """The rosbag2_bagfile_information document (version 9)."""
-        start = self.start_ns or 0
-        duration = (self.end_ns - self.start_ns) if self.start_ns is not None else 0
-        topics = [{
-            'topic_metadata': {
-                'name': t.name, 'type': t.type,
-                'serialization_format': t.serialization_format,
-                'offered_qos_profiles': list(t.offered_qos_profiles),
-                'type_description_hash': t.type_description_hash},
-            'message_count': t.message_count} for t in self.topics.values()]
-        return {
-            'version': METADATA_VERSION,
-            'storage_identifier': 'mcap',
-            'duration': {'nanoseconds': duration},
-            'starting_time': {'nanoseconds_since_epoch': start},
-            'message_count': self.message_count,
-            'topics_with_message_count': topics,
-            'compression_format': '',
-            'compression_mode': '',
-            'relative_file_paths': [self.file_name],
-            'files': [{'path': self.file_name,
-                       'starting_time': {'nanoseconds_since_epoch': start},
-                       'duration': {'nanoseconds': duration},
-                       'message_count': self.message_count}],
-            'custom_data': None,
-            'ros_distro': self.ros_distro,
-        }
+        return metadata_document(
+            [(self.file_name, self.start_ns, self.end_ns, self.message_count)],
+            self.topics.values(), self.ros_distro)
 
     def close(self):
         """Finish the file (chunk, indexes, summary, `rosbag2` record) and write
@@ -722,4 +734,122 @@ def read_messages(path, topics=None):
 
 def default_bag_name(prefix='parabot') -> str:
     return time.strftime(f'{prefix}_%Y%m%d_%H%M%S')
+
+
+def recover(mcap_path):
+    """Rewrite a damaged .mcap (truncated, corrupt chunks) into a complete file holding every
+    readable message (same schemas, channels, times); the original is kept beside it as
+    `<file>.damaged`. Returns the problems of the original (empty: nothing to do)."""
+    mcap_path = Path(mcap_path)
+    reader = BagReader(mcap_path)
+    list(reader._records(mcap_path, messages=False))
+    if not reader.problems:
+        return []
+    tmp = mcap_path.with_name(mcap_path.name + '.recovering')
+    with open(tmp, 'wb') as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD)
+        writer.start(profile=PROFILE, library='parabot_control.bag (recovered)')
+        schema_ids, channel_ids = {}, {}
+        for rec in reader._records(mcap_path, messages=True):
+            if isinstance(rec, BagMessage):
+                writer.add_message(channel_ids[rec.topic], log_time=rec.log_time_ns,
+                                   data=rec.data, publish_time=rec.publish_time_ns,
+                                   sequence=rec.sequence)
+                continue
+            _, channel, schema = rec
+            key = (schema.name, schema.encoding, schema.data) if schema else None
+            if key is not None and key not in schema_ids:
+                schema_ids[key] = writer.register_schema(*key)
+            channel_ids[channel.topic] = writer.register_channel(
+                channel.topic, channel.message_encoding, schema_ids.get(key, 0),
+                dict(channel.metadata))
+        writer.finish()
+    os.replace(mcap_path, mcap_path.with_name(mcap_path.name + '.damaged'))
+    os.replace(tmp, mcap_path)
+    return reader.problems
+
+
+def reindex(bag_dir, overwrite=False):
+    """Make a bag directory whole again, e.g. after its recorder was killed: each damaged
+    .mcap is recovered (see `recover`), then metadata.yaml is written from what the files hold
+    (what `ros2 bag reindex` does). Returns (problems found, reason): reason is '' on
+    success, else why nothing was done."""
+    bag_dir = Path(bag_dir)
+    meta_path = bag_dir / METADATA_FILE
+    if not bag_dir.is_dir():
+        return [], f'{bag_dir}: not a bag directory'
+    if meta_path.exists() and not overwrite:
+        return [], f'{meta_path} exists (pass overwrite=True / --force to replace it)'
+    files = sorted(bag_dir.glob('*.mcap'))
+    if not files:
+        return [], f'bag directory {bag_dir} holds no .mcap file'
+    problems = []
+    for f in files:
+        problems += recover(f)
+    topics: Dict[str, TopicInfo] = {}
+    entries = []
+    for f in files:
+        reader = BagReader(f)
+        first = last = None
+        n = 0
+        for m in reader._records(f, messages=True):
+            if not isinstance(m, BagMessage):      # a channel, announced before its messages
+                reader._add_topic(topics, f, m[1], m[2])
+                continue
+            n += 1
+            topics[m.topic].message_count += 1
+            first = m.log_time_ns if first is None else min(first, m.log_time_ns)
+            last = m.log_time_ns if last is None else max(last, m.log_time_ns)
+        entries.append((f.name, first, last, n))
+    doc = metadata_document(entries, topics.values())
+    tmp = bag_dir / (METADATA_FILE + '.tmp')
+    tmp.write_text(dump_yaml({'rosbag2_bagfile_information': doc}))
+    os.replace(tmp, meta_path)
+    return problems, ''
+
+
+def _cli(argv=None):
+    """python -m parabot_control.bag info|reindex BAG"""
+    import argparse
+    parser = argparse.ArgumentParser(prog='python -m parabot_control.bag',
+                                     description='rosbag2 MCAP bags: info, reindex')
+    sub = parser.add_subparsers(dest='command', required=True)
+    p_info = sub.add_parser('info', help='topics, counts, time span, damaged parts')
+    p_info.add_argument('bag')
+    p_re = sub.add_parser('reindex', help='rebuild metadata.yaml from the .mcap files')
+    p_re.add_argument('bag')
+    p_re.add_argument('--force', action='store_true', help='replace an existing metadata.yaml')
+    args = parser.parse_args(argv)
+    if args.command == 'reindex':
+        problems, reason = reindex(args.bag, overwrite=args.force)
+        for p in problems:
+            print(f'warning: {p}')
+        if reason:
+            print(f'error: {reason}')
+            return 2
+        print(f'wrote {Path(args.bag) / METADATA_FILE}')
+        return 0
+    reader, reason = open_bag(args.bag)
+    if reader is None:
+        print(f'error: {reason}')
+        return 2
+    counts: Dict[str, int] = {}
+    first = last = None
+    for m in reader.messages():
+        counts[m.topic] = counts.get(m.topic, 0) + 1
+        first = m.log_time_ns if first is None else min(first, m.log_time_ns)
+        last = m.log_time_ns if last is None else max(last, m.log_time_ns)
+    info = reader.info()
+    print(f'files:    {", ".join(str(f) for f in reader.files)}')
+    print(f'messages: {sum(counts.values())}'
+          + (f' over {(last - first) / 1e9:.3f} s' if first is not None else ''))
+    for name, t in sorted(info.topics.items()):
+        print(f'  {name}  {t.type}  {counts.get(name, 0)} messages')
+    for p in reader.problems:
+        print(f'damaged:  {p}')
+    return 1 if reader.problems else 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(_cli())
 
