@@ -15,7 +15,7 @@ import numpy as np
 from .beam import batch_stresses
 from .buckling import euler_critical_load_n
 from .deflection import Deflection, tool_deflection
-from .dynamic import dynamic_beams, Move
+from .dynamic import dynamic_beams, Move, region_vertices
 from .loads import ArmDesign, BODIES, LoopLoads, pose_grid, solve_loop
 from .motors import motor_verdicts, MotorVerdict
 from .strength import Allowables, BodyCheck, check_pose
@@ -58,8 +58,20 @@ def static_loads(design: ArmDesign, payload_kg, include_wrist_motor, gravity_m_s
 
 
 def grid_poses(desc, n):
+    """The static poses checked: an n x n grid of the joint2/joint5 box inside the
+    parallelogram range, plus the region's vertices (the flattest loops) and the poses of
+    that grid's q2 values with the forearm horizontal (q5 = -pi, largest motor-5 torque)."""
     l2, l5 = desc.limits['joint2'], desc.limits['joint5']
-    return pose_grid((l2.lower, l2.upper), (l5.lower, l5.upper), desc.parallelogram_range, n)
+    poses = pose_grid((l2.lower, l2.upper), (l5.lower, l5.upper), desc.parallelogram_range, n)
+    pmin, pmax = desc.parallelogram_range
+    extra = list(region_vertices(desc))
+    if l5.lower <= -math.pi <= l5.upper:
+        extra += [(t2, -math.pi) for t2 in np.linspace(l2.lower, l2.upper, n)
+                  if pmin <= t2 + math.pi <= pmax]
+    for p in extra:
+        if all(math.dist(p, q) > 1e-9 for q in poses):
+            poses.append((float(p[0]), float(p[1])))
+    return poses
 
 
 def pose_label(pose):
