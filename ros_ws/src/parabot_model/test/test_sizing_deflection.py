@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from parabot_model.sizing.beam import bending_deflection_integral, BeamLoads, internal_loads
+from parabot_model.sizing.beam import BeamLoads, bending_deflection_integral, internal_loads
 from parabot_model.sizing.deflection import tool_deflection
 from parabot_model.sizing.loads import ArmDesign, LoopLoads, Material
 from parabot_model.sizing.sections import RoundTube, SquareTube
