@@ -145,8 +145,9 @@ sizing:
     include_wrist_motor: true
     pose_grid: 9
   # Euler buckling effective-length factors (buckling.py): body 2 clamped at O2 by its locked
-  # motor, top end free to sway with the parallelogram -> 2; body 6 pinned-pinned -> 1.
-  buckling_k_factor: {body2: 2.0, body6: 1.0}
+  # motor, top end free to sway with the parallelogram -> 2; body 6 pinned-pinned -> 1;
+  # body 5 (crank, compressed in some poses) clamped at the motor shaft, tip free -> 2.
+  buckling_k_factor: {body2: 2.0, body5: 2.0, body6: 1.0}
   # Static tool-point deflection allowed under the load case, worst pose. ASSUMED (the thesis
   # states no precision requirement): 0.5 mm.
   deflection_limit_m: 0.0005
