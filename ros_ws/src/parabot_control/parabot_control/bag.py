@@ -543,7 +543,7 @@ class BagReader:
         self.path = Path(path)
         files, meta, reason = resolve_bag_files(path)
         if reason:
-            raise FileNotFoundError(reason) if not files else ValueError(reason)
+            raise FileNotFoundError(reason) if not Path(path).exists() else ValueError(reason)
         self.files = files
         self.metadata = meta
         self.problems: List[BagProblem] = []

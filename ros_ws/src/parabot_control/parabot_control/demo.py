@@ -14,8 +14,8 @@
    velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8) beside the
    bag, in the bag directory.
 
-Usage: python -m parabot_control.demo [--name NAME] [--output-dir DIR] [--speed-scale S]
-                                      [--cycles N] [--force]
+Usage: make demo [ARGS='...'], or python -m parabot_control.demo [--name NAME]
+       [--output-dir DIR] [--speed-scale S] [--cycles N] [--rate-hz HZ] [--force]
 Exit code 0 when every move succeeded and the bag was read back whole.
 """
 
@@ -29,7 +29,24 @@ import sys
 import time
 from typing import Dict, List, Tuple
 
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped
 import numpy as np
+from parabot_interfaces.action import Move as MoveAction
+from parabot_interfaces.srv import SolveIK
+from parabot_model import load_robot
+import rclpy
+from rclpy.action import ActionClient
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+
+from . import bag
+from .client_util import call, spin_until
+from .conversions import joint_state_motors
+from .node_util import installed_robot_config
+from .processes import config_dir, NodeProcess, stop_all
 
 NODES = ('robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node')
 PROFILES = ('quintic', 'jerk_limited')
@@ -73,16 +90,8 @@ class Run:
 class DemoClient:
     """The demo's own node: IK client, Move action client, a /joint_states watcher."""
 
-    def __init__(self, rclpy, robot):
-        from parabot_interfaces.action import Move as MoveAction
-        from parabot_interfaces.srv import SolveIK
-        from rclpy.action import ActionClient
-        from rclpy.executors import SingleThreadedExecutor
-        from sensor_msgs.msg import JointState
-        self.rclpy = rclpy
+    def __init__(self, robot):
         self.robot = robot
-        self.MoveAction = MoveAction
-        self.SolveIK = SolveIK
         self.node = rclpy.create_node('parabot_demo')
         self.executor = SingleThreadedExecutor()
         self.executor.add_node(self.node)
@@ -111,7 +120,8 @@ class DemoClient:
             while not ready():
                 dead = [p for p in procs if not p.running()]
                 if dead:
-                    return f'{dead[0].node} exited (code {dead[0].proc.returncode}) during start-up'
+                    return (f'{dead[0].node} exited (code {dead[0].proc.returncode}) '
+                            f'during start-up')
                 if time.monotonic() > deadline:
                     return f'timed out after {timeout_s:.0f} s waiting for {what}'
                 self.executor.spin_once(timeout_sec=0.05)
@@ -128,10 +138,7 @@ class DemoClient:
         return True
 
     def solve(self, xyz, seed_q):
-        from geometry_msgs.msg import PoseStamped
-        from .client_util import call
-        from .conversions import joint_state_motors
-        req = self.SolveIK.Request()
+        req = SolveIK.Request()
         pose = PoseStamped()
         pose.header.frame_id = 'base_link'
         pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = xyz
@@ -148,10 +155,8 @@ class DemoClient:
         return np.array([sol[j] for j in MOTORS]), ''
 
     def move_to(self, q, profile, speed_scale, timeout_s=30.0):
-        from .client_util import spin_until
-        from .conversions import joint_state_motors
-        goal = self.MoveAction.Goal()
-        goal.target_type = self.MoveAction.Goal.TARGET_JOINTS
+        goal = MoveAction.Goal()
+        goal.target_type = MoveAction.Goal.TARGET_JOINTS
         goal.joint_target = joint_state_motors(q)
         goal.profile = profile
         goal.speed_scale = float(speed_scale)
@@ -223,11 +228,6 @@ class Series:
 
 
 def read_run(bag_dir) -> Series:
-    from rclpy.serialization import deserialize_message
-    from diagnostic_msgs.msg import DiagnosticArray
-    from sensor_msgs.msg import JointState
-    from trajectory_msgs.msg import JointTrajectory
-    from . import bag
     reader = bag.BagReader(bag_dir)
     t, q, qd, tau = [], [], [], []
     t_ref, q_ref = [], []
@@ -448,10 +448,6 @@ def _prepare_bag_dir(args):
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     t_start = time.monotonic()
-    from parabot_model import load_robot
-    import rclpy
-    from .node_util import installed_robot_config
-    from .processes import config_dir, NodeProcess, stop_all
 
     robot = load_robot(installed_robot_config())
     bag_dir, reason = _prepare_bag_dir(args)
@@ -486,7 +482,7 @@ def main(argv=None):
             '-p', 'realtime_priority:=5'],
             log_path=log_dir / 'recorder_node.log')
         procs.append(recorder)
-        client = DemoClient(rclpy, robot)
+        client = DemoClient(robot)
         reason = client.wait_ready(procs)
         if reason:
             say(f'start-up failed: {reason}; see the logs in {log_dir}')
@@ -497,7 +493,7 @@ def main(argv=None):
             say(f'cycle stopped: {reason}')
         else:
             code = 0
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):
         say('interrupted; stopping the nodes')
     finally:
         if client is not None:
