@@ -37,7 +37,7 @@ OPERATION_COUNT = {'tau_scalar': 80, 'tau_wrench_scalar': 123, 'mass_scalar': 31
 
 
 def make_tau_scalar(p):
-    """Bind parameters (dict); motor torques: floats in, tuple of floats out."""
+    """Bind parameters (dict); motor torques: floats in, list of floats out."""
     Ia1 = p['Ia1']
     Ia2 = p['Ia2']
     Ia4 = p['Ia4']
@@ -107,12 +107,95 @@ def make_tau_scalar(p):
         x16 = k7*qdd2
         x17 = k7*x7
         x18 = qd2*qd2
-        return (k0*x0*x3*x4 + k1*x4*x5 + k1*x7*x8 + k2*x8*x9 + k3*qdd1*x0*x0 + k4*qdd1*x2 + k5*qdd1*x1*x1 + k6*qdd1, k10*qdd2 + k3*x0*x13 + k8*x15*x7 + k9*x0 + x10*x11 + x10*x2 + x13*x14 + x14*x15*x3, k11*x1 + k12*qdd5 + k5*x12*x9 + k8*x18*x5 + x11*x16 + x12*x17 + x16*x2 + x17*x18, Ia4*qdd4,)
+        return [k0*x0*x3*x4 + k1*x4*x5 + k1*x7*x8 + k2*x8*x9 + k3*qdd1*x0*x0 + k4*qdd1*x2 + k5*qdd1*x1*x1 + k6*qdd1, k10*qdd2 + k3*x0*x13 + k8*x15*x7 + k9*x0 + x10*x11 + x10*x2 + x13*x14 + x14*x15*x3, k11*x1 + k12*qdd5 + k5*x12*x9 + k8*x18*x5 + x11*x16 + x12*x17 + x16*x2 + x17*x18, Ia4*qdd4]
     return tau_scalar
 
 
+def make_tau_friction_scalar(p):
+    """Bind parameters (dict); motor torques + friction: floats in, list of floats out."""
+    Fs4 = p['Fs4']
+    Fv4 = p['Fv4']
+    Fs5 = p['Fs5']
+    Fv5 = p['Fv5']
+    Fs2 = p['Fs2']
+    Fv2 = p['Fv2']
+    Fs1 = p['Fs1']
+    Fv1 = p['Fv1']
+    Ia1 = p['Ia1']
+    Ia2 = p['Ia2']
+    Ia4 = p['Ia4']
+    Ia5 = p['Ia5']
+    M3 = p['M3']
+    M4 = p['M4']
+    M6 = p['M6']
+    MX2 = p['MX2']
+    MX5 = p['MX5']
+    MX6 = p['MX6']
+    MY3 = p['MY3']
+    XX2 = p['XX2']
+    XX3 = p['XX3']
+    XX5 = p['XX5']
+    XX6 = p['XX6']
+    YY2 = p['YY2']
+    YY3 = p['YY3']
+    YY5 = p['YY5']
+    YY6 = p['YY6']
+    ZZ1 = p['ZZ1']
+    ZZ2 = p['ZZ2']
+    ZZ3 = p['ZZ3']
+    ZZ5 = p['ZZ5']
+    ZZ6 = p['ZZ6']
+    d_3 = p['d_3']
+    d_6 = p['d_6']
+    gz = p['gz']
+    r_4 = p['r_4']
+    kk0 = d_3*d_3
+    kk1 = M3*kk0 + M4*kk0
+    kk2 = -XX2 - XX6 + YY2 + YY6 + kk1
+    kk3 = M4*d_3
+    kk4 = -MX6*d_6 + MY3*d_3 + kk3*r_4
+    kk5 = M4*r_4*r_4 + M6*d_6*d_6
+    kk6 = XX3 - XX5 - YY3 + YY5 + kk5
+    kk7 = -kk4
+    k0 = -2*kk2
+    k1 = 2*kk4
+    k2 = -2*kk6
+    k3 = kk2
+    k4 = 2*kk7
+    k5 = kk6
+    k6 = Ia1 + XX2 + XX5 + XX6 + YY3 + ZZ1
+    k7 = kk7
+    k8 = kk4
+    k9 = gz*(M3*d_3 + MX2 + MX6 + kk3)
+    k10 = Ia2 + ZZ2 + ZZ6 + kk1
+    k11 = -gz*(M4*r_4 - M6*d_6 - MX5 + MY3)
+    k12 = Ia5 + ZZ3 + ZZ5 + kk5
+    def tau_friction_scalar(q1, q2, q5, q4, qd1, qd2, qd5, qd4, qdd1, qdd2, qdd5, qdd4, cos=math.cos, sin=math.sin):
+        x0 = cos(q2)
+        x1 = cos(q5)
+        x2 = x0*x1
+        x3 = sin(q2)
+        x4 = qd1*qd2
+        x5 = x1*x3
+        x6 = sin(q5)
+        x7 = x0*x6
+        x8 = qd1*qd5
+        x9 = x1*x6
+        x10 = k7*qdd5
+        x11 = x3*x6
+        x12 = qd1*qd1
+        x13 = x12*x3
+        x14 = k7*x1
+        x15 = qd5*qd5
+        x16 = k7*qdd2
+        x17 = k7*x7
+        x18 = qd2*qd2
+        return [k0*x0*x3*x4 + k1*x4*x5 + k1*x7*x8 + k2*x8*x9 + k3*qdd1*x0*x0 + k4*qdd1*x2 + k5*qdd1*x1*x1 + k6*qdd1 + Fv1*qd1 + (Fs1 if qd1 > 0.0 else -Fs1 if qd1 < 0.0 else 0.0), k10*qdd2 + k3*x0*x13 + k8*x15*x7 + k9*x0 + x10*x11 + x10*x2 + x13*x14 + x14*x15*x3 + Fv2*qd2 + (Fs2 if qd2 > 0.0 else -Fs2 if qd2 < 0.0 else 0.0), k11*x1 + k12*qdd5 + k5*x12*x9 + k8*x18*x5 + x11*x16 + x12*x17 + x16*x2 + x17*x18 + Fv5*qd5 + (Fs5 if qd5 > 0.0 else -Fs5 if qd5 < 0.0 else 0.0), Ia4*qdd4 + Fv4*qd4 + (Fs4 if qd4 > 0.0 else -Fs4 if qd4 < 0.0 else 0.0)]
+    return tau_friction_scalar
+
+
 def make_tau_wrench_scalar(p):
-    """Bind parameters (dict); motor torques with a tool wrench: floats in, tuple of floats out."""
+    """Bind parameters (dict); motor torques with a tool wrench: floats in, list of floats out."""
     Ia1 = p['Ia1']
     Ia2 = p['Ia2']
     Ia4 = p['Ia4']
@@ -192,12 +275,105 @@ def make_tau_wrench_scalar(p):
         x26 = k7*qdd2
         x27 = k7*x13
         x28 = qd2*qd2
-        return (k0*x0*x10*x9 + k1*x10*x11 + k1*x13*x14 + k2*x14*x15 + k3*qdd1*x0*x0 + k4*qdd1*x8 + k5*qdd1*x1*x1 + k6*qdd1 + mz + x2*x4 - x2*x7 - x4*x5 + x5*x7, -fz*x2 + k10*qdd2 + k3*x0*x22 + k8*x13*x24 + k9*x0 + x16*x17 + x16*x8 - x18*x19 - x18*x20 + x22*x23 + x23*x24*x9, fz*x5 + k11*x1 + k12*qdd5 + k5*x15*x21 + k8*x11*x28 - mx*x6 + my*x3 + x17*x26 + x19*x25 + x20*x25 + x21*x27 + x26*x8 + x27*x28, Ia4*qdd4 - mx*x1*x3 - my*x1*x6 + mz*x12,)
+        return [k0*x0*x10*x9 + k1*x10*x11 + k1*x13*x14 + k2*x14*x15 + k3*qdd1*x0*x0 + k4*qdd1*x8 + k5*qdd1*x1*x1 + k6*qdd1 + mz + x2*x4 - x2*x7 - x4*x5 + x5*x7, -fz*x2 + k10*qdd2 + k3*x0*x22 + k8*x13*x24 + k9*x0 + x16*x17 + x16*x8 - x18*x19 - x18*x20 + x22*x23 + x23*x24*x9, fz*x5 + k11*x1 + k12*qdd5 + k5*x15*x21 + k8*x11*x28 - mx*x6 + my*x3 + x17*x26 + x19*x25 + x20*x25 + x21*x27 + x26*x8 + x27*x28, Ia4*qdd4 - mx*x1*x3 - my*x1*x6 + mz*x12]
     return tau_wrench_scalar
 
 
+def make_tau_wrench_friction_scalar(p):
+    """Bind parameters (dict); motor torques with a tool wrench + friction: floats in, list of floats out."""
+    Fs4 = p['Fs4']
+    Fv4 = p['Fv4']
+    Fs5 = p['Fs5']
+    Fv5 = p['Fv5']
+    Fs2 = p['Fs2']
+    Fv2 = p['Fv2']
+    Fs1 = p['Fs1']
+    Fv1 = p['Fv1']
+    Ia1 = p['Ia1']
+    Ia2 = p['Ia2']
+    Ia4 = p['Ia4']
+    Ia5 = p['Ia5']
+    M3 = p['M3']
+    M4 = p['M4']
+    M6 = p['M6']
+    MX2 = p['MX2']
+    MX5 = p['MX5']
+    MX6 = p['MX6']
+    MY3 = p['MY3']
+    XX2 = p['XX2']
+    XX3 = p['XX3']
+    XX5 = p['XX5']
+    XX6 = p['XX6']
+    YY2 = p['YY2']
+    YY3 = p['YY3']
+    YY5 = p['YY5']
+    YY6 = p['YY6']
+    ZZ1 = p['ZZ1']
+    ZZ2 = p['ZZ2']
+    ZZ3 = p['ZZ3']
+    ZZ5 = p['ZZ5']
+    ZZ6 = p['ZZ6']
+    d_3 = p['d_3']
+    d_6 = p['d_6']
+    gz = p['gz']
+    r_4 = p['r_4']
+    kk0 = d_3*d_3
+    kk1 = M3*kk0 + M4*kk0
+    kk2 = -XX2 - XX6 + YY2 + YY6 + kk1
+    kk3 = M4*d_3
+    kk4 = -MX6*d_6 + MY3*d_3 + kk3*r_4
+    kk5 = M4*r_4*r_4 + M6*d_6*d_6
+    kk6 = XX3 - XX5 - YY3 + YY5 + kk5
+    kk7 = -kk4
+    k0 = -2*kk2
+    k1 = 2*kk4
+    k2 = -2*kk6
+    k3 = kk2
+    k4 = 2*kk7
+    k5 = kk6
+    k6 = Ia1 + XX2 + XX5 + XX6 + YY3 + ZZ1
+    k7 = kk7
+    k8 = kk4
+    k9 = gz*(M3*d_3 + MX2 + MX6 + kk3)
+    k10 = Ia2 + ZZ2 + ZZ6 + kk1
+    k11 = -gz*(M4*r_4 - M6*d_6 - MX5 + MY3)
+    k12 = Ia5 + ZZ3 + ZZ5 + kk5
+    def tau_wrench_friction_scalar(q1, q2, q5, q4, qd1, qd2, qd5, qd4, qdd1, qdd2, qdd5, qdd4, fx, fy, fz, mx, my, mz, cos=math.cos, sin=math.sin):
+        x0 = cos(q2)
+        x1 = cos(q5)
+        x2 = d_3*x0
+        x3 = cos(q1)
+        x4 = fy*x3
+        x5 = r_4*x1
+        x6 = sin(q1)
+        x7 = fx*x6
+        x8 = x0*x1
+        x9 = sin(q2)
+        x10 = qd1*qd2
+        x11 = x1*x9
+        x12 = sin(q5)
+        x13 = x0*x12
+        x14 = qd1*qd5
+        x15 = x1*x12
+        x16 = k7*qdd5
+        x17 = x12*x9
+        x18 = d_3*x9
+        x19 = fx*x3
+        x20 = fy*x6
+        x21 = qd1*qd1
+        x22 = x21*x9
+        x23 = k7*x1
+        x24 = qd5*qd5
+        x25 = r_4*x12
+        x26 = k7*qdd2
+        x27 = k7*x13
+        x28 = qd2*qd2
+        return [k0*x0*x10*x9 + k1*x10*x11 + k1*x13*x14 + k2*x14*x15 + k3*qdd1*x0*x0 + k4*qdd1*x8 + k5*qdd1*x1*x1 + k6*qdd1 + mz + x2*x4 - x2*x7 - x4*x5 + x5*x7 + Fv1*qd1 + (Fs1 if qd1 > 0.0 else -Fs1 if qd1 < 0.0 else 0.0), -fz*x2 + k10*qdd2 + k3*x0*x22 + k8*x13*x24 + k9*x0 + x16*x17 + x16*x8 - x18*x19 - x18*x20 + x22*x23 + x23*x24*x9 + Fv2*qd2 + (Fs2 if qd2 > 0.0 else -Fs2 if qd2 < 0.0 else 0.0), fz*x5 + k11*x1 + k12*qdd5 + k5*x15*x21 + k8*x11*x28 - mx*x6 + my*x3 + x17*x26 + x19*x25 + x20*x25 + x21*x27 + x26*x8 + x27*x28 + Fv5*qd5 + (Fs5 if qd5 > 0.0 else -Fs5 if qd5 < 0.0 else 0.0), Ia4*qdd4 - mx*x1*x3 - my*x1*x6 + mz*x12 + Fv4*qd4 + (Fs4 if qd4 > 0.0 else -Fs4 if qd4 < 0.0 else 0.0)]
+    return tau_wrench_friction_scalar
+
+
 def make_mass_scalar(p):
-    """Bind parameters (dict); A(q) row-major, 16 entries: floats in, tuple of floats out."""
+    """Bind parameters (dict); A(q) row-major, 16 entries: floats in, list of floats out."""
     Ia1 = p['Ia1']
     Ia2 = p['Ia2']
     Ia4 = p['Ia4']
@@ -236,12 +412,12 @@ def make_mass_scalar(p):
         x2 = x0*x1
         x3 = d_3*d_3
         x4 = k4*(x2 + sin(q2)*sin(q5))
-        return (k0*x0*x0 + k1*x2 + k2*x1*x1 + k3, 0, 0, 0, 0, Ia2 + M3*x3 + M4*x3 + ZZ2 + ZZ6, x4, 0, 0, x4, Ia5 + M4*r_4*r_4 + M6*d_6*d_6 + ZZ3 + ZZ5, 0, 0, 0, 0, Ia4,)
+        return [k0*x0*x0 + k1*x2 + k2*x1*x1 + k3, 0, 0, 0, 0, Ia2 + M3*x3 + M4*x3 + ZZ2 + ZZ6, x4, 0, 0, x4, Ia5 + M4*r_4*r_4 + M6*d_6*d_6 + ZZ3 + ZZ5, 0, 0, 0, 0, Ia4]
     return mass_scalar
 
 
 def make_bias_scalar(p):
-    """Bind parameters (dict); c(q, qd) + g(q): floats in, tuple of floats out."""
+    """Bind parameters (dict); c(q, qd) + g(q): floats in, list of floats out."""
     M3 = p['M3']
     M4 = p['M4']
     M6 = p['M6']
@@ -289,7 +465,7 @@ def make_bias_scalar(p):
         x10 = x0*x4
         x11 = k4*x10
         x12 = qd2*qd2
-        return (qd1*(k0*x0*x2 + k1*x0*x5 + k1*x2*x3 + k2*x3*x5), k3*x0*x7 + k5*x10*x9 + k6*x0 + x1*x8*x9 + x7*x8, k5*x1*x12*x3 + k7*x3*x4*x6 + k8*x3 + x11*x12 + x11*x6, 0,)
+        return [qd1*(k0*x0*x2 + k1*x0*x5 + k1*x2*x3 + k2*x3*x5), k3*x0*x7 + k5*x10*x9 + k6*x0 + x1*x8*x9 + x7*x8, k5*x1*x12*x3 + k7*x3*x4*x6 + k8*x3 + x11*x12 + x11*x6, 0]
     return bias_scalar
 
 

@@ -236,9 +236,10 @@ def _prepare(args, exprs):
     return hoisted, list(repl), reduced
 
 
-def _function_text(name, args, prepared, param_names, flavour, doc):
+def _function_text(name, args, prepared, param_names, flavour, doc, friction=False):
     """One factory ``make_<name>(p)`` returning the function of `args`; the regrouped
-    parameter coefficients are computed in the factory."""
+    parameter coefficients are computed in the factory. `friction` (scalar flavour) adds the
+    Coulomb and viscous friction of the motor joints to the outputs (qd* arguments)."""
     hoisted, body, reduced = prepared
     printer = _Printer({'fully_qualified_modules': True})
     prefix = '' if flavour == 'scalar' else 'np.'
@@ -263,7 +264,20 @@ def _function_text(name, args, prepared, param_names, flavour, doc):
         L.append(f'    def {name}({", ".join(args)}):')
     for x, e in body:
         L.append(f'        {x} = {code(e)}')
-    L.append(f'        return ({", ".join(code(e) for e in reduced)},)')
+    if friction:
+        for n in MOTOR_NAMES:
+            L.insert(2, f'    Fv{n} = p[{"Fv" + n!r}]')
+            L.insert(2, f'    Fs{n} = p[{"Fs" + n!r}]')
+        outs = []
+        for n, e in zip(MOTOR_NAMES, reduced):
+            v = f'qd{n}'
+            outs.append(f'{code(e)} + Fv{n}*{v} + (Fs{n} if {v} > 0.0 else -Fs{n} if {v} < 0.0 '
+                        f'else 0.0)')
+        L.append(f'        return [{", ".join(outs)}]')
+    elif flavour == 'scalar':
+        L.append(f'        return [{", ".join(code(e) for e in reduced)}]')
+    else:
+        L.append(f'        return ({", ".join(code(e) for e in reduced)},)')
     L.append(f'    return {name}')
     ops = sum(sp.count_ops(e) for _, e in body) + sum(sp.count_ops(e) for e in reduced)
     return '\n'.join(L), int(ops)
@@ -302,8 +316,10 @@ CLOSED_FORM_DOC = '''
 def generate(desc, model, source='config/parabot.yaml'):
     cf = closed_form(desc, model)
     values = cf['values']
-    zeros = sorted(n for n, v in values.items() if v == 0.0)
-    names = sorted(n for n, v in values.items() if v != 0.0)
+    # friction is added as code, not as symbols: never a structural zero
+    friction_names = {f'{k}{n}' for k in ('Fs', 'Fv') for n in MOTOR_NAMES}
+    zeros = sorted(n for n, v in values.items() if v == 0.0 and n not in friction_names)
+    names = sorted(n for n, v in values.items() if v != 0.0 or n in friction_names)
     q, qd, qdd, w = cf['q'], cf['qd'], cf['qdd'], cf['w']
     A, g, Jt, cor = cf['A'], cf['g'], cf['Jt'], cf['cor']
     tau = [sum(A[i, j] * qdd[j] for j in range(4)) + cor[i] + g[i] for i in range(4)]
@@ -324,12 +340,16 @@ def generate(desc, model, source='config/parabot.yaml'):
     prepared = [_prepare(args, exprs) for _, args, exprs, _ in specs]
     for flavour in ('scalar', 'batch'):
         for (name, args, _, what), prep in zip(specs, prepared):
-            doc = (f'Bind parameters (dict); {what}: floats in, tuple of floats out.'
+            doc = (f'Bind parameters (dict); {what}: floats in, list of floats out.'
                    if flavour == 'scalar' else
                    f'Bind parameters (dict); {what}: arrays (N,) in, tuple of arrays out.')
             text, n = _function_text(f'{name}_{flavour}', args, prep, names, flavour, doc)
             pieces.append(text)
             ops[f'{name}_{flavour}'] = n
+            if name in ('tau', 'tau_wrench') and flavour == 'scalar':
+                text, _ = _function_text(f'{name}_friction_scalar', args, prep, names, flavour,
+                                         doc.replace(what, what + ' + friction'), True)
+                pieces.append(text)
     record = CLOSED_FORM_DOC.format(
         A='\n'.join(f'#   A[{i}][{j}] = {A[i, j]}' for i in range(4) for j in range(i, 4)),
         g='\n'.join(f'#   g[{i}] = {g[i]}' for i in range(4)))

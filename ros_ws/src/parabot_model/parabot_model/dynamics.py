@@ -238,6 +238,7 @@ class Dynamics:
             'tau_wrench_batch', 'mass_batch', 'bias_batch')}
         self._fast = fast
         self._tau_scalar = fast['tau_scalar']
+        self._tau_friction_scalar = gen.make_tau_friction_scalar(p)
         self._fs = tuple(float(x) for x in self.Fs)
         self._fv = tuple(float(x) for x in self.Fv)
         rng = np.random.default_rng(2)
@@ -246,7 +247,10 @@ class Dynamics:
         ref = self.motor_torques_reference(q, qd, qdd, w, include_friction=False)
         got = self.motor_torques(q, qd, qdd, w, include_friction=False)
         scale = 1.0 + np.abs(ref).max()
-        if not np.allclose(got, ref, atol=1e-9 * scale, rtol=0.0):
+        ref_f = self.motor_torques_reference(q[0], qd[0], qdd[0])
+        got_f = self.motor_torques(q[0], qd[0], qdd[0])
+        if not (np.allclose(got, ref, atol=1e-9 * scale, rtol=0.0)
+                and np.allclose(got_f, ref_f, atol=1e-9 * scale, rtol=0.0)):
             self._fast = None
             return 'generated dynamics disagree with the numeric Newton-Euler (regenerate)'
         return ''
@@ -309,7 +313,18 @@ class Dynamics:
         fast = self._fast
         if fast is None:
             return self.motor_torques_reference(q, qd, qdd, wrench, include_friction)
-        # hot path: three (4,) arrays, no wrench
+        # hot path: three (4,) arrays of finite values, no wrench, friction on
+        if wrench is None and include_friction:
+            try:
+                q1, q2, q5, q4 = q.tolist()
+                v1, v2, v5, v4 = qd.tolist()
+                a1, a2, a5, a4 = qdd.tolist()
+                s = q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + a1 + a2 + a5 + a4
+                if s - s == 0.0:
+                    return _array(self._tau_friction_scalar(q1, q2, q5, q4, v1, v2, v5, v4,
+                                                            a1, a2, a5, a4))
+            except (AttributeError, ValueError, TypeError):
+                pass        # not three (4,) float arrays: the checked paths below
         if (type(q) is _NDARRAY and type(qd) is _NDARRAY and type(qdd) is _NDARRAY
                 and q.shape == _SHAPE4 and qd.shape == _SHAPE4 and qdd.shape == _SHAPE4):
             q1, q2, q5, q4 = q.tolist()
