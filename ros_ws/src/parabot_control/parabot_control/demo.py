@@ -2,7 +2,8 @@
 
 1. Starts robot_sim_node (dynamic mode: forward dynamics under PD + feedforward, motors
    saturated at their peak torque), ik_node, trajectory_node, dynamics_node and recorder_node,
-   each in its own process (config/<node>.yaml), logs in <output-dir>/<name>.logs/.
+   each in its own process (config/<node>.yaml; /joint_states and /parabot/reference at
+   --rate-hz, 100 Hz by default, see DEFAULT_RATE_HZ), logs in <output-dir>/<name>.logs/.
 2. Runs a pick-and-place cycle between tool positions: each pose is solved by the IK service
    (/parabot/solve_ik, seeded with the previous solution) and reached with the Move action
    (/parabot/move) on the motor-joint solution; the wrist turns the part by 90 degrees between
@@ -60,6 +61,12 @@ POSES = {
     'place': ((0.35, 0.30, 0.12), math.pi / 2),
 }
 CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_place', 'home')
+# The demo runs the sim and the reference stream at 100 Hz, not the configs' 250 Hz: on this
+# 2-core machine shared with other jobs (load average 6-7), the Python dynamic sim at 250 Hz
+# misses ticks and the applied torques spike to saturation (peaks of 9 N.m where the
+# feedforward asks for 2.8-7.2 N.m, tracking errors to 0.1 rad), while at 100 Hz the applied
+# torque follows the feedforward within 0.1 N.m. --rate-hz 250 runs the configs' rate.
+DEFAULT_RATE_HZ = 100.0
 RECORDED = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
             '/parabot/planned_trajectory', '/diagnostics')
 
@@ -352,6 +359,12 @@ def print_summary(motors, margin, per_profile, series, bag_dir, window):
               f'{m.torque_limit_nm:4.1f} Nm {100 * m.peak_torque_nm / m.torque_limit_nm:8.1f} % '
               f'{ff:>10s} {m.peak_velocity_rad_s:6.3f} r/s {m.velocity_limit_rad_s:5.2f} r/s '
               f'{1e3 * m.max_tracking_error_rad:7.3f} mrad')
+    for m in motors:
+        if not math.isnan(m.peak_feedforward_nm) and \
+                m.peak_torque_nm > 1.25 * m.peak_feedforward_nm + 0.5:
+            print(f'  note: {m.joint} applied torque peaks far above its feedforward: the sim '
+                  f'or the reference stream missed ticks (CPU load?); try a lower --rate-hz')
+            break
     for profile, (peaks, dur) in per_profile.items():
         print(f'  {profile:12s} moves {dur:5.2f} s, peak |tau| '
               + ', '.join(f'{j} {p:.3f}' for j, p in zip(MOTORS, peaks)) + ' N.m')
@@ -419,15 +432,15 @@ def parse_args(argv):
                    help='Move speed_scale in (0, 1] (default: %(default)s)')
     p.add_argument('--cycles', type=int, default=1,
                    help='pick-and-place cycles per profile (default: %(default)s)')
-    p.add_argument('--rate-hz', type=float, default=None,
-                   help='rate of /joint_states and /parabot/reference (default: the configs, '
-                        '250 Hz); the committed bags/demo uses 100 to stay small')
+    p.add_argument('--rate-hz', type=float, default=DEFAULT_RATE_HZ,
+                   help='rate of /joint_states and /parabot/reference (default: %(default)s; '
+                        'the node configs say 250, see DEFAULT_RATE_HZ; bags/demo used 50)')
     p.add_argument('--force', action='store_true',
                    help='replace an existing bag directory of that name')
     args = p.parse_args(argv)
     if not 0.0 < args.speed_scale <= 1.0:
         p.error(f'--speed-scale {args.speed_scale}: must be in (0, 1]')
-    if args.rate_hz is not None and not 10.0 <= args.rate_hz <= 1000.0:
+    if not 10.0 <= args.rate_hz <= 1000.0:
         p.error(f'--rate-hz {args.rate_hz}: must be in [10, 1000]')
     if args.cycles < 1:
         p.error(f'--cycles {args.cycles}: must be >= 1')
@@ -461,8 +474,8 @@ def main(argv=None):
     cfg = config_dir()
     say(f'starting {", ".join(NODES)} and recorder_node (logs in {log_dir}) ...')
     # The overrides come after --params-file: with ROS 2 arguments the last one wins.
-    rate = [] if args.rate_hz is None else ['-p', f'rate_hz:={args.rate_hz}']
-    period = [] if args.rate_hz is None else ['-p', f'expected_period_s:={1.0 / args.rate_hz}']
+    rate = ['-p', f'rate_hz:={args.rate_hz}']
+    period = ['-p', f'expected_period_s:={1.0 / args.rate_hz}']
     procs = []
     code = 1
     run = Run()
