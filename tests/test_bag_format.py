@@ -302,3 +302,19 @@ def test_metadata_missing_file_is_named(tmp_path):
 
 def test_default_bag_name_is_dated():
     assert bag.default_bag_name().startswith('parabot_' + time.strftime('%Y%m%d'))
+
+
+def test_cli_info_and_reindex(tmp_path, capsys):
+    _write_bag(tmp_path / 'b', n=12)
+    assert bag._cli(['info', str(tmp_path / 'b')]) == 0
+    out = capsys.readouterr().out
+    assert 'messages: 12 over 0.011 s' in out
+    assert '/joint_states  sensor_msgs/msg/JointState  12 messages' in out
+    original = yaml.safe_load((tmp_path / 'b' / 'metadata.yaml').read_text())
+    assert bag._cli(['reindex', str(tmp_path / 'b')]) == 2          # refuses to overwrite
+    assert 'exists' in capsys.readouterr().out
+    (tmp_path / 'b' / 'metadata.yaml').unlink()
+    assert bag._cli(['reindex', str(tmp_path / 'b')]) == 0
+    rebuilt = yaml.safe_load((tmp_path / 'b' / 'metadata.yaml').read_text())
+    # The same document as the writer's, from the file alone.
+    assert rebuilt == original
