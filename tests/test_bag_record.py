@@ -112,6 +112,28 @@ def test_records_what_was_published_with_qos_stamps_and_latched(ros_context, nod
     assert topics['/joint_states']['message_count'] == 100
 
 
+def test_best_effort_publisher_is_matched(ros_context, node_processes, tmp_path):
+    """A reliable request does not match a best-effort offer: the recorder must ask for
+    best effort (the rule rosbag2 uses) or it records nothing."""
+    node = rclpy.create_node('be_peer', context=ros_context)
+    pub = node.create_publisher(JointState, '/joint_states', QoSProfile(
+        depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+    proc = _recorder(node_processes, tmp_path, ['/joint_states'], name='be')
+    _wait_matched([pub], proc, tmp_path / 'be.log')
+    for k in range(20):
+        pub.publish(_joint_state(k, k))
+        time.sleep(0.01)
+    time.sleep(0.5)
+    assert proc.stop() == 0
+    node.destroy_node()
+    msgs, _ = bag.read_messages(tmp_path / 'be')
+    assert len(msgs) >= 15          # best effort over loopback: in practice all 20
+    meta = yaml.safe_load((tmp_path / 'be' / 'metadata.yaml').read_text())
+    (topic,) = meta['rosbag2_bagfile_information']['topics_with_message_count']
+    assert [q['reliability'] for q in topic['topic_metadata']['offered_qos_profiles']] == \
+        ['best_effort']
+
+
 def test_sigterm_finishes_the_file(ros_context, node_processes, tmp_path):
     node = rclpy.create_node('term_peer', context=ros_context)
     pub = node.create_publisher(JointState, '/joint_states', 10)
