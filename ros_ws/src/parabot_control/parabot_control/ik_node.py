@@ -18,6 +18,7 @@ SolveIK is shaped after moveit_msgs/srv/GetPositionIK. Differences a MoveIt user
     distance in orientation_error); position_only=true ignores the quaternion (it may be unset).
 """
 
+import array
 from dataclasses import dataclass
 import math
 import time
@@ -30,10 +31,11 @@ from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
 from .conversions import BASE_FRAME, duration_to_ns, joint_state_all, \
     motor_vector_from_joint_state, pose_stamped, pose_to_matrix, validate_pose_stamped
-from .node_util import declare, robot_config_parameter
+from .node_util import declare, joint_angle_map, robot_config_parameter
 
 NS_PER_S = 1_000_000_000
 
@@ -118,6 +120,8 @@ class IkNode(Node):
         except (ConfigError, OSError) as exc:
             raise SystemExit(f'ik_node: robot_config: {exc}') from None
         self._home = [float(v) for v in self.robot.home]
+        self._theta0, self._G = joint_angle_map(self.robot)
+        self._all_joints = list(ALL_JOINTS)
         self.robot.ik(self.robot.fk(self._home))   # build the solver before the first request
         self._ik_srv = self.create_service(SolveIK, '/parabot/solve_ik',
                                            self._handle_solve_ik)
@@ -177,9 +181,15 @@ class IkNode(Node):
             solutions = [q for q, err in zip(solutions, result.orientation_errors)
                          if err <= tol]
         stamp = self.get_clock().now().to_msg()
-        resp.solutions = [joint_state_all(self.robot.joint_angles(q), stamp)
-                          for q in solutions]
+        resp.solutions = [self._joint_state(q, stamp) for q in solutions]
         resp.solution = resp.solutions[0]
+
+    def _joint_state(self, q, stamp):
+        """All seven joints from the motor angles (loop closure theta0 + G q)."""
+        msg = JointState(name=self._all_joints,
+                         position=array.array('d', (self._theta0 + self._G @ q).tolist()))
+        msg.header.stamp = stamp
+        return msg
 
     def _handle_compute_fk(self, request, response):
         try:

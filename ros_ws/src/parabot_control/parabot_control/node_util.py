@@ -35,3 +35,18 @@ def declare(node, name, default, description, *, read_only=False, low=None, high
             from_value=float(low if low is not None else -1e300),
             to_value=float(high if high is not None else 1e300), step=0.0)]
     return node.declare_parameter(name, default, desc).value
+
+
+def joint_angle_map(robot):
+    """(theta0 (7,), G (7, 4)) with robot.joint_angles(q) == theta0 + G @ q: the loop closure
+    of the parallelogram is affine in the motor angles. Read off the model once (a node then
+    maps motor angles and velocities to all seven joints with one small product instead of a
+    model call per message); checked on random configurations, ValueError if not affine."""
+    import numpy as np
+    theta0 = np.asarray(robot.joint_angles(np.zeros(4)), dtype=float)
+    G = np.stack([np.asarray(robot.joint_angles(e), dtype=float) - theta0
+                  for e in np.eye(4)], axis=1)
+    q = np.random.default_rng(0).uniform(-4.0, 4.0, size=(8, 4))
+    if not np.allclose(robot.joint_angles(q), theta0 + q @ G.T, atol=1e-12, rtol=0.0):
+        raise ValueError('joint_angle_map: the loop closure of this robot is not affine in q')
+    return theta0, G

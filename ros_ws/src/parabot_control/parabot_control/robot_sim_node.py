@@ -46,7 +46,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
-from .node_util import declare, robot_config_parameter
+from .node_util import declare, joint_angle_map, robot_config_parameter
 
 MODES = ('kinematic', 'dynamic')
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
@@ -130,7 +130,8 @@ class RobotSimNode(Node):
             self.robot = load_robot(p.robot_config)
             self.peak_torque_nm = np.asarray(
                 self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
-            self.G = np.asarray(self.robot.dynamics.G, dtype=float)    # d theta / d q (7x4)
+            # all seven joint angles theta = theta0 + G q (the loop closure is affine)
+            self.theta0, self.G = joint_angle_map(self.robot)
             self.q = np.asarray(self.robot.home, dtype=float).copy()
             self.robot.forward_dynamics(self.q, np.zeros(4), np.zeros(4))   # build it now
         except (ConfigError, OSError) as exc:
@@ -284,7 +285,7 @@ class RobotSimNode(Node):
     def _publish(self):
         msg = self._msg
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(self._t_ns, 1_000_000_000)
-        msg.position = self.robot.joint_angles(self.q).tolist()
+        msg.position = (self.theta0 + self.G @ self.q).tolist()
         msg.velocity = (self.G @ self.qd).tolist()
         effort = [0.0] * 7
         for i, k in enumerate(MOTOR_IN_ALL):
