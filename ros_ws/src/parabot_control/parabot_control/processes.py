@@ -37,9 +37,10 @@ class NodeProcess:
                  package='parabot_control'):
         self.node = node
         cmd = [node_executable(node, package)]
-        ros = list(ros_args)
-        if params_file is not None:
-            ros += ['--params-file', str(params_file)]
+        # The parameter file first: with ROS 2 arguments the last one wins, so explicit
+        # `-p name:=value` overrides in ros_args beat the file.
+        ros = ['--params-file', str(params_file)] if params_file is not None else []
+        ros += list(ros_args)
         if ros:
             cmd += ['--ros-args'] + ros
         self.cmd = cmd
