@@ -126,8 +126,11 @@ def test_position_only_ignores_an_unset_orientation(ik, robot):
     solve, _, _ = ik
     req = request_for(translation(0.5, 0.2, 0.3), position_only=True)
     req.pose_stamped.pose.orientation.w = 0.0     # all-zero quaternion: unset
+    req.pose_stamped.header.stamp.sec, req.pose_stamped.header.stamp.nanosec = 42, 7
     resp = solve(req)
     assert resp.success, resp.message
+    # the solutions carry the stamp of the requested pose
+    assert (resp.solution.header.stamp.sec, resp.solution.header.stamp.nanosec) == (42, 7)
     qs, _ = motor_angles(resp.solution)
     np.testing.assert_allclose(robot.fk(qs)[:3, 3], [0.5, 0.2, 0.3], atol=1e-9)
     assert math.isnan(resp.orientation_error)

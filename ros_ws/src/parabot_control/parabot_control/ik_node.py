@@ -15,7 +15,8 @@ SolveIK is shaped after moveit_msgs/srv/GetPositionIK. Differences a MoveIt user
   * the arm has 4 degrees of freedom: with position_only=false the orientation is reached up
     to the roll-only freedom left once the position is fixed; a closest reachable orientation
     farther than the parameter orientation_tolerance_rad is ORIENTATION_UNREACHABLE (with the
-    distance in orientation_error); position_only=true ignores the quaternion (it may be unset).
+    distance in orientation_error); position_only=true ignores the quaternion (it may be unset);
+  * solution and solutions carry the stamp of the requested pose (pose_stamped.header.stamp).
 """
 
 import array
@@ -180,7 +181,7 @@ class IkNode(Node):
         if tol is not None:   # a valid branch reaches the orientation too, not only the position
             solutions = [q for q, err in zip(solutions, result.orientation_errors)
                          if err <= tol]
-        stamp = self.get_clock().now().to_msg()
+        stamp = req.pose_stamped.header.stamp     # the solutions are of the pose at that time
         resp.solutions = [self._joint_state(q, stamp) for q in solutions]
         resp.solution = resp.solutions[0]
 
