@@ -316,15 +316,16 @@ class Dynamics:
         # hot path: three (4,) arrays of finite values, no wrench, friction on
         if wrench is None and include_friction:
             try:
-                q1, q2, q5, q4 = q.tolist()
-                v1, v2, v5, v4 = qd.tolist()
-                a1, a2, a5, a4 = qdd.tolist()
-                s = q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + a1 + a2 + a5 + a4
-                if s - s == 0.0:
-                    return _array(self._tau_friction_scalar(q1, q2, q5, q4, v1, v2, v5, v4,
-                                                            a1, a2, a5, a4))
-            except (AttributeError, ValueError, TypeError):
-                pass        # not three (4,) float arrays: the checked paths below
+                if q.shape == _SHAPE4 and qd.shape == _SHAPE4 and qdd.shape == _SHAPE4:
+                    q1, q2, q5, q4 = q.tolist()
+                    v1, v2, v5, v4 = qd.tolist()
+                    a1, a2, a5, a4 = qdd.tolist()
+                    s = q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + a1 + a2 + a5 + a4
+                    if s - s == 0.0:
+                        return _array(self._tau_friction_scalar(
+                            q1, q2, q5, q4, v1, v2, v5, v4, a1, a2, a5, a4))
+            except (AttributeError, TypeError):
+                pass        # not three (4,) numeric arrays: the checked paths below
         if (type(q) is _NDARRAY and type(qd) is _NDARRAY and type(qdd) is _NDARRAY
                 and q.shape == _SHAPE4 and qd.shape == _SHAPE4 and qdd.shape == _SHAPE4):
             q1, q2, q5, q4 = q.tolist()
