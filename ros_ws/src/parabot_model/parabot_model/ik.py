@@ -15,13 +15,21 @@ O3, so it depends on (theta1, theta2, theta5) only:
 * Orientation: R_0_4 = Rz(t1) B(t5) Rz(t4) with B(t5) = [[-s5, 0, -c5], [0, -1, 0],
   [-c5, 0, s5]]. Only the roll t4 is left once the position is fixed; the closest reachable
   orientation maximises trace(Rz(t4)^T N), N = (Rz(t1) B)^T R_target_4:
-  t4 = atan2(N10 - N01, N00 + N11) (a geodesic least-squares fit); the angle left over is the
-  orientation residual.
+  t4 = atan2(N10 - N01, N00 + N11) (a geodesic least-squares fit). The angle left over is the
+  tilt of N's z axis, atan2(sqrt(N02^2 + N12^2), N22): writing N = Rz(a) Ry(b) Rz(c) (ZYZ),
+  N00 + N11 = (1 + cos b) cos(a + c), N10 - N01 = (1 + cos b) sin(a + c), so t4 = a + c and
+  Rz(t4)^T N = Rz(-c) Ry(b) Rz(c), a rotation by b = acos(N22) (no rotation about z moves z4
+  closer to the target's z axis than b, so b is the minimum; test_ik.py
+  test_closest_orientation_is_optimal checks it against a brute-force search over the roll).
 * Each branch angle is mapped into its joint-limit window by adding 2 pi k, for every k that
   fits (joint4 spans 540 deg, so it may give two solutions; joint5 lives around -pi).
 
 Failures are data: an :class:`IkResult` with ``success=False`` and a ``reason`` from
 :data:`REASONS`. Only a wrong shape raises (programmer error).
+
+The scalar solver works on Python floats from one ``T.ravel().tolist()`` (small numpy
+operations cost about 1 us each); the solution arrays and the branch records are built on first
+access.
 """
 
 from dataclasses import dataclass
@@ -51,6 +59,9 @@ ELBOW_SINGULAR_TOL = 1e-9  # |sin psi| below this: flat loop (elbow singularity)
 ROTATION_TOL = 1e-6        # |R^T R - I| and |det R - 1| accepted for a target rotation
 DEFAULT_WEIGHTS = (1.0, 1.0, 1.0, 1.0)  # seed distance: sum w_i (q_i - seed_i)^2
 BATCH_BLOCK = 16384        # poses per vectorized block (temporaries stay in cache)
+ROLL_FREE_TOL = 1e-12      # |(N00 + N11, N10 - N01)| below this: every roll equally close
+
+_F64 = np.dtype(np.float64)
 
 
 class IkBranch:
@@ -87,38 +98,52 @@ class IkResult:
     orientation residual, then nearest the seed; orientation_errors: per solution (rad);
     position_error (m) and orientation_error (rad) of solutions[0] (orientation_error is NaN
     in position-only mode; both NaN on failure); singularity_measure: |det J_position| /
-    (d2 L (d2 + L)), 0 on a singularity; branches: every geometric branch with its status
-    (built on first access).
+    (d2 L (d2 + L)), 0 on a singularity; branches: every geometric branch with its status.
+    The solution arrays and the branches are built on first access (then kept).
     """
 
-    __slots__ = ('success', 'reason', 'message', 'solutions', 'position_error',
-                 'orientation_error', 'singularity_measure', 'orientation_errors',
-                 '_branch_data', '_explain', '_branches')
+    __slots__ = ('success', 'reason', 'message', 'position_error', 'orientation_error',
+                 'singularity_measure', 'orientation_errors', '_q', '_solutions',
+                 '_branch_src', '_branches')
 
     def __init__(self, success, reason, message, solutions, position_error, orientation_error,
-                 singularity_measure, orientation_errors=(), branch_data=(), explain=None):
+                 singularity_measure, orientation_errors=(), branch_src=None):
         self.success = success
         self.reason = reason
         self.message = message
-        self.solutions = solutions
+        self._q = solutions           # sequences of 4 floats; arrays made on first access
+        self._solutions = None
         self.position_error = position_error
         self.orientation_error = orientation_error
         self.singularity_measure = singularity_measure
         self.orientation_errors = orientation_errors
-        self._branch_data = branch_data
-        self._explain = explain
+        self._branch_src = branch_src  # (solver, raw branch data) or None
         self._branches = None
 
     @property
+    def solutions(self) -> Tuple[np.ndarray, ...]:
+        s = self._solutions
+        if s is None:
+            s = self._solutions = tuple([np.array(q, dtype=float) for q in self._q])
+        return s
+
+    @solutions.setter
+    def solutions(self, value):
+        self._q = value
+        self._solutions = None
+
+    @property
     def branches(self) -> Tuple[IkBranch, ...]:
-        if self._branches is None:
-            self._branches = tuple(IkBranch(*b, self._explain) for b in self._branch_data)
-        return self._branches
+        b = self._branches
+        if b is None:
+            src = self._branch_src
+            b = self._branches = () if src is None else src[0]._make_branches(src[1])
+        return b
 
     @property
     def q(self) -> Optional[np.ndarray]:
         """The best solution, or None."""
-        return self.solutions[0] if self.solutions else None
+        return self.solutions[0] if self._q else None
 
     def __repr__(self):
         return (f'IkResult(success={self.success!r}, reason={self.reason!r}, '
@@ -155,34 +180,32 @@ def _roll(R, c1, s1, c5, s5, seed_t4):
     """Closest roll t4 and the residual angle (rad) for the target rotation R (R_0_4 as 9
     floats, row-major), given cos/sin of t1 and t5 (see the module doc)."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-    # N = (Rz(t1) B(t5))^T R
-    u0x, u0y = -c1 * s5, -s1 * s5
-    u2x, u2y = -c1 * c5, -s1 * c5
-    n00 = u0x * r00 + u0y * r10 - c5 * r20
-    n01 = u0x * r01 + u0y * r11 - c5 * r21
-    n02 = u0x * r02 + u0y * r12 - c5 * r22
-    n10 = s1 * r00 - c1 * r10
-    n11 = s1 * r01 - c1 * r11
+    # the entries of N = (Rz(t1) B(t5))^T R that are needed: rows 0, 1 of columns 0, 1, 2
+    # and N22 (x1 = (c1, s1, 0) and y1 = (-s1, c1, 0) of frame 1 against the target rows)
+    m0, m1, m2 = c1 * r00 + s1 * r10, c1 * r01 + s1 * r11, c1 * r02 + s1 * r12
+    n00 = -s5 * m0 - c5 * r20
+    n01 = -s5 * m1 - c5 * r21
+    n02 = -s5 * m2 - c5 * r22
     n12 = s1 * r02 - c1 * r12
-    n20 = u2x * r00 + u2y * r10 + s5 * r20
-    n21 = u2x * r01 + u2y * r11 + s5 * r21
-    n22 = u2x * r02 + u2y * r12 + s5 * r22
-    ys, xs = n10 - n01, n00 + n11
-    h = math.sqrt(xs * xs + ys * ys)
-    if h > 1e-12:
+    ys = (s1 * r00 - c1 * r10) - n01
+    xs = n00 + (s1 * r01 - c1 * r11)
+    if xs * xs + ys * ys > ROLL_FREE_TOL * ROLL_FREE_TOL:
         t4 = math.atan2(ys, xs)
-        c4, s4 = xs / h, ys / h
     else:                       # every roll is equally close: keep the seed's
         t4 = seed_t4
-        c4, s4 = math.cos(t4), math.sin(t4)
-    # E = Rz(t4)^T N; residual = rotation angle of E (atan2 form: accurate near 0)
-    e01 = c4 * n01 + s4 * n11
-    e10 = -s4 * n00 + c4 * n10
-    e02 = c4 * n02 + s4 * n12
-    e12 = -s4 * n02 + c4 * n12
-    tr = c4 * xs + s4 * ys + n22
-    sx, sy, sz = n21 - e12, e02 - n20, e10 - e01
-    return t4, math.atan2(0.5 * math.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
+    return t4, math.atan2(math.sqrt(n02 * n02 + n12 * n12), s5 * r22 - c5 * m2)
+
+
+def _times_transpose(A, B):
+    """A B^T for 3x3 matrices given as 9 floats row-major (both), as 9 floats."""
+    a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
+    b00, b01, b02, b10, b11, b12, b20, b21, b22 = B
+    return (a00 * b00 + a01 * b01 + a02 * b02, a00 * b10 + a01 * b11 + a02 * b12,
+            a00 * b20 + a01 * b21 + a02 * b22,
+            a10 * b00 + a11 * b01 + a12 * b02, a10 * b10 + a11 * b11 + a12 * b12,
+            a10 * b20 + a11 * b21 + a12 * b22,
+            a20 * b00 + a21 * b01 + a22 * b02, a20 * b10 + a21 * b11 + a22 * b12,
+            a20 * b20 + a21 * b21 + a22 * b22)
 
 
 def _fail(reason, message):
@@ -210,69 +233,36 @@ class IkSolver:
         self.weights = tuple(float(w) for w in weights)
         R_tool = geometry.T_4_tool[:3, :3]
         self.R_tool = None if np.array_equal(R_tool, np.eye(3)) else R_tool.copy()
-
-    # ----------------------------------------------------------------- input checks
-    def _check_pose(self, T, position_only):
-        """(position, R_target_4 as 9 floats row-major or None, message)."""
-        if type(T) is not np.ndarray or T.dtype != np.float64:
-            T = np.asarray(T, dtype=float)
-        if position_only and T.shape == (3,):
-            p = T.tolist()
-            if not math.isfinite(p[0] + p[1] + p[2]):
-                return None, None, f'position: not finite, got {p!r}'
-            return p, None, ''
-        if T.shape != (4, 4):
-            raise ValueError(f'T: expected a (4, 4) homogeneous transform (or (N, 4, 4) for a '
-                             f'batch, or a (3,) position with position_only), got {T.shape}')
-        (a00, a01, a02, px, a10, a11, a12, py, a20, a21, a22, pz,
-         b0, b1, b2, b3) = T.ravel().tolist()
-        if not (b0 == 0.0 and b1 == 0.0 and b2 == 0.0 and b3 == 1.0):   # also for NaN
-            return None, None, f'T: bottom row must be [0, 0, 0, 1], got {[b0, b1, b2, b3]!r}'
-        p = [px, py, pz]
-        if not math.isfinite(px + py + pz):
-            return None, None, f'T: position not finite, got {p!r}'
-        if position_only:
-            return p, None, ''
-        # columns orthonormal and right-handed; NaN / inf make det NaN / inf, so the
-        # "not (... <= tol)" form rejects them as well
-        n0 = a00 * a00 + a10 * a10 + a20 * a20 - 1.0
-        n1 = a01 * a01 + a11 * a11 + a21 * a21 - 1.0
-        n2 = a02 * a02 + a12 * a12 + a22 * a22 - 1.0
-        o01 = a00 * a01 + a10 * a11 + a20 * a21
-        o02 = a00 * a02 + a10 * a12 + a20 * a22
-        o12 = a01 * a02 + a11 * a12 + a21 * a22
-        det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
-               + a02 * (a10 * a21 - a11 * a20)) - 1.0
-        tol = ROTATION_TOL
-        if not (-tol <= n0 <= tol and -tol <= n1 <= tol and -tol <= n2 <= tol
-                and -tol <= o01 <= tol and -tol <= o02 <= tol and -tol <= o12 <= tol
-                and -tol <= det <= tol):
-            if not all(map(math.isfinite, (a00, a01, a02, a10, a11, a12, a20, a21, a22))):
-                return None, None, f'T: rotation part not finite, got {T.tolist()!r}'
-            e = max(map(abs, (n0, n1, n2, o01, o02, o12)))
-            return None, None, (f'T: rotation part is not a rotation matrix '
-                                f'(orthonormality error {e:.3g}, det {det + 1.0:.6g})')
-        R = (a00, a01, a02, a10, a11, a12, a20, a21, a22)
-        if self.R_tool is not None:
-            R = tuple((np.array(R).reshape(3, 3) @ self.R_tool.T).ravel().tolist())
-        return p, R, ''
+        d2, L = self.d2, self.L
+        # everything the scalar path needs, unpacked once per call
+        self._consts = (d2, L, d2 * d2 + L * L, 2.0 * d2 * L, d2 + L,
+                        self.r_max + REACH_TOL_M, self.r_min - REACH_TOL_M,
+                        self.psi_min - LIMIT_TOL_RAD, self.psi_max + LIMIT_TOL_RAD,
+                        self._window_consts, self.weights, self._narrow,
+                        None if self.R_tool is None else tuple(self.R_tool.ravel().tolist()))
 
     # ----------------------------------------------------------------- scalar solve
-    def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
-        """Dispatch: T (4, 4) (or (3,) with position_only) -> solve; (N, 4, 4) or (N, 3) ->
-        solve_batch."""
-        nd = T.ndim if type(T) is np.ndarray else np.ndim(T)
-        if nd == 3 or (nd == 2 and position_only and np.shape(T)[-1] == 3):
-            return self.solve_batch(T, seed, position_only)
-        return self.solve(T, seed, position_only, orientation_tolerance)
-
     def solve(self, T, seed=None, position_only=False, orientation_tolerance=None):
-        """All solutions for a tool pose T (4x4, base_link), best first. See module doc."""
+        """All solutions for one tool pose T (4x4, base_link; or a (3,) position with
+        position_only), best first. See the module doc and :meth:`ik`."""
+        if np.ndim(T) > 2 or (position_only and np.ndim(T) == 2 and np.shape(T)[-1] == 3):
+            raise ValueError(f'T: expected a (4, 4) homogeneous transform (or a (3,) position '
+                             f'with position_only), got {np.shape(T)}; use ik() for a batch')
+        return self.ik(T, seed, position_only, orientation_tolerance)
+
+    def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
+        """T (4, 4) (or (3,) with position_only) -> IkResult, all solutions best first;
+        (N, 4, 4) or (N, 3) -> :meth:`solve_batch`. See the module doc."""
+        if type(T) is not np.ndarray or T.dtype is not _F64:
+            T = np.asarray(T, dtype=float)
+        shape = T.shape
+        if len(shape) == 3 or (position_only and len(shape) == 2 and shape[1] == 3):
+            return self.solve_batch(T, seed, position_only)
         if not self.available:
             raise NotImplementedError('analytic IK needs the parallelogram table of '
                                       'config/parabot.yaml (closed-form fk check failed)')
         if seed is None:
-            seed = self.home
+            sd0, sd1, sd2, sd3 = self.home
         else:
             seed = np.asarray(seed, dtype=float)
             if seed.shape != (4,):
@@ -280,18 +270,58 @@ class IkSolver:
             seed = seed.tolist()
             if not math.isfinite(seed[0] + seed[1] + seed[2] + seed[3]):
                 return _fail(REASON_INVALID_INPUT, f'seed: not finite, got {seed!r}')
-        p, R, msg = self._check_pose(T, position_only)
-        if msg:
-            return _fail(REASON_INVALID_INPUT, msg)
-        px, py, pz = p
-        d2, L = self.d2, self.L
+            sd0, sd1, sd2, sd3 = seed
+        (d2, L, d2d2_LL, two_d2_L, d2_L, r_hi, r_lo, psi_lo, psi_hi, windows, weights, narrow,
+         R_tool) = self._consts
+
+        # ---- the pose, as floats: bottom row, finiteness, rotation (orthonormal, det +1)
+        orient = not position_only
+        if shape == (4, 4):
+            (a00, a01, a02, px, a10, a11, a12, py, a20, a21, a22, pz,
+             b0, b1, b2, b3) = T.ravel().tolist()
+            if not (b0 == 0.0 and b1 == 0.0 and b2 == 0.0 and b3 == 1.0):   # also for NaN
+                return _fail(REASON_INVALID_INPUT,
+                             f'T: bottom row must be [0, 0, 0, 1], got {[b0, b1, b2, b3]!r}')
+            if not math.isfinite(px + py + pz):
+                return _fail(REASON_INVALID_INPUT,
+                             f'T: position not finite, got {[px, py, pz]!r}')
+            if orient:
+                # columns orthonormal and right-handed; NaN / inf make these NaN / inf, so
+                # the "not (... <= tol)" form rejects them as well
+                n0 = a00 * a00 + a10 * a10 + a20 * a20 - 1.0
+                n1 = a01 * a01 + a11 * a11 + a21 * a21 - 1.0
+                n2 = a02 * a02 + a12 * a12 + a22 * a22 - 1.0
+                o01 = a00 * a01 + a10 * a11 + a20 * a21
+                o02 = a00 * a02 + a10 * a12 + a20 * a22
+                o12 = a01 * a02 + a11 * a12 + a21 * a22
+                det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
+                       + a02 * (a10 * a21 - a11 * a20)) - 1.0
+                tol = ROTATION_TOL
+                if not (-tol <= n0 <= tol and -tol <= n1 <= tol and -tol <= n2 <= tol
+                        and -tol <= o01 <= tol and -tol <= o02 <= tol and -tol <= o12 <= tol
+                        and -tol <= det <= tol):
+                    return _fail(REASON_INVALID_INPUT,
+                                 self._rotation_message(T, (n0, n1, n2, o01, o02, o12), det))
+                if R_tool is not None:       # R_target_4 = R_target_tool R_4_tool^T
+                    (a00, a01, a02, a10, a11, a12, a20, a21,
+                     a22) = _times_transpose((a00, a01, a02, a10, a11, a12, a20, a21, a22),
+                                             R_tool)
+        elif position_only and shape == (3,):
+            px, py, pz = p = T.tolist()
+            if not math.isfinite(px + py + pz):
+                return _fail(REASON_INVALID_INPUT, f'position: not finite, got {p!r}')
+        else:
+            raise ValueError(f'T: expected a (4, 4) homogeneous transform (or (N, 4, 4) for a '
+                             f'batch, or a (3,) position with position_only), got {shape}')
+
+        # ---- position: reach, parallelogram angle psi, theta1
         rxy = math.hypot(px, py)
         r = math.hypot(rxy, pz)
-        if r > self.r_max + REACH_TOL_M or r < self.r_min - REACH_TOL_M:
+        if r > r_hi or r < r_lo:
             return _fail(REASON_OUT_OF_REACH,
                          f'position: distance {r:.6g} m from the shoulder is outside the reach '
                          f'[{self.r_min:.6g}, {self.r_max:.6g}] m')
-        c_psi = (d2 * d2 + L * L - r * r) / (2.0 * d2 * L)
+        c_psi = (d2d2_LL - r * r) / two_d2_L
         if c_psi > 1.0:
             c_psi = 1.0
         elif c_psi < -1.0:
@@ -300,106 +330,148 @@ class IkSolver:
         s_psi = math.sin(psi)
         if rxy > AXIS_TOL_M:
             base = math.atan2(py, px)
-            measure = rxy * s_psi / (d2 + L)
+            measure = rxy * s_psi / d2_L
+            c1, s1 = px / rxy, py / rxy
         else:
-            base = self._axis_theta1(R, seed, pz, psi)
+            base = self._axis_theta1((a02, a12) if orient else None, sd0, pz, psi)
             measure = 0.0
+            c1, s1 = math.cos(base), math.sin(base)
         # The open elbow needs psi in range; the crossed elbow (psi' = -psi in (-pi, 0], and
         # -psi + 2 pi k never in (0, pi)) is never a solution: recorded, not windowed.
         if s_psi < ELBOW_SINGULAR_TOL:
             open_status = REASON_SINGULAR
-        elif psi < self.psi_min - LIMIT_TOL_RAD or psi > self.psi_max + LIMIT_TOL_RAD:
+        elif psi < psi_lo or psi > psi_hi:
             open_status = REASON_PARALLELOGRAM
         else:
             open_status = REASON_OK
-        offset = math.atan2(L * s_psi, d2 - L * c_psi)
         nan = math.nan
         # arm plane: u = rho - i z = e^{i t2} w, w = d2 - L e^{-i psi} (|w| = r), so
-        # (cos t2, sin t2) = u conj(w) / r^2 and t5 = t2 - psi; the crossed elbow has
-        # t2x = t2 + 2 atan2(L sin psi, d2 - L cos psi)
+        # (cos t2, sin t2) = u conj(w) / r^2 and t5 = t2 - psi; rho = +-rxy (front, back)
         wr, wi = d2 - L * c_psi, L * s_psi
-        r2 = r * r if r > 0.0 else 1.0     # r = 0 (d2 = L only): folded flat, singular
-        if rxy > AXIS_TOL_M:
-            c1, s1 = px / rxy, py / rxy
-        else:
-            c1, s1 = math.cos(base), math.sin(base)
+        inv_r2 = 1.0 / (r * r) if r > 0.0 else 1.0   # r = 0 (d2 = L only): folded flat
+        rw, rv = rxy * wr * inv_r2, rxy * wi * inv_r2
+        zw, zv = pz * wr * inv_r2, pz * wi * inv_r2
+        if orient:
+            # target rows against x1 = (c1, s1, 0) and y1 = (-s1, c1, 0) of the front
+            # shoulder (the back one, theta1 + pi, flips both; sg below)
+            m0, m1, m2 = c1 * a00 + s1 * a10, c1 * a01 + s1 * a11, c1 * a02 + s1 * a12
+            k0, k1, k2 = s1 * a00 - c1 * a10, s1 * a01 - c1 * a11, s1 * a02 - c1 * a12
+        lo0, lo1, lo2, lo3, hi0, hi1, hi2, hi3 = windows
+        w0, w1, w2, w3 = weights
         found = []          # (orientation residual, distance, q tuple)
-        data = []           # branch records (shoulder, elbow, status, q, n)
-        for shoulder, t1, rho, sg in (('front', base, rxy, 1.0),
-                                      ('back', base + math.pi, -rxy, -1.0)):
-            c2 = (rho * wr - pz * wi) / r2
-            s2 = (-pz * wr - rho * wi) / r2
+        per = []            # per shoulder: (t2, open-branch status, t4, n solutions)
+        for sg, t1, c2, s2 in ((1.0, base, rw - zv, -zw - rv),
+                               (-1.0, base + math.pi, -rw - zv, rv - zw)):
             t2 = math.atan2(s2, c2)
-            t5 = t2 - psi
             if open_status:
-                data.append((shoulder, 'open', open_status, (t1, t2, t5, nan), 0))
-            elif self._narrow:
-                # joints 1, 2, 5 have windows narrower than 2 pi: one candidate each
-                lo0, lo1, lo2, lo3, hi0, hi1, hi2, hi3 = self._window_consts
-                a = t1 + math.ceil((lo0 - t1) / TWO_PI) * TWO_PI
-                b = t2 + math.ceil((lo1 - t2) / TWO_PI) * TWO_PI
-                c = t5 + math.ceil((lo2 - t5) / TWO_PI) * TWO_PI
-                if a > hi0 or b > hi1 or c > hi2 or abs(b - c - psi) > 1.0:
-                    data.append((shoulder, 'open', REASON_JOINT_LIMITS, (t1, t2, t5, nan), 0))
-                else:
-                    sd0, sd1, sd2, sd3 = seed
-                    if R is None:
-                        t4, res = sd3, nan
-                    else:
-                        t4, res = _roll(R, sg * c1, sg * s1, c2 * c_psi + s2 * s_psi,
-                                        s2 * c_psi - c2 * s_psi, sd3)
-                    w0, w1, w2, w3 = self.weights
-                    dist = w0 * (a - sd0) ** 2 + w1 * (b - sd1) ** 2 + w2 * (c - sd2) ** 2
-                    v = t4 + math.ceil((lo3 - t4) / TWO_PI) * TWO_PI
-                    n = 0
-                    while v <= hi3:
-                        found.append((res, dist + w3 * (v - sd3) ** 2, (a, b, c, v)))
-                        n += 1
-                        v += TWO_PI
-                    data.append((shoulder, 'open', REASON_OK if n else REASON_JOINT_LIMITS,
-                                 (t1, t2, t5, t4), n))
+                per.append((t2, open_status, nan, 0))
+                continue
+            t5 = t2 - psi
+            if not narrow:
+                R9 = (a00, a01, a02, a10, a11, a12, a20, a21, a22) if orient else None
+                n, t4 = self._expand(t1, t2, t5, psi, R9, (sd0, sd1, sd2, sd3), found)
+                per.append((t2, REASON_OK if n else REASON_JOINT_LIMITS, t4, n))
+                continue
+            # joints 1, 2, 5 have windows narrower than 2 pi: one candidate each (2 pi k
+            # with k = 0 when the angle is already inside)
+            a = t1 if lo0 <= t1 <= hi0 else t1 + math.ceil((lo0 - t1) / TWO_PI) * TWO_PI
+            b = t2 if lo1 <= t2 <= hi1 else t2 + math.ceil((lo1 - t2) / TWO_PI) * TWO_PI
+            c = t5 if lo2 <= t5 <= hi2 else t5 + math.ceil((lo2 - t5) / TWO_PI) * TWO_PI
+            if a > hi0 or b > hi1 or c > hi2 or abs(b - c - psi) > 1.0:
+                per.append((t2, REASON_JOINT_LIMITS, nan, 0))
+                continue
+            if orient:
+                # the closest roll (module doc), N = (Rz(t1) B(t5))^T R_target_4:
+                # xs = N00 + N11, ys = N10 - N01; residual = angle of N's z axis to z
+                c5 = c2 * c_psi + s2 * s_psi
+                s5 = s2 * c_psi - c2 * s_psi
+                xs = sg * (k1 - s5 * m0) - c5 * a20
+                ys = sg * (k0 + s5 * m1) + c5 * a21
+                if xs * xs + ys * ys > ROLL_FREE_TOL * ROLL_FREE_TOL:
+                    t4 = math.atan2(ys, xs)
+                else:               # every roll is equally close: keep the seed's
+                    t4 = sd3
+                n02 = sg * s5 * m2 + c5 * a22      # -N02
+                res = math.atan2(math.sqrt(n02 * n02 + k2 * k2), s5 * a22 - sg * c5 * m2)
             else:
-                n, t4 = self._expand(t1, t2, t5, psi, R, seed, found)
-                data.append((shoulder, 'open', REASON_OK if n else REASON_JOINT_LIMITS,
-                             (t1, t2, t5, t4), n))
-            t2x = t2 + 2.0 * offset
-            data.append((shoulder, 'crossed', REASON_PARALLELOGRAM, (t1, t2x, t2x + psi, nan),
-                         0))
+                t4, res = sd3, nan
+            e0, e1, e2 = a - sd0, b - sd1, c - sd2
+            dist = w0 * (e0 * e0) + w1 * (e1 * e1) + w2 * (e2 * e2)
+            v = t4 + math.ceil((lo3 - t4) / TWO_PI) * TWO_PI
+            n = 0
+            while v <= hi3:
+                e3 = v - sd3
+                found.append((res, dist + w3 * (e3 * e3), (a, b, c, v)))
+                n += 1
+                v += TWO_PI
+            per.append((t2, REASON_OK if n else REASON_JOINT_LIMITS, t4, n))
+        raw = (self, (base, psi, s_psi, c_psi, per))
         if not found:
-            res = IkResult(False, '', '', (), nan, nan, nan, (), data, self._explain)
+            res = IkResult(False, '', '', (), nan, nan, nan, (), raw)
             b = res.branches[0]
             res.reason, res.message = b.status, b.message
             return res
-        if len(found) == 2:
-            f0, f1 = found
-            if R is not None and abs(f0[0] - f1[0]) > 1e-9:
-                swap = f1[0] < f0[0]
-            else:
-                swap = f1[1] < f0[1]
-            if swap:
-                found.reverse()
-        elif len(found) > 2:
-            if R is not None:
+
+        # ---- order: smallest orientation residual (to 1e-9 rad), then nearest the seed
+        nf = len(found)
+        if nf == 1:
+            f0 = found[0]
+            sols, errs = (f0[2],), (f0[0],)
+        else:
+            if nf == 2:
+                f0, f1 = found
+                if orient and abs(f0[0] - f1[0]) > 1e-9:
+                    swap = f1[0] < f0[0]
+                else:
+                    swap = f1[1] < f0[1]
+                if swap:
+                    found.reverse()
+            elif orient:
                 best_res = min([f[0] for f in found]) + 1e-9
                 found.sort(key=lambda f: (f[0] > best_res, f[1]))
             else:
                 found.sort(key=lambda f: f[1])
-        res0, _, qb = found[0]
-        t1, t2, t5 = qb[0], qb[1], qb[2]
+            f0 = found[0]
+            sols = tuple([f[2] for f in found])
+            errs = tuple([f[0] for f in found])
+        # position residual recomputed from the returned angles (closed-form fk)
+        res0 = f0[0]
+        t1, t2, t5, _ = f0[2]
         rho = d2 * math.cos(t2) - L * math.cos(t5)
         dz = -d2 * math.sin(t2) + L * math.sin(t5) - pz
         dx = rho * math.cos(t1) - px
         dy = rho * math.sin(t1) - py
         pos_err = math.sqrt(dx * dx + dy * dy + dz * dz)
-        sols = tuple([np.array(f[2]) for f in found])
-        errs = tuple([f[0] for f in found])
-        if orientation_tolerance is not None and R is not None and res0 > orientation_tolerance:
+        if orientation_tolerance is not None and orient and res0 > orientation_tolerance:
             return IkResult(False, REASON_ORIENTATION,
                             f'orientation: closest reachable orientation is {res0:.6g} rad '
                             f'away (tolerance {orientation_tolerance!r} rad)',
-                            sols, pos_err, res0, measure, errs, data, self._explain)
-        return IkResult(True, REASON_OK, '', sols, pos_err, res0, measure, errs, data,
-                        self._explain)
+                            sols, pos_err, res0, measure, errs, raw)
+        return IkResult(True, REASON_OK, '', sols, pos_err, res0, measure, errs, raw)
+
+    @staticmethod
+    def _rotation_message(T, errors, det):
+        """Why the rotation part of T was rejected (not finite, or not a rotation)."""
+        if not np.isfinite(T[:3, :3]).all():
+            return f'T: rotation part not finite, got {T.tolist()!r}'
+        e = max(map(abs, errors))
+        return (f'T: rotation part is not a rotation matrix '
+                f'(orthonormality error {e:.3g}, det {det + 1.0:.6g})')
+
+    def _make_branches(self, raw):
+        """The four IkBranch records (front open, front crossed, back open, back crossed)."""
+        base, psi, s_psi, c_psi, per = raw
+        # the crossed elbow has t2x = t2 + 2 atan2(L sin psi, d2 - L cos psi)
+        offset2 = 2.0 * math.atan2(self.L * s_psi, self.d2 - self.L * c_psi)
+        explain = self._explain
+        out = []
+        for shoulder, t1, (t2, status, t4, n) in zip(('front', 'back'),
+                                                      (base, base + math.pi), per):
+            out.append(IkBranch(shoulder, 'open', status, (t1, t2, t2 - psi, t4), n, explain))
+            t2x = t2 + offset2
+            out.append(IkBranch(shoulder, 'crossed', REASON_PARALLELOGRAM,
+                                (t1, t2x, t2x + psi, math.nan), 0, explain))
+        return tuple(out)
 
     def _expand(self, t1, t2, t5, psi, R, seed, found):
         """General windowing (joint1, joint2 or joint5 window wider than 2 pi): append every
@@ -436,11 +508,13 @@ class IkSolver:
                 v += TWO_PI
         return n, t4
 
-    def _axis_theta1(self, R, seed, pz, psi):
+    def _axis_theta1(self, z4_xy, seed_t1, pz, psi):
         """theta1 on the shoulder singularity (wrist on z0): any theta1 reaches the position.
-        Take it from the target's roll axis z4 if that is not vertical, else from the seed."""
-        if R is not None:
-            zx, zy = R[2], R[5]       # third column of R_target_4
+        Take it from the target's roll axis z4 (z4_xy: its x, y components in base_link, the
+        third column of R_target_4; None in position-only mode) if that is not vertical, else
+        from the seed."""
+        if z4_xy is not None:
+            zx, zy = z4_xy
             if math.hypot(zx, zy) > 1e-9:
                 # in the arm plane z4 = (-c5, 0, s5); rho = 0 gives the same t5 for both
                 # shoulders: pick theta1 so that -c5 x1 points along the horizontal part
@@ -449,7 +523,7 @@ class IkSolver:
                 c5 = math.cos(t2 - psi)
                 a = math.atan2(zy, zx)
                 return a if -c5 >= 0.0 else a + math.pi
-        return seed[0]
+        return seed_t1
 
     def _explain(self, branch):
         """The message of a failed branch (built on demand)."""
@@ -515,7 +589,7 @@ class IkSolver:
                             np.full(N, np.nan))
         for i in range(N):
             target = P[i] if (position_only and T.ndim == 2) else T[i]
-            res = self.solve(target, seed[i], position_only)
+            res = self.ik(target, seed[i], position_only)
             out.success[i], out.reason[i] = res.success, res.reason
             if res.success:
                 out.q[i] = res.solutions[0]
@@ -567,8 +641,8 @@ class IkSolver:
             on_axis = rxy <= AXIS_TOL_M
             if on_axis.any():
                 for i in np.flatnonzero(on_axis & valid & reach):
-                    Ri = None if R is None else tuple(float(c[i]) for c in R)
-                    base[i] = self._axis_theta1(Ri, seed[i].tolist(), pz[i], psi[i])
+                    z4 = None if R is None else (float(R[2][i]), float(R[5][i]))
+                    base[i] = self._axis_theta1(z4, float(seed[i, 0]), pz[i], psi[i])
                 c1 = np.where(on_axis, np.cos(base), c1)
                 s1 = np.where(on_axis, np.sin(base), s1)
                 measure = np.where(on_axis, 0.0, measure)
@@ -669,33 +743,18 @@ class IkSolver:
         """Vectorized _roll from the cosines/sines of t1 and t5; R: the 9 component arrays
         of R_target_4 (row-major)."""
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-        u0x, u0y = -c1 * s5, -s1 * s5
-        u2x, u2y = -c1 * c5, -s1 * c5
-        n00 = u0x * r00 + u0y * r10 - c5 * r20
-        n01 = u0x * r01 + u0y * r11 - c5 * r21
-        n02 = u0x * r02 + u0y * r12 - c5 * r22
-        n10 = s1 * r00 - c1 * r10
-        n11 = s1 * r01 - c1 * r11
-        n12 = s1 * r02 - c1 * r12
-        n20 = u2x * r00 + u2y * r10 + s5 * r20
-        n21 = u2x * r01 + u2y * r11 + s5 * r21
-        n22 = u2x * r02 + u2y * r12 + s5 * r22
-        ys = n10 - n01
-        xs = n00 + n11
-        h = np.sqrt(xs * xs + ys * ys)
+        m0 = c1 * r00 + s1 * r10
+        m1 = c1 * r01 + s1 * r11
+        m2 = c1 * r02 + s1 * r12
+        xs = s1 * r01 - c1 * r11 - s5 * m0 - c5 * r20      # N00 + N11
+        ys = s1 * r00 - c1 * r10 + s5 * m1 + c5 * r21      # N10 - N01
         t4 = np.arctan2(ys, xs)
-        c4, s4 = xs / h, ys / h
-        free = ~(h > 1e-12)
+        free = ~(xs * xs + ys * ys > ROLL_FREE_TOL * ROLL_FREE_TOL)
         if free.any():          # every roll equally close: keep the seed's
             t4[free] = seed_t4[free]
-            c4[free], s4[free] = np.cos(seed_t4[free]), np.sin(seed_t4[free])
-        e01 = c4 * n01 + s4 * n11
-        e10 = -s4 * n00 + c4 * n10
-        e02 = c4 * n02 + s4 * n12
-        e12 = -s4 * n02 + c4 * n12
-        tr = c4 * xs + s4 * ys + n22
-        sx, sy, sz = n21 - e12, e02 - n20, e10 - e01
-        res = np.arctan2(0.5 * np.sqrt(sx * sx + sy * sy + sz * sz), 0.5 * (tr - 1.0))
+        n02 = s5 * m2 + c5 * r22                           # -N02
+        n12 = s1 * r02 - c1 * r12
+        res = np.arctan2(np.sqrt(n02 * n02 + n12 * n12), s5 * r22 - c5 * m2)
         return t4, res
 
 
