@@ -12,7 +12,8 @@
    bare reference_echo_node (both their own processes, inputs remapped to two topics so that
    each message has one receiver and the two never share a period); latency = arrival of
    /parabot/feedforward (resp. /parabot/reference_echo) here minus the stamp.
-   Targets: dynamics p50 <= 1.3 x echo p50, p99 <= 1.5 x echo p99.
+   Both at normal scheduling (dynamics_node's realtime_priority := 0) for a like-for-like
+   comparison. Targets: dynamics p50 <= 1.3 x echo p50, p99 <= 1.5 x echo p99.
 Prints medians, p99 and ratios, and a markdown table for benchmarks/RESULTS.md.
 """
 
@@ -214,7 +215,9 @@ def main(argv=None):
         NodeProcess('dynamics_node', None, [
             '--params-file', str(config_dir() / 'dynamics_node.yaml'),
             '-r', '/parabot/reference:=/bench/reference_dynamics',
-            '-p', 'expected_period_s:=0.008'], log_path=logs + 'dynamics.log'),
+            '-p', 'expected_period_s:=0.008',
+            '-p', 'realtime_priority:=0'],        # normal scheduling, as the echo node
+            log_path=logs + 'dynamics.log'),
         NodeProcess('reference_echo_node', None, [
             '-r', '/parabot/reference:=/bench/reference_echo_in'], log_path=logs + 'echo.log'),
     ]

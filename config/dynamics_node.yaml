@@ -8,3 +8,6 @@ dynamics_node:
     late_periods: 2.0                     # WARN: reference arrives > 2 periods after its stamp
     stale_periods: 25.0                   # STALE: no reference for > 25 periods (0.1 s)
     diagnostics_period_s: 1.0             # /diagnostics report period (worse levels at once)
+    realtime_priority: 10                 # SCHED_FIFO of the spinning thread (0 = normal); with
+                                          # trajectory_node and robot_sim_node at SCHED_FIFO, a
+                                          # normal-priority dynamics_node is starved and drops

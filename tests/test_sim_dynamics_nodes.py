@@ -20,10 +20,13 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
+from parabot_control.client_util import spin_until
 from parabot_control.processes import config_dir
+from parabot_interfaces.action import Move
 from parabot_model import load_robot
 import pytest
 import rclpy
+from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -400,3 +403,70 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
         kp5 = yaml.safe_load((config_dir() / 'robot_sim_node.yaml').read_text())[
             'robot_sim_node']['ros__parameters']['kp_nm_rad'][2]
         assert err[2] > 0.5 * abs(home_holding_torque_joint5_nm(robot)) / kp5, err
+
+
+def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_processes, tmp_path):
+    """trajectory_node streams the reference of a quintic Move goal; dynamics_node answers
+    every reference with the same stamp; robot_sim_node (dynamic) tracks the stream. The
+    tracking error is measured against the streamed reference itself, interpolated (with its
+    velocities, Hermite) at each /joint_states stamp."""
+    peer = Peer(ros_context, topics=('/joint_states', '/parabot/feedforward'))
+    refs = []
+    peer.node.create_subscription(JointTrajectory, '/parabot/reference',
+                                  lambda m: refs.append(m), 500)
+    start(node_processes, tmp_path, 'trajectory_node')
+    start(node_processes, tmp_path, 'dynamics_node')     # SCHED_FIFO 10 from its yaml
+    sim = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=dynamic')
+    action = ActionClient(peer.node, Move, '/parabot/move')
+    end = time.monotonic() + 30.0
+    while time.monotonic() < end and not (action.server_is_ready() and refs
+                                          and peer.received['/parabot/feedforward']
+                                          and peer.received['/joint_states']):
+        peer.executor.spin_once(timeout_sec=0.05)
+    assert action.server_is_ready(), (tmp_path / 'trajectory_node.log').read_text()
+    assert peer.received['/parabot/feedforward'], (tmp_path / 'dynamics_node.log').read_text()
+    peer.spin_for(1.0)                  # the sim settles on the held home reference
+    refs.clear()
+    peer.clear()
+    goal = Move.Goal(target_type=Move.Goal.TARGET_JOINTS, profile='quintic', speed_scale=1.0)
+    target = HOME + np.array([0.6, 0.35, -0.4, 1.2])
+    goal.joint_target = JointState(name=MOTORS, position=target.tolist())
+    accepted = action.send_goal_async(goal)
+    assert spin_until(peer.executor, accepted, 10.0) and accepted.result().accepted
+    result = accepted.result().get_result_async()
+    assert spin_until(peer.executor, result, 20.0)
+    peer.spin_for(0.5)
+    res = result.result().result
+    assert res.success, res.message
+    peer.destroy()
+    # the reference went from home to the target
+    r_t = np.array([stamp_ns(m) for m in refs])
+    r_q = np.array([m.points[0].positions for m in refs])
+    r_qd = np.array([m.points[0].velocities for m in refs])
+    order = [list(refs[0].joint_names).index(j) for j in MOTORS]
+    r_q, r_qd = r_q[:, order], r_qd[:, order]
+    assert np.allclose(r_q[-1], target, atol=1e-9)
+    # every reference answered by a feedforward with its stamp
+    ff_stamps = {stamp_ns(m) for _, m in peer.received['/parabot/feedforward']}
+    missing = [i for i, t in enumerate(r_t[5:-5], 5) if t not in ff_stamps]
+    assert len(missing) <= 0.01 * len(r_t), \
+        f'{len(missing)} of {len(r_t)} not answered: {missing}'
+    # tracking error against the streamed reference (cubic Hermite between samples)
+    errs = []
+    for _, js in peer.received['/joint_states']:
+        t = stamp_ns(js)
+        i = np.searchsorted(r_t, t) - 1
+        if i < 0 or i + 1 >= len(r_t):
+            continue
+        h = (r_t[i + 1] - r_t[i]) * 1e-9
+        s = (t - r_t[i]) * 1e-9 / h
+        q_ref = ((2 * s ** 3 - 3 * s ** 2 + 1) * r_q[i] + (s ** 3 - 2 * s ** 2 + s) * h * r_qd[i]
+                 + (-2 * s ** 3 + 3 * s ** 2) * r_q[i + 1] + (s ** 3 - s ** 2) * h * r_qd[i + 1])
+        th = dict(zip(js.name, js.position))
+        errs.append(np.abs(np.array([th[j] for j in MOTORS]) - q_ref))
+    err = np.max(errs, axis=0)
+    print(f'\nend to end (trajectory_node -> dynamics_node -> robot_sim_node dynamic): '
+          f'{len(r_t)} references, max tracking error (rad) {np.array2string(err, precision=6)}')
+    assert len(errs) > 0.5 * len(r_t)
+    assert sim.running()
+    assert np.max(err) < 5e-3, err

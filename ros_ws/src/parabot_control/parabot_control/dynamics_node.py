@@ -40,7 +40,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
-from .node_util import declare, robot_config_parameter
+from .node_util import declare, robot_config_parameter, set_realtime_priority
 
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
 FF_INDEX = tuple(MOTOR_JOINTS.index(j) for j in FEEDFORWARD_JOINTS)
@@ -62,6 +62,7 @@ class DynamicsNodeParams:
     late_periods: float
     stale_periods: float
     diagnostics_period_s: float
+    realtime_priority: int
 
 
 class _Window:
@@ -110,8 +111,14 @@ class DynamicsNode(Node):
             diagnostics_period_s=declare(
                 self, 'diagnostics_period_s', 1.0,
                 'Period of the /diagnostics report (s); a level change is reported at once',
-                low=0.05, high=60.0))
+                low=0.05, high=60.0),
+            realtime_priority=declare(
+                self, 'realtime_priority', 0,
+                'SCHED_FIFO priority (1..99) of the thread that spins this node (the '
+                'feedforward path); 0 = normal scheduling. Refused: a warning, normal '
+                'scheduling', read_only=True))
         p = self.params
+        self.realtime_error = set_realtime_priority(self, p.realtime_priority)
         try:
             self.robot = load_robot(p.robot_config)
             self.peak_torque_nm = np.asarray(

@@ -50,3 +50,19 @@ def joint_angle_map(robot):
     if not np.allclose(robot.joint_angles(q), theta0 + q @ G.T, atol=1e-12, rtol=0.0):
         raise ValueError('joint_angle_map: the loop closure of this robot is not affine in q')
     return theta0, G
+
+
+def set_realtime_priority(node, priority) -> str:
+    """SCHED_FIFO at `priority` (1..99) for the calling thread, the one that will spin `node`
+    (0: leave normal scheduling). Returns '' or why it was refused (no CAP_SYS_NICE, rtprio
+    limit), which is also logged as a warning: the node then runs at normal priority."""
+    import os
+    if priority <= 0:
+        return ''
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except (OSError, AttributeError, ValueError) as exc:
+        msg = f'realtime_priority {priority}: SCHED_FIFO refused ({exc}); normal scheduling'
+        node.get_logger().warning(msg)
+        return msg
+    return ''

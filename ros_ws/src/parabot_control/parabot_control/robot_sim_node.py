@@ -33,7 +33,6 @@ Both modes start at the robot config's home configuration, at rest.
 
 from dataclasses import dataclass
 import math
-import os
 
 import numpy as np
 from parabot_model import ConfigError, load_robot
@@ -46,7 +45,8 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
-from .node_util import declare, joint_angle_map, robot_config_parameter
+from .node_util import declare, joint_angle_map, robot_config_parameter, \
+    set_realtime_priority
 
 MODES = ('kinematic', 'dynamic')
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
@@ -125,7 +125,7 @@ class RobotSimNode(Node):
                 'scheduling. Refused (no CAP_SYS_NICE / rtprio limit): a warning, normal '
                 'scheduling', read_only=True))
         p = self.params
-        self.realtime_error = self._set_realtime(p.realtime_priority)
+        self.realtime_error = set_realtime_priority(self, p.realtime_priority)
         try:
             self.robot = load_robot(p.robot_config)
             self.peak_torque_nm = np.asarray(
@@ -167,18 +167,6 @@ class RobotSimNode(Node):
             + (f', SCHED_FIFO {p.realtime_priority}'
                if p.realtime_priority > 0 and not self.realtime_error else '')
             + f' (robot {p.robot_config})')
-
-    def _set_realtime(self, priority) -> str:
-        """SCHED_FIFO for the calling (spinning) thread; '' or why it was refused."""
-        if priority <= 0:
-            return ''
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
-        except (OSError, AttributeError, ValueError) as exc:
-            msg = f'realtime_priority {priority}: SCHED_FIFO refused ({exc}); normal scheduling'
-            self.get_logger().warning(msg)
-            return msg
-        return ''
 
     # ------------------------------------------------------------------ inputs
     def _on_reference(self, msg):
