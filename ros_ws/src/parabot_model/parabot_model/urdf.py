@@ -167,6 +167,16 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
     return ''.join(out)
 
 
+def urdf_from_description(desc: RobotDescription) -> str:
+    """The URDF the command writes: with the inertial blocks of the dynamic model when the
+    description has a `design:` section (parabot_model.inertia), without them otherwise."""
+    inertials = None
+    if 'design' in desc.sections:
+        from .inertia import parse_design, urdf_inertials
+        inertials = urdf_inertials(parse_design(desc))
+    return urdf_string(desc, inertials=inertials)
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(
         prog='python -m parabot_model.urdf',
@@ -176,7 +186,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     desc = load_description(args.config)
     # the header names the config file only (not a machine-specific path)
-    text = urdf_string(desc)
+    text = urdf_from_description(desc)
     if args.output:
         Path(args.output).parent.mkdir(parents=True, exist_ok=True)
         Path(args.output).write_text(text)

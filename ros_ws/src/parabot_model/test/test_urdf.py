@@ -9,7 +9,7 @@ from hypothesis import assume, given, settings, strategies as st
 import numpy as np
 from parabot_model import load_robot
 from parabot_model.description import load_description
-from parabot_model.urdf import main, urdf_string
+from parabot_model.urdf import main, urdf_from_description, urdf_string
 import pytest
 import yourdfpy
 
@@ -28,7 +28,7 @@ URDF = yourdfpy.URDF.load(str(URDF_PATH), load_meshes=False)
 
 
 def test_committed_urdf_is_fresh():
-    fresh = urdf_string(load_description(CONFIG_PATH))
+    fresh = urdf_from_description(load_description(CONFIG_PATH))
     assert URDF_PATH.read_text() == fresh, (
         'regenerate: python -m parabot_model.urdf config/parabot.yaml '
         '-o ros_ws/src/parabot_model/urdf/parabot.urdf')
@@ -116,3 +116,18 @@ def test_inertials_hook():
     with pytest.raises(ValueError, match='mass'):
         urdf_string(desc, inertials={'link2': {'mass': -1.0, 'com': (0, 0, 0),
                                                'inertia': (1, 0, 0, 1, 0, 1)}})
+
+
+def test_inertial_blocks_carry_the_dynamic_parameters():
+    """Each link's URDF inertial (mass, centre of mass in the link frame) gives back the body's
+    Khalil standard parameters M_j and MS_j = M_j * c_j of the dynamic model."""
+    bodies = ROBOT.inertial_model.bodies
+    for j in range(1, 7):
+        link = URDF.link_map[f'link{j}']
+        b = bodies[j]
+        if b.mass_kg <= 0.0:
+            assert link.inertial is None
+            continue
+        assert link.inertial.mass == pytest.approx(b.mass_kg, rel=1e-12)
+        com = link.inertial.origin[:3, 3]
+        np.testing.assert_allclose(link.inertial.mass * com, b.first_moment_kg_m, atol=1e-12)

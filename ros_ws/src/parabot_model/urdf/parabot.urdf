@@ -14,36 +14,66 @@
       <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 -1.5707963267948966"/>
       <geometry><cylinder radius="0.02" length="0.04"/></geometry>
     </visual>
+    <inertial>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <mass value="1.2"/>
+      <inertia ixx="0.005880000000000001" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.005880000000000001"/>
+    </inertial>
   </link>
   <link name="link2">
     <visual>
       <origin xyz="0.2 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
       <geometry><cylinder radius="0.02" length="0.4"/></geometry>
     </visual>
+    <inertial>
+      <origin xyz="0.2 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <mass value="0.6220799999999983"/>
+      <inertia ixx="0.001075783679999997" ixy="0.0" ixz="0.0" iyy="0.008832291839999975" iyz="0.0" izz="0.008832291839999975"/>
+    </inertial>
   </link>
   <link name="link3">
     <visual>
       <origin xyz="0.0 0.1 0.0" rpy="-1.5707963267948966 -1.5707963267948966 0.0"/>
       <geometry><cylinder radius="0.02" length="0.6000000000000001"/></geometry>
     </visual>
+    <inertial>
+      <origin xyz="0.0 0.246212709186069 0.0" rpy="0.0 0.0 0.0"/>
+      <mass value="1.2310831322531175"/>
+      <inertia ixx="0.046917757300714874" ixy="0.0" ixz="0.0" iyy="0.000607101973227499" iyz="0.0" izz="0.046917757300714874"/>
+    </inertial>
   </link>
   <link name="link4">
     <visual>
       <origin xyz="0.0 0.0 0.015" rpy="0.0 0.0 -1.5707963267948966"/>
       <geometry><cylinder radius="0.02" length="0.03"/></geometry>
     </visual>
+    <inertial>
+      <origin xyz="0.0 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.0" ixy="0.0" ixz="0.0" iyy="0.0" iyz="0.0" izz="0.0"/>
+    </inertial>
   </link>
   <link name="link5">
     <visual>
       <origin xyz="0.1 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
       <geometry><cylinder radius="0.02" length="0.2"/></geometry>
     </visual>
+    <inertial>
+      <origin xyz="0.1 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <mass value="0.05184000000000001"/>
+      <inertia ixx="2.557440000000001e-06" ixy="0.0" ixz="0.0" iyy="0.0001740787200000001" iyz="0.0" izz="0.0001740787200000001"/>
+    </inertial>
   </link>
   <link name="link6">
     <visual>
       <origin xyz="0.2 0.0 0.0" rpy="0.0 1.5707963267948966 0.0"/>
       <geometry><cylinder radius="0.02" length="0.4"/></geometry>
     </visual>
+    <inertial>
+      <origin xyz="0.2 0.0 0.0" rpy="0.0 0.0 0.0"/>
+      <mass value="0.29807999999999996"/>
+      <inertia ixx="5.345567999999999e-05" ixy="0.0" ixz="0.0" iyy="0.004001127840000002" iyz="0.0" izz="0.004001127840000002"/>
+    </inertial>
   </link>
   <link name="tool0"/>
   <joint name="joint1" type="revolute">  <!-- motor -->
