@@ -34,6 +34,8 @@ access.
 
 from dataclasses import dataclass
 import math
+from operator import itemgetter
+import struct
 from typing import Optional, Tuple
 
 import numpy as np
@@ -62,6 +64,8 @@ BATCH_BLOCK = 16384        # poses per vectorized block (temporaries stay in cac
 ROLL_FREE_TOL = 1e-12      # |(N00 + N11, N10 - N01)| below this: every roll equally close
 
 _F64 = np.dtype(np.float64)
+_UNPACK_4X4 = struct.Struct('=16d').unpack   # a native float64 (4, 4) array as 16 floats
+_ITEM0, _ITEM1, _ITEM2 = itemgetter(0), itemgetter(1), itemgetter(2)
 
 
 class IkBranch:
@@ -255,8 +259,8 @@ class IkSolver:
         (N, 4, 4) or (N, 3) -> :meth:`solve_batch`. See the module doc."""
         if type(T) is not np.ndarray or T.dtype is not _F64:
             T = np.asarray(T, dtype=float)
-        shape = T.shape
-        if len(shape) == 3 or (position_only and len(shape) == 2 and shape[1] == 3):
+        nd = T.ndim
+        if nd == 3 or (position_only and nd == 2 and T.shape[1] == 3):
             return self.solve_batch(T, seed, position_only)
         if not self.available:
             raise NotImplementedError('analytic IK needs the parallelogram table of '
@@ -276,9 +280,13 @@ class IkSolver:
 
         # ---- the pose, as floats: bottom row, finiteness, rotation (orthonormal, det +1)
         orient = not position_only
+        shape = T.shape
         if shape == (4, 4):
-            (a00, a01, a02, px, a10, a11, a12, py, a20, a21, a22, pz,
-             b0, b1, b2, b3) = T.ravel().tolist()
+            try:
+                v = _UNPACK_4X4(T)            # 16 floats, row-major (C-contiguous T)
+            except (ValueError, BufferError):
+                v = T.ravel().tolist()
+            (a00, a01, a02, px, a10, a11, a12, py, a20, a21, a22, pz, b0, b1, b2, b3) = v
             if not (b0 == 0.0 and b1 == 0.0 and b2 == 0.0 and b3 == 1.0):   # also for NaN
                 return _fail(REASON_INVALID_INPUT,
                              f'T: bottom row must be [0, 0, 0, 1], got {[b0, b1, b2, b3]!r}')
@@ -372,14 +380,16 @@ class IkSolver:
                 n, t4 = self._expand(t1, t2, t5, psi, R9, (sd0, sd1, sd2, sd3), found)
                 per.append((t2, REASON_OK if n else REASON_JOINT_LIMITS, t4, n))
                 continue
-            # joints 1, 2, 5 have windows narrower than 2 pi: one candidate each (2 pi k
-            # with k = 0 when the angle is already inside)
-            a = t1 if lo0 <= t1 <= hi0 else t1 + math.ceil((lo0 - t1) / TWO_PI) * TWO_PI
-            b = t2 if lo1 <= t2 <= hi1 else t2 + math.ceil((lo1 - t2) / TWO_PI) * TWO_PI
-            c = t5 if lo2 <= t5 <= hi2 else t5 + math.ceil((lo2 - t5) / TWO_PI) * TWO_PI
-            if a > hi0 or b > hi1 or c > hi2 or abs(b - c - psi) > 1.0:
-                per.append((t2, REASON_JOINT_LIMITS, nan, 0))
-                continue
+            # joints 1, 2, 5 have windows narrower than 2 pi: one candidate each
+            if lo0 <= t1 <= hi0 and lo1 <= t2 <= hi1 and lo2 <= t5 <= hi2:
+                a, b, c = t1, t2, t5            # all inside already (2 pi k with k = 0)
+            else:
+                a = t1 + math.ceil((lo0 - t1) / TWO_PI) * TWO_PI
+                b = t2 + math.ceil((lo1 - t2) / TWO_PI) * TWO_PI
+                c = t5 + math.ceil((lo2 - t5) / TWO_PI) * TWO_PI
+                if a > hi0 or b > hi1 or c > hi2 or abs(b - c - psi) > 1.0:
+                    per.append((t2, REASON_JOINT_LIMITS, nan, 0))
+                    continue
             if orient:
                 # the closest roll (module doc), N = (Rz(t1) B(t5))^T R_target_4:
                 # xs = N00 + N11, ys = N10 - N01; residual = angle of N's z axis to z
@@ -417,23 +427,24 @@ class IkSolver:
         if nf == 1:
             f0 = found[0]
             sols, errs = (f0[2],), (f0[0],)
+        elif nf == 2:
+            f0, f1 = found
+            if orient and abs(f0[0] - f1[0]) > 1e-9:
+                swap = f1[0] < f0[0]
+            else:
+                swap = f1[1] < f0[1]
+            if swap:
+                f0, f1 = f1, f0
+            sols, errs = (f0[2], f1[2]), (f0[0], f1[0])
         else:
-            if nf == 2:
-                f0, f1 = found
-                if orient and abs(f0[0] - f1[0]) > 1e-9:
-                    swap = f1[0] < f0[0]
-                else:
-                    swap = f1[1] < f0[1]
-                if swap:
-                    found.reverse()
-            elif orient:
-                best_res = min([f[0] for f in found]) + 1e-9
+            if orient:
+                best_res = min(map(_ITEM0, found)) + 1e-9
                 found.sort(key=lambda f: (f[0] > best_res, f[1]))
             else:
-                found.sort(key=lambda f: f[1])
+                found.sort(key=_ITEM1)
             f0 = found[0]
-            sols = tuple([f[2] for f in found])
-            errs = tuple([f[0] for f in found])
+            sols = tuple(map(_ITEM2, found))
+            errs = tuple(map(_ITEM0, found))
         # position residual recomputed from the returned angles (closed-form fk)
         res0 = f0[0]
         t1, t2, t5, _ = f0[2]
