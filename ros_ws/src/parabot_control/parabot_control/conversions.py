@@ -217,7 +217,7 @@ class MotorReferenceReader:
             if not np.isfinite(v).all():
                 j = int(np.flatnonzero(~np.isfinite(v))[0])
                 return None, None, None, (f'{f}.points[0].{attr}[{int(self._index[j])}] '
-                                          f'({MOTOR_JOINTS[j]}): not finite ({v[j]!r})')
+                                          f'({MOTOR_JOINTS[j]}): not finite ({float(v[j])!r})')
             out.append(v)
         return out[0], out[1], out[2], ''
 
