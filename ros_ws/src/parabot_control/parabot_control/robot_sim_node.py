@@ -28,7 +28,11 @@ Modes (parameter `mode`, fixed at start):
              for feedforward_timeout_s). joint4 (wrist roll): /parabot/feedforward does not
              carry it, so the sim computes it from the reference with robot.motor_torques
              (wrist_feedforward: true, default) or leaves it to the PD (false).
-Both modes start at the robot config's home configuration, at rest.
+Both modes start at the robot config's home configuration, at rest. /joint_states is stamped
+with the simulation time of the state (dynamic) or the publish time (kinematic).
+Scheduling: realtime_priority > 0 (10 in config/robot_sim_node.yaml) puts the spinning thread
+at SCHED_FIFO, so that the wall-clock simulation keeps 250 Hz on a loaded machine (refused:
+a warning, normal scheduling).
 """
 
 from dataclasses import dataclass
