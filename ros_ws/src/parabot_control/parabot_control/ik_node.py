@@ -182,13 +182,15 @@ class IkNode(Node):
             solutions = [q for q, err in zip(solutions, result.orientation_errors)
                          if err <= tol]
         stamp = req.pose_stamped.header.stamp     # the solutions are of the pose at that time
-        resp.solutions = [self._joint_state(q, stamp) for q in solutions]
-        resp.solution = resp.solutions[0]
+        best = self._joint_state(solutions[0], stamp, resp.solution)   # filled in place
+        resp.solutions = [best] + [self._joint_state(q, stamp) for q in solutions[1:]]
 
-    def _joint_state(self, q, stamp):
+    def _joint_state(self, q, stamp, msg=None):
         """All seven joints from the motor angles (loop closure theta0 + G q)."""
-        msg = JointState(name=self._all_joints,
-                         position=array.array('d', (self._theta0 + self._G @ q).tolist()))
+        if msg is None:
+            msg = JointState()
+        msg.name = self._all_joints
+        msg.position = array.array('d', (self._theta0 + self._G @ q).tolist())
         msg.header.stamp = stamp
         return msg
 
