@@ -568,28 +568,29 @@ class IkSolver:
         T = np.asarray(T, dtype=float)
         if position_only and T.ndim == 2 and T.shape[1] == 3:
             P = T
-            R = None
         elif T.ndim == 3 and T.shape[1:] == (4, 4):
-            P = T[:, :3, 3]
-            R = None if position_only else T[:, :3, :3]
+            P = None
         else:
             raise ValueError(f'T: expected shape (N, 4, 4) (or (N, 3) with position_only), '
                              f'got {T.shape}')
-        N = P.shape[0]
+        N = T.shape[0]
         seed = np.asarray(self.home if seed is None else seed, dtype=float)
         if seed.shape not in ((4,), (N, 4)):
             raise ValueError(f'seed: expected shape (4,) or ({N}, 4), got {seed.shape}')
-        seed = np.broadcast_to(seed, (N, 4))
         if not self._narrow:
-            return self._solve_batch_by_scalar(T, P, R is None, seed)
-        if N <= BATCH_BLOCK:
-            return self._solve_block(T, P, R, seed)
-        # blocks small enough for the temporaries to stay in cache (and off mmap)
-        parts = [self._solve_block(T[i:i + BATCH_BLOCK], P[i:i + BATCH_BLOCK],
-                                   None if R is None else R[i:i + BATCH_BLOCK],
-                                   seed[i:i + BATCH_BLOCK]) for i in range(0, N, BATCH_BLOCK)]
-        return BatchIkResult(*(np.concatenate([getattr(p, f) for p in parts])
-                               for f in BatchIkResult.__dataclass_fields__))
+            return self._solve_batch_by_scalar(T, T if P is not None else T[:, :3, 3],
+                                               position_only, np.broadcast_to(seed, (N, 4)))
+        out = (np.empty(N, dtype=bool), np.empty(N, dtype=np.int8), np.empty((N, 4)),
+               np.empty(N), np.empty(N), np.empty(N))
+        # blocks small enough for the temporaries to stay in cache; each block writes its
+        # slice of the outputs
+        for i in range(0, N, BATCH_BLOCK):
+            j = min(i + BATCH_BLOCK, N)
+            self._solve_block(T[i:j], position_only, seed if seed.ndim == 1 else seed[i:j],
+                              [o[i:j] for o in out])
+        success, code, q, pos_err, res, measure = out
+        return BatchIkResult(success, np.array(REASONS, dtype=object)[code], q, pos_err, res,
+                             measure)
 
     def _solve_batch_by_scalar(self, T, P, position_only, seed):
         """Batch through the scalar solver (limit windows wider than 2 pi for joint1, joint2
@@ -609,164 +610,284 @@ class IkSolver:
                 out.singularity_measure[i] = res.singularity_measure
         return out
 
-    def _solve_block(self, T, P, R, seed):
-        N = P.shape[0]
-        d2, L = self.d2, self.L
-        with np.errstate(invalid='ignore', over='ignore'):
-            px = np.ascontiguousarray(P[:, 0])
-            py = np.ascontiguousarray(P[:, 1])
-            pz = np.ascontiguousarray(P[:, 2])
-            # NaN / inf: explicit on the position and the seed; in the rotation part the
-            # orthonormality test below fails for them (NaN compares False, inf gives inf)
-            valid = np.isfinite(px + py + pz) & np.isfinite(seed.sum(axis=1))
+    def _solve_block(self, T, position_only, seed, out):
+        """One block of solve_batch: T (n, 4, 4) or (n, 3) positions, seed (4,) or (n, 4);
+        writes success, reason code (index into REASONS), q, position error, orientation
+        residual and singularity measure into the arrays of `out`."""
+        n = T.shape[0]
+        (d2, L, d2d2_LL, two_d2_L, d2_L, r_hi, r_lo, psi_lo, psi_hi, windows, weights, _,
+         R_tool) = self._consts
+        lo0, lo1, lo2, lo3, hi0, hi1, hi2, hi3 = windows
+        wt0, wt1, wt2, wt3 = weights
+        success_o, code_o, q_o, perr_o, res_o, measure_o = out
+        orient = not position_only
+        with np.errstate(invalid='ignore', over='ignore', divide='ignore'):
+            # ---- inputs as contiguous component arrays; validity
             if T.ndim == 3:
-                valid &= ((T[:, 3, 0] == 0.0) & (T[:, 3, 1] == 0.0) & (T[:, 3, 2] == 0.0)
-                          & (T[:, 3, 3] == 1.0))
-            if R is not None:
-                if self.R_tool is not None:
-                    R = R @ self.R_tool.T
-                # the 9 components (row-major, contiguous copies), then orthonormality, det
-                R = [np.ascontiguousarray(R[:, i, j]) for i in range(3) for j in range(3)]
-                a00, a01, a02, a10, a11, a12, a20, a21, a22 = R
-                e = np.abs(a00 * a00 + a10 * a10 + a20 * a20 - 1.0)
-                for x in (np.abs(a01 * a01 + a11 * a11 + a21 * a21 - 1.0),
-                          np.abs(a02 * a02 + a12 * a12 + a22 * a22 - 1.0),
-                          np.abs(a00 * a01 + a10 * a11 + a20 * a21),
-                          np.abs(a00 * a02 + a10 * a12 + a20 * a22),
-                          np.abs(a01 * a02 + a11 * a12 + a21 * a22)):
-                    np.maximum(e, x, out=e)
-                det = (a00 * (a11 * a22 - a12 * a21) - a01 * (a10 * a22 - a12 * a20)
-                       + a02 * (a10 * a21 - a11 * a20))
-                valid &= (e <= ROTATION_TOL) & (np.abs(det - 1.0) <= ROTATION_TOL)
-            rxy = np.hypot(px, py)
-            r = np.hypot(rxy, pz)
-            reach = (r <= self.r_max + REACH_TOL_M) & (r >= self.r_min - REACH_TOL_M)
-            c_psi = np.clip((d2 * d2 + L * L - r * r) / (2.0 * d2 * L), -1.0, 1.0)
+                C = T.reshape(n, 16)
+                px, py, pz = (np.ascontiguousarray(C[:, k]) for k in (3, 7, 11))
+                valid = ((C[:, 12] == 0.0) & (C[:, 13] == 0.0) & (C[:, 14] == 0.0)
+                         & (C[:, 15] == 1.0))
+            else:
+                px, py, pz = (np.ascontiguousarray(T[:, k]) for k in range(3))
+                valid = np.ones(n, dtype=bool)
+            valid &= np.isfinite(px + py + pz)
+            if seed.ndim == 1:                   # one seed for all: scalars
+                sd0, sd1, sd2, sd3 = seed.tolist()
+                if not math.isfinite(sd0 + sd1 + sd2 + sd3):
+                    valid[:] = False
+            else:
+                valid &= np.isfinite(seed.sum(axis=1))
+                sd0, sd1, sd2, sd3 = (np.ascontiguousarray(seed[:, k]) for k in range(4))
+            if orient:
+                if R_tool is not None:           # R_target_4 = R_target_tool R_4_tool^T
+                    C = (T[:, :3, :3] @ self.R_tool.T).reshape(n, 9)
+                    ks = range(9)
+                else:
+                    ks = (0, 1, 2, 4, 5, 6, 8, 9, 10)
+                Rc = [np.ascontiguousarray(C[:, k]) for k in ks]
+                a00, a01, a02, a10, a11, a12, a20, a21, a22 = Rc
+                # orthonormal columns and det +1 (NaN / inf fail the comparisons)
+                valid &= _rotation_ok(*Rc)
+            # ---- position: reach, psi, theta1
+            rxy = px * px
+            rxy += py * py
+            r2 = pz * pz
+            r2 += rxy
+            np.sqrt(rxy, out=rxy)
+            r = np.sqrt(r2)
+            reach = (r <= r_hi) & (r >= r_lo)
+            c_psi = d2d2_LL - r2
+            c_psi /= two_d2_L
+            np.clip(c_psi, -1.0, 1.0, out=c_psi)
             psi = np.arccos(c_psi)
-            s_psi = np.sqrt(1.0 - c_psi * c_psi)       # psi in [0, pi]
-            psi_ok = (psi >= self.psi_min - LIMIT_TOL_RAD) & (psi <= self.psi_max + LIMIT_TOL_RAD)
-            measure = rxy * s_psi / (d2 + L)
+            s_psi = 1.0 - c_psi * c_psi
+            np.sqrt(s_psi, out=s_psi)                # psi in [0, pi]
+            psi_ok = (psi >= psi_lo) & (psi <= psi_hi)
+            measure = rxy * s_psi
+            measure /= d2_L
             base = np.arctan2(py, px)
             c1 = px / rxy
             s1 = py / rxy
             on_axis = rxy <= AXIS_TOL_M
             if on_axis.any():
                 for i in np.flatnonzero(on_axis & valid & reach):
-                    z4 = None if R is None else (float(R[2][i]), float(R[5][i]))
-                    base[i] = self._axis_theta1(z4, float(seed[i, 0]), pz[i], psi[i])
-                c1 = np.where(on_axis, np.cos(base), c1)
-                s1 = np.where(on_axis, np.sin(base), s1)
-                measure = np.where(on_axis, 0.0, measure)
-            # arm plane: u = rho - i z = e^{i t2} w with w = d2 - L e^{-i psi}, |w| = r
+                    z4 = None if position_only else (float(a02[i]), float(a12[i]))
+                    s0 = sd0 if seed.ndim == 1 else float(sd0[i])
+                    base[i] = self._axis_theta1(z4, s0, pz[i], psi[i])
+                c1[on_axis] = np.cos(base[on_axis])
+                s1[on_axis] = np.sin(base[on_axis])
+                measure[on_axis] = 0.0
+            # arm plane: (cos t2, sin t2) = u conj(w) / r^2 with u = rho - i pz, rho = +-rxy,
+            # w = d2 - L e^{-i psi}: front (rw - zv, -zw - rv), back (-rw - zv, rv - zw)
             wr = d2 - L * c_psi
             wi = L * s_psi
-            r2 = r * r
-            lo0, lo1, lo2, lo3, hi0, hi1, hi2, hi3 = self._window_consts
-            sd0, sd1, sd2, sd3 = (np.ascontiguousarray(seed[:, i]) for i in range(4))
-            wt0, wt1, wt2, wt3 = self.weights
-            bq = [np.full(N, np.nan) for _ in range(4)]
-            bcs = [np.full(N, np.nan) for _ in range(6)]   # c1 s1 c2 s2 c5 s5 of the best
-            best_dist = np.full(N, np.inf)
-            best_rkey = np.full(N, np.inf)
-            best_res = np.full(N, np.nan)
-            n4 = self._n_windows(3)
-            for sign in (1.0, -1.0):
-                rho = sign * rxy
-                t1 = base if sign > 0 else base + math.pi
-                # e^{i t2} = u conj(w) / r^2, u = rho - i pz
-                c2 = (rho * wr - pz * wi) / r2
-                s2 = (-pz * wr - rho * wi) / r2
+            np.divide(1.0, r2, out=r2)               # r2 := 1 / r^2
+            wr *= r2
+            wi *= r2
+            rw, rv, zw, zv = rxy * wr, rxy * wi, pz * wr, pz * wi
+            if orient:
+                # target rows against x1, y1 of the front shoulder (the back one flips both)
+                m0, m1, m2 = (c1 * a0 + s1 * a1 for a0, a1 in ((a00, a10), (a01, a11),
+                                                                (a02, a12)))
+                k0, k1, k2 = (s1 * a0 - c1 * a1 for a0, a1 in ((a00, a10), (a01, a11),
+                                                                (a02, a12)))
+
+            def shoulder(sg, t1, c2, s2, cp, sp, psi_s, sd, rows):
+                """Joint angles, residual, distance of one shoulder on some rows."""
+                s0, s1_, s2_, s3 = sd
                 t2 = np.arctan2(s2, c2)
-                t5 = t2 - psi
-                w1 = t1 + np.ceil((lo0 - t1) / TWO_PI) * TWO_PI
-                w2 = t2 + np.ceil((lo1 - t2) / TWO_PI) * TWO_PI
-                w5 = t5 + np.ceil((lo2 - t5) / TWO_PI) * TWO_PI
-                ok = (psi_ok & (w1 <= hi0) & (w2 <= hi1) & (w5 <= hi2)
-                      & (np.abs(w2 - w5 - psi) < 1.0))
-                idx = np.flatnonzero(ok)
-                if idx.size == 0:
-                    continue
-                # the rest only on the rows where this shoulder fits joints 1, 2, 5
-                w1, w2, w5 = w1[idx], w2[idx], w5[idx]
-                c2, s2 = c2[idx], s2[idx]
-                cp, sp = c_psi[idx], s_psi[idx]
-                c5 = c2 * cp + s2 * sp                 # t5 = t2 - psi
-                s5 = s2 * cp - c2 * sp
-                cc1, ss1 = sign * c1[idx], sign * s1[idx]
-                s3 = sd3[idx]
-                if R is None:
-                    t4 = s3
-                    res = np.full(idx.size, np.nan)
-                    rkey = np.zeros(idx.size)
-                else:
-                    t4, res = self._roll_batch([c[idx] for c in R], cc1, ss1, c5, s5, s3)
+                t5 = t2 - psi_s
+                w1 = _window(t1, lo0)
+                w2 = _window(t2, lo1)
+                w5 = _window(t5, lo2)
+                ok = (w1 <= hi0) & (w2 <= hi1) & (w5 <= hi2)
+                dw = w2 - w5
+                dw -= psi_s
+                ok &= np.abs(dw) < 1.0
+                c5 = c2 * cp
+                c5 += s2 * sp
+                s5 = s2 * cp
+                s5 -= c2 * sp
+                if orient:
+                    M0, M1, M2, K0, K1, K2, A20, A21, A22 = (
+                        x if rows is None else x[rows]
+                        for x in (m0, m1, m2, k0, k1, k2, a20, a21, a22))
+                    if sg < 0:
+                        M0, M1, M2, K0, K1 = -M0, -M1, -M2, -K0, -K1
+                    xs = K1 - s5 * M0
+                    xs -= c5 * A20
+                    ys = K0 + s5 * M1
+                    ys += c5 * A21
+                    t4 = np.arctan2(ys, xs)
+                    xs *= xs
+                    ys *= ys
+                    xs += ys
+                    free = ~(xs > ROLL_FREE_TOL * ROLL_FREE_TOL)
+                    if free.any():            # every roll equally close: keep the seed's
+                        t4[free] = s3 if np.ndim(s3) == 0 else s3[free]
+                    n02 = s5 * M2
+                    n02 += c5 * A22
+                    n02 *= n02
+                    n02 += K2 * K2
+                    np.sqrt(n02, out=n02)
+                    n22 = s5 * A22
+                    n22 -= c5 * M2
+                    res = np.arctan2(n02, n22)
                     rkey = res
-                dist = (wt0 * (w1 - sd0[idx]) ** 2 + wt1 * (w2 - sd1[idx]) ** 2
-                        + wt2 * (w5 - sd2[idx]) ** 2)
-                # best 2 pi window of joint4 for this shoulder (same residual for all)
-                w4 = t4 + np.ceil((lo3 - t4) / TWO_PI) * TWO_PI
-                ok4 = w4 <= hi3
-                d = np.where(ok4, dist + wt3 * (w4 - s3) ** 2, np.inf)
-                for _ in range(n4 - 1):
+                else:
+                    t4 = np.broadcast_to(s3, t2.shape).copy()
+                    res = np.full(t2.shape, np.nan)
+                    rkey = np.zeros(t2.shape)
+                dist = _sq(w1 - s0, wt0)
+                dist += _sq(w2 - s1_, wt1)
+                dist += _sq(w5 - s2_, wt2)
+                # best 2 pi window of joint4 (the residual is the same for all)
+                w4 = _window(t4, lo3)
+                d = _sq(w4 - s3, wt3)
+                d += dist
+                d[~(ok & (w4 <= hi3))] = np.inf
+                for _ in range(self._n_windows(3) - 1):
                     v = w4 + TWO_PI
-                    dv = np.where(v <= hi3, dist + wt3 * (v - s3) ** 2, np.inf)
-                    take = dv < d
-                    w4 = np.where(take, v, w4)
-                    d = np.where(take, dv, d)
-                br = best_rkey[idx]
+                    dv = _sq(v - s3, wt3)
+                    dv += dist
+                    take = (v <= hi3) & (dv < d) & ok
+                    w4[take] = v[take]
+                    d[take] = dv[take]
+                return (w1, w2, w5, w4), d, rkey, res, (c2, s2, c5, s5)
+
+            # ---- front shoulder on every row
+            (qf, d_f, rkey_f, res_f, (c2, s2, c5, s5)) = shoulder(
+                1.0, base, rw - zv, -zw - rv, c_psi, s_psi, psi, (sd0, sd1, sd2, sd3), None)
+            d_f[~psi_ok] = np.inf
+            q_best = list(qf)
+            best_d, best_res = d_f, res_f
+            cs_best = [c1, s1, c2, s2, c5, s5]
+            # ---- back shoulder (theta1 + pi) on the rows where joints 1 and 2 may fit:
+            # t in a window [lo, hi] narrower than 2 pi (mod 2 pi) iff
+            # cos(t - mid) >= cos(half width); a 1e-6 margin keeps the test conservative
+            c2b = -rw - zv
+            s2b = rv - zw
+            cand = psi_ok.copy()
+            for c, s, lo, hi, sg in ((c1, s1, lo0, hi0, -1.0), (c2b, s2b, lo1, hi1, 1.0)):
+                mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+                cm = c * (sg * math.cos(mid))
+                cm += s * (sg * math.sin(mid))
+                cand &= cm >= math.cos(half) - 1e-6
+            idx = np.flatnonzero(cand)
+            if idx.size:
+                sdb = tuple(x if np.ndim(x) == 0 else x[idx] for x in (sd0, sd1, sd2, sd3))
+                tb = base[idx] + math.pi
+                qb, d_b, rkey_b, res_b, csb = shoulder(
+                    -1.0, tb, c2b[idx], s2b[idx], c_psi[idx], s_psi[idx], psi[idx], sdb, idx)
                 # lexicographic: smallest orientation residual (to 1e-9 rad), then distance
-                better = np.isfinite(d) & ((rkey < br - 1e-9)
-                                           | ((rkey <= br + 1e-9) & (d < best_dist[idx])))
+                br = np.where(np.isfinite(best_d[idx]), rkey_f[idx], np.inf)
+                better = np.isfinite(d_b) & ((rkey_b < br - 1e-9)
+                                             | ((rkey_b <= br + 1e-9) & (d_b < best_d[idx])))
                 j = idx[better]
-                best_dist[j] = d[better]
-                best_rkey[j] = np.minimum(rkey, br)[better]
-                best_res[j] = res[better]
-                for k, col in enumerate((w1, w2, w5, w4)):
-                    bq[k][j] = col[better]
-                for k, col in enumerate((cc1, ss1, c2, s2, c5, s5)):
-                    bcs[k][j] = col[better]
-            success = valid & reach & np.isfinite(best_dist)
+                best_d[j] = d_b[better]
+                best_res[j] = res_b[better]
+                for k in range(4):
+                    q_best[k][j] = qb[k][better]
+                cs_best[0] = c1.copy()
+                cs_best[1] = s1.copy()
+                cs_best[0][j] = -c1[j]
+                cs_best[1][j] = -s1[j]
+                for k in range(4):
+                    cs_best[2 + k][j] = csb[k][better]
+            success = valid & reach & np.isfinite(best_d)
             # reason codes (indices into REASONS), by increasing precedence
-            code = np.where(success, 0, REASONS.index(REASON_JOINT_LIMITS))
-            code[~success & ~psi_ok] = REASONS.index(REASON_PARALLELOGRAM)
-            code[~success & (s_psi < ELBOW_SINGULAR_TOL)] = REASONS.index(REASON_SINGULAR)
+            fail = ~success
+            code = np.where(success, 0, REASONS.index(REASON_JOINT_LIMITS)).astype(np.int8)
+            code[fail & ~psi_ok] = REASONS.index(REASON_PARALLELOGRAM)
+            code[fail & (s_psi < ELBOW_SINGULAR_TOL)] = REASONS.index(REASON_SINGULAR)
             code[~reach] = REASONS.index(REASON_OUT_OF_REACH)
             code[~valid] = REASONS.index(REASON_INVALID_INPUT)
-            reason = np.array(REASONS, dtype=object)[code]
-            best_q = np.stack(bq, axis=1)
-            best_q[~success] = np.nan
             # position residual of the solution equations (from the cosines and sines the
             # angles were computed from; the scalar solve recomputes them from the angles)
-            cc1, ss1, c2, s2, c5, s5 = bcs
-            rho = d2 * c2 - L * c5
-            pos_err = np.sqrt((rho * cc1 - px) ** 2 + (rho * ss1 - py) ** 2
-                              + (-d2 * s2 + L * s5 - pz) ** 2)
-            pos_err[~success] = np.nan
-            best_res[~success] = np.nan
-            measure = np.where(success, measure, np.nan)
-        return BatchIkResult(success, reason, best_q, pos_err, best_res, measure)
+            cc1, ss1, c2, s2, c5, s5 = cs_best
+            rho = d2 * c2
+            rho -= L * c5
+            ex = rho * cc1
+            ex -= px
+            ey = rho * ss1
+            ey -= py
+            ez = L * s5
+            ez -= d2 * s2
+            ez -= pz
+            ex *= ex
+            ex += ey * ey
+            ex += ez * ez
+            np.sqrt(ex, out=perr_o)
+            success_o[...] = success
+            code_o[...] = code
+            for k in range(4):
+                q_o[:, k] = q_best[k]
+            res_o[...] = best_res
+            measure_o[...] = measure
+            q_o[fail] = np.nan
+            perr_o[fail] = np.nan
+            res_o[fail] = np.nan
+            measure_o[fail] = np.nan
 
     def _n_windows(self, i):
         return int(math.floor((self.hi[i] - self.lo[i]) / TWO_PI)) + 1
 
-    @staticmethod
-    def _roll_batch(R, c1, s1, c5, s5, seed_t4):
-        """Vectorized _roll from the cosines/sines of t1 and t5; R: the 9 component arrays
-        of R_target_4 (row-major)."""
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
-        m0 = c1 * r00 + s1 * r10
-        m1 = c1 * r01 + s1 * r11
-        m2 = c1 * r02 + s1 * r12
-        xs = s1 * r01 - c1 * r11 - s5 * m0 - c5 * r20      # N00 + N11
-        ys = s1 * r00 - c1 * r10 + s5 * m1 + c5 * r21      # N10 - N01
-        t4 = np.arctan2(ys, xs)
-        free = ~(xs * xs + ys * ys > ROLL_FREE_TOL * ROLL_FREE_TOL)
-        if free.any():          # every roll equally close: keep the seed's
-            t4[free] = seed_t4[free]
-        n02 = s5 * m2 + c5 * r22                           # -N02
-        n12 = s1 * r02 - c1 * r12
-        res = np.arctan2(np.sqrt(n02 * n02 + n12 * n12), s5 * r22 - c5 * m2)
-        return t4, res
+
+def _window(t, lo):
+    """t + 2 pi k with the smallest k that puts it at or above lo (arrays)."""
+    w = lo - t
+    w /= TWO_PI
+    np.ceil(w, out=w)
+    w *= TWO_PI
+    w += t
+    return w
+
+
+def _sq(x, weight):
+    """weight * x**2, in place on the temporary x."""
+    x *= x
+    if weight != 1.0:
+        x *= weight
+    return x
+
+
+def _dot3(a, b, c, x, y, z):
+    out = a * x
+    out += b * y
+    out += c * z
+    return out
+
+
+def _rotation_ok(a00, a01, a02, a10, a11, a12, a20, a21, a22):
+    """Columns orthonormal and det +1 within ROTATION_TOL (False for NaN / inf)."""
+    tol = ROTATION_TOL
+    e = _dot3(a00, a10, a20, a00, a10, a20)
+    e -= 1.0
+    np.abs(e, out=e)
+    for x in (_dot3(a01, a11, a21, a01, a11, a21), _dot3(a02, a12, a22, a02, a12, a22)):
+        x -= 1.0
+        np.abs(x, out=x)
+        np.maximum(e, x, out=e)
+    for x in (_dot3(a00, a10, a20, a01, a11, a21), _dot3(a00, a10, a20, a02, a12, a22),
+              _dot3(a01, a11, a21, a02, a12, a22)):
+        np.abs(x, out=x)
+        np.maximum(e, x, out=e)
+    det = a11 * a22
+    det -= a12 * a21
+    det *= a00
+    t = a10 * a22
+    t -= a12 * a20
+    t *= a01
+    det -= t
+    t = a10 * a21
+    t -= a11 * a20
+    t *= a02
+    det += t
+    det -= 1.0
+    np.abs(det, out=det)
+    np.maximum(e, det, out=e)
+    return e <= tol
 
 
 # ----------------------------------------------------------------- limits
