@@ -666,7 +666,7 @@ class IkSolver:
             psi_ok = (psi >= psi_lo) & (psi <= psi_hi)
             measure = rxy * s_psi
             measure /= d2_L
-            base = np.arctan2(py, px)
+            base = _atan2(py, px)
             c1 = px / rxy
             s1 = py / rxy
             on_axis = rxy <= AXIS_TOL_M
@@ -696,7 +696,7 @@ class IkSolver:
             def shoulder(sg, t1, c2, s2, cp, sp, psi_s, sd, rows):
                 """Joint angles, residual, distance of one shoulder on some rows."""
                 s0, s1_, s2_, s3 = sd
-                t2 = np.arctan2(s2, c2)
+                t2 = _atan2(s2, c2)
                 t5 = t2 - psi_s
                 w1 = _window(t1, lo0)
                 w2 = _window(t2, lo1)
@@ -719,7 +719,7 @@ class IkSolver:
                     xs -= c5 * A20
                     ys = K0 + s5 * M1
                     ys += c5 * A21
-                    t4 = np.arctan2(ys, xs)
+                    t4 = _atan2(ys, xs)
                     xs *= xs
                     ys *= ys
                     xs += ys
@@ -733,7 +733,7 @@ class IkSolver:
                     np.sqrt(n02, out=n02)
                     n22 = s5 * A22
                     n22 -= c5 * M2
-                    res = np.arctan2(n02, n22)
+                    res = _atan2(n02, n22)
                     rkey = res
                 else:
                     t4 = np.broadcast_to(s3, t2.shape).copy()
@@ -746,14 +746,17 @@ class IkSolver:
                 w4 = _window(t4, lo3)
                 d = _sq(w4 - s3, wt3)
                 d += dist
-                d[~(ok & (w4 <= hi3))] = np.inf
+                ok &= w4 <= hi3
                 for _ in range(self._n_windows(3) - 1):
                     v = w4 + TWO_PI
                     dv = _sq(v - s3, wt3)
                     dv += dist
-                    take = (v <= hi3) & (dv < d) & ok
-                    w4[take] = v[take]
-                    d[take] = dv[take]
+                    take = v <= hi3
+                    take &= dv < d
+                    take &= ok
+                    w4 += take * TWO_PI         # = v where taken
+                    np.copyto(d, dv, where=take)
+                np.copyto(d, np.inf, where=~ok)
                 return (w1, w2, w5, w4), d, rkey, res, (c2, s2, c5, s5)
 
             # ---- front shoulder on every row
@@ -832,6 +835,17 @@ class IkSolver:
 
     def _n_windows(self, i):
         return int(math.floor((self.hi[i] - self.lo[i]) / TWO_PI)) + 1
+
+
+def _atan2(y, x):
+    """np.arctan2(y, x) within 1 ulp (same signed-zero conventions; NaN for x = y = 0),
+    from np.arctan, which is about 3 times faster here."""
+    t = y / x
+    np.arctan(t, out=t)
+    c = np.copysign(np.pi, y)
+    c *= np.signbit(x)
+    t += c
+    return t
 
 
 def _window(t, lo):
