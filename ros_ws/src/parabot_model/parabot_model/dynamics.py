@@ -42,10 +42,9 @@ Lagrange multipliers of thesis 3.95.
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
-
-import math
 
 from .description import MOTOR_JOINTS
 from .geometry import as_motor_array, Geometry, mdh_matrix
@@ -686,14 +685,3 @@ class Dynamics:
         qd = as_motor_array(qd, 'qd')
         M = self.mass_matrix(q)
         return 0.5 * np.einsum('...i,...ij,...j->...', qd, M, qd)
-
-
-def quintic(t, t_f):
-    """Thesis eq. 4.45: r(t) = 10 s^3 - 15 s^4 + 6 s^5, s = t / t_f; returns r, rd, rdd."""
-    s = np.clip(np.asarray(t, dtype=float) / t_f, 0.0, 1.0)
-    r = s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
-    rd = 30.0 * s * s * (1.0 - s) ** 2 / t_f
-    rdd = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / t_f ** 2
-    return r, rd, rdd
-
-

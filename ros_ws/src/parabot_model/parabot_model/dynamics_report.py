@@ -18,7 +18,7 @@ import sys
 import numpy as np
 
 from .description import MOTOR_JOINTS
-from .dynamics import quintic
+from .trajectory import KinematicLimits, quintic_min_duration, quintic_time_law
 
 # The move (motor order joint1, joint2, joint5, joint4), radians: a half turn of the base with
 # the upper arm swinging from 50 deg behind the vertical to 50 deg in front of it while the
@@ -30,18 +30,13 @@ Q_B = (0.5 * math.pi, math.radians(-40.0), math.radians(-130.0), math.pi)
 
 def fastest_duration(robot, q_a, q_b):
     """Shortest t_f (s) keeping the quintic's peak rate and acceleration within the limits."""
-    D = np.abs(np.subtract(q_b, q_a))
-    lim = robot.description.limits
-    tf = 0.0
-    for j, joint in enumerate(MOTOR_JOINTS):
-        tf = max(tf, 15.0 * D[j] / (8.0 * lim[joint].velocity),
-                 math.sqrt(10.0 * D[j] / (math.sqrt(3.0) * lim[joint].acceleration)))
-    return tf
+    return quintic_min_duration(np.subtract(q_b, q_a),
+                                KinematicLimits.from_description(robot.description))
 
 
 def sample_move(q_a, q_b, tf, n=1001):
     t = np.linspace(0.0, tf, n)
-    r, rd, rdd = quintic(t, tf)
+    r, rd, rdd = quintic_time_law(t, tf)
     D = np.subtract(q_b, q_a)
     q = np.asarray(q_a) + r[:, None] * D
     return t, q, rd[:, None] * D, rdd[:, None] * D

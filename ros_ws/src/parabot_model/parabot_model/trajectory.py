@@ -110,11 +110,23 @@ def quintic_profile(s):
     return r, rd, rdd, rddd
 
 
+def quintic_time_law(t, t_f):
+    """Thesis eq. 4.45 in time, s = t / t_f clipped to [0, 1]: r(t), dr/dt, d2r/dt2."""
+    s = np.clip(np.asarray(t, dtype=float) / t_f, 0.0, 1.0)
+    r, rd, rdd, _ = quintic_profile(s)
+    return r, rd / t_f, rdd / (t_f * t_f)
+
+
 def quintic_min_duration(delta, limits: KinematicLimits) -> float:
     """Shortest T with 15/8 |D_j| / T <= v_j and 10/sqrt(3) |D_j| / T^2 <= a_j for all j."""
-    d = np.abs(_vec(delta, 'delta'))
-    t_v = QUINTIC_PEAK_VELOCITY * d / limits.velocity
-    t_a = np.sqrt(QUINTIC_PEAK_ACCELERATION * d / limits.acceleration)
+    return quintic_duration_for(_vec(delta, 'delta'), limits.velocity, limits.acceleration)
+
+
+def quintic_duration_for(delta, velocity, acceleration) -> float:
+    """quintic_min_duration for any number of joints (arrays of one shape, no checks)."""
+    d = np.abs(np.asarray(delta, dtype=float))
+    t_v = QUINTIC_PEAK_VELOCITY * d / np.asarray(velocity, dtype=float)
+    t_a = np.sqrt(QUINTIC_PEAK_ACCELERATION * d / np.asarray(acceleration, dtype=float))
     return float(max(np.max(t_v), np.max(t_a)))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from parabot_model import load_robot
-from parabot_model.dynamics import quintic
+from parabot_model.trajectory import quintic_time_law as quintic
 
 ROBOT = load_robot()
 DYN = ROBOT.dynamics

@@ -21,6 +21,7 @@ from typing import Dict, List
 
 import numpy as np
 
+from ..trajectory import quintic_duration_for, quintic_time_law
 from .beam import BatchBeam
 from .loads import ArmDesign
 
@@ -69,10 +70,7 @@ def region_vertices(desc):
 
 def quintic_duration(displacement, velocity_limits, acceleration_limits):
     """Shortest t_f for which no joint exceeds its velocity or acceleration limit."""
-    D = np.abs(np.asarray(displacement, dtype=float))
-    tv = 15.0 * D / (8.0 * np.asarray(velocity_limits))
-    ta = np.sqrt(10.0 * D / (math.sqrt(3.0) * np.asarray(acceleration_limits)))
-    return float(max(np.max(tv), np.max(ta)))
+    return quintic_duration_for(displacement, velocity_limits, acceleration_limits)
 
 
 def quintic_move(name, q0, q1, desc, n_samples):
@@ -82,10 +80,7 @@ def quintic_move(name, q0, q1, desc, n_samples):
     amax = [desc.limits[j].acceleration for j in MOTOR_ORDER]
     tf = quintic_duration(D, vmax, amax)
     t = np.linspace(0.0, tf, n_samples)
-    s = t / tf
-    r = s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
-    rd = 30.0 * s * s * (1.0 - s) ** 2 / tf
-    rdd = 60.0 * s * (1.0 - s) * (1.0 - 2.0 * s) / tf ** 2
+    r, rd, rdd = quintic_time_law(t, tf)
     return Move(name, t, q0 + np.outer(r, D), np.outer(rd, D), np.outer(rdd, D))
 
 
