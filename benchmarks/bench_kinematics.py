@@ -7,7 +7,9 @@ batch fk and batch ik over 100 000 poses >= 1 000 000 poses/s. Baselines measure
 run: a bare Python function call, np.array of 4 floats (the cost of returning one array), the
 generic MDH chain product (Geometry.fk_generic, single and batch) and np.sin over the (N, 4)
 batch. Single calls cycle over 1000 different reachable poses (random configurations within
-the limits), so every branch of the solver is exercised. Not a test: no assertion on time.
+the limits), so every branch of the solver is exercised. IkResult builds its solution arrays
+(and branch records) on first access, so a second ik row also reads `.solutions`: the cost a
+caller that uses the solutions pays. Not a test: no assertion on time.
 """
 
 from pathlib import Path
@@ -83,6 +85,7 @@ def main(argv=None):
     fk_gen, fk_gen_cpu = per_call_us(geo.fk_generic, Qs, repeats)
     fk_med, fk_cpu = per_call_us(robot.fk, Qs, repeats)
     ik_med, ik_cpu = per_call_us(robot.ik, T, repeats)
+    iks_med, iks_cpu = per_call_us(lambda t: robot.ik(t).solutions, T, repeats)
     P = [t[:3, 3].copy() for t in T]
     ikp_med, ikp_cpu = per_call_us(lambda p: robot.ik(p, position_only=True), P, repeats)
     ok = sum(robot.ik(t).success for t in T)
@@ -91,6 +94,7 @@ def main(argv=None):
     rows.append(('baseline: generic MDH chain product', fk_gen, fk_gen_cpu))
     rows.append(('fk (closed form)', fk_med, fk_cpu))
     rows.append(('ik all branches, full pose', ik_med, ik_cpu))
+    rows.append(('ik full pose + read .solutions', iks_med, iks_cpu))
     rows.append(('ik all branches, position only', ikp_med, ikp_cpu))
     print(f'{"single call":40s} {"wall us":>9s} {"cpu us":>8s} {"cpu x chain product":>20s}')
     for name, med, cpu in rows:

@@ -128,7 +128,14 @@ class IkResult:
     def solutions(self) -> Tuple[np.ndarray, ...]:
         s = self._solutions
         if s is None:
-            s = self._solutions = tuple([np.array(q, dtype=float) for q in self._q])
+            q = self._q
+            if len(q) == 1:
+                s = (np.array(q[0], dtype=float),)
+            elif len(q) == 2:
+                s = (np.array(q[0], dtype=float), np.array(q[1], dtype=float))
+            else:
+                s = tuple(np.array(v, dtype=float) for v in q)
+            self._solutions = s
         return s
 
     @solutions.setter
