@@ -34,8 +34,6 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
 from parabot_model import ConfigError, load_robot
 from parabot_model.description import MOTOR_JOINTS
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -43,7 +41,7 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
-from .node_util import declare, robot_config_parameter, set_realtime_priority
+from .node_util import declare, robot_config_parameter, set_realtime_priority, spin_node
 
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
 FF_INDEX = tuple(MOTOR_JOINTS.index(j) for j in FEEDFORWARD_JOINTS)
@@ -281,17 +279,7 @@ class DynamicsNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = DynamicsNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(DynamicsNode, args)
 
 
 if __name__ == '__main__':

@@ -29,14 +29,12 @@ from parabot_interfaces.srv import ComputeFK, SolveIK
 from parabot_model import ConfigError, load_robot
 from parabot_model import ik as ik_model
 from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from .conversions import BASE_FRAME, duration_to_ns, joint_state_all, \
     motor_vector_from_joint_state, pose_stamped, pose_to_matrix, validate_pose_stamped
-from .node_util import declare, joint_angle_map, robot_config_parameter
+from .node_util import declare, joint_angle_map, robot_config_parameter, spin_node
 
 NS_PER_S = 1_000_000_000
 
@@ -229,17 +227,7 @@ class IkNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = IkNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(IkNode, args)
 
 
 if __name__ == '__main__':

@@ -66,3 +66,21 @@ def set_realtime_priority(node, priority) -> str:
         node.get_logger().warning(msg)
         return msg
     return ''
+
+
+def spin_node(node_class, args=None):
+    """The `main()` of a node that spins on the default executor: init, spin until Ctrl-C or
+    an external shutdown, then destroy the node and shut down (STYLE.md's main pattern)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_class()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -4,12 +4,12 @@ The latency baseline of the dynamics node (benchmarks/bench_nodes.py): same subs
 message types, no model call.
 """
 
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
+
+from .node_util import spin_node
 
 
 class ReferenceEchoNode(Node):
@@ -31,15 +31,7 @@ class ReferenceEchoNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = ReferenceEchoNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(ReferenceEchoNode, args)
 
 
 if __name__ == '__main__':

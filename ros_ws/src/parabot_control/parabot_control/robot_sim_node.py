@@ -41,8 +41,6 @@ import math
 import numpy as np
 from parabot_model import ConfigError, load_robot
 from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -50,7 +48,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
 from .node_util import declare, joint_angle_map, robot_config_parameter, \
-    set_realtime_priority
+    set_realtime_priority, spin_node
 
 MODES = ('kinematic', 'dynamic')
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
@@ -287,17 +285,7 @@ class RobotSimNode(Node):
 
 
 def main(args=None):
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = RobotSimNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(RobotSimNode, args)
 
 
 if __name__ == '__main__':
