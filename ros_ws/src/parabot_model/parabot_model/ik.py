@@ -115,7 +115,7 @@ class IkResult:
         self.success = success
         self.reason = reason
         self.message = message
-        self._q = solutions           # sequences of 4 floats; arrays made on first access
+        self._q = solutions           # tuples of 4 floats; arrays made on first access
         self._solutions = None
         self.position_error = position_error
         self.orientation_error = orientation_error
@@ -128,20 +128,20 @@ class IkResult:
     def solutions(self) -> Tuple[np.ndarray, ...]:
         s = self._solutions
         if s is None:
-            q = self._q
+            q = self._q                 # tuples of 4 Python floats: float64 arrays
             if len(q) == 1:
-                s = (np.array(q[0], dtype=float),)
+                s = (np.array(q[0]),)
             elif len(q) == 2:
-                s = (np.array(q[0], dtype=float), np.array(q[1], dtype=float))
+                s = (np.array(q[0]), np.array(q[1]))
             else:
-                s = tuple(np.array(v, dtype=float) for v in q)
+                s = tuple(map(np.array, q))
             self._solutions = s
         return s
 
     @solutions.setter
     def solutions(self, value):
-        self._q = value
-        self._solutions = None
+        self._solutions = tuple(np.array(v, dtype=float) for v in value)
+        self._q = self._solutions
 
     @property
     def branches(self) -> Tuple[IkBranch, ...]:
