@@ -391,10 +391,13 @@ class IkSolver:
             if lo0 <= t1 <= hi0 and lo1 <= t2 <= hi1 and lo2 <= t5 <= hi2:
                 a, b, c = t1, t2, t5            # all inside already (2 pi k with k = 0)
             else:
-                a = t1 + math.ceil((lo0 - t1) / TWO_PI) * TWO_PI
-                b = t2 + math.ceil((lo1 - t2) / TWO_PI) * TWO_PI
-                c = t5 + math.ceil((lo2 - t5) / TWO_PI) * TWO_PI
-                if a > hi0 or b > hi1 or c > hi2 or abs(b - c - psi) > 1.0:
+                b = t2 if lo1 <= t2 <= hi1 else t2 + math.ceil((lo1 - t2) / TWO_PI) * TWO_PI
+                if b > hi1:
+                    per.append((t2, REASON_JOINT_LIMITS, nan, 0))
+                    continue
+                a = t1 if lo0 <= t1 <= hi0 else t1 + math.ceil((lo0 - t1) / TWO_PI) * TWO_PI
+                c = t5 if lo2 <= t5 <= hi2 else t5 + math.ceil((lo2 - t5) / TWO_PI) * TWO_PI
+                if a > hi0 or c > hi2 or abs(b - c - psi) > 1.0:
                     per.append((t2, REASON_JOINT_LIMITS, nan, 0))
                     continue
             if orient:
