@@ -27,9 +27,9 @@ O3, so it depends on (theta1, theta2, theta5) only:
 Failures are data: an :class:`IkResult` with ``success=False`` and a ``reason`` from
 :data:`REASONS`. Only a wrong shape raises (programmer error).
 
-The scalar solver works on Python floats from one ``T.ravel().tolist()`` (small numpy
+The scalar solver works on Python floats read from T at once (one ``struct`` unpack; small numpy
 operations cost about 1 us each); the solution arrays and the branch records are built on first
-access.
+access. The batch solver works on component arrays, in blocks of BATCH_BLOCK poses.
 """
 
 from dataclasses import dataclass
