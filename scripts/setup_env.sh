@@ -55,7 +55,7 @@ if [ "$want" != "$have" ] || [ ! -x "$VENV/bin/python" ]; then
     site=$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
     tag=$("$VENV/bin/python" -c 'import sys; print("cp%d%d" % sys.version_info[:2])')
     ver=$("$VENV/bin/python" -c 'import sys; print("%d.%d" % sys.version_info[:2])')
-    grep -rl "/opt/python/$tag-$tag" "$VENV/share" "$VENV/lib" --include='*.cmake' 2>/dev/null \
+    { grep -rl "/opt/python/$tag-$tag" "$VENV/share" "$VENV/lib" --include='*.cmake' 2>/dev/null || true; } \
       | xargs -r sed -i "s#/opt/python/$tag-$tag/include/python$ver#$pyinc#g; s#/opt/python/$tag-$tag/lib/python$ver/site-packages#$site#g"
   fi
   echo "$want" > "$VENV/.parabot-env-stamp"
