@@ -12,8 +12,8 @@ the limits), so every branch of the solver is exercised. IkResult builds its sol
 caller that uses the solutions pays. Not a test: no assertion on time.
 """
 
-from pathlib import Path
 import os
+from pathlib import Path
 import statistics
 import sys
 import time

@@ -56,7 +56,7 @@ def _joint_state(k, stamp_ns):
 
 
 def test_records_what_was_published_with_qos_stamps_and_latched(ros_context, node_processes,
-                                                                 tmp_path):
+                                                                tmp_path):
     node = rclpy.create_node('rec_peer', context=ros_context)
     latched_qos = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     plan_pub = node.create_publisher(JointTrajectory, '/parabot/planned_trajectory',

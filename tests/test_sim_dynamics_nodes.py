@@ -204,7 +204,7 @@ def test_feedforward_follows_the_reference_with_matching_stamps(peer, node_proce
 
 
 def test_diagnostics_on_over_limit_singular_malformed_and_stale(peer, node_processes,
-                                                                 tmp_path, robot):
+                                                                tmp_path, robot):
     proc = start(node_processes, tmp_path, 'dynamics_node', 'diagnostics_period_s:=0.5')
     peer.wait_matched()
     assert peer.wait_for('/diagnostics', timeout_s=20.0), \

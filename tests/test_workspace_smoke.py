@@ -93,7 +93,6 @@ def test_interfaces_service_answers(ros_context, node_processes, tmp_path):
     node.destroy_node()
 
 
-
 def _fake_path(tmp_path, keep):
     """A PATH holding only the named tools (symlinks), to test the set-up's error messages."""
     bin_dir = tmp_path / 'bin'
@@ -120,7 +119,8 @@ def test_setup_names_missing_cmake(tmp_path):
     r = _run_setup(tmp_path, BASE_TOOLS + ['cc', 'c++'])
     assert r.returncode != 0
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and 'cmake not found' in lines[0] and 'apt-get install cmake' in lines[0]
+    assert len(lines) == 1
+    assert 'cmake not found' in lines[0] and 'apt-get install cmake' in lines[0]
 
 
 def test_setup_names_missing_compiler(tmp_path):

@@ -335,7 +335,7 @@ class TopicInfo:
     """One topic of a bag, as in metadata.yaml."""
 
     name: str
-    type: str
+    type: str  # noqa: A003 (the rosbag2 metadata key)
     offered_qos_profiles: list = field(default_factory=list)   # dicts (qos_to_dict)
     type_description_hash: str = ''
     serialization_format: str = MESSAGE_ENCODING
@@ -462,7 +462,7 @@ class BagWriter:
 @dataclass(frozen=True)
 class BagMessage:
     topic: str
-    type: str
+    type: str  # noqa: A003 (the rosbag2 metadata key)
     data: bytes
     log_time_ns: int
     publish_time_ns: int
@@ -852,4 +852,3 @@ def _cli(argv=None):
 
 if __name__ == '__main__':
     raise SystemExit(_cli())
-

@@ -96,8 +96,8 @@ class TrajectoryNode(Node):
                                      'Rate of the Move action feedback, Hz', low=0.1,
                                      high=1000.0),
             default_profile=declare(self, 'default_profile', tj.PROFILE_QUINTIC,
-                                    "Profile of a goal whose profile is '' (quintic or "
-                                    "jerk_limited)"),
+                                    "Profile of a goal whose profile is '' "
+                                    '(quintic or jerk_limited)'),
             start_lead_s=declare(self, 'start_lead_s', 0.02,
                                  'A new plan starts this long after the goal is planned, s '
                                  '(time to plan; grows automatically if planning is slower)',
@@ -322,8 +322,8 @@ class TrajectoryNode(Node):
                 return self._cancel(goal_handle, key)
             if now >= end_ns:
                 return self._result(goal_handle, Move.Result.SUCCESS,
-                                     f'reached the target ({plan.profile}, '
-                                     f'{plan.duration_s:.3f} s)', plan.q_goal, 'succeed')
+                                    f'reached the target ({plan.profile}, '
+                                    f'{plan.duration_s:.3f} s)', plan.q_goal, 'succeed')
             feedback.progress = min(1.0, max(0.0, (now - start_ns) / max(end_ns - start_ns, 1)))
             feedback.time_left = ns_to_duration(max(0, end_ns - now))
             goal_handle.publish_feedback(feedback)

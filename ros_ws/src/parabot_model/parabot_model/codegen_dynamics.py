@@ -127,7 +127,8 @@ def build_expressions(desc, model, with_wrench):
         t = sum(Gi[j][i] * tau_tree[j] for j in range(7))
         t = t + psym[f'Ia{n}'] * qdd[i]
         out.append(t)
-    symbols = dict(q=q, qd=qd, qdd=qdd, wrench=wr if with_wrench else [], combos=combos)
+    symbols = {'q': q, 'qd': qd, 'qdd': qdd, 'wrench': wr if with_wrench else [],
+               'combos': combos}
     return out, symbols, psym, values
 
 
@@ -148,7 +149,7 @@ def closed_form(desc, model):
     for key, (c, s) in list(syms['combos'].items()):
         arg = sum(k * x for k, x in zip(key, q))
         fun[c], fun[s] = sp.cos(arg), sp.sin(arg)
-    still = {x: 0 for x in qd + qdd}
+    still = dict.fromkeys(qd + qdd, 0)
     gvec = [psym['gx'], psym['gy'], psym['gz']]
     nograv = {g: 0 for g in gvec if g != 0}
 
@@ -184,8 +185,8 @@ def closed_form(desc, model):
                 c = (sp.diff(A[i, j], q[k]) + sp.diff(A[i, k], q[j]) - sp.diff(A[j, k], q[i])) / 2
                 h += (c if j == k else 2 * c) * qd[j] * qd[k]
         cor.append(sp.factor_terms(sp.expand(h)))
-    return dict(A=A, g=grav, Jt=Jt, cor=cor, q=q, qd=qd, qdd=qdd, w=wr, values=values,
-                psym=psym)
+    return {'A': A, 'g': grav, 'Jt': Jt, 'cor': cor, 'q': q, 'qd': qd, 'qdd': qdd, 'w': wr,
+            'values': values, 'psym': psym}
 
 
 class _Printer(PythonCodePrinter):

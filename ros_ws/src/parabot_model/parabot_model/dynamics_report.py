@@ -55,14 +55,14 @@ def analyse(robot, q_a=Q_A, q_b=Q_B, tf=None, n=1001):
     rows = []
     for j, joint in enumerate(MOTOR_JOINTS):
         k = int(np.argmax(np.abs(tau[:, j])))
-        rows.append(dict(joint=joint, max=float(tau[:, j].max()), min=float(tau[:, j].min()),
-                         abs_peak=float(abs(tau[k, j])), t_peak=float(t[k]),
-                         gravity_peak=float(np.abs(gravity[:, j]).max()),
-                         friction_share=float(np.abs(tau[:, j] - rigid[:, j]).max()),
-                         limit=float(peak[j]), ratio=float(abs(tau[k, j]) / peak[j])))
+        rows.append({'joint': joint, 'max': float(tau[:, j].max()),
+                     'min': float(tau[:, j].min()), 'abs_peak': float(abs(tau[k, j])),
+                     't_peak': float(t[k]), 'gravity_peak': float(np.abs(gravity[:, j]).max()),
+                     'friction_share': float(np.abs(tau[:, j] - rigid[:, j]).max()),
+                     'limit': float(peak[j]), 'ratio': float(abs(tau[k, j]) / peak[j])})
     worst = max(rows, key=lambda r: r['ratio'])
-    return dict(t=t, q=q, qd=qd, qdd=qdd, tau=tau, gravity=gravity, rows=rows, worst=worst,
-                tf=tf, q_a=tuple(q_a), q_b=tuple(q_b))
+    return {'t': t, 'q': q, 'qd': qd, 'qdd': qdd, 'tau': tau, 'gravity': gravity, 'rows': rows,
+            'worst': worst, 'tf': tf, 'q_a': tuple(q_a), 'q_b': tuple(q_b)}
 
 
 def write_plot(res, path):
@@ -103,7 +103,7 @@ def markdown(res, robot, extra=()):
         'loaded motor as joint 2 at about 8 N.m against a 9 N.m motor, for an unstated degree-5',
         'move (its figure 4.8 and the acceleration value are lost). The move used here:',
         '',
-        f'- every motor joint follows eq. 4.45, q(t) = q_a + (q_b - q_a) r(t/t_f), '
+        '- every motor joint follows eq. 4.45, q(t) = q_a + (q_b - q_a) r(t/t_f), '
         'r = 10 s^3 - 15 s^4 + 6 s^5;',
         f'- q_a = ({qa}) deg, q_b = ({qb}) deg (joint1, joint2, joint5, joint4);',
         f'- t_f = {res["tf"]:.3f} s: the shortest duration keeping the peak rates (eq. 4.46) and '

@@ -78,8 +78,8 @@ def rotation_angle(R):
     """Angle (rad) of rotation matrices R (..., 3, 3), accurate near 0 and near pi."""
     R = np.asarray(R, dtype=float)
     sin_part = 0.5 * np.linalg.norm(np.stack([R[..., 2, 1] - R[..., 1, 2],
-                                               R[..., 0, 2] - R[..., 2, 0],
-                                               R[..., 1, 0] - R[..., 0, 1]], axis=-1), axis=-1)
+                                              R[..., 0, 2] - R[..., 2, 0],
+                                              R[..., 1, 0] - R[..., 0, 1]], axis=-1), axis=-1)
     cos_part = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
     return np.arctan2(sin_part, cos_part)
 

@@ -487,7 +487,7 @@ class IkSolver:
         explain = self._explain
         out = []
         for shoulder, t1, (t2, status, t4, n) in zip(('front', 'back'),
-                                                      (base, base + math.pi), per):
+                                                     (base, base + math.pi), per):
             out.append(IkBranch(shoulder, 'open', status, (t1, t2, t2 - psi, t4), n, explain))
             t2x = t2 + offset2
             out.append(IkBranch(shoulder, 'crossed', REASON_PARALLELOGRAM,
@@ -699,9 +699,9 @@ class IkSolver:
             if orient:
                 # target rows against x1, y1 of the front shoulder (the back one flips both)
                 m0, m1, m2 = (c1 * a0 + s1 * a1 for a0, a1 in ((a00, a10), (a01, a11),
-                                                                (a02, a12)))
+                                                               (a02, a12)))
                 k0, k1, k2 = (s1 * a0 - c1 * a1 for a0, a1 in ((a00, a10), (a01, a11),
-                                                                (a02, a12)))
+                                                               (a02, a12)))
 
             def shoulder(sg, t1, c2, s2, cp, sp, psi_s, sd, rows):
                 """Joint angles, residual, distance of one shoulder on some rows."""

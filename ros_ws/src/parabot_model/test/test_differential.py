@@ -244,7 +244,7 @@ def test_thesis_2_56_and_2_59_with_corrections(q):
     J0, T0 = serial_jacobian(np.array([t1, t2, t3, t4]))
     R04 = T0[:3, :3]
     J4 = np.vstack([R04.T @ J0[:3], R04.T @ J0[3:]])
-    C2, S2, C3, S3 = math.cos(t2), math.sin(t2), math.cos(t3), math.sin(t3)
+    C2, C3, S3 = math.cos(t2), math.cos(t3), math.sin(t3)
     C4, S4, C5, S5 = math.cos(t4), math.sin(t4), math.cos(t5), math.sin(t5)
     # 2.56 as printed, except entry (2, 1): printed d4 C4 C5 - d2 C2 S4, correct d2 C2 C4
     J4_thesis = np.array([

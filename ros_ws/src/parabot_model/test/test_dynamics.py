@@ -9,10 +9,9 @@ import math
 
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
-import pytest
-
 from parabot_model import load_robot
 from parabot_model.trajectory import quintic_time_law as quintic
+import pytest
 
 ROBOT = load_robot()
 DYN = ROBOT.dynamics

@@ -272,7 +272,9 @@ def _brute_force_residual(q, R_target):
                                     @ R_target))
     grid = np.linspace(-math.pi, math.pi, 361)
     k = int(np.argmin([err(t) for t in grid]))
-    a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    # the residual is 2 pi periodic in the roll: bracket across the ends of the grid too
+    step = grid[1] - grid[0]
+    a, b = grid[k] - step, grid[k] + step
     g = (math.sqrt(5) - 1) / 2
     for _ in range(60):
         c, d = b - g * (b - a), a + g * (b - a)
@@ -294,7 +296,7 @@ def test_closest_orientation_is_optimal(q, tilt_x, tilt_z):
     best = min(_brute_force_residual(s, R_target) for s in res.solutions)
     assert res.orientation_error == pytest.approx(best, abs=1e-7)
     assert res.orientation_error == pytest.approx(pose_errors(res.solutions[0],
-                                                             pose(T[:3, 3], R_target))[1],
+                                                              pose(T[:3, 3], R_target))[1],
                                                   abs=1e-9)
     assert res.position_error <= 1e-9
 

@@ -4,12 +4,11 @@ import copy
 import math
 
 import numpy as np
-import pytest
-import yaml
-
 from parabot_model.description import ConfigError, parse_description
 from parabot_model.inertia import main, parse_design
 from parabot_model.robot import default_config_path
+import pytest
+import yaml
 
 RHO = 2700.0
 CONFIG_PATH = default_config_path()

@@ -2,13 +2,12 @@
 
 import copy
 
-import pytest
-import yaml
-
 from parabot_model.description import ConfigError, parse_description
 from parabot_model.robot import default_config_path
 from parabot_model.sizing.config import arm_design, candidate_config, parse_sizing
 from parabot_model.sizing.sections import RoundTube, SquareTube
+import pytest
+import yaml
 
 
 @pytest.fixture(scope='module')

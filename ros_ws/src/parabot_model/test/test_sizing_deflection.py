@@ -2,12 +2,11 @@
 
 import math
 
-import pytest
-
 from parabot_model.sizing.beam import BeamLoads, bending_deflection_integral, internal_loads
 from parabot_model.sizing.deflection import tool_deflection
 from parabot_model.sizing.loads import ArmDesign, LoopLoads, Material
 from parabot_model.sizing.sections import RoundTube, SquareTube
+import pytest
 
 E = 70e9
 ALU = Material(2700.0, E, 250e6)

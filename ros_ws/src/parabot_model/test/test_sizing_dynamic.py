@@ -4,14 +4,13 @@ the dynamic model's joint reactions against the independent loop statics at rest
 import math
 
 import numpy as np
-import pytest
-
 from parabot_model.robot import load_robot
 from parabot_model.sizing.beam import batch_stresses, internal_loads, stresses
 from parabot_model.sizing.config import arm_design
 from parabot_model.sizing.dynamic import (demanding_moves, dynamic_beams, quintic_duration,
                                           quintic_move, region_vertices)
 from parabot_model.sizing.loads import BODIES, LoopLoads, solve_loop
+import pytest
 
 
 @pytest.fixture(scope='module')

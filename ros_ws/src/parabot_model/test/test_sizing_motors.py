@@ -4,12 +4,11 @@ torques of the loop statics against the dynamic model at rest."""
 import math
 
 import numpy as np
-import pytest
-
 from parabot_model.robot import load_robot
 from parabot_model.sizing.config import arm_design, parse_sizing
 from parabot_model.sizing.loads import LoopLoads, solve_loop
 from parabot_model.sizing.motors import motor_verdicts, rms
+import pytest
 
 
 def test_rms_of_a_sine_is_amplitude_over_sqrt2():

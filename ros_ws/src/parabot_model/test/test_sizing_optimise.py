@@ -2,9 +2,8 @@
 
 import math
 
-import pytest
-
 from parabot_model.sizing.optimise import discrete_search
+import pytest
 
 
 def test_integer_product_constraint_known_optimum():

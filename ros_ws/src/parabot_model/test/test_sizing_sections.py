@@ -2,9 +2,8 @@
 
 import math
 
-import pytest
-
 from parabot_model.sizing.sections import RoundTube, SquareTube, with_wall
+import pytest
 
 
 def test_round_tube_thesis_body3_by_hand():

@@ -3,13 +3,12 @@
 import math
 
 import numpy as np
-import pytest
-
 from parabot_model.robot import load_robot
 from parabot_model.sizing.beam import BeamLoads, internal_loads, stresses
 from parabot_model.sizing.loads import ArmDesign, LoopLoads, Material, plane_pose, solve_loop
 from parabot_model.sizing.sections import RoundTube, SquareTube
 from parabot_model.sizing.strength import check_pose, minimum_outer_size
+import pytest
 
 G = 9.81
 ALU = Material(2700.0, 70e9, 250e6)
@@ -32,8 +31,8 @@ def test_cantilever_moment_and_stress():
     assert np.allclose(np.abs(il.shear_n[:-1, 0]), P)
     sec = RoundTube(0.03, 0.026)
     st = stresses(il, sec)
-    I = math.pi / 64 * (0.03 ** 4 - 0.026 ** 4)
-    assert st.normal_pa == pytest.approx(P * L * 0.015 / I, rel=1e-9)
+    second_moment = math.pi / 64 * (0.03 ** 4 - 0.026 ** 4)
+    assert st.normal_pa == pytest.approx(P * L * 0.015 / second_moment, rel=1e-9)
     f, m = beam.residual
     assert np.allclose(f, 0.0) and np.allclose(m, 0.0)
 

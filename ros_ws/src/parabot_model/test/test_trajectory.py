@@ -10,10 +10,9 @@ import math
 
 from hypothesis import given, settings, strategies as st
 import numpy as np
-import pytest
-
 from parabot_model import load_robot
 from parabot_model import trajectory as tj
+import pytest
 
 ROBOT = load_robot()
 DESC = ROBOT.description

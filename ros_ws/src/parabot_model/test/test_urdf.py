@@ -76,6 +76,10 @@ def motor_configs(draw):
 @given(motor_configs())
 def test_urdf_fk_matches_model(q):
     theta = ROBOT.joint_angles(q)
+    # The reference parser's scene graph (trimesh) stores a joint transform within 1e-8 of the
+    # identity as the identity, so a joint angle below ~1e-8 rad is lost there: keep away
+    # from those (a precision limit of the checker, not of the URDF).
+    assume(np.min(np.abs(np.angle(np.exp(1j * theta[:6])))) > 1e-6)
     # the JointState a robot_state_publisher would get: joint1..joint6 = theta1..theta6
     URDF.update_cfg({f'joint{i + 1}': float(theta[i]) for i in range(6)})
     frames = GEO.frames(q)

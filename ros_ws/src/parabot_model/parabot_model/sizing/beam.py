@@ -117,7 +117,7 @@ class StressResult:
 def stresses(loads: InternalLoads, section) -> StressResult:
     A = section.area_m2
     sig = np.abs(loads.axial_n) / A + section.bending_stress_pa(loads.bending_nm[:, 0],
-                                                                 loads.bending_nm[:, 1])
+                                                                loads.bending_nm[:, 1])
     V = np.hypot(loads.shear_n[:, 0], loads.shear_n[:, 1])
     tau = section.shear_factor * V / A + section.torsion_stress_pa(loads.torsion_nm)
     i = int(np.argmax(sig))

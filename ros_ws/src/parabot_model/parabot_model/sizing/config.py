@@ -6,10 +6,10 @@ from dataclasses import dataclass
 import math
 from typing import Dict, Mapping, Tuple
 
-from ..description import ConfigError, RobotDescription
-from ..inertia import parse_design
 from .loads import ArmDesign, BODIES, Material
 from .sections import make_section
+from ..description import ConfigError, RobotDescription
+from ..inertia import parse_design
 
 TUBE_SHAPES = {'square_tube': 'square', 'hollow_cylinder': 'round'}
 BODY_INDEX = {'body2': 2, 'body3': 3, 'body5': 5, 'body6': 6}

@@ -21,9 +21,9 @@ from typing import Dict, List
 
 import numpy as np
 
-from ..trajectory import quintic_duration_for, quintic_time_law
 from .beam import BatchBeam
 from .loads import ArmDesign
+from ..trajectory import quintic_duration_for, quintic_time_law
 
 MOTOR_ORDER = ('joint1', 'joint2', 'joint5', 'joint4')
 
@@ -150,7 +150,6 @@ def dynamic_beams(robot, design: ArmDesign, q, qd, qdd, h_s=1e-3) -> Dict[str, B
         wrist_f = design.wrist_mass_kg * (g[None, :] - acc['body3'][1])
         loads['body3'].append((o[4], wrist_f, 0.0 * wrist_f))
     batches = {}
-    n = q.shape[0]
     for b, (p0, p1) in ends.items():
         L = design.length_m(b)
         ex = (p1 - p0) / np.linalg.norm(p1 - p0, axis=1)[:, None]

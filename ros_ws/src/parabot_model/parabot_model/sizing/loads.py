@@ -59,9 +59,9 @@ class ArmDesign:
         return sum(self.tube_mass_kg(b) for b in BODIES)
 
     def replace(self, **changes):
-        fields = dict(d2_m=self.d2_m, d3_m=self.d3_m, d4_m=self.d4_m,
-                      sections=dict(self.sections), material=self.material,
-                      wrist_mass_kg=self.wrist_mass_kg, tool_z_m=self.tool_z_m)
+        fields = {'d2_m': self.d2_m, 'd3_m': self.d3_m, 'd4_m': self.d4_m,
+                  'sections': dict(self.sections), 'material': self.material,
+                  'wrist_mass_kg': self.wrist_mass_kg, 'tool_z_m': self.tool_z_m}
         fields.update(changes)
         return ArmDesign(**fields)
 

@@ -20,11 +20,11 @@ from typing import Callable, Dict, List, Tuple
 
 import yaml
 
-from ..description import parse_description
 from .analysis import evaluate
 from .config import candidate_config
 from .loads import ArmDesign, BODIES
 from .sections import with_wall
+from ..description import parse_description
 
 
 @dataclass
@@ -232,4 +232,3 @@ def describe_x(problem: ArmProblem, x) -> Dict[str, str]:
     out = {b: d.sections[b].label() for b in BODIES}
     out.update({'d2': f'{d.d2_m:.3f} m', 'd3': f'{d.d3_m:.3f} m', 'd4': f'{d.d4_m:.3f} m'})
     return out
-

@@ -14,8 +14,6 @@ import time
 
 import numpy as np
 
-from ..description import load_description, parse_description
-from ..robot import default_config_path, Robot
 from .analysis import evaluate, grid_poses, pose_label, static_loads
 from .config import arm_design, candidate_config, parse_sizing
 from .deflection import tool_deflection
@@ -25,6 +23,8 @@ from .motors import acceleration_scale
 from .optimise import describe_x, load_raw_config, optimise_arm
 from .strength import check_pose
 from .thesis import comparison, HOME, thesis_design
+from ..description import load_description, parse_description
+from ..robot import default_config_path, Robot
 
 BODY_NAMES = {'body2': 'body 2 (upper arm)', 'body3': 'body 3 (forearm)',
               'body5': 'body 5 (crank)', 'body6': 'body 6 (coupler)'}
@@ -239,7 +239,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
     # thesis comparison
     rows = [[r.quantity, r.equation, r.thesis, _fmt(r.ours, r.unit), r.status, r.note]
             for r in comparison(cfg.safety_factor, cfg.k_factors)]
-    L += ['## 1. The thesis\'s figures (§4.5–4.6), recomputed', '',
+    L += ["## 1. The thesis's figures (§4.5–4.6), recomputed", '',
           'Thesis load case: 1 kg payload at the wrist, own weights of the tubes, no wrist '
           'motor, arm at home. Sections as printed (D = 64/60 mm; a/b = 26/20, 74/70, '
           '14/10 mm).', '', _table(['quantity', 'eq.', 'thesis', 'recomputed', 'status',
@@ -300,7 +300,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
         rows.append(['moving tube mass'] + [f'{c[1].moving_tube_mass_kg:.4f} kg'
                                             for c in cols])
         rows.append(['total moving mass (tubes + wrist + payload)']
-                     + [f'{c[1].moving_tube_mass_kg + c[1].wrist_mass_kg + payload:.4f} kg'
+                    + [f'{c[1].moving_tube_mass_kg + c[1].wrist_mass_kg + payload:.4f} kg'
                         for c in cols])
         for key in ('tool deflection', 'peak torque joint1', 'peak torque joint2',
                     'peak torque joint5'):
@@ -310,6 +310,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
                     + [f'{max(c[2].static_worst[b][0].utilisation for b in BODIES):.3f} / '
                        f'{max(c[2].dynamic_worst[b].utilisation for b in BODIES):.3f}'
                        for c in cols])
+
         def own(c):
             """The constraints of the column's own problem (structural: no motors)."""
             if c[0] == 'structural optimum':

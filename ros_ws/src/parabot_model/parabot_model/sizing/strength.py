@@ -67,7 +67,7 @@ def check_body(design: ArmDesign, body, stress: StressResult, allow: Allowables,
     k = k_factors.get(body)
     p_cr = math.inf if k is None else euler_critical_load_n(E, section.second_moment_m4, L, k)
     b_ratio = 0.0 if k is None else buckling_utilisation(stress.max_compression_n, section, L,
-                                                          E, k, safety_factor)
+                                                         E, k, safety_factor)
     return BodyCheck(body=body, stress=stress, normal_ratio=stress.normal_pa / allow.normal_pa,
                      shear_ratio=stress.shear_pa / allow.shear_pa,
                      combined_ratio=stress.combined_pa / allow.normal_pa,
