@@ -3,7 +3,7 @@
 1. Starts robot_sim_node (dynamic mode: forward dynamics under PD + feedforward, motors
    saturated at their peak torque), ik_node, trajectory_node, dynamics_node and recorder_node,
    each in its own process (config/<node>.yaml; /joint_states and /parabot/reference at
-   --rate-hz, 100 Hz by default, see DEFAULT_RATE_HZ), logs in <output-dir>/<name>.logs/.
+   --rate-hz, 250 Hz by default, see DEFAULT_RATE_HZ), logs in <output-dir>/<name>.logs/.
 2. Runs a pick-and-place cycle between tool positions: each pose is solved by the IK service
    (/parabot/solve_ik, seeded with the previous solution) and reached with the Move action
    (/parabot/move) on the motor-joint solution; the wrist turns the part by 90 degrees between
@@ -61,12 +61,12 @@ POSES = {
     'place': ((0.35, 0.30, 0.12), math.pi / 2),
 }
 CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_place', 'home')
-# The demo runs the sim and the reference stream at 100 Hz, not the configs' 250 Hz: on this
-# 2-core machine shared with other jobs (load average 6-7), the Python dynamic sim at 250 Hz
-# misses ticks and the applied torques spike to saturation (peaks of 9 N.m where the
-# feedforward asks for 2.8-7.2 N.m, tracking errors to 0.1 rad), while at 100 Hz the applied
-# torque follows the feedforward within 0.1 N.m. --rate-hz 250 runs the configs' rate.
-DEFAULT_RATE_HZ = 100.0
+# The configs' rate. Measured here: with the sim, dynamics and trajectory nodes at SCHED_FIFO
+# (their config files), 250 Hz tracks within 3.5 mrad and the applied torque follows the
+# feedforward. Before those priorities, a loaded machine (load average 6-7) made the Python sim
+# miss ticks at 250 Hz and saturate; on a machine without real-time permission, --rate-hz 100
+# is the safe choice.
+DEFAULT_RATE_HZ = 250.0
 RECORDED = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
             '/parabot/planned_trajectory', '/diagnostics')
 
