@@ -73,7 +73,8 @@ class RobotDescription:
         return self.configurations['home']
 
 
-def _get(mapping: Mapping, key: str, path: str):
+def require(mapping: Mapping, key: str, path: str):
+    """mapping[key], or a ConfigError naming `path.key` (the YAML sections' parsers share it)."""
     if not isinstance(mapping, Mapping):
         raise ConfigError(f'{path}: expected a mapping, got {mapping!r}')
     if key not in mapping:
@@ -81,7 +82,8 @@ def _get(mapping: Mapping, key: str, path: str):
     return mapping[key]
 
 
-def _number(value, path: str, *, positive=False, non_negative=False) -> float:
+def config_number(value, path: str, *, positive=False, non_negative=False) -> float:
+    """A finite float (optionally > 0 or >= 0), or a ConfigError naming `path` and the value."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f'{path}: expected a number, got {value!r}')
     value = float(value)
@@ -94,43 +96,44 @@ def _number(value, path: str, *, positive=False, non_negative=False) -> float:
     return value
 
 
-def _length(value, lengths: Mapping[str, float], path: str) -> float:
-    """A length given in metres or as the name of one of `lengths_m`."""
+def config_length(value, lengths: Mapping[str, float], path: str) -> float:
+    """A length in metres, or the name of one of `lengths_m`, optionally negated ('-d3')."""
     if isinstance(value, str):
-        if value not in lengths:
+        sign, name = (-1.0, value[1:]) if value.startswith('-') else (1.0, value)
+        if name not in lengths:
             raise ConfigError(f'{path}: unknown length name {value!r} '
                               f'(known: {", ".join(sorted(lengths))})')
-        return lengths[value]
-    return _number(value, path)
+        return sign * lengths[name]
+    return config_number(value, path)
 
 
 def _vector(value, n: int, path: str) -> Tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         raise ConfigError(f'{path}: expected a list of {n} numbers, got {value!r}')
-    return tuple(_number(v, f'{path}[{i}]') for i, v in enumerate(value))
+    return tuple(config_number(v, f'{path}[{i}]') for i, v in enumerate(value))
 
 
 def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     """Validate a parsed YAML document and build the description."""
     if not isinstance(data, Mapping):
         raise ConfigError(f'{source}: top level must be a mapping, got {type(data).__name__}')
-    name = _get(data, 'name', '')
+    name = require(data, 'name', '')
     if not isinstance(name, str) or not name:
         raise ConfigError(f'name: expected a non-empty string, got {name!r}')
 
-    raw_lengths = _get(data, 'lengths_m', '')
+    raw_lengths = require(data, 'lengths_m', '')
     lengths = {}
     for key in LENGTH_NAMES:
-        lengths[key] = _number(_get(raw_lengths, key, 'lengths_m'), f'lengths_m.{key}',
-                               positive=True)
+        lengths[key] = config_number(require(raw_lengths, key, 'lengths_m'), f'lengths_m.{key}',
+                                     positive=True)
 
-    raw_mdh = _get(data, 'mdh', '')
+    raw_mdh = require(data, 'mdh', '')
     if not isinstance(raw_mdh, list):
         raise ConfigError(f'mdh: expected a list of 7 rows, got {raw_mdh!r}')
     rows = {}
     for i, raw in enumerate(raw_mdh):
         path = f'mdh[{i}]'
-        joint = _get(raw, 'joint', path)
+        joint = require(raw, 'joint', path)
         if joint not in ALL_JOINTS:
             raise ConfigError(f'{path}.joint: unknown joint name {joint!r} '
                               f'(expected joint1..joint7)')
@@ -138,12 +141,12 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
             raise ConfigError(f'{path}.joint: duplicate joint {joint!r}')
         path = f'mdh.{joint}'
         index = int(joint[len('joint'):])
-        antecedent = _get(raw, 'antecedent', path)
+        antecedent = require(raw, 'antecedent', path)
         if isinstance(antecedent, bool) or not isinstance(antecedent, int) \
                 or not 0 <= antecedent < index:
             raise ConfigError(f'{path}.antecedent: expected an integer in [0, {index - 1}], '
                               f'got {antecedent!r}')
-        motorized = _get(raw, 'motorized', path)
+        motorized = require(raw, 'motorized', path)
         if not isinstance(motorized, bool):
             raise ConfigError(f'{path}.motorized: expected true or false, got {motorized!r}')
         if motorized != (joint in MOTOR_JOINTS):
@@ -151,10 +154,10 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
                               f'{", ".join(MOTOR_JOINTS)}')
         rows[joint] = MdhRow(
             joint=joint, index=index, antecedent=antecedent, motorized=motorized,
-            alpha=_number(_get(raw, 'alpha', path), f'{path}.alpha'),
-            d=_length(_get(raw, 'd', path), lengths, f'{path}.d'),
-            theta_offset=_number(_get(raw, 'theta_offset', path), f'{path}.theta_offset'),
-            r=_length(_get(raw, 'r', path), lengths, f'{path}.r'))
+            alpha=config_number(require(raw, 'alpha', path), f'{path}.alpha'),
+            d=config_length(require(raw, 'd', path), lengths, f'{path}.d'),
+            theta_offset=config_number(require(raw, 'theta_offset', path), f'{path}.theta_offset'),
+            r=config_length(require(raw, 'r', path), lengths, f'{path}.r'))
     missing = [j for j in ALL_JOINTS if j not in rows]
     if missing:
         raise ConfigError(f'mdh: missing rows for {", ".join(missing)}')
@@ -165,21 +168,21 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
             raise ConfigError(f'mdh.joint{j}.antecedent: {mdh[j - 1].antecedent} does not '
                               f'describe the parallelogram arm (expected {a})')
 
-    raw_loop = _get(data, 'loop', '')
-    cut = _get(raw_loop, 'cut_joint', 'loop')
+    raw_loop = require(data, 'loop', '')
+    cut = require(raw_loop, 'cut_joint', 'loop')
     if cut != 'joint7':
         raise ConfigError(f'loop.cut_joint: only joint7 is supported, got {cut!r}')
-    body = _get(raw_loop, 'closes_on_body', 'loop')
+    body = require(raw_loop, 'closes_on_body', 'loop')
     if body != 3:
         raise ConfigError(f'loop.closes_on_body: only body 3 is supported, got {body!r}')
-    raw_t73 = _get(raw_loop, 'T_7_3', 'loop')
+    raw_t73 = require(raw_loop, 'T_7_3', 'loop')
     loop_t73 = (
-        _number(_get(raw_t73, 'alpha', 'loop.T_7_3'), 'loop.T_7_3.alpha'),
-        _length(_get(raw_t73, 'd', 'loop.T_7_3'), lengths, 'loop.T_7_3.d'),
-        _number(_get(raw_t73, 'theta', 'loop.T_7_3'), 'loop.T_7_3.theta'),
-        _length(_get(raw_t73, 'r', 'loop.T_7_3'), lengths, 'loop.T_7_3.r'))
+        config_number(require(raw_t73, 'alpha', 'loop.T_7_3'), 'loop.T_7_3.alpha'),
+        config_length(require(raw_t73, 'd', 'loop.T_7_3'), lengths, 'loop.T_7_3.d'),
+        config_number(require(raw_t73, 'theta', 'loop.T_7_3'), 'loop.T_7_3.theta'),
+        config_length(require(raw_t73, 'r', 'loop.T_7_3'), lengths, 'loop.T_7_3.r'))
 
-    raw_limits = _get(data, 'limits', '')
+    raw_limits = require(data, 'limits', '')
     if not isinstance(raw_limits, Mapping):
         raise ConfigError(f'limits: expected a mapping, got {raw_limits!r}')
     for key in raw_limits:
@@ -189,26 +192,27 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     limits = {}
     for joint in MOTOR_JOINTS:
         path = f'limits.{joint}'
-        raw = _get(raw_limits, joint, 'limits')
-        lower, upper = _vector(_get(raw, 'position', path), 2, f'{path}.position')
+        raw = require(raw_limits, joint, 'limits')
+        lower, upper = _vector(require(raw, 'position', path), 2, f'{path}.position')
         if lower > upper:
             raise ConfigError(f'{path}.position: lower {lower!r} > upper {upper!r}')
         limits[joint] = JointLimits(
             lower=lower, upper=upper,
-            velocity=_number(_get(raw, 'velocity', path), f'{path}.velocity', positive=True),
-            acceleration=_number(_get(raw, 'acceleration', path), f'{path}.acceleration',
-                                 positive=True),
-            jerk=_number(_get(raw, 'jerk', path), f'{path}.jerk', positive=True))
+            velocity=config_number(require(raw, 'velocity', path), f'{path}.velocity',
+                                   positive=True),
+            acceleration=config_number(require(raw, 'acceleration', path), f'{path}.acceleration',
+                                       positive=True),
+            jerk=config_number(require(raw, 'jerk', path), f'{path}.jerk', positive=True))
 
-    raw_par = _get(data, 'parallelogram', '')
-    pmin = _number(_get(raw_par, 'min_angle', 'parallelogram'), 'parallelogram.min_angle')
-    pmax = _number(_get(raw_par, 'max_angle', 'parallelogram'), 'parallelogram.max_angle')
+    raw_par = require(data, 'parallelogram', '')
+    pmin = config_number(require(raw_par, 'min_angle', 'parallelogram'), 'parallelogram.min_angle')
+    pmax = config_number(require(raw_par, 'max_angle', 'parallelogram'), 'parallelogram.max_angle')
     if not 0.0 < pmin < pmax < math.pi:
         raise ConfigError(f'parallelogram: need 0 < min_angle < max_angle < pi (a flat or '
                           f'crossed loop is not allowed), got min_angle {pmin!r}, '
                           f'max_angle {pmax!r}')
 
-    raw_conf = _get(data, 'configurations', '')
+    raw_conf = require(data, 'configurations', '')
     if not isinstance(raw_conf, Mapping):
         raise ConfigError(f'configurations: expected a mapping, got {raw_conf!r}')
     configurations = {}
@@ -227,13 +231,13 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     if 'home' not in configurations:
         raise ConfigError('configurations.home: missing key')
 
-    raw_tool = _get(data, 'tool', '')
-    tool_xyz = _vector(_get(raw_tool, 'xyz', 'tool'), 3, 'tool.xyz')
-    tool_rpy = _vector(_get(raw_tool, 'rpy', 'tool'), 3, 'tool.rpy')
+    raw_tool = require(data, 'tool', '')
+    tool_xyz = _vector(require(raw_tool, 'xyz', 'tool'), 3, 'tool.xyz')
+    tool_rpy = _vector(require(raw_tool, 'rpy', 'tool'), 3, 'tool.rpy')
     if tool_xyz[0] != 0.0 or tool_xyz[1] != 0.0:
         raise ConfigError(f'tool.xyz: the tool point must lie on the roll axis z4 '
                           f'(x = y = 0), got {list(tool_xyz)!r}')
-    gravity = _vector(_get(data, 'gravity', ''), 3, 'gravity')
+    gravity = _vector(require(data, 'gravity', ''), 3, 'gravity')
 
     known = {'name', 'lengths_m', 'mdh', 'loop', 'limits', 'parallelogram', 'configurations',
              'tool', 'gravity'}

@@ -22,7 +22,8 @@ from typing import Dict, Mapping, Tuple
 
 import numpy as np
 
-from .description import ConfigError, MOTOR_JOINTS, RobotDescription
+from .description import config_length, config_number, ConfigError, MOTOR_JOINTS, require, \
+    RobotDescription
 
 BODIES = (1, 2, 3, 4, 5, 6)
 AXES = {'x': 0, 'y': 1, 'z': 2}
@@ -125,42 +126,10 @@ class InertialModel:
 
 
 # ---------------------------------------------------------------------------- parsing helpers
-def _get(mapping, key, path):
-    if not isinstance(mapping, Mapping):
-        raise ConfigError(f'{path}: expected a mapping, got {mapping!r}')
-    if key not in mapping:
-        raise ConfigError(f'{path}.{key}: missing key')
-    return mapping[key]
-
-
-def _number(value, path, *, positive=False, non_negative=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f'{path}: expected a number, got {value!r}')
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f'{path}: must be finite, got {value!r}')
-    if positive and value <= 0.0:
-        raise ConfigError(f'{path}: must be > 0, got {value!r}')
-    if non_negative and value < 0.0:
-        raise ConfigError(f'{path}: must be >= 0, got {value!r}')
-    return value
-
-
-def _length(value, lengths, path):
-    """A number (m) or a length name from lengths_m, optionally negated: 'd2', '-d3'."""
-    if isinstance(value, str):
-        sign, name = (-1.0, value[1:]) if value.startswith('-') else (1.0, value)
-        if name not in lengths:
-            raise ConfigError(f'{path}: unknown length name {value!r} '
-                              f'(known: {", ".join(sorted(lengths))})')
-        return sign * lengths[name]
-    return _number(value, path)
-
-
 def _vector3(value, lengths, path):
     if not isinstance(value, (list, tuple)) or len(value) != 3:
         raise ConfigError(f'{path}: expected a list of 3 lengths, got {value!r}')
-    return tuple(_length(v, lengths, f'{path}[{i}]') for i, v in enumerate(value))
+    return tuple(config_length(v, lengths, f'{path}[{i}]') for i, v in enumerate(value))
 
 
 def _check_keys(raw, allowed, path):
@@ -189,15 +158,15 @@ def _parse_part(raw, i, path, material, desc):
     if not isinstance(raw, Mapping):
         raise ConfigError(f'{path}: expected a mapping, got {raw!r}')
     name = str(raw.get('name', f'part{i}'))
-    shape = _get(raw, 'shape', path)
+    shape = require(raw, 'shape', path)
     if shape not in SHAPES:
         raise ConfigError(f'{path}.shape: unknown shape {shape!r} (expected one of '
                           f'{", ".join(SHAPES)})')
     lengths = desc.lengths_m
     if shape == 'point_mass':
         _check_keys(raw, ('name', 'shape', 'mass_kg', 'position_m'), path)
-        mass = _number(_get(raw, 'mass_kg', path), f'{path}.mass_kg', non_negative=True)
-        pos = _get(raw, 'position_m', path)
+        mass = config_number(require(raw, 'mass_kg', path), f'{path}.mass_kg', non_negative=True)
+        pos = require(raw, 'position_m', path)
         if pos == 'tool':
             com = tuple(float(v) for v in desc.tool_xyz)
         else:
@@ -205,15 +174,15 @@ def _parse_part(raw, i, path, material, desc):
         return Part(name=name, shape=shape, mass_kg=mass, com_m=com,
                     inertia_com_kg_m2=tuple(map(tuple, np.zeros((3, 3)))))
     _check_keys(raw, ('name', 'shape', 'outer_m', 'inner_m', 'axis', 'from_m', 'to_m'), path)
-    outer = _number(_get(raw, 'outer_m', path), f'{path}.outer_m', positive=True)
-    inner = _number(_get(raw, 'inner_m', path), f'{path}.inner_m', non_negative=True)
+    outer = config_number(require(raw, 'outer_m', path), f'{path}.outer_m', positive=True)
+    inner = config_number(require(raw, 'inner_m', path), f'{path}.inner_m', non_negative=True)
     if inner >= outer:
         raise ConfigError(f'{path}.inner_m: must be < outer_m = {outer!r}, got {inner!r}')
-    axis = _get(raw, 'axis', path)
+    axis = require(raw, 'axis', path)
     if axis not in AXES:
         raise ConfigError(f'{path}.axis: expected x, y or z, got {axis!r}')
-    start = _length(_get(raw, 'from_m', path), lengths, f'{path}.from_m')
-    end = _length(_get(raw, 'to_m', path), lengths, f'{path}.to_m')
+    start = config_length(require(raw, 'from_m', path), lengths, f'{path}.from_m')
+    end = config_length(require(raw, 'to_m', path), lengths, f'{path}.to_m')
     length = abs(end - start)
     if length == 0.0:
         raise ConfigError(f'{path}.to_m: zero-length part (from_m = to_m = {end!r})')
@@ -246,16 +215,17 @@ def body_from_parts(body, parts):
 
 def _parse_explicit(raw, body, path):
     _check_keys(raw, ('mass_kg', 'first_moment_kg_m', 'inertia_kg_m2'), path)
-    mass = _number(_get(raw, 'mass_kg', path), f'{path}.mass_kg', non_negative=True)
-    ms_raw = _get(raw, 'first_moment_kg_m', path)
+    mass = config_number(require(raw, 'mass_kg', path), f'{path}.mass_kg', non_negative=True)
+    ms_raw = require(raw, 'first_moment_kg_m', path)
     if not isinstance(ms_raw, (list, tuple)) or len(ms_raw) != 3:
         raise ConfigError(f'{path}.first_moment_kg_m: expected [MX, MY, MZ], got {ms_raw!r}')
-    ms = np.array([_number(v, f'{path}.first_moment_kg_m[{i}]') for i, v in enumerate(ms_raw)])
-    j_raw = _get(raw, 'inertia_kg_m2', path)
+    ms = np.array([config_number(v, f'{path}.first_moment_kg_m[{i}]')
+                   for i, v in enumerate(ms_raw)])
+    j_raw = require(raw, 'inertia_kg_m2', path)
     if not isinstance(j_raw, (list, tuple)) or len(j_raw) != 6:
         raise ConfigError(f'{path}.inertia_kg_m2: expected [XX, XY, XZ, YY, YZ, ZZ], '
                           f'got {j_raw!r}')
-    xx, xy, xz, yy, yz, zz = (_number(v, f'{path}.inertia_kg_m2[{i}]')
+    xx, xy, xz, yy, yz, zz = (config_number(v, f'{path}.inertia_kg_m2[{i}]')
                               for i, v in enumerate(j_raw))
     J = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
     bp = BodyParameters(body=body, mass_kg=mass, first_moment_kg_m=ms, inertia_kg_m2=J,
@@ -284,21 +254,21 @@ def _parse_drives(raw, path):
     drives = {}
     for joint in MOTOR_JOINTS:
         jpath = f'{path}.{joint}'
-        d = _get(raw, joint, path)
+        d = require(raw, joint, path)
         _check_keys(d, fields, jpath)
         drives[joint] = DriveParameters(
             joint=joint,
-            gear_ratio=_number(_get(d, 'gear_ratio', jpath), f'{jpath}.gear_ratio',
-                               positive=True),
-            rotor_inertia_kg_m2=_number(_get(d, 'rotor_inertia_kg_m2', jpath),
-                                        f'{jpath}.rotor_inertia_kg_m2', non_negative=True),
-            coulomb_friction_nm=_number(_get(d, 'coulomb_friction_nm', jpath),
-                                        f'{jpath}.coulomb_friction_nm', non_negative=True),
-            viscous_friction_nm_s_rad=_number(_get(d, 'viscous_friction_nm_s_rad', jpath),
-                                              f'{jpath}.viscous_friction_nm_s_rad',
-                                              non_negative=True),
-            peak_torque_nm=_number(_get(d, 'peak_torque_nm', jpath), f'{jpath}.peak_torque_nm',
-                                   positive=True))
+            gear_ratio=config_number(require(d, 'gear_ratio', jpath), f'{jpath}.gear_ratio',
+                                     positive=True),
+            rotor_inertia_kg_m2=config_number(require(d, 'rotor_inertia_kg_m2', jpath),
+                                              f'{jpath}.rotor_inertia_kg_m2', non_negative=True),
+            coulomb_friction_nm=config_number(require(d, 'coulomb_friction_nm', jpath),
+                                              f'{jpath}.coulomb_friction_nm', non_negative=True),
+            viscous_friction_nm_s_rad=config_number(require(d, 'viscous_friction_nm_s_rad', jpath),
+                                                    f'{jpath}.viscous_friction_nm_s_rad',
+                                                    non_negative=True),
+            peak_torque_nm=config_number(require(d, 'peak_torque_nm', jpath),
+                                         f'{jpath}.peak_torque_nm', positive=True))
     return drives
 
 
@@ -310,19 +280,19 @@ def parse_design(desc: RobotDescription) -> InertialModel:
     if not isinstance(raw, Mapping):
         raise ConfigError(f'design: expected a mapping, got {raw!r}')
     _check_keys(raw, ('material', 'bodies', 'standard_parameters', 'drives'), 'design')
-    m = _get(raw, 'material', 'design')
+    m = require(raw, 'material', 'design')
     _check_keys(m, ('name', 'density_kg_m3', 'youngs_modulus_pa', 'yield_strength_pa'),
                 'design.material')
     material = Material(
         name=str(m.get('name', '')),
-        density_kg_m3=_number(_get(m, 'density_kg_m3', 'design.material'),
-                              'design.material.density_kg_m3', positive=True),
-        youngs_modulus_pa=_number(_get(m, 'youngs_modulus_pa', 'design.material'),
-                                  'design.material.youngs_modulus_pa', positive=True),
-        yield_strength_pa=_number(_get(m, 'yield_strength_pa', 'design.material'),
-                                  'design.material.yield_strength_pa', positive=True))
+        density_kg_m3=config_number(require(m, 'density_kg_m3', 'design.material'),
+                                    'design.material.density_kg_m3', positive=True),
+        youngs_modulus_pa=config_number(require(m, 'youngs_modulus_pa', 'design.material'),
+                                        'design.material.youngs_modulus_pa', positive=True),
+        yield_strength_pa=config_number(require(m, 'yield_strength_pa', 'design.material'),
+                                        'design.material.yield_strength_pa', positive=True))
 
-    raw_bodies = _get(raw, 'bodies', 'design')
+    raw_bodies = require(raw, 'bodies', 'design')
     if not isinstance(raw_bodies, Mapping):
         raise ConfigError(f'design.bodies: expected a mapping, got {raw_bodies!r}')
     names = {f'body{j}': j for j in BODIES}
@@ -352,7 +322,7 @@ def parse_design(desc: RobotDescription) -> InertialModel:
         bodies[names[key]] = _parse_explicit(value, names[key],
                                              f'design.standard_parameters.{key}')
 
-    drives = _parse_drives(_get(raw, 'drives', 'design'), 'design.drives')
+    drives = _parse_drives(require(raw, 'drives', 'design'), 'design.drives')
     return InertialModel(material=material, parts=parts, bodies=bodies, drives=drives)
 
 

@@ -8,7 +8,7 @@ from typing import Dict, Mapping, Tuple
 
 from .loads import ArmDesign, BODIES, Material
 from .sections import make_section
-from ..description import ConfigError, RobotDescription
+from ..description import ConfigError, require, RobotDescription
 from ..inertia import parse_design
 
 TUBE_SHAPES = {'square_tube': 'square', 'hollow_cylinder': 'round'}
@@ -53,14 +53,6 @@ class SizingConfig:
     max_evaluations: int
 
 
-def _get(mapping, key, path):
-    if not isinstance(mapping, Mapping):
-        raise ConfigError(f'{path}: expected a mapping, got {mapping!r}')
-    if key not in mapping:
-        raise ConfigError(f'{path}.{key}: missing key')
-    return mapping[key]
-
-
 def _num(value, path, positive=True):
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value):
@@ -87,14 +79,14 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
     if raw is None:
         raise ConfigError('sizing: missing section')
     p = 'sizing'
-    fs = _num(_get(raw, 'safety_factor', p), f'{p}.safety_factor')
-    lc = _get(raw, 'load_case', p)
-    wrist = _get(lc, 'include_wrist_motor', f'{p}.load_case')
+    fs = _num(require(raw, 'safety_factor', p), f'{p}.safety_factor')
+    lc = require(raw, 'load_case', p)
+    wrist = require(lc, 'include_wrist_motor', f'{p}.load_case')
     if not isinstance(wrist, bool):
         raise ConfigError(f'{p}.load_case.include_wrist_motor: expected true or false, '
                           f'got {wrist!r}')
-    grid = _int(_get(lc, 'pose_grid', f'{p}.load_case'), f'{p}.load_case.pose_grid', 2)
-    raw_k = _get(raw, 'buckling_k_factor', p)
+    grid = _int(require(lc, 'pose_grid', f'{p}.load_case'), f'{p}.load_case.pose_grid', 2)
+    raw_k = require(raw, 'buckling_k_factor', p)
     if not isinstance(raw_k, Mapping):
         raise ConfigError(f'{p}.buckling_k_factor: expected a mapping, got {raw_k!r}')
     k = {}
@@ -103,47 +95,47 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
             raise ConfigError(f'{p}.buckling_k_factor.{body}: unknown body (expected one of '
                               f'{", ".join(BODIES)})')
         k[body] = _num(value, f'{p}.buckling_k_factor.{body}')
-    defl = _num(_get(raw, 'deflection_limit_m', p), f'{p}.deflection_limit_m')
+    defl = _num(require(raw, 'deflection_limit_m', p), f'{p}.deflection_limit_m')
 
-    m = _get(raw, 'motor', p)
+    m = require(raw, 'motor', p)
     model = parse_design(desc)
-    mct = _num(_get(m, 'motor_continuous_torque_nm', f'{p}.motor'),
+    mct = _num(require(m, 'motor_continuous_torque_nm', f'{p}.motor'),
                f'{p}.motor.motor_continuous_torque_nm')
-    eff = _num(_get(m, 'gear_efficiency', f'{p}.motor'), f'{p}.motor.gear_efficiency')
+    eff = _num(require(m, 'gear_efficiency', f'{p}.motor'), f'{p}.motor.gear_efficiency')
     if eff > 1.0:
         raise ConfigError(f'{p}.motor.gear_efficiency: must be <= 1, got {eff!r}')
     ratios = {j: d.gear_ratio for j, d in model.drives.items()}
     ratio = ratios['joint2']
     motor = MotorRating(
-        name=str(_get(m, 'name', f'{p}.motor')),
+        name=str(require(m, 'name', f'{p}.motor')),
         peak_torque_nm={j: d.peak_torque_nm for j, d in model.drives.items()},
         gear_ratio=ratios, continuous_torque_nm=mct * ratio * eff,
         motor_continuous_torque_nm=mct, gear_efficiency=eff,
-        source=str(_get(m, 'source', f'{p}.motor')))
-    tr = _get(raw, 'trajectories', p)
-    samples = _int(_get(tr, 'samples_per_move', f'{p}.trajectories'),
+        source=str(require(m, 'source', f'{p}.motor')))
+    tr = require(raw, 'trajectories', p)
+    samples = _int(require(tr, 'samples_per_move', f'{p}.trajectories'),
                    f'{p}.trajectories.samples_per_move', 5)
 
-    opt = _get(raw, 'optimisation', p)
+    opt = require(raw, 'optimisation', p)
     po = f'{p}.optimisation'
-    raw_tubes = _get(opt, 'tubes', po)
+    raw_tubes = require(opt, 'tubes', po)
     tubes = {}
     for body in BODIES:
-        t = _get(raw_tubes, body, f'{po}.tubes')
-        kind = _get(t, 'kind', f'{po}.tubes.{body}')
+        t = require(raw_tubes, body, f'{po}.tubes')
+        kind = require(t, 'kind', f'{po}.tubes.{body}')
         if kind not in ('round', 'square'):
             raise ConfigError(f'{po}.tubes.{body}.kind: expected round or square, '
                               f'got {kind!r}')
-        tubes[body] = TubeCatalogue(kind, _list(_get(t, 'outer_m', f'{po}.tubes.{body}'),
+        tubes[body] = TubeCatalogue(kind, _list(require(t, 'outer_m', f'{po}.tubes.{body}'),
                                                 f'{po}.tubes.{body}.outer_m'),
-                                    _list(_get(t, 'wall_m', f'{po}.tubes.{body}'),
+                                    _list(require(t, 'wall_m', f'{po}.tubes.{body}'),
                                           f'{po}.tubes.{body}.wall_m'))
         if not tubes[body].sizes():
             raise ConfigError(f'{po}.tubes.{body}: no outer/wall pair makes a tube')
-    raw_len = _get(opt, 'lengths_m', po)
+    raw_len = require(opt, 'lengths_m', po)
     lengths = {}
     for name in ('d2', 'd3', 'd4'):
-        v = _list(_get(raw_len, name, f'{po}.lengths_m'), f'{po}.lengths_m.{name}')
+        v = _list(require(raw_len, name, f'{po}.lengths_m'), f'{po}.lengths_m.{name}')
         if len(v) != 3 or not v[0] <= v[1]:
             raise ConfigError(f'{po}.lengths_m.{name}: expected [min, max, step] with '
                               f'min <= max, got {list(v)!r}')
@@ -151,9 +143,9 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
     return SizingConfig(
         safety_factor=fs, include_wrist_motor=wrist, pose_grid=grid, k_factors=k,
         deflection_limit_m=defl, motor=motor, samples_per_move=samples, tubes=tubes,
-        length_grid=lengths, min_reach_m=_num(_get(opt, 'min_reach_m', po),
+        length_grid=lengths, min_reach_m=_num(require(opt, 'min_reach_m', po),
                                               f'{po}.min_reach_m'),
-        max_evaluations=_int(_get(opt, 'max_evaluations', po), f'{po}.max_evaluations', 1))
+        max_evaluations=_int(require(opt, 'max_evaluations', po), f'{po}.max_evaluations', 1))
 
 
 def arm_design(desc: RobotDescription) -> Tuple[ArmDesign, float]:
