@@ -15,4 +15,5 @@ recorder_node:
     discovery_period_s: 0.2       # look for publishers of unsubscribed topics this often (s)
     compression: zstd             # chunk compression: zstd, lz4 or none
     drain_timeout_s: 10.0         # on SIGINT/SIGTERM, write the queued backlog for at most this (s)
-    realtime_priority: 0          # SCHED_FIFO priority of the recording thread (0 = normal)
+    realtime_priority: 5          # SCHED_FIFO priority of the recording thread (0 = normal);
+                                  # below robot_sim/dynamics (10) and trajectory_node (20)

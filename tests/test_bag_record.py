@@ -227,7 +227,10 @@ def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path):
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE)
     pub = node.create_publisher(JointState, '/joint_states', qos)
-    proc = _recorder(node_processes, tmp_path, ['/joint_states'], name='khz')
+    # The recorder at SCHED_FIFO 5, as config/recorder_node.yaml runs it: at normal priority a
+    # loaded 2-core machine can starve it for more than its 1000-message queue.
+    proc = _recorder(node_processes, tmp_path, ['/joint_states'], name='khz',
+                     extra=['-p', 'realtime_priority:=5'])
     _wait_matched([pub], proc, tmp_path / 'khz.log')
     n = int(round(RATE_TEST_S * 1000))
     msg = _joint_state(0, 0)
