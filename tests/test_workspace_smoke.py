@@ -49,20 +49,22 @@ def test_two_processes_exchange_messages(ros_context, node_processes, tmp_path):
         executor.spin_once(timeout_sec=0.1)
     assert echo.running(), (tmp_path / 'echo.log').read_text()
     assert received, 'no echo within 20 s'
-    executor.spin_once(timeout_sec=0.2)
-    received.clear()
+    # Warm-up pings (stamp sec 1) may still be echoed late: count only the stream (sec >= 100).
+
+    def streamed():
+        return [m for m in received if m.header.stamp.sec >= 100]
+
     sent = []
-    for k in range(20):
+    for k in range(20):   # one at a time, so that no queue depth can drop any
         msg = reference(100 + k, 0.1 * k)
         pub.publish(msg)
         sent.append(msg)
-        executor.spin_once(timeout_sec=0.01)
-    deadline = time.monotonic() + 10.0
-    while len(received) < len(sent) and time.monotonic() < deadline:
-        executor.spin_once(timeout_sec=0.05)
+        deadline = time.monotonic() + 5.0
+        while len(streamed()) < len(sent) and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
     node.destroy_node()
-    assert len(received) == len(sent)
-    for a, b in zip(sent, received):
+    assert len(streamed()) == len(sent)
+    for a, b in zip(sent, streamed()):
         assert (b.header.stamp.sec, b.header.stamp.nanosec) == (a.header.stamp.sec, 123)
         assert list(b.position) == list(a.points[0].positions)
 
