@@ -2,12 +2,13 @@
 trajectory, rejections with their reasons, feedback, preemption and cancel continuity.
 
 The node runs in-process on a multi-threaded executor (its reference stream on its own
-thread, as in production); a client node on the same executor sends goals and records the
-topics. Continuity bounds come from the limits (a step in position over dt cannot exceed
+thread, as in production); a client node on a single-threaded executor in a second thread
+sends goals (from that thread: see ExecutorThread) and records the topics. Continuity bounds come from the limits (a step in position over dt cannot exceed
 v_max dt, a step in velocity a_max dt), not from the planner's own output. No timing asserts.
 """
 
 import math
+import queue
 import threading
 import time
 
@@ -19,7 +20,7 @@ from parabot_model import load_robot
 import pytest
 import rclpy
 from rclpy.action import ActionClient
-from rclpy.executors import MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
@@ -30,6 +31,58 @@ HOME = np.array(ROBOT.home)
 MOTORS = list(ROBOT.motor_joints)
 V = np.array([DESC.limits[j].velocity for j in MOTORS])
 A = np.array([DESC.limits[j].acceleration for j in MOTORS])
+
+
+class ExecutorThread:
+    """Spins an executor in a thread with `spin_once` until stopped, then shuts it down.
+
+    Two rclpy 7.1.6 races are kept out of the tests here:
+    - `Thread(target=executor.spin)` + `executor.shutdown()` from another thread destroys the
+      executor's guard condition while `spin()` may be building its wait set (AttributeError:
+      'NoneType' object has no attribute 'handle' in the spin thread). The loop stops first;
+      `shutdown()` comes after the join.
+    - ActionClient.send_goal_async / get_result_async / cancel_goal_async called from one
+      thread while another spins the client can lose the response (ros2/rclpy#1123: "Ignoring
+      unexpected goal response", the future never completes). `call()` runs them in the spin
+      thread, between two `spin_once`, so the request is registered before its response can
+      be taken. Use it with a single-threaded executor for the client.
+    """
+
+    def __init__(self, executor):
+        self.executor = executor
+        self._stop = threading.Event()
+        self._calls = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            while True:
+                try:
+                    fn, box, done = self._calls.get_nowait()
+                except queue.Empty:
+                    break
+                try:
+                    box.append(fn())
+                except Exception as exc:   # handed to the caller
+                    box.append(exc)
+                done.set()
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def call(self, fn, timeout_s=5.0):
+        box, done = [], threading.Event()
+        self._calls.put((fn, box, done))
+        self.executor.wake()
+        assert done.wait(timeout_s), 'the spin thread did not run the call'
+        if isinstance(box[0], Exception):
+            raise box[0]
+        return box[0]
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5.0)
+        assert not self._thread.is_alive(), 'executor thread did not stop'
+        self.executor.shutdown()
 
 
 class Harness:
@@ -49,11 +102,13 @@ class Harness:
         self.client.create_subscription(JointTrajectory, '/parabot/planned_trajectory',
                                         self.plans.append, latched)
         self.action = ActionClient(self.client, Move, '/parabot/move')
-        self.executor = MultiThreadedExecutor(num_threads=4, context=context)
-        self.executor.add_node(self.node)
-        self.executor.add_node(self.client)
-        self.thread = threading.Thread(target=self.executor.spin, daemon=True)
-        self.thread.start()
+        # the node as in production (multi-threaded); the client on its own single thread
+        node_executor = MultiThreadedExecutor(num_threads=4, context=context)
+        node_executor.add_node(self.node)
+        self.node_spinner = ExecutorThread(node_executor)
+        client_executor = SingleThreadedExecutor(context=context)
+        client_executor.add_node(self.client)
+        self.spinner = ExecutorThread(client_executor)
         assert self.action.wait_for_server(timeout_sec=10.0)
         assert wait_for(lambda: len(self.reference) > 5, 10.0), 'no reference stream'
 
@@ -73,20 +128,21 @@ class Harness:
         return t, np.array([r[1] for r in ref]), np.array([r[2] for r in ref])
 
     def send(self, goal, feedback=None):
-        fut = self.action.send_goal_async(goal, feedback_callback=feedback)
+        fut = self.spinner.call(
+            lambda: self.action.send_goal_async(goal, feedback_callback=feedback))
         assert wait_for(fut.done, 10.0), 'goal not answered'
         handle = fut.result()
         assert handle.accepted   # every well-formed goal is accepted (see the node docstring)
         return handle
 
     def result(self, handle, timeout_s=15.0):
-        fut = handle.get_result_async()
+        fut = self.spinner.call(handle.get_result_async)
         assert wait_for(fut.done, timeout_s), 'no result'
         return fut.result().result
 
     def close(self):
-        self.executor.shutdown()
-        self.thread.join(5.0)
+        self.spinner.stop()
+        self.node_spinner.stop()
         self.node.destroy_node()
         self.client.destroy_node()
 
@@ -262,7 +318,7 @@ def test_cancel_brakes_to_rest_continuously(harness):
     target = HOME + [1.5, 0.0, 0.0, 3.0]
     h = harness.send(joint_goal(target, 'jerk_limited'))
     time.sleep(0.4)
-    fut = h.cancel_goal_async()
+    fut = harness.spinner.call(h.cancel_goal_async)
     assert wait_for(fut.done, 5.0)
     res = harness.result(h)
     assert not res.success and res.error_code == Move.Result.CANCELED, res.message
@@ -286,24 +342,22 @@ def test_node_process_at_1khz_moves_and_streams(ros_context, node_processes, tmp
     client.create_subscription(JointTrajectory, '/parabot/reference', ref.append,
                                QoSProfile(depth=1000))
     action = ActionClient(client, Move, '/parabot/move')
-    executor = MultiThreadedExecutor(num_threads=2, context=ros_context)
+    executor = SingleThreadedExecutor(context=ros_context)
     executor.add_node(client)
-    thread = threading.Thread(target=executor.spin, daemon=True)
-    thread.start()
+    spinner = ExecutorThread(executor)
     try:
         assert action.wait_for_server(timeout_sec=20.0), log.read_text()
         assert wait_for(lambda: len(ref) > 10, 10.0)
         target = HOME + [-0.4, 0.2, 0.1, -1.0]
-        fut = action.send_goal_async(joint_goal(target, 'jerk_limited'))
+        fut = spinner.call(lambda: action.send_goal_async(joint_goal(target, 'jerk_limited')))
         assert wait_for(fut.done, 10.0) and fut.result().accepted
-        res_fut = fut.result().get_result_async()
+        res_fut = spinner.call(fut.result().get_result_async)
         assert wait_for(res_fut.done, 15.0)
         res = res_fut.result().result
         assert res.success, res.message
         assert wait_for(lambda: list(ref[-1].points[0].positions) == list(target), 2.0)
     finally:
-        executor.shutdown()
-        thread.join(5.0)
+        spinner.stop()
         client.destroy_node()
     assert proc.running(), log.read_text()
     ns = np.array([m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in ref],
