@@ -3,8 +3,9 @@ trajectory, rejections with their reasons, feedback, preemption and cancel conti
 
 The node runs in-process on a multi-threaded executor (its reference stream on its own
 thread, as in production); a client node on a single-threaded executor in a second thread
-sends goals (from that thread: see ExecutorThread) and records the topics. Continuity bounds come from the limits (a step in position over dt cannot exceed
-v_max dt, a step in velocity a_max dt), not from the planner's own output. No timing asserts.
+sends goals (from that thread: see ExecutorThread) and records the topics. Continuity
+bounds come from the limits (a step in position over dt cannot exceed v_max dt, a step in
+velocity a_max dt), not from the planner's own output. No timing asserts.
 """
 
 import math
