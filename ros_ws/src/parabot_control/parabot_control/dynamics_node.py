@@ -32,7 +32,6 @@ from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
-from parabot_model import ConfigError, load_robot
 from parabot_model.description import MOTOR_JOINTS
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -41,7 +40,8 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
-from .node_util import declare, robot_config_parameter, set_realtime_priority, spin_node
+from .node_util import declare, load_node_robot, robot_config_parameter, \
+    set_realtime_priority, spin_node
 
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
 FF_INDEX = tuple(MOTOR_JOINTS.index(j) for j in FEEDFORWARD_JOINTS)
@@ -79,6 +79,13 @@ class _Window:
         self.late = ''
         self.dropped = 0
         self.bad_input = ''
+
+
+def _build_models(robot):
+    """Build the dynamic model and the singularity measure now, not on the first reference."""
+    home = np.asarray(robot.home, dtype=float)
+    robot.motor_torques(home, np.zeros(4), np.zeros(4))
+    robot.singularity_measure(home)
 
 
 class DynamicsNode(Node):
@@ -120,15 +127,9 @@ class DynamicsNode(Node):
                 'scheduling', read_only=True))
         p = self.params
         self.realtime_error = set_realtime_priority(self, p.realtime_priority)
-        try:
-            self.robot = load_robot(p.robot_config)
-            self.peak_torque_nm = np.asarray(
-                self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
-            home = np.asarray(self.robot.home, dtype=float)
-            self.robot.motor_torques(home, np.zeros(4), np.zeros(4))   # build the model now
-            self.robot.singularity_measure(home)
-        except (ConfigError, OSError) as exc:
-            raise SystemExit(f'dynamics_node: robot_config: {exc}') from None
+        self.robot = load_node_robot('dynamics_node', p.robot_config, _build_models)
+        self.peak_torque_nm = np.asarray(
+            self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
         self._reader = MotorReferenceReader('reference')
         self._late_ns = int(p.late_periods * p.expected_period_s * 1e9)
         self._stale_ns = int(p.stale_periods * p.expected_period_s * 1e9)

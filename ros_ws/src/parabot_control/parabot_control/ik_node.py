@@ -26,7 +26,6 @@ import time
 
 import numpy as np
 from parabot_interfaces.srv import ComputeFK, SolveIK
-from parabot_model import ConfigError, load_robot
 from parabot_model import ik as ik_model
 from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
 from rclpy.node import Node
@@ -34,7 +33,8 @@ from sensor_msgs.msg import JointState
 
 from .conversions import BASE_FRAME, duration_to_ns, joint_state_all, \
     motor_vector_from_joint_state, pose_stamped, pose_to_matrix, validate_pose_stamped
-from .node_util import declare, joint_angle_map, robot_config_parameter, spin_node
+from .node_util import declare, joint_angle_map, load_node_robot, robot_config_parameter, \
+    spin_node
 
 NS_PER_S = 1_000_000_000
 
@@ -114,10 +114,7 @@ class IkNode(Node):
                 'SolveIK: largest accepted angle (rad) between the requested orientation and '
                 'the closest reachable one (4-DOF arm: only the roll is free once the position '
                 'is fixed); position_only requests ignore it', low=0.0, high=math.pi))
-        try:
-            self.robot = load_robot(self.params.robot_config)
-        except (ConfigError, OSError) as exc:
-            raise SystemExit(f'ik_node: robot_config: {exc}') from None
+        self.robot = load_node_robot('ik_node', self.params.robot_config)
         self._home = [float(v) for v in self.robot.home]
         self._theta0, self._G = joint_angle_map(self.robot)
         self._all_joints = list(ALL_JOINTS)

@@ -27,6 +27,21 @@ def robot_config_parameter(node) -> str:
     return path or installed_robot_config()
 
 
+def load_node_robot(node_name: str, path: str, prepare=None):
+    """The robot of a node's `robot_config`, with `prepare(robot)` run on it (build the models
+    the node needs now, not on its first message). A bad file ends the node at start-up with
+    one line naming the node, the parameter and the problem (ConfigError names key and value).
+    """
+    from parabot_model import ConfigError, load_robot
+    try:
+        robot = load_robot(path)
+        if prepare is not None:
+            prepare(robot)
+    except (ConfigError, OSError) as exc:
+        raise SystemExit(f'{node_name}: robot_config: {exc}') from None
+    return robot
+
+
 def declare(node, name, default, description, *, read_only=False, low=None, high=None):
     """Declare a parameter with a descriptor (description with unit, range, read_only)."""
     desc = ParameterDescriptor(description=description, read_only=read_only)

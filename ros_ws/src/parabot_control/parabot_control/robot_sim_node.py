@@ -39,7 +39,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-from parabot_model import ConfigError, load_robot
 from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -47,7 +46,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
-from .node_util import declare, joint_angle_map, robot_config_parameter, \
+from .node_util import declare, joint_angle_map, load_node_robot, robot_config_parameter, \
     set_realtime_priority, spin_node
 
 MODES = ('kinematic', 'dynamic')
@@ -77,6 +76,11 @@ def _vector4(node, name, value):
         raise SystemExit(f'robot_sim_node: parameter {name}: expected 4 finite values >= 0 in '
                          f'motor order {MOTOR_JOINTS}, got {list(value)!r}')
     return v
+
+
+def _build_model(robot):
+    """Build the forward dynamic model now, not on the first tick."""
+    robot.forward_dynamics(np.asarray(robot.home, dtype=float), np.zeros(4), np.zeros(4))
 
 
 class RobotSimNode(Node):
@@ -128,16 +132,12 @@ class RobotSimNode(Node):
                 'scheduling', read_only=True))
         p = self.params
         self.realtime_error = set_realtime_priority(self, p.realtime_priority)
-        try:
-            self.robot = load_robot(p.robot_config)
-            self.peak_torque_nm = np.asarray(
-                self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
-            # all seven joint angles theta = theta0 + G q (the loop closure is affine)
-            self.theta0, self.G = joint_angle_map(self.robot)
-            self.q = np.asarray(self.robot.home, dtype=float).copy()
-            self.robot.forward_dynamics(self.q, np.zeros(4), np.zeros(4))   # build it now
-        except (ConfigError, OSError) as exc:
-            raise SystemExit(f'robot_sim_node: robot_config: {exc}') from None
+        self.robot = load_node_robot('robot_sim_node', p.robot_config, _build_model)
+        self.peak_torque_nm = np.asarray(
+            self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
+        # all seven joint angles theta = theta0 + G q (the loop closure is affine)
+        self.theta0, self.G = joint_angle_map(self.robot)
+        self.q = np.asarray(self.robot.home, dtype=float).copy()
         self.qd = np.zeros(4)
         self.tau = np.zeros(4)              # applied (dynamic) or feedforward (kinematic)
         self.kp = np.array(p.kp_nm_rad)

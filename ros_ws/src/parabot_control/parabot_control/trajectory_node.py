@@ -33,7 +33,6 @@ import time
 
 import numpy as np
 from parabot_interfaces.action import Move
-from parabot_model import ConfigError, load_robot
 from parabot_model import trajectory as tj
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -47,7 +46,7 @@ from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_ms
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
 from .deadline_loop import DeadlineLoop
-from .node_util import declare, robot_config_parameter
+from .node_util import declare, load_node_robot, robot_config_parameter
 
 NS = 1_000_000_000
 
@@ -125,10 +124,7 @@ class TrajectoryNode(Node):
             raise SystemExit(f'trajectory_node: default_profile: unknown '
                              f'{self.params.default_profile!r} (expected one of '
                              f'{", ".join(tj.PROFILES)})')
-        try:
-            self.robot = load_robot(self.params.robot_config)
-        except (ConfigError, OSError) as exc:
-            raise SystemExit(f'trajectory_node: robot_config: {exc}') from None
+        self.robot = load_node_robot('trajectory_node', self.params.robot_config)
         self._desc = self.robot.description
         # build the dynamic model and the IK solver now, not on the first goal
         self.robot.motor_torques(np.array([self.robot.home]), np.zeros((1, 4)),

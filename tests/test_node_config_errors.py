@@ -1,0 +1,42 @@
+"""A bad `robot_config` stops each node at start-up with one line naming the node, the
+parameter and the offending key and value (or the missing file), instead of a traceback or a
+node that runs on a broken model. The nodes are built in-process with the real rclpy."""
+
+from pathlib import Path
+import re
+
+from parabot_control.dynamics_node import DynamicsNode
+from parabot_control.ik_node import IkNode
+from parabot_control.node_util import installed_robot_config
+from parabot_control.robot_sim_node import RobotSimNode
+from parabot_control.trajectory_node import TrajectoryNode
+import pytest
+from rclpy.parameter import Parameter
+
+NODES = [('ik_node', IkNode), ('trajectory_node', TrajectoryNode),
+         ('dynamics_node', DynamicsNode), ('robot_sim_node', RobotSimNode)]
+
+
+def bad_configs(tmp_path):
+    text = Path(installed_robot_config()).read_text()
+    negative = tmp_path / 'negative_d3.yaml'
+    negative.write_text(re.sub(r'(?m)^(\s*d3:\s*)\S+', r'\g<1>-0.2', text, count=1))
+    not_a_number = tmp_path / 'gravity_text.yaml'
+    not_a_number.write_text(text.replace('gravity: [0.0, 0.0, -9.81]',
+                                         'gravity: [0.0, 0.0, down]'))
+    assert 'down' in not_a_number.read_text()
+    return [(negative, ['lengths_m.d3', '-0.2']),
+            (not_a_number, ['gravity', 'down']),
+            (tmp_path / 'missing.yaml', ['missing.yaml'])]
+
+
+@pytest.mark.parametrize('name,node_class', NODES)
+def test_bad_robot_config_stops_the_node_with_the_key(ros_context, tmp_path, name, node_class):
+    for path, needles in bad_configs(tmp_path):
+        with pytest.raises(SystemExit) as info:
+            node_class(context=ros_context, parameter_overrides=[
+                Parameter('robot_config', value=str(path))])
+        message = str(info.value)
+        assert message.startswith(f'{name}: robot_config: '), message
+        for needle in needles:
+            assert needle in message, message
