@@ -380,13 +380,9 @@ def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
     inp.synchronization = ruckig.Synchronization.Time
     if minimum_duration_s:
         inp.minimum_duration = float(minimum_duration_s)
-    traj = ruckig.Trajectory(N)
-    try:
-        result = otg.calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as exc:
-        return _fail(REASON_PLANNER, f'ruckig: {str(exc).strip()}')
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        return _fail(REASON_PLANNER, f'ruckig: {result.name}')
+    traj, error = _ruckig_calculate(otg, inp)
+    if error:
+        return _fail(REASON_PLANNER, error)
     plan = RuckigPlan(start, q_goal, traj)
     if minimum_duration_s and plan.duration_s > float(minimum_duration_s) * (1.0 + 1e-9):
         return _fail(REASON_DURATION, (
@@ -435,6 +431,18 @@ def plan_move(desc: RobotDescription, start: MotionState, q_goal, profile=PROFIL
     return PlanResult(True, REASON_OK, note, res.plan)
 
 
+def _ruckig_calculate(otg, inp):
+    """(trajectory, '') or (None, "ruckig: <why>") for an offline calculation."""
+    traj = ruckig.Trajectory(N)
+    try:
+        result = otg.calculate(inp, traj)
+    except (RuntimeError, ruckig.RuckigError) as exc:
+        return None, f'ruckig: {str(exc).strip()}'
+    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        return None, f'ruckig: {result.name}'
+    return traj, ''
+
+
 def stop_plan(start: MotionState, limits: KinematicLimits) -> Optional[PlanResult]:
     """Bring a moving state to rest as fast as the limits allow (each joint on its own):
     ruckig's velocity interface with target velocity 0. The plan's q_goal is where it stops."""
@@ -450,13 +458,9 @@ def stop_plan(start: MotionState, limits: KinematicLimits) -> Optional[PlanResul
     inp.max_velocity = limits.velocity.tolist()
     inp.max_acceleration = limits.acceleration.tolist()
     inp.max_jerk = limits.jerk.tolist()
-    traj = ruckig.Trajectory(N)
-    try:
-        result = otg.calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as exc:
-        return _fail(REASON_PLANNER, f'ruckig: {str(exc).strip()}')
-    if result not in (ruckig.Result.Working, ruckig.Result.Finished):
-        return _fail(REASON_PLANNER, f'ruckig: {result.name}')
+    traj, error = _ruckig_calculate(otg, inp)
+    if error:
+        return _fail(REASON_PLANNER, error)
     q_end, _, _ = traj.at_time(traj.duration)
     return PlanResult(True, REASON_OK, '', RuckigPlan(start, np.array(q_end), traj,
                                                       exact_extrema=False))
