@@ -12,4 +12,4 @@ player_node:
     qos_depth: 100         # smallest keep_last depth of the replay publishers
     wait_for_subscribers: 0 # before playing, wait for this many subscribers per topic
     ack_timeout_s: 2.0     # at the end, wait (s) for reliable subscribers to acknowledge
-    exit_when_done: true   # exit once the bag has played (ignored with loop)
+    exit_when_done: true   # exit once the bag has played (with loop: if a pass fails or plays nothing)

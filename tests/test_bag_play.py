@@ -206,3 +206,31 @@ def test_bad_parameters_are_named(node_processes, tmp_path):
     proc = _player(node_processes, tmp_path, path, 'rate:=-1.0', name='rate')
     assert proc.proc.wait(20.0) == 2
     assert 'rate' in (tmp_path / 'rate.log').read_text()
+
+
+def test_nothing_playable_is_named_and_exits(ros_context, node_processes, tmp_path):
+    path = _write(tmp_path / 'one', [('/joint_states', 0.0, _js(0))])
+    for name, extra in (('absent', []), ('absent_loop', ['loop:=true'])):
+        proc = _player(node_processes, tmp_path, path, "topics:=['/nothere']", *extra,
+                       name=name)
+        assert proc.proc.wait(20.0) == 2
+        log = (tmp_path / f'{name}.log').read_text()
+        assert 'topic /nothere: not in the bag (it has: /joint_states)' in log, log
+        assert 'nothing to play' in log and 'replay stopped' not in log, log
+
+
+def test_the_shipped_parameter_file_plays_every_topic(ros_context, node_processes, tmp_path):
+    """config/player_node.yaml as `make run NODE=player_node` passes it (topics: [] = all)."""
+    from parabot_control.processes import config_dir
+    events = [('/joint_states', 0.05 * k, _js(k)) for k in range(5)]
+    events += [('/chatter', 0.05 * k + 0.01, String(data=f'm{k}')) for k in range(5)]
+    path = _write(tmp_path / 'two', events)
+    sink = _Sink(ros_context, {'/joint_states': JointState, '/chatter': String})
+    proc = node_processes('player_node', config_dir() / 'player_node.yaml',
+                          ros_args=['-p', f'bag:={path}', '-p', 'wait_for_subscribers:=1'],
+                          log_path=tmp_path / 'shipped.log')
+    rc = sink.drain(proc)
+    sink.close()
+    assert rc == 0, (tmp_path / 'shipped.log').read_text()
+    assert [m.position[0] for _, m in sink.got['/joint_states']] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert [m.data for _, m in sink.got['/chatter']] == [f'm{k}' for k in range(5)]

@@ -603,8 +603,9 @@ class BagReader:
             schema_text=schema.data.decode(errors='replace') if schema else '')
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
-        """Every readable message (optionally only those on `topics`), in file order."""
-        wanted = set(topics) if topics else None
+        """Every readable message (only those on `topics` unless it is None), in file
+        order; an empty `topics` yields nothing."""
+        wanted = None if topics is None else set(topics)
         for f in self.files:
             for rec in self._records(f, messages=True):
                 if isinstance(rec, BagMessage) and (wanted is None or rec.topic in wanted):

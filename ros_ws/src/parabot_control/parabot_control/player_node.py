@@ -129,7 +129,8 @@ class PlayerNode(Node):
                                   'subscribers to acknowledge the replay', read_only=True,
                                   low=0.0),
             exit_when_done=declare(self, 'exit_when_done', True,
-                                   'Exit when the bag has played (ignored with loop)',
+                                   'Exit when the bag has played (with loop: when a pass '
+                                   'fails or plays no message)',
                                    read_only=True))
         reason = validate_params(self.params)
         if reason:
@@ -202,13 +203,20 @@ class PlayerNode(Node):
 
     def _run(self):
         try:
-            if self._replay_pubs and self.params.start_delay_s > 0.0:
+            if not self._replay_pubs:
+                self.get_logger().error('nothing to play: no requested topic can be replayed')
+                return
+            if self.params.start_delay_s > 0.0:
                 self._stop_event.wait(self.params.start_delay_s)
             self._wait_for_subscribers()
             while not self._stop_event.is_set():
+                played = self.played
                 self._play_once()
                 self._report_problems()
-                if not self.params.loop or not self._replay_pubs:
+                if not self.params.loop:
+                    break
+                if self.played == played and not self._stop_event.is_set():
+                    self.get_logger().error('loop: a pass played no message; stopping')
                     break
         except Exception as exc:  # a thread must not die silently
             self.get_logger().error(f'replay stopped: {type(exc).__name__}: {exc}')
@@ -297,7 +305,8 @@ def main(args=None):
     try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
-            if node.done.is_set() and node.params.exit_when_done and not node.params.loop:
+            # with loop the replay ends only on a failure or an empty pass
+            if node.done.is_set() and node.params.exit_when_done:
                 break
         if node.played == 0:
             code = 2
