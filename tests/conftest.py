@@ -1,8 +1,10 @@
-"""Cross-package test set-up: a ROS domain of our own per test run, and node-process helpers.
+"""Cross-package test set-up: a ROS domain of our own per test run, node-process helpers, and
+real-time priority for a test's own timed loops.
 
 Tests use the real rclpy over Fast DDS (installed from the Jazzy wheels, or a system install).
 """
 
+import contextlib
 import os
 
 import pytest
@@ -42,3 +44,25 @@ def node_processes():
 
     yield start
     stop_all(procs)
+
+
+@contextlib.contextmanager
+def _realtime_thread(priority=10):
+    try:
+        old = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):
+        old = None                 # not allowed here: the loop runs at normal priority
+    try:
+        yield
+    finally:
+        if old is not None:
+            os.sched_setscheduler(0, old[0], old[1])
+
+
+@pytest.fixture
+def realtime_thread():
+    """`with realtime_thread(priority=10):` runs the calling thread at SCHED_FIFO where
+    allowed, so that a test's own stimulus (a reference stream, a 1 kHz publisher) keeps its
+    rate on a loaded machine and the test measures the node, not the machine's load."""
+    return _realtime_thread

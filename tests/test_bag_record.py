@@ -220,9 +220,9 @@ def test_sigkill_leaves_a_readable_file(ros_context, node_processes, tmp_path):
     assert 'exists' in bag.reindex(bag_dir)[1]
 
 
-def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path):
+def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path, realtime_thread):
     """RATE_TEST_S seconds of JointState at 1 kHz: every message published is in the bag,
-    once, in order."""
+    once, in order; the publisher really kept 1 kHz (absolute deadlines, checked)."""
     node = rclpy.create_node('khz_peer', context=ros_context)
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -234,19 +234,21 @@ def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path):
     _wait_matched([pub], proc, tmp_path / 'khz.log')
     n = int(round(RATE_TEST_S * 1000))
     msg = _joint_state(0, 0)
-    t0 = time.perf_counter()
     late = 0
-    for k in range(n):
-        target = t0 + k * 1e-3
-        dt = target - time.perf_counter()
-        if dt > 0:
-            time.sleep(dt)
-        elif dt < -0.01:
-            late += 1
-        msg.position[0] = float(k)
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
-        pub.publish(msg)
-    elapsed = time.perf_counter() - t0
+    with realtime_thread(10):
+        t0 = time.perf_counter()
+        for k in range(n):
+            target = t0 + k * 1e-3
+            dt = target - time.perf_counter()
+            if dt > 0:
+                time.sleep(dt)
+            elif dt < -0.01:
+                late += 1
+            msg.position[0] = float(k)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(),
+                                                                    1_000_000_000)
+            pub.publish(msg)
+        elapsed = time.perf_counter() - t0
     time.sleep(2.0)
     assert proc.stop(timeout_s=20.0) == 0, (tmp_path / 'khz.log').read_text()
     node.destroy_node()
@@ -257,6 +259,9 @@ def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path):
     print(f'\n1 kHz test: published {n} in {elapsed:.1f} s ({late} sent >10 ms late), '
           f'recorded {recorded}, lost {n - recorded}; '
           f'bag {sum(f.stat().st_size for f in (tmp_path / "khz").iterdir())} bytes')
+    # the stimulus was 1 kHz: n messages in n ms (the deadlines are absolute, so it cannot
+    # be faster), with at most 1 % of them sent more than 10 ms behind their deadline
+    assert elapsed < RATE_TEST_S * 1.01 + 0.05 and late <= 0.01 * n, (elapsed, late)
     assert recorded == n
     assert values == [float(k) for k in range(n)]
 

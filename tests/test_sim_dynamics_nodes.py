@@ -13,9 +13,7 @@ in parabot_model's own tests (power balance, statics): here it checks the node's
 (joint order, stamps, both topics).
 """
 
-import contextlib
 import math
-import os
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -308,23 +306,6 @@ def quintic(q0, q1, T, t):
     return q0 + D * s, D * sd, D * sdd
 
 
-@contextlib.contextmanager
-def realtime_thread(priority=10):
-    """SCHED_FIFO for this thread while streaming (the trajectory node streams from a
-    SCHED_FIFO thread too): a reference stream starved by other processes on this shared
-    machine would measure the machine's load, not the sim's tracking."""
-    try:
-        old = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-    except (OSError, AttributeError):
-        old = None                 # not allowed here: stream at normal priority
-    try:
-        yield
-    finally:
-        if old is not None:
-            os.sched_setscheduler(0, old[0], old[1])
-
-
 def run_quintic(peer, q0, q1, T, settle_s=0.5, period_s=0.004):
     """Stream the quintic reference at 250 Hz (stamp = sample time); returns the start time."""
     t0_ns = peer.node.get_clock().now().nanoseconds
@@ -358,7 +339,8 @@ def tracking_errors(peer, q0, q1, T, t0_ns):
 
 @pytest.mark.parametrize('with_feedforward', [True, False])
 def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp_path, robot,
-                                                record_property, with_feedforward):
+                                                record_property, realtime_thread,
+                                                with_feedforward):
     # a light peer (it paces the stream): /joint_states, and /parabot/feedforward to know when
     # the dynamics node is up
     peer = Peer(ros_context, topics=('/joint_states', '/parabot/feedforward'))
@@ -379,6 +361,8 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
     q0 = HOME.copy()
     q1 = HOME + np.array([0.6, 0.35, -0.4, 1.2])
     T = 1.5
+    # SCHED_FIFO while streaming (the trajectory node streams from a SCHED_FIFO thread too):
+    # a reference stream starved by other processes would measure the machine's load
     with realtime_thread():
         run_quintic(peer, q0, q0, 1.0, settle_s=0.0)
         peer.clear()
@@ -403,6 +387,28 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
         kp5 = yaml.safe_load((config_dir() / 'robot_sim_node.yaml').read_text())[
             'robot_sim_node']['ros__parameters']['kp_nm_rad'][2]
         assert err[2] > 0.5 * abs(home_holding_torque_joint5_nm(robot)) / kp5, err
+
+
+def test_sim_dynamic_mode_saturates_the_motor_torque(peer, node_processes, tmp_path):
+    """A step of 0.5 rad on joint1 asks the PD for 400 N.m/rad x 0.5 rad = 200 N.m: the
+    applied torque (the sim's effort) is clipped at the motor's 9 N.m, never beyond."""
+    sim = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=dynamic')
+    assert peer.wait_for('/joint_states', timeout_s=20.0), \
+        (tmp_path / 'robot_sim_node.log').read_text()
+    peer.wait_matched()
+    for _ in range(50):                      # hold home 0.2 s
+        peer.reference(HOME)
+        peer.spin_for(0.004)
+    peer.clear()
+    target = HOME + np.array([0.5, 0.0, 0.0, 0.0])
+    for _ in range(75):                      # the step, held 0.3 s
+        peer.reference(target)
+        peer.spin_for(0.004)
+    efforts = np.array([m.effort for _, m in peer.received['/joint_states']])
+    assert sim.running()
+    assert len(efforts) > 30
+    assert np.max(np.abs(efforts)) <= 9.0 + 1e-12
+    assert np.any(efforts[:, 0] == 9.0), np.max(efforts[:, 0])   # clipped, exactly
 
 
 def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_processes, tmp_path):
