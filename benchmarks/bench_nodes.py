@@ -27,8 +27,6 @@ import time
 
 import numpy as np
 
-DOMAIN = str(150 + os.getpid() % 50)
-
 
 # --------------------------------------------------------------- the Trigger baseline server
 def trigger_server():
@@ -199,11 +197,13 @@ def main(argv=None):
     if args.trigger_server:
         return trigger_server()
 
-    os.environ['ROS_DOMAIN_ID'] = os.environ.get('ROS_DOMAIN_ID_OVERRIDE', DOMAIN)
+    from parabot_control.processes import config_dir, NodeProcess, reserve_domain_id
+    # a domain of this run's own (locked against other runs), unless one is forced
+    os.environ['ROS_DOMAIN_ID'] = (os.environ.get('ROS_DOMAIN_ID_OVERRIDE')
+                                   or str(reserve_domain_id()))
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
-    from parabot_control.processes import config_dir, NodeProcess
 
     print(f'bench_nodes: ROS_DOMAIN_ID {os.environ["ROS_DOMAIN_ID"]}; starting processes',
           flush=True)

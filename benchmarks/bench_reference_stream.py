@@ -230,8 +230,10 @@ def stats(times_s, period_s):
 
 
 def _env():
+    if 'ROS_DOMAIN_ID' not in os.environ:      # a domain of this run's own, locked
+        from parabot_control.processes import reserve_domain_id
+        os.environ['ROS_DOMAIN_ID'] = str(reserve_domain_id())
     env = dict(os.environ)
-    env.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     return env
 

@@ -11,12 +11,15 @@ import pytest
 
 
 def pytest_configure(config):
-    # Each run gets its own DDS domain so that parallel runs (CI, developers) never see each
-    # other's nodes; a caller may pin one with ROS_DOMAIN_ID.
+    # Each run gets a DDS domain no other run on this machine holds (a lock per id, kept for
+    # the whole run), so that parallel runs (CI, developers) never see each other's nodes.
+    # PARABOT_TEST_DOMAIN pins one instead (at the caller's risk). The nodes the tests start
+    # inherit ROS_DOMAIN_ID; discovery stays on this host.
+    from parabot_control.processes import reserve_domain_id
     if 'PARABOT_TEST_DOMAIN' not in os.environ:
-        os.environ['PARABOT_TEST_DOMAIN'] = str(10 + os.getpid() % 200)
-    os.environ['ROS_DOMAIN_ID'] = os.environ.get('ROS_DOMAIN_ID_OVERRIDE',
-                                                 os.environ['PARABOT_TEST_DOMAIN'])
+        os.environ['PARABOT_TEST_DOMAIN'] = str(reserve_domain_id())
+        os.environ['PARABOT_TEST_DOMAIN_LOCKED'] = '1'
+    os.environ['ROS_DOMAIN_ID'] = os.environ['PARABOT_TEST_DOMAIN']
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 

@@ -18,9 +18,29 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_domain_id_is_this_runs_own():
-    assert os.environ['ROS_DOMAIN_ID'] == os.environ['PARABOT_TEST_DOMAIN']
-    assert 0 < int(os.environ['ROS_DOMAIN_ID']) < 233
+def test_domain_id_is_this_runs_own(tmp_path):
+    """The run's domain is locked against other runs: another process cannot take it, and a
+    second reservation, here or elsewhere, gets another id."""
+    import subprocess
+    import sys
+    domain = int(os.environ['ROS_DOMAIN_ID'])
+    assert 1 <= domain <= 101
+    probe = ('import sys; from parabot_control.processes import reserve_domain_id; '
+             'print(reserve_domain_id(start=int(sys.argv[1]) - 1, lock_dir=sys.argv[2]))')
+    if os.environ.get('PARABOT_TEST_DOMAIN_LOCKED') == '1':
+        # another process, starting its search at our id, skips it
+        import tempfile
+        other = subprocess.run([sys.executable, '-c', probe, str(domain),
+                                tempfile.gettempdir()], capture_output=True, text=True,
+                               check=True)
+        assert int(other.stdout) != domain
+    # two reservations by this process in a fresh lock dir, and one by a child: all distinct
+    from parabot_control.processes import reserve_domain_id
+    a = reserve_domain_id(start=0, lock_dir=tmp_path)
+    b = reserve_domain_id(start=0, lock_dir=tmp_path)
+    child = subprocess.run([sys.executable, '-c', probe, str(a), str(tmp_path)],
+                           capture_output=True, text=True, check=True)
+    assert len({a, b, int(child.stdout)}) == 3, (a, b, child.stdout)
 
 
 def test_two_processes_exchange_messages(ros_context, node_processes, tmp_path):

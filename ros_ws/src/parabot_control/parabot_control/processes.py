@@ -3,13 +3,49 @@
 Used by the bring-up, the demo and the tests: the embedded stand-in for `ros2 launch`.
 """
 
+import fcntl
 import os
 from pathlib import Path
 import signal
 import subprocess
+import tempfile
 import time
 
 from ament_index_python.packages import get_package_prefix
+
+
+# ROS domain ids a test or benchmark run may take: 1..101 (0 is everybody's default; above
+# 101 Fast DDS's port numbers can overlap the Linux ephemeral range).
+DOMAIN_IDS = range(1, 102)
+_held_domain_locks = {}
+
+
+def reserve_domain_id(start=None, lock_dir=None) -> int:
+    """A ROS domain id no other run on this machine holds, held until this process exits.
+
+    Each id has a lock file (`<tmp>/parabot-ros-domain-<id>.lock`); the first id, from `start`
+    (default: from the PID) round the range, whose lock this process can take without waiting
+    is returned, its lock kept open. The OS drops the lock when the process ends, even on a
+    crash, so a stale file never blocks an id. RuntimeError if all are taken."""
+    lock_dir = Path(lock_dir or tempfile.gettempdir())
+    ids = list(DOMAIN_IDS)
+    first = (os.getpid() if start is None else start) % len(ids)
+    for k in range(len(ids)):
+        domain = ids[(first + k) % len(ids)]
+        key = (str(lock_dir), domain)
+        if key in _held_domain_locks:
+            continue
+        fd = os.open(lock_dir / f'parabot-ros-domain-{domain}.lock', os.O_CREAT | os.O_RDWR,
+                     0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            continue
+        _held_domain_locks[key] = fd
+        return domain
+    raise RuntimeError(f'reserve_domain_id: every ROS domain id {ids[0]}..{ids[-1]} is held '
+                       f'by another run on this machine (locks in {lock_dir})')
 
 
 def node_executable(node: str, package: str = 'parabot_control') -> str:
