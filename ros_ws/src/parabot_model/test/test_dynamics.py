@@ -170,10 +170,25 @@ def test_static_coupler_force_at_home_by_hand():
 
 # ----------------------------------------------------------------------- algebra
 def test_mass_matrix_symmetric_positive_definite_over_the_limits():
+    """Symmetry is checked on a matrix nothing symmetrises: column i is the reference
+    Newton–Euler's motor torques for qdd = e_i at rest without gravity (the generated A is
+    mirrored in codegen and mass_matrix_reference averages A with its transpose, so neither
+    could show an asymmetry). The recursion's response is symmetric only if the chains, the
+    closure projection G^T and the rotor inertias are consistent (A = d^2 T / dqd^2)."""
     q, _, _ = random_states(300, seed=9)
+    n = len(q)
+    qs = np.repeat(q, 4, axis=0)
+    unit = np.tile(np.eye(4), (n, 1))
+    cols = DYN.motor_torques_reference(qs, np.zeros_like(qs), unit, include_friction=False,
+                                       gravity=np.zeros(3))
+    A = cols.reshape(n, 4, 4).transpose(0, 2, 1)        # A[:, :, i] = tau(qdd = e_i)
+    scale = np.abs(A).max()
+    off = ~np.eye(4, dtype=bool)
+    assert np.abs(A[:, off]).max() > 1e-3 * scale        # the coupling terms are not all 0
+    np.testing.assert_allclose(A, A.transpose(0, 2, 1), rtol=0, atol=1e-12 * scale)
     M = ROBOT.mass_matrix(q)
-    np.testing.assert_allclose(M, M.transpose(0, 2, 1), atol=1e-13)
-    assert np.linalg.eigvalsh(M).min() > 0.0
+    np.testing.assert_allclose(M, A, rtol=0, atol=1e-12 * scale)
+    assert np.linalg.eigvalsh(A).min() > 0.0
 
 
 def test_mass_matrix_is_the_acceleration_part_of_the_torques():
