@@ -219,6 +219,15 @@ def _times_transpose(A, B):
             a20 * b20 + a21 * b21 + a22 * b22)
 
 
+def _check_tolerance(tol):
+    """orientation_tolerance as a float >= 0, or a ValueError naming it and the value."""
+    if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)) \
+            or not float(tol) >= 0.0 or math.isinf(tol):
+        raise ValueError(f'orientation_tolerance: expected a finite number >= 0 (rad) or '
+                         f'None, got {tol!r}')
+    return float(tol)
+
+
 def _fail(reason, message):
     nan = math.nan
     return IkResult(False, reason, message, (), nan, nan, nan)
@@ -268,7 +277,9 @@ class IkSolver:
             T = np.asarray(T, dtype=float)
         nd = T.ndim
         if nd == 3 or (position_only and nd == 2 and T.shape[1] == 3):
-            return self.solve_batch(T, seed, position_only)
+            return self.solve_batch(T, seed, position_only, orientation_tolerance)
+        if orientation_tolerance is not None:
+            orientation_tolerance = _check_tolerance(orientation_tolerance)
         if not self.available:
             raise NotImplementedError('analytic IK needs the parallelogram table of '
                                       'config/parabot.yaml (closed-form fk check failed)')
@@ -570,11 +581,16 @@ class IkSolver:
                 f'limits with the parallelogram angle {psi!r}')
 
     # ----------------------------------------------------------------- batch solve
-    def solve_batch(self, T, seed=None, position_only=False):
+    def solve_batch(self, T, seed=None, position_only=False, orientation_tolerance=None):
         """Vectorized IK over T (N, 4, 4) (or (N, 3) positions with position_only): the best
-        solution per pose (same rules as :meth:`solve`). seed: (4,) or (N, 4)."""
+        solution per pose (same rules as :meth:`solve`). seed: (4,) or (N, 4).
+        orientation_tolerance (rad) as in :meth:`solve`: a pose whose closest reachable
+        orientation is farther fails with REASON_ORIENTATION and, like the scalar result, keeps
+        that closest solution (q, position_error, orientation_error, singularity_measure)."""
         if not self.available:
             raise NotImplementedError('analytic IK needs the parallelogram table')
+        if orientation_tolerance is not None:
+            orientation_tolerance = _check_tolerance(orientation_tolerance)
         T = np.asarray(T, dtype=float)
         if position_only and T.ndim == 2 and T.shape[1] == 3:
             P = T
@@ -589,7 +605,8 @@ class IkSolver:
             raise ValueError(f'seed: expected shape (4,) or ({N}, 4), got {seed.shape}')
         if not self._narrow:
             return self._solve_batch_by_scalar(T, T if P is not None else T[:, :3, 3],
-                                               position_only, np.broadcast_to(seed, (N, 4)))
+                                               position_only, np.broadcast_to(seed, (N, 4)),
+                                               orientation_tolerance)
         out = (np.empty(N, dtype=bool), np.empty(N, dtype=np.int8), np.empty((N, 4)),
                np.empty(N), np.empty(N), np.empty(N))
         # blocks small enough for the temporaries to stay in cache; each block writes its
@@ -599,10 +616,16 @@ class IkSolver:
             self._solve_block(T[i:j], position_only, seed if seed.ndim == 1 else seed[i:j],
                               [o[i:j] for o in out])
         success, code, q, pos_err, res, measure = out
+        if orientation_tolerance is not None and not position_only:
+            # the scalar rule: a solved pose whose residual exceeds the tolerance fails
+            far = success & (res > orientation_tolerance)
+            if far.any():
+                success[far] = False
+                code[far] = REASONS.index(REASON_ORIENTATION)
         return BatchIkResult(success, np.array(REASONS, dtype=object)[code], q, pos_err, res,
                              measure)
 
-    def _solve_batch_by_scalar(self, T, P, position_only, seed):
+    def _solve_batch_by_scalar(self, T, P, position_only, seed, orientation_tolerance=None):
         """Batch through the scalar solver (limit windows wider than 2 pi for joint1, joint2
         or joint5, which the vectorized path does not enumerate)."""
         N = P.shape[0]
@@ -611,9 +634,9 @@ class IkSolver:
                             np.full(N, np.nan))
         for i in range(N):
             target = P[i] if (position_only and T.ndim == 2) else T[i]
-            res = self.ik(target, seed[i], position_only)
+            res = self.ik(target, seed[i], position_only, orientation_tolerance)
             out.success[i], out.reason[i] = res.success, res.reason
-            if res.success:
+            if res.success or res.reason == REASON_ORIENTATION:
                 out.q[i] = res.solutions[0]
                 out.position_error[i] = res.position_error
                 out.orientation_error[i] = res.orientation_error

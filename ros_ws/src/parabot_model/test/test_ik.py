@@ -312,6 +312,52 @@ def test_orientation_tolerance():
     assert strict.solutions        # the closest solutions are still reported
 
 
+def _wide_joint1_robot():
+    """joint1 limits +-200 deg: the batch goes through the scalar solver (window > 2 pi)."""
+    data = yaml.safe_load(CONFIG_PATH.read_text())
+    data['limits']['joint1']['position'] = [math.radians(-200), math.radians(200)]
+    return Robot(parse_description(data))
+
+
+@pytest.mark.parametrize('robot', [ROBOT, _wide_joint1_robot()], ids=['vectorized', 'by_scalar'])
+def test_batch_orientation_tolerance_matches_scalar(robot):
+    # Tilting the tool about its own x4 axis by `tilt` turns z4 by exactly `tilt`; the roll
+    # (the only joint left once the position is fixed) turns about z4 and cannot bring it
+    # back, so the closest reachable orientation is `tilt` away (hand argument; the brute force
+    # of test_closest_orientation_is_optimal checks the solver's residual in general).
+    qs = [(0.3, -1.2, -3.0, 0.5), (-1.0, -2.0, -3.5, -2.0), (2.0, -0.9, -2.5, 3.0),
+          (0.0, -1.5707963267948966, -3.141592653589793, 0.0)]
+    tilts = [0.287, 0.05, 0.0, 1.2]
+    T = np.stack([pose(robot.geometry.fk_generic(np.array(q))[:3, 3],
+                       robot.geometry.fk_generic(np.array(q))[:3, :3] @ Rx(t))
+                  for q, t in zip(qs, tilts)]
+                 + [pose([2.0, 0.0, 0.0])])                    # out of reach: stays so
+    for tol in (0.1, 0.3, None):
+        batch = robot.ik(T, orientation_tolerance=tol)
+        for i, tilt in enumerate(tilts):
+            scalar = robot.ik(T[i], orientation_tolerance=tol)
+            assert scalar.orientation_error == pytest.approx(tilt, abs=1e-9)
+            ok = tol is None or tilt <= tol
+            assert scalar.success == ok and batch.success[i] == ok, (i, tol)
+            assert batch.reason[i] == scalar.reason == ('' if ok else ik.REASON_ORIENTATION)
+            # like the scalar result, the batch keeps the closest solution and its residual
+            np.testing.assert_allclose(batch.q[i], scalar.solutions[0], atol=1e-12)
+            assert batch.orientation_error[i] == pytest.approx(tilt, abs=1e-9)
+        assert not batch.success[-1] and batch.reason[-1] == ik.REASON_OUT_OF_REACH
+        assert np.isnan(batch.q[-1]).all()
+    # position only: no orientation, so no orientation failure
+    P = robot.ik(T[:, :3, 3], position_only=True, orientation_tolerance=0.1)
+    assert P.success[:4].all()
+
+
+@pytest.mark.parametrize('bad', [-0.1, math.nan, math.inf, '0.1', True])
+def test_orientation_tolerance_must_be_a_non_negative_number(bad):
+    T = GEO.fk_generic(np.array(ROBOT.home))
+    for target in (T, T[None]):
+        with pytest.raises(ValueError, match=r'^orientation_tolerance: .* got '):
+            ROBOT.ik(target, orientation_tolerance=bad)
+
+
 # ----------------------------------------------------------------- shoulder singularity
 def test_wrist_on_base_axis():
     # d2 cos t2 = d4 cos t5 with t2 = -2.0, t5 = 2.0 - 2 pi: rho = 0 (psi = 130.8 deg)
