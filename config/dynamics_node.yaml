@@ -1,4 +1,5 @@
-# dynamics_node parameters (ROS 2 parameter file). Defaults shown.
+# dynamics_node parameters (ROS 2 parameter file). Defaults shown, except
+# realtime_priority: the node's built-in default is 0 (normal scheduling); this file raises it.
 dynamics_node:
   ros__parameters:
     robot_config: ''                      # '' = the installed share/parabot_model/config/parabot.yaml

@@ -1,4 +1,5 @@
-# recorder_node parameters (ROS 2 parameter file). Defaults shown.
+# recorder_node parameters (ROS 2 parameter file). Defaults shown, except
+# realtime_priority: the node's built-in default is 0 (normal scheduling); this file raises it.
 recorder_node:
   ros__parameters:
     topics:                       # absolute topic names; each is subscribed once a publisher

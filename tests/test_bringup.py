@@ -56,3 +56,76 @@ def test_bringup_starts_nodes_and_stops_all_on_sigint(ros_context, tmp_path):
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(p) for p in pids)
+
+
+def test_default_bringup_with_record_starts_every_node_and_leaves_a_bag(ros_context, tmp_path):
+    """`make bringup ARGS=--record`: the four nodes of config/ and the recorder come up (the
+    IK service answers, /joint_states flows), Ctrl-C stops each with code 0, recorder first,
+    and the bag it leaves is complete (metadata.yaml, /joint_states messages)."""
+    from parabot_control import bag
+    from sensor_msgs.msg import JointState
+    log = open(tmp_path / 'bringup.log', 'w+')
+    proc = subprocess.Popen([node_executable('bringup'), '--record', '--bag-dir',
+                             str(tmp_path / 'bags')], stdout=log, stderr=subprocess.STDOUT,
+                            stdin=subprocess.DEVNULL, start_new_session=True)
+    try:
+        node = rclpy.create_node('bringup_probe_all', context=ros_context)
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(node)
+        states = []
+        node.create_subscription(JointState, '/joint_states', states.append, 10)
+        client = node.create_client(ComputeFK, '/parabot/compute_fk')
+        resp = call(executor, client, ComputeFK.Request(
+            robot_state=joint_state_motors([0.0, -1.5707963267948966, -3.141592653589793, 0.0])),
+            timeout_s=30.0)
+        assert resp is not None and resp.success, open(tmp_path / 'bringup.log').read()
+        deadline = time.monotonic() + 10.0
+        while len(states) < 50 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        assert len(states) >= 50, open(tmp_path / 'bringup.log').read()
+        time.sleep(1.5)              # the recorder has discovered and recorded /joint_states
+        node.destroy_node()
+        log.flush()
+        text = open(tmp_path / 'bringup.log').read()
+        pids = [int(p) for p in re.findall(r'\(pid (\d+)\)', text)]
+        assert len(pids) == 5, text
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(60.0) == 0, open(tmp_path / 'bringup.log').read()
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.wait(60.0)
+        log.close()
+    text = open(tmp_path / 'bringup.log').read()
+    stopped = text[text.index('bringup: stopped'):]
+    order = re.findall(r'(\w+_node) \((-?\d+)\)', stopped)
+    assert order[0] == ('recorder_node', '0'), text
+    assert sorted(order) == sorted((n, '0') for n in (
+        'robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node', 'recorder_node')), text
+    deadline = time.monotonic() + 5.0
+    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(p) for p in pids)
+    bags = list((tmp_path / 'bags').iterdir())
+    assert len(bags) == 1 and (bags[0] / 'metadata.yaml').is_file(), bags
+    msgs, problems = bag.read_messages(bags[0], topics=['/joint_states'])
+    assert problems == [] and len(msgs) > 50
+
+
+def test_launch_file_starts_the_bringup_nodes():
+    """The launch file (only usable on a full ROS install: no `launch` wheel) names the same
+    default nodes as the embedded bring-up and the same options."""
+    import ast
+    from parabot_control.bringup import DEFAULT_NODES
+    from parabot_control.processes import config_dir
+    path = config_dir().parent / 'launch' / 'parabot.launch.py'
+    if not path.is_file():      # installed layout: share/parabot_control/launch
+        path = config_dir().parent / 'ros_ws' / 'src' / 'parabot_control' / 'launch' / \
+            'parabot.launch.py'
+    tree = ast.parse(path.read_text())
+    nodes = [ast.literal_eval(n.value) for n in tree.body if isinstance(n, ast.Assign)
+             and [t.id for t in n.targets] == ['NODES']]
+    assert nodes == [DEFAULT_NODES]
+    text = path.read_text()
+    for arg in ('sim_mode', 'record', 'bag_dir'):
+        assert f"DeclareLaunchArgument('{arg}'" in text

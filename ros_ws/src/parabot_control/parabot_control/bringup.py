@@ -3,6 +3,12 @@ all cleanly on Ctrl-C (SIGINT to each PID, then wait). The embedded stand-in for
 `ros2 launch parabot_control parabot.launch.py` (launch/ has that file for full ROS installs).
 
 Usage: bringup [--nodes ik_node,trajectory_node,...] [--sim-mode dynamic|kinematic]
+               [--record [--bag-dir DIR]]
+
+Default nodes: robot_sim_node, ik_node, trajectory_node, dynamics_node; --record adds
+recorder_node (config/recorder_node.yaml: a bag under bags/, or DIR), started last and stopped
+first so that the bag holds the whole session. player_node needs a bag (`make replay`) and
+reference_echo_node is a benchmark baseline: neither is started by default.
 """
 
 import argparse
@@ -38,11 +44,21 @@ def main(argv=None):
                         help='comma-separated node executables (default: %(default)s)')
     parser.add_argument('--sim-mode', choices=('dynamic', 'kinematic'), default=None,
                         help='override robot_sim_node mode')
+    parser.add_argument('--record', action='store_true',
+                        help='also record the session with recorder_node')
+    parser.add_argument('--bag-dir', default=None,
+                        help='with --record: the directory the bag goes in (default: bags/)')
     args = parser.parse_args(argv)
+    if args.bag_dir and not args.record:
+        parser.error('--bag-dir needs --record')
     nodes = [n for n in args.nodes.split(',') if n]
     extra = {}
     if args.sim_mode:
         extra['robot_sim_node'] = ['-p', f'mode:={args.sim_mode}']
+    if args.record:
+        nodes = [n for n in nodes if n != 'recorder_node'] + ['recorder_node']
+        if args.bag_dir:
+            extra['recorder_node'] = ['-p', f'output_dir:={args.bag_dir}']
     stop = {'flag': False}
 
     def _on_signal(signum, frame):
