@@ -312,7 +312,18 @@ def test_preemption_mid_move_is_continuous(harness):
     # the switch really happened while moving fast
     near = np.abs(t - (t_switch - harness.t0_ns * 1e-9)) < 0.05
     assert near.any() and np.max(np.abs(qd[near])) > 1.0
-    assert len(harness.plans) >= 2 or wait_for(lambda: len(harness.plans) >= 1, 1.0)
+    # the second plan starts from the moving reference state at its start stamp
+    assert wait_for(lambda: len(harness.plans) >= 2, 2.0), len(harness.plans)
+    plan = harness.plans[-1]
+    start = (plan.header.stamp.sec * 1_000_000_000 + plan.header.stamp.nanosec
+             - harness.t0_ns) * 1e-9
+    k = int(np.argmin(np.abs(t - start)))
+    dt = abs(t[k] - start)
+    assert dt <= 0.004 + 1e-9, dt                 # a reference sample within one period
+    p0 = plan.points[0]
+    assert np.max(np.abs(np.array(p0.velocities))) > 1.0    # it starts while moving
+    np.testing.assert_array_less(np.abs(np.array(p0.positions) - q[k]), V * dt + 1e-9)
+    np.testing.assert_array_less(np.abs(np.array(p0.velocities) - qd[k]), A * dt + 1e-9)
 
 
 def test_cancel_brakes_to_rest_continuously(harness):

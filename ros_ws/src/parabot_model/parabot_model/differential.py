@@ -43,7 +43,7 @@ def jacobian(geometry, q, frame='base'):
     q = as_motor_array(q)
     d2, L = geometry.d2, geometry.L
     if q.ndim == 1:
-        t1, t2, t5 = float(q[0]), float(q[1]), float(q[2])
+        t1, t2, t5, _ = q.tolist()
         c1, s1 = math.cos(t1), math.sin(t1)
         c2, s2 = math.cos(t2), math.sin(t2)
         c5, s5 = math.cos(t5), math.sin(t5)
@@ -147,9 +147,9 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
     twist = np.asarray(twist, dtype=float)
     if twist.shape not in ((6,), (3,)):
         raise ValueError(f'twist: expected shape (6,) [v; w] or (3,) [v], got {twist.shape}')
-    if not (np.isfinite(q).all() and np.isfinite(twist).all()):
-        raise ValueError(f'ik_velocity: q and twist must be finite, got q={q.tolist()!r}, '
-                         f'twist={twist.tolist()!r}')
+    if not np.isfinite(twist).all():        # (q was checked by as_motor_array)
+        i = int(np.flatnonzero(~np.isfinite(twist))[0])
+        raise ValueError(f'twist[{i}]: non-finite value {float(twist[i])!r}')
     J = jacobian(geometry, q, frame)
     if twist.shape == (3,):
         J = J[:3]

@@ -85,12 +85,35 @@ def rotation_angle(R):
 
 
 def as_motor_array(q, name='q'):
-    """Motor angles as a float array of shape (4,) or (N, 4); raises ValueError on bad shape."""
+    """Motor-order values as a float array of shape (4,) or (N, 4). Raises ValueError on a bad
+    shape, or on a NaN / inf naming the argument, the index, the joint and the value
+    (``q[1] (joint2): non-finite value nan``, ``q[3, 0] (joint1): ...`` for a batch; the same
+    wording as the dynamics' own checks)."""
     q = np.asarray(q, dtype=float)
+    if q.ndim == 1 and q.shape[0] == 4:
+        a, b, c, d = v = q.tolist()
+        s = a + b + c + d
+        if s - s != 0.0:            # NaN or +-inf somewhere (or a sum overflowing to inf)
+            _raise_non_finite(name, np.array(v))
+        return q
     if q.shape[-1:] != (4,) or q.ndim > 2:
         raise ValueError(f'{name}: expected shape (4,) or (N, 4) in motor order '
                          f'(joint1, joint2, joint5, joint4), got shape {q.shape}')
+    if not np.isfinite(q).all():
+        _raise_non_finite(name, q)
     return q
+
+
+def _raise_non_finite(name, q):
+    """The ValueError for the first non-finite entry of q (4,) or (N, 4) (failure path;
+    returns if every entry is finite after all)."""
+    bad = np.argwhere(~np.isfinite(q))
+    if not bad.size:
+        return
+    bad = bad[0]
+    joint = ('joint1', 'joint2', 'joint5', 'joint4')[bad[-1]]
+    where = ', '.join(str(int(i)) for i in bad)
+    raise ValueError(f'{name}[{where}] ({joint}): non-finite value {float(q[tuple(bad)])!r}')
 
 
 class Geometry:
@@ -165,7 +188,7 @@ class Geometry:
         if not self._closed_form:
             return self.fk_generic(q)
         if q.ndim == 1:
-            return self._fk_scalar(float(q[0]), float(q[1]), float(q[2]), float(q[3]))
+            return self._fk_scalar(*q.tolist())
         return self._fk_batch(q)
 
     def _fk_scalar(self, t1, t2, t5, t4):

@@ -124,7 +124,8 @@ def test_plane_pose_matches_the_robot_fk():
 
 
 def test_thesis_minimum_sections():
-    """Thesis §4.5: with d = 60 mm, D >= 60.002 mm; body 6 with b = 20 mm, a >= 20.005 mm.
+    """Thesis §4.5: with d = 60 mm, D >= 0.06002 m (we get 60.022 mm); body 6 with b = 20 mm,
+    a >= 20.005 mm.
     By hand (thin wall, own weight negligible at the minimum): body 3 needs
     pi/32 (D^4 - d^4)/D >= M / (sigma_e/Fs) with M = P L2 = 3.924 N.m."""
     loads = LoopLoads(payload_kg=1.0)
@@ -136,6 +137,62 @@ def test_thesis_minimum_sections():
     a6 = minimum_outer_size(THESIS, 'body6', 0.020, *HOME, loads, 2.0, K)
     R1 = 22.715
     assert a6 == pytest.approx(math.sqrt(0.020 ** 2 + R1 / 125e6), rel=1e-6)
+
+
+def thesis_home_r1_r2():
+    """R1, R2 of thesis 4.3–4.4 (one pi in 4.5), by hand."""
+    P = 1.0 * G
+    P3 = 2700 * G * math.pi / 4 * (0.064 ** 2 - 0.060 ** 2) * 0.6
+    R2 = (P3 / 2 + P) * 0.6 / 0.2
+    return R2 - P3 - P, R2
+
+
+def test_thesis_minimum_section_body2_compression_by_hand():
+    """Thesis 4.38, body 2 (square tube, b = 70 mm) at home: the upper arm is vertical and
+    both forces on it (elbow, and through the two-force coupler) are vertical, so it is in
+    pure compression, largest at its base: Fc = R2 + P2 with P2 = rho g (a^2 - b^2) d2.
+    Fs Fc / (a^2 - b^2) = sigma_e gives
+        a_min^2 = b^2 + (Fs R2 / sigma_e) / (1 - Fs rho g d2 / sigma_e)  -> 70.0022 mm.
+    Without Fs (sigma <= sigma_e): 70.0011 mm, the thesis's printed 0.070001 m."""
+    _, R2 = thesis_home_r1_r2()
+    b, rho_g_l, sig = 0.070, 2700 * G * 0.4, 250e6
+    a_hand = math.sqrt(b ** 2 + (2.0 * R2 / sig) / (1.0 - 2.0 * rho_g_l / sig))
+    a2 = minimum_outer_size(THESIS, 'body2', b, *HOME, LoopLoads(payload_kg=1.0), 2.0, K)
+    assert a2 == pytest.approx(a_hand, abs=2e-8)
+    assert a2 * 1e3 == pytest.approx(70.0022, abs=1e-4)
+    a_no_fs = math.sqrt(b ** 2 + (R2 / sig) / (1.0 - rho_g_l / sig))
+    assert round(a_no_fs, 6) == pytest.approx(0.070001, abs=1e-12)     # the printed value
+    assert round(a2, 6) == pytest.approx(0.070002, abs=1e-12)
+
+
+def test_thesis_minimum_section_body5_bending_by_hand():
+    """Thesis 4.39 corrected, body 5 (square tube, b = 10 mm, length d3 = 0.2 m) at home: a
+    horizontal cantilever from the motor-5 shaft, its tip lifted by the coupler's tension at
+    its lower end, R1 - P6 (P6 the coupler weight), its own weight q = rho g (a^2 - b^2) down.
+    At the shaft M = (R1 - P6) d3 - q d3^2 / 2 and V = (R1 - P6) - q d3 (no axial force: the
+    coupler is vertical). Bending about an axis parallel to a side: sigma = M (a/2) / I5,
+    I5 = (a^4 - b^4) / 12. a_min solves 6 M(a) a / (a^4 - b^4) = sigma_e / Fs (one root:
+    the left side falls with a); bisection on this formula alone -> 10.46 mm. The shear at
+    a_min, even at 3x its mean V / (a^2 - b^2), is far below sigma_e / (sqrt(3) Fs), so bending
+    governs."""
+    R1, _ = thesis_home_r1_r2()
+    P6 = 2700 * G * (0.026 ** 2 - 0.020 ** 2) * 0.4
+    b, d3, allow = 0.010, 0.2, 125e6
+
+    def sigma(a):
+        q = 2700 * G * (a ** 2 - b ** 2)
+        return 6.0 * ((R1 - P6) * d3 - q * d3 ** 2 / 2) * a / (a ** 4 - b ** 4)
+
+    lo, hi = 0.0101, 0.02
+    assert sigma(lo) > allow > sigma(hi)
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if sigma(mid) > allow else (lo, mid)
+    a5 = minimum_outer_size(THESIS, 'body5', b, *HOME, LoopLoads(payload_kg=1.0), 2.0, K)
+    assert a5 == pytest.approx(hi, abs=2e-8)
+    assert a5 * 1e3 == pytest.approx(10.46, abs=5e-3)
+    V = (R1 - P6) - 2700 * G * (a5 ** 2 - b ** 2) * d3
+    assert 3.0 * V / (a5 ** 2 - b ** 2) < 0.1 * 250e6 / (math.sqrt(3.0) * 2.0)
 
 
 def test_checks_pass_for_thesis_design_and_fail_when_overloaded():

@@ -95,7 +95,8 @@ def comparison(safety_factor=2.0, k_factors=None):
         Row('body 6 traction stress (a = 26 mm)', '4.19', '(not printed)',
             R1 / d.sections['body6'].area_m2, 'Pa', 'verified', 'sigma = R1/(a^2 - b^2)'),
         Row('body 2 minimum outer side (b = 70 mm)', '4.38', '0.070001 m', mins['body2'], 'm',
-            'corrected', 'a^2 >= b^2 + (R2 + P2) Fs / sigma_e'),
+            'corrected', 'a^2 >= b^2 + (R2 + P2) Fs / sigma_e; the printed value is this '
+            'without Fs (70.0011 mm)'),
         Row('body 2 compression stress (a = 74 mm)', '4.23',
             '(not printed)', (R2 + mass['body2'] * G) / d.sections['body2'].area_m2, 'Pa',
             'verified', 'sigma = (R2 + P2)/(a^2 - b^2)'),
