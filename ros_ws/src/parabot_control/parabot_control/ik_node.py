@@ -10,8 +10,10 @@ SolveIK is shaped after moveit_msgs/srv/GetPositionIK. Differences a MoveIt user
     missing ones, and an empty seed, take the home configuration of the robot config; passive
     joints (joint3, joint6, joint7) are accepted and ignored, as are velocity and effort;
   * the timeout is honoured to the nanosecond (sec + nanosec; MoveIt drops the nanoseconds):
-    the solve is analytic, but when the time spent from the request's arrival to the answer
-    exceeds the timeout, the answer is TIMED_OUT; 0 means no limit;
+    the solve is analytic, but when the time spent in the handler (from the moment it gets
+    the request, deserialised, to the answer) exceeds the timeout, the answer is TIMED_OUT;
+    0 means no limit. Queueing and (de)serialisation, about 0.1 ms each way, are not counted:
+    rclpy hands the handler no arrival time;
   * the arm has 4 degrees of freedom: with position_only=false the orientation is reached up
     to the roll-only freedom left once the position is fixed; a closest reachable orientation
     farther than the parameter orientation_tolerance_rad is ORIENTATION_UNREACHABLE (with the
