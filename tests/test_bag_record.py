@@ -20,7 +20,7 @@ from parabot_control import bag
 import rclpy
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.rosbag2 import Reader
 from rosbags.typesys import get_typestore, Stores
 from sensor_msgs.msg import JointState
@@ -218,6 +218,39 @@ def test_sigkill_leaves_a_readable_file(ros_context, node_processes, tmp_path):
                   for c, _, raw in reader.messages()]
     assert values == [float(k) for k in range(300)]
     assert 'exists' in bag.reindex(bag_dir)[1]
+
+
+def test_sigkill_while_publishing_loses_at_most_the_open_chunk(ros_context, node_processes,
+                                                               tmp_path):
+    """Killed in the middle of a 333 Hz stream, the recorder loses only what it had not yet
+    flushed: the file holds the first m messages in order, with m no less than what was sent
+    up to one flush period (0.2 s) plus one chunk (4 KiB) before the kill."""
+    node = rclpy.create_node('kill_live_peer', context=ros_context)
+    pub = node.create_publisher(JointState, '/joint_states', QoSProfile(depth=100))
+    proc = _recorder(node_processes, tmp_path, ['/joint_states'], name='live',
+                     extra=['-p', 'flush_period_s:=0.2', '-p', 'chunk_size_kib:=4'])
+    _wait_matched([pub], proc, tmp_path / 'live.log')
+    sent_at = []
+    for k in range(600):
+        if k == 450:
+            proc.proc.send_signal(signal.SIGKILL)
+            t_kill = time.monotonic()
+        pub.publish(_joint_state(k, k))
+        sent_at.append(time.monotonic())
+        time.sleep(0.003)
+    proc.proc.wait(5.0)
+    node.destroy_node()
+    bag_dir = tmp_path / 'live'
+    assert not (bag_dir / 'metadata.yaml').exists()
+    msgs, problems = bag.read_messages(bag_dir)
+    values = [deserialize_message(m.data, JointState).position[0] for m in msgs]
+    m = len(values)
+    assert values == [float(k) for k in range(m)]          # a prefix: no gap, no garbage
+    assert len(problems) == 1 and 'without a footer' in problems[0].message
+    per_chunk = 4096 // len(serialize_message(_joint_state(0, 0)))   # uncompressed bound
+    sent_before_flush = sum(1 for t in sent_at if t <= t_kill - 0.2)
+    print(f'\nSIGKILL at message 450: {m} recorded; bound {sent_before_flush - per_chunk - 1}')
+    assert sent_before_flush - per_chunk - 1 <= m <= 451, (m, sent_before_flush, per_chunk)
 
 
 def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path, realtime_thread):
