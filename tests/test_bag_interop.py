@@ -222,3 +222,35 @@ def test_rosbags_written_bag_plays_through_player(ros_context, node_processes, t
     assert offer is not None
     assert offer.durability == DurabilityPolicy.TRANSIENT_LOCAL
     assert offer.reliability == ReliabilityPolicy.RELIABLE
+
+
+def test_committed_demo_bag_opens_in_rosbags_and_mcap():
+    """bags/demo, the bag a newcomer replays first (`make replay BAG=bags/demo`): rosbags'
+    rosbag2 Reader and mcap-ros2-support decode every message; our reader finds no problem;
+    the counts agree with metadata.yaml; the five default topics are there."""
+    from pathlib import Path
+    import yaml
+    from parabot_control import bag
+    demo = Path(__file__).resolve().parents[1] / 'bags' / 'demo'
+    meta = yaml.safe_load((demo / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    expected = {t['topic_metadata']['name']: t['message_count']
+                for t in meta['topics_with_message_count']}
+    assert set(expected) == {'/joint_states', '/parabot/reference', '/parabot/feedforward',
+                             '/parabot/planned_trajectory', '/diagnostics'}
+    assert all(n > 0 for n in expected.values()) and meta['message_count'] == \
+        sum(expected.values())
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    counts = dict.fromkeys(expected, 0)
+    with Reader(demo) as reader:
+        for conn, _, raw in reader.messages():
+            typestore.deserialize_cdr(raw, conn.msgtype)
+            counts[conn.topic] += 1
+    assert counts == expected
+    decoded = dict.fromkeys(expected, 0)
+    with open(demo / 'demo_0.mcap', 'rb') as f:
+        for _, channel, _, _ in make_reader(f, decoder_factories=[DecoderFactory()]) \
+                .iter_decoded_messages():
+            decoded[channel.topic] += 1
+    assert decoded == expected
+    msgs, problems = bag.read_messages(demo)
+    assert problems == [] and len(msgs) == sum(expected.values())
