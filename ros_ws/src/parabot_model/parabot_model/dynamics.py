@@ -46,7 +46,7 @@ import math
 
 import numpy as np
 
-from .description import MOTOR_JOINTS
+from .description import ConfigError, MOTOR_JOINTS
 from .geometry import as_motor_array, Geometry, mdh_matrix
 from .inertia import BODIES, InertialModel
 
@@ -217,7 +217,38 @@ class Dynamics:
         self.peak_torque = model.drive_vector('peak_torque_nm')
         self.G = self._closure_jacobian()
         self.T_4_tool = geometry.T_4_tool
+        self._check_mass_matrix_regular()
         self.fast_path_reason = self._setup_fast()
+
+    def _check_mass_matrix_regular(self, n_poses=16):
+        """A(q) must be positive definite (forward dynamics solves with it). The bodies alone
+        give only A >= 0: e.g. the payload is a point mass on the roll axis, so joint 4 moves
+        no inertia but its rotor's (A44 = Ia4). Checked at fixed poses within the limits; a
+        singular A names the drives with zero rotor inertia along its null direction."""
+        lim = [self.desc.limits[j] for j in MOTOR_JOINTS]
+        lo = np.array([x.lower for x in lim])
+        hi = np.array([x.upper for x in lim])
+        q = np.vstack([0.5 * (lo + hi), np.random.default_rng(3).uniform(lo, hi, (n_poses, 4))])
+        A = self.mass_matrix_reference(q)
+        lam, vec = np.linalg.eigh(A)
+        bad = lam[:, 0] <= 1e-12 * lam[:, -1]
+        if not bad.any():
+            return
+        i = int(np.argmax(bad))
+        v = vec[i, :, 0]
+        zero = [k for k in range(4) if self.Ia[k] == 0.0 and abs(v[k]) > 0.1]
+        where = (f'the mass matrix A(q) is singular (smallest eigenvalue {lam[i, 0]:.3g} '
+                 f'kg.m^2 at q = {np.round(q[i], 4).tolist()} rad, null direction '
+                 f'{np.round(v, 3).tolist()} over {", ".join(MOTOR_JOINTS)}), so forward '
+                 f'dynamics has no solution')
+        if zero:
+            keys = ', '.join(f'design.drives.{MOTOR_JOINTS[k]}.rotor_inertia_kg_m2 = '
+                             f'{self.model.drives[MOTOR_JOINTS[k]].rotor_inertia_kg_m2!r}'
+                             for k in zero)
+            raise ConfigError(f'{keys}: {where}; the bodies this joint moves have no inertia '
+                              f'about its axis: give its drive a rotor inertia > 0 (or the '
+                              f'bodies an inertia, design.standard_parameters)')
+        raise ConfigError(f'design: {where}')
 
     # ------------------------------------------------------------------ generated code
     def _setup_fast(self):

@@ -670,3 +670,30 @@ def test_inner_reactions_balance_each_subsystem(seed):
     np.testing.assert_allclose(base[3] + F7 - w[:3], ma(3) + ma(4), atol=tol)
     np.testing.assert_allclose(base[6] - F7, ma(6), atol=tol)
     np.testing.assert_allclose(base[5] - base[6], ma(5), atol=tol)
+
+
+def test_zero_rotor_inertia_on_the_roll_axis_is_rejected():
+    """The payload is a point mass on the roll axis z4 (body 4 has no inertia about it), so
+    the only inertia joint 4 moves is its rotor's: A44 = Ia4 = rotor inertia * 65.5^2. With
+    rotor_inertia_kg_m2 = 0, A(q) is singular at every pose and forward dynamics has no
+    solution: the config is refused, naming the key and the value. Joint 2's rotor inertia
+    may be 0 (the upper arm, forearm and coupler have inertia about z2)."""
+    import yaml
+    from parabot_model import ConfigError
+    from parabot_model.description import parse_description
+    from parabot_model.robot import default_config_path, Robot
+    raw = yaml.safe_load(default_config_path().read_text())
+    ia4 = raw['design']['drives']['joint4']
+    assert ROBOT.mass_matrix(ROBOT.home)[3, 3] == pytest.approx(
+        ia4['rotor_inertia_kg_m2'] * ia4['gear_ratio'] ** 2, rel=1e-12)
+    raw['design']['drives']['joint4']['rotor_inertia_kg_m2'] = 0
+    with pytest.raises(ConfigError, match=r'^design\.drives\.joint4\.rotor_inertia_kg_m2 = 0\.0: '
+                                          r'the mass matrix A\(q\) is singular'):
+        Robot(parse_description(raw)).dynamics
+    raw['design']['drives']['joint4']['rotor_inertia_kg_m2'] = 7.1e-6
+    raw['design']['drives']['joint2']['rotor_inertia_kg_m2'] = 0.0
+    robot = Robot(parse_description(raw))
+    assert np.linalg.eigvalsh(robot.mass_matrix(ROBOT.home)).min() > 0.0
+    tau = np.array([0.1, 0.2, 0.3, 0.4])
+    qdd = robot.forward_dynamics(ROBOT.home, Z4, tau)
+    np.testing.assert_allclose(robot.motor_torques(ROBOT.home, Z4, qdd), tau, atol=1e-12)
