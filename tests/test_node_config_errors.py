@@ -40,3 +40,26 @@ def test_bad_robot_config_stops_the_node_with_the_key(ros_context, tmp_path, nam
         assert message.startswith(f'{name}: robot_config: '), message
         for needle in needles:
             assert needle in message, message
+
+
+def test_identified_parameters_off_the_fast_path_are_logged(node_processes, tmp_path):
+    """Identified parameters the generated dynamics cannot take (a product of inertia it
+    assumes zero): dynamics_node still runs, on the reference recursion, and says so."""
+    import time
+    import yaml
+    raw = yaml.safe_load(Path(installed_robot_config()).read_text())
+    raw['design']['standard_parameters'] = {'body3': {
+        'mass_kg': 1.2, 'first_moment_kg_m': [0.0, 0.3, 0.0],
+        'inertia_kg_m2': [0.12, 0.001, 0.0, 0.01, 0.0, 0.12]}}
+    path = tmp_path / 'identified.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    log = tmp_path / 'dynamics_node.log'
+    proc = node_processes('dynamics_node', ros_args=['-p', f'robot_config:={path}'],
+                          log_path=log)
+    deadline = time.monotonic() + 20.0
+    while 'ready' not in log.read_text() and time.monotonic() < deadline:
+        assert proc.running(), log.read_text()
+        time.sleep(0.1)
+    text = log.read_text()
+    assert 'fast path is off' in text and 'XY3 = 0.001' in text, text
+    assert proc.running()

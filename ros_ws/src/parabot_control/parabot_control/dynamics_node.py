@@ -41,7 +41,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
 from .node_util import declare, load_node_robot, robot_config_parameter, \
-    set_realtime_priority, spin_node
+    set_realtime_priority, spin_node, warn_if_slow_dynamics
 
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
 FF_INDEX = tuple(MOTOR_JOINTS.index(j) for j in FEEDFORWARD_JOINTS)
@@ -128,6 +128,7 @@ class DynamicsNode(Node):
         p = self.params
         self.realtime_error = set_realtime_priority(self, p.realtime_priority)
         self.robot = load_node_robot('dynamics_node', p.robot_config, _build_models)
+        warn_if_slow_dynamics(self, self.robot)
         self.peak_torque_nm = np.asarray(
             self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
         self._reader = MotorReferenceReader('reference')

@@ -42,6 +42,17 @@ def load_node_robot(node_name: str, path: str, prepare=None):
     return robot
 
 
+def warn_if_slow_dynamics(node, robot):
+    """Log once at start-up when the dynamics run without the generated code (identified
+    parameters outside its pattern, say): every torque then costs the reference recursion."""
+    reason = robot.dynamics.fast_path_reason
+    if reason:
+        node.get_logger().warning(
+            f'dynamics: the generated fast path is off ({reason}); motor torques come from the '
+            f'reference Newton-Euler, about 100 times slower: check the feedforward rate')
+    return reason
+
+
 def declare(node, name, default, description, *, read_only=False, low=None, high=None):
     """Declare a parameter with a descriptor (description with unit, range, read_only)."""
     desc = ParameterDescriptor(description=description, read_only=read_only)

@@ -47,7 +47,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
 from .node_util import declare, joint_angle_map, load_node_robot, robot_config_parameter, \
-    set_realtime_priority, spin_node
+    set_realtime_priority, spin_node, warn_if_slow_dynamics
 
 MODES = ('kinematic', 'dynamic')
 FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
@@ -133,6 +133,7 @@ class RobotSimNode(Node):
         p = self.params
         self.realtime_error = set_realtime_priority(self, p.realtime_priority)
         self.robot = load_node_robot('robot_sim_node', p.robot_config, _build_model)
+        warn_if_slow_dynamics(self, self.robot)
         self.peak_torque_nm = np.asarray(
             self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
         # all seven joint angles theta = theta0 + G q (the loop closure is affine)

@@ -46,7 +46,8 @@ from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_ms
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
 from .deadline_loop import DeadlineLoop
-from .node_util import declare, load_node_robot, robot_config_parameter
+from .node_util import declare, load_node_robot, robot_config_parameter, \
+    warn_if_slow_dynamics
 
 NS = 1_000_000_000
 
@@ -125,6 +126,7 @@ class TrajectoryNode(Node):
                              f'{self.params.default_profile!r} (expected one of '
                              f'{", ".join(tj.PROFILES)})')
         self.robot = load_node_robot('trajectory_node', self.params.robot_config)
+        warn_if_slow_dynamics(self, self.robot)
         self._desc = self.robot.description
         # build the dynamic model and the IK solver now, not on the first goal
         self.robot.motor_torques(np.array([self.robot.home]), np.zeros((1, 4)),
