@@ -29,7 +29,9 @@ Fast path: ``_dynamics_generated.py`` (written by ``codegen_dynamics.py`` from t
 recursion in sympy) gives tau = A(q) qdd + c(q, qd) + g(q) [+ J^T w] in closed form, in a
 ``math`` flavour for single states and a numpy flavour for batches. It is bound at
 construction only if the description fits the generated zero pattern and it agrees with the
-numeric recursion; otherwise ``fast_path_reason`` says why and the reference is used.
+numeric recursion; otherwise ``fast_path_reason`` says why, the reference is used, and the
+reason ends with the command that regenerates the closed form for this description
+(``regenerate_command``: ``python -m parabot_model.codegen_dynamics <config.yaml>``).
 
 The external wrench of the public API is the wrench the *tool exerts on the environment*
 (thesis 3.1), ``[fx, fy, fz, mx, my, mz]`` in the base frame, moment about the tool point.
@@ -43,6 +45,8 @@ Lagrange multipliers of thesis 3.95.
 
 from dataclasses import dataclass
 import math
+from pathlib import Path
+import shlex
 
 import numpy as np
 
@@ -58,6 +62,7 @@ BATCH_CHUNK = 4096      # rows per chunk of the generated batch code (keeps arra
 _NDARRAY = np.ndarray
 _SHAPE4 = (4,)
 _array = np.array
+GENERATED_PATH = Path(__file__).with_name('_dynamics_generated.py')
 
 
 # ---------------------------------------------------------------------------- generated code
@@ -251,9 +256,27 @@ class Dynamics:
         raise ConfigError(f'design: {where}')
 
     # ------------------------------------------------------------------ generated code
+    @property
+    def regenerate_command(self):
+        """The shell command that writes generated code fitting this description (to log
+        with ``fast_path_reason``)."""
+        src = self.desc.source
+        cfg = shlex.quote(str(Path(src).resolve())) if src and not src.startswith('<') \
+            else '<robot YAML>'
+        return f'python -m parabot_model.codegen_dynamics {cfg}'
+
     def _setup_fast(self):
         """Bind the generated closed form (if it applies to this description and agrees with
-        the numeric Newton–Euler); returns '' or why the reference is used instead."""
+        the numeric Newton–Euler); returns '' or why the reference is used instead, with the
+        command that regenerates the closed form for this description."""
+        reason = self._bind_fast()
+        if not reason:
+            return ''
+        return (f'{reason}; using the numeric Newton-Euler (about 100x slower per call). '
+                f'To regenerate the fast path for this config run `{self.regenerate_command}` '
+                f'(rewrites {GENERATED_PATH}; rebuild the package if it is installed)')
+
+    def _bind_fast(self):
         self._fast = None
         try:
             from . import _dynamics_generated as gen
@@ -282,7 +305,7 @@ class Dynamics:
         if not (np.allclose(got, ref, atol=1e-9 * scale, rtol=0.0)
                 and np.allclose(got_f, ref_f, atol=1e-9 * scale, rtol=0.0)):
             self._fast = None
-            return 'generated dynamics disagree with the numeric Newton-Euler (regenerate)'
+            return 'generated dynamics disagree with the numeric Newton-Euler'
         return ''
 
     @property

@@ -393,6 +393,49 @@ def test_parameters_outside_the_generated_pattern_fall_back_to_reference():
     assert np.abs(other.motor_torques(q, qd, qdd) - robot.motor_torques(q, qd, qdd)).max() > 1e-4
 
 
+def test_fallback_reason_gives_the_command_that_restores_the_fast_path(tmp_path, monkeypatch):
+    """An identified config (product of inertia XY3) loaded from a file: fast_path_reason
+    ends with the exact command to run; running that command's arguments through the
+    generator's CLI (written to a temporary file instead of the package) gives a module that
+    fits the config and equals the reference Newton–Euler."""
+    import importlib.util
+    import shlex
+    import yaml
+    from parabot_model import codegen_dynamics, load_robot
+    from parabot_model.dynamics import pattern_matches
+    from parabot_model.robot import default_config_path
+    raw = yaml.safe_load(default_config_path().read_text())
+    raw['design']['standard_parameters'] = {'body3': {
+        'mass_kg': 1.2, 'first_moment_kg_m': [0.0, 0.3, 0.0],
+        'inertia_kg_m2': [0.12, 0.001, 0.0, 0.01, 0.0, 0.12]}}
+    cfg = tmp_path / 'identified robot.yaml'
+    cfg.write_text(yaml.safe_dump(raw))
+    robot = load_robot(cfg)
+    dyn = robot.dynamics
+    assert not dyn.uses_generated_code
+    reason = dyn.fast_path_reason
+    assert reason.startswith('generated dynamics assume these parameters are 0: XY3 = 0.001')
+    assert f'`{dyn.regenerate_command}`' in reason
+    argv = shlex.split(dyn.regenerate_command)
+    assert argv[:3] == ['python', '-m', 'parabot_model.codegen_dynamics']
+    assert argv[3:] == [str(cfg.resolve())]
+    out = tmp_path / 'generated.py'
+    monkeypatch.setattr(codegen_dynamics, 'OUT_PATH', out)
+    assert codegen_dynamics.main(argv[3:]) == 0
+    spec = importlib.util.spec_from_file_location('gen_identified', out)
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    assert pattern_matches(robot.description, robot.inertial_model, gen) == ''
+    from parabot_model.dynamics import parameter_values
+    tau = gen.make_tau_batch(parameter_values(robot.description, robot.inertial_model))
+    q, qd, qdd = random_states(5, seed=33)
+    got = np.stack(tau(*q.T, *qd.T, *qdd.T), axis=1)
+    ref = dyn.motor_torques_reference(q, qd, qdd, include_friction=False)
+    np.testing.assert_allclose(got, ref, atol=1e-12)
+    # the default config is on the fast path: no reason
+    assert DYN.fast_path_reason == ''
+
+
 @pytest.mark.parametrize('field, index', [('q', 1), ('qd', 3), ('qdd', 0)])
 def test_non_finite_input_names_the_field(field, index):
     args = {'q': np.array(ROBOT.home), 'qd': np.zeros(4), 'qdd': np.zeros(4)}
