@@ -123,8 +123,9 @@ def test_inertials_hook():
 
 
 def test_inertial_blocks_carry_the_dynamic_parameters():
-    """Each link's URDF inertial (mass, centre of mass in the link frame) gives back the body's
-    Khalil standard parameters M_j and MS_j = M_j * c_j of the dynamic model."""
+    """Each link's URDF inertial (mass, centre of mass and inertia tensor in the link frame)
+    gives back the body's Khalil standard parameters M_j, MS_j = M_j * c_j and J_j of the
+    dynamic model."""
     bodies = ROBOT.inertial_model.bodies
     for j in range(1, 7):
         link = URDF.link_map[f'link{j}']
@@ -135,3 +136,15 @@ def test_inertial_blocks_carry_the_dynamic_parameters():
         assert link.inertial.mass == pytest.approx(b.mass_kg, rel=1e-12)
         com = link.inertial.origin[:3, 3]
         np.testing.assert_allclose(link.inertial.mass * com, b.first_moment_kg_m, atol=1e-12)
+        # the URDF tensor is about the centre of mass, axes of the link frame: moved to O_j by
+        # the parallel-axis theorem it is the standard J_j (about O_j, frame j)
+        np.testing.assert_allclose(link.inertial.origin[:3, :3], np.eye(3), atol=1e-15)
+        Jc = np.asarray(link.inertial.inertia, dtype=float)
+        np.testing.assert_allclose(Jc, Jc.T, atol=0)
+        m = link.inertial.mass
+        J_O = Jc + m * (com @ com * np.eye(3) - np.outer(com, com))
+        np.testing.assert_allclose(J_O, b.inertia_kg_m2, rtol=1e-9, atol=1e-12)
+        # physically consistent: principal moments >= 0 and each <= the sum of the other two
+        # (a slender part modelled as a line mass has one principal moment 0)
+        lam = np.linalg.eigvalsh(Jc)
+        assert lam[0] >= -1e-15 and lam[2] <= lam[0] + lam[1] + 1e-15, (j, lam)
