@@ -32,6 +32,7 @@ HOME = np.array(ROBOT.home)
 MOTORS = list(ROBOT.motor_joints)
 V = np.array([DESC.limits[j].velocity for j in MOTORS])
 A = np.array([DESC.limits[j].acceleration for j in MOTORS])
+J = np.array([DESC.limits[j].jerk for j in MOTORS])
 
 
 class ExecutorThread:
@@ -128,6 +129,10 @@ class Harness:
         t = (ns - ns[0]) * 1e-9     # s since the first sample: exact differences (int ns)
         return t, np.array([r[1] for r in ref]), np.array([r[2] for r in ref])
 
+    def accelerations(self):
+        with self.lock:
+            return np.array([r[3] for r in self.reference])
+
     def send(self, goal, feedback=None):
         fut = self.spinner.call(
             lambda: self.action.send_goal_async(goal, feedback_callback=feedback))
@@ -186,6 +191,17 @@ def assert_continuous(t, q, qd, slack=1e-9):
     worst_qd = np.max(dqd / (A * dt[:, None]))
     assert worst_q <= 1.0 + 1e-6 and np.all(dq <= V * dt[:, None] + slack), worst_q
     assert worst_qd <= 1.0 + 1e-6 and np.all(dqd <= A * dt[:, None] + slack), worst_qd
+
+
+def assert_jerk_limited(t, qdd):
+    """A jerk-limited stream (ruckig: piecewise-constant jerk within the limits): consecutive
+    accelerations differ by at most j_max dt. A jump in acceleration (a planner restarted from
+    the wrong state) breaks it; the position and velocity bounds above are too loose to see
+    one."""
+    dt = np.diff(t)
+    dqdd = np.abs(np.diff(qdd, axis=0))
+    worst = np.max(dqdd / (J * dt[:, None]))
+    assert worst <= 1.0 + 1e-6, worst
 
 
 def test_idle_stream_holds_home(harness):
@@ -309,6 +325,8 @@ def test_preemption_mid_move_is_continuous(harness):
     assert wait_for(lambda: np.array_equal(harness.ref_arrays()[1][-1], second), 2.0)
     t, q, qd = harness.ref_arrays()
     assert_continuous(t, q, qd)
+    # both moves are jerk-limited (the quintic asked for mid-move is planned with ruckig)
+    assert_jerk_limited(t, harness.accelerations()[:len(t)])
     # the switch really happened while moving fast
     near = np.abs(t - (t_switch - harness.t0_ns * 1e-9)) < 0.05
     assert near.any() and np.max(np.abs(qd[near])) > 1.0
@@ -337,6 +355,7 @@ def test_cancel_brakes_to_rest_continuously(harness):
     time.sleep(0.05)
     t, q, qd = harness.ref_arrays()
     assert_continuous(t, q, qd)
+    assert_jerk_limited(t, harness.accelerations()[:len(t)])   # the brake too
     assert np.all(qd[-1] == 0.0)
     assert abs(q[-1, 0] - target[0]) > 0.1, res.message     # stopped short of the target
     np.testing.assert_allclose(np.array(res.final_state.position), q[-1], atol=1e-12)
