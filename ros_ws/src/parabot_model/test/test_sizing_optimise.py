@@ -44,3 +44,55 @@ def test_infeasible_start_and_forbidden_points_and_budget():
     assert r2.evaluations <= 3
     with pytest.raises(ValueError, match='x0'):
         discrete_search(sizes, mass, cons, {'x': 9, 'y': 9})
+
+
+def product_problem():
+    sizes = {'a': 10, 'b': 10}
+
+    def mass(x):
+        return (x['a'] + 1) + (x['b'] + 1)
+
+    def cons(x):
+        return {'product': 12.0 / ((x['a'] + 1) * (x['b'] + 1))}
+
+    return sizes, mass, cons, {'a': 9, 'b': 9}
+
+
+def test_stop_reason_converged_versus_budget_at_the_exact_boundary():
+    """The same deterministic search: with a budget of exactly the evaluations a free run
+    needs it converges; with one less it stops on the budget, says so, and does not claim
+    that the sweeps stalled (the last sweep was cut short, not exhausted)."""
+    sizes, mass, cons, x0 = product_problem()
+    free_msgs = []
+    free = discrete_search(sizes, mass, cons, x0, max_evaluations=10 ** 6,
+                           progress=free_msgs.append, progress_every=None)
+    assert free.converged and free.stop_reason == 'converged' and free.mass == 7
+    assert 'converged after' in free_msgs[-1]
+    n = free.evaluations
+    exact = discrete_search(sizes, mass, cons, x0, max_evaluations=n)
+    assert exact.converged and exact.evaluations == n and exact.mass == 7
+    msgs = []
+    short = discrete_search(sizes, mass, cons, x0, max_evaluations=n - 1,
+                            progress=msgs.append, progress_every=None)
+    assert short.stop_reason == 'budget' and not short.converged
+    assert short.evaluations == n - 1
+    assert f'evaluation budget {n - 1} spent before convergence' in msgs[-1]
+    # the free run's pair-move phase started after its last coordinate stall; the cut run
+    # reports at most the stalls that really happened before the budget ran out
+    assert sum('stalled' in m for m in msgs) <= sum('stalled' in m for m in free_msgs)
+    tiny_msgs = []
+    tiny = discrete_search(sizes, mass, cons, x0, max_evaluations=3, progress=tiny_msgs.append)
+    assert tiny.stop_reason == 'budget' and tiny.evaluations == 3
+    assert not any('stalled' in m for m in tiny_msgs)
+
+
+def test_progress_every_n_evaluations():
+    sizes, mass, cons, x0 = product_problem()
+    msgs = []
+    r = discrete_search(sizes, mass, cons, x0, max_evaluations=10 ** 6, progress=msgs.append,
+                        progress_every=5)
+    ticks = [m for m in msgs if ' of 1000000: best f = ' in m]
+    assert len(ticks) == r.evaluations // 5
+    assert ticks[0].startswith('  eval    5 of')
+    with pytest.raises(ValueError, match=r'^progress_every: must be >= 1 or None, got 0$'):
+        discrete_search(sizes, mass, cons, x0, progress_every=0)

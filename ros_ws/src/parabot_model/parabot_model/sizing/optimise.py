@@ -9,7 +9,10 @@ evaluating its constraints (the expensive part). Moves:
 1. coordinate sweeps: each variable in turn over all its values, the others fixed;
 2. when those stall, pair moves: two variables stepped together by (+-1, +-2) positions, which
    gets out of the stair-case traps of pure coordinate search (e.g. trading wall for diameter).
-It stops when neither improves or the evaluation budget is spent, printing progress.
+It stops when neither improves (``stop_reason`` 'converged': a local optimum for these moves,
+not a proof that no better design exists) or when the evaluation budget is spent
+(``stop_reason`` 'budget': the search was cut short, a better point may be one move away).
+Progress is printed on every improvement and every ``progress_every`` evaluations.
 """
 
 from dataclasses import dataclass, field
@@ -35,21 +38,36 @@ class SearchResult:
     constraints: Dict[str, float]
     evaluations: int
     history: List[Tuple[int, float, float]] = field(default_factory=list)  # (evals, f, mass)
+    stop_reason: str = 'converged'    # or 'budget' (spent before a full sweep + pair moves)
 
     @property
     def feasible(self):
         return all(v <= 1.0 for v in self.constraints.values())
 
+    @property
+    def converged(self):
+        return self.stop_reason == 'converged'
+
+    def stop_text(self, budget=None):
+        if self.converged:
+            return (f'converged after {self.evaluations} evaluations (no coordinate or pair '
+                    f'move improves: a local optimum)')
+        return (f'stopped: evaluation budget {budget or self.evaluations} spent before '
+                f'convergence (not shown to be a local optimum)')
+
 
 def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], float],
                     constraints: Callable[[Dict[str, int]], Dict[str, float]],
                     x0: Dict[str, int], penalty=100.0, max_evaluations=200,
-                    progress: Callable[[str], None] = None, pair_steps=(1, 2)) -> SearchResult:
+                    progress: Callable[[str], None] = None, pair_steps=(1, 2),
+                    progress_every=25) -> SearchResult:
     """Minimise mass(x) s.t. constraints(x)[k] <= 1, x[name] in range(sizes[name]).
     mass(x) may return inf for a candidate that is not allowed (never evaluated)."""
+    if progress_every is not None and progress_every < 1:
+        raise ValueError(f'progress_every: must be >= 1 or None, got {progress_every!r}')
     names = list(sizes)
     cache = {}
-    state = {'evals': 0}
+    state = {'evals': 0, 'refused': 0}
 
     def key(x):
         return tuple(x[n] for n in names)
@@ -58,22 +76,27 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
         k = key(x)
         if k not in cache:
             if state['evals'] >= max_evaluations:
+                state['refused'] += 1          # a candidate left unevaluated: not converged
                 return math.inf, None
             c = constraints(x)
             state['evals'] += 1
             viol = sum(max(0.0, v - 1.0) for v in c.values())
             cache[k] = (mass(x) + penalty * viol, c)
+            if progress_every and state['evals'] % progress_every == 0 and best_c is not None:
+                say(f'  eval {state["evals"]:4d} of {max_evaluations}: best f = {best_f:.4f} '
+                    f'mass = {mass(best):.4f}')
         return cache[k]
-
-    best = dict(x0)
-    if not math.isfinite(mass(best)):
-        raise ValueError(f'x0: the start point is not allowed (mass {mass(best)!r})')
-    best_f, best_c = objective(best)
-    history = [(state['evals'], best_f, mass(best))]
 
     def say(msg):
         if progress is not None:
             progress(msg)
+
+    best = dict(x0)
+    if not math.isfinite(mass(best)):
+        raise ValueError(f'x0: the start point is not allowed (mass {mass(best)!r})')
+    best_f, best_c = math.inf, None
+    best_f, best_c = objective(best)
+    history = [(state['evals'], best_f, mass(best))]
 
     def try_candidates(cands):
         nonlocal best, best_f, best_c
@@ -91,7 +114,7 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
                     f'worst {worst} = {c[worst]:.3f}')
         return improved
 
-    while state['evals'] < max_evaluations:
+    while True:
         improved = False
         for n in names:                       # coordinate sweeps
             cands = []
@@ -102,6 +125,8 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
                     cands.append(x)
             cands.sort(key=mass)
             improved |= try_candidates(cands)
+        if state['refused']:
+            break
         if improved:
             continue
         say(f'  coordinate sweeps stalled after {state["evals"]} evaluations; pair moves')
@@ -115,10 +140,13 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
                     if 0 <= x[a] < sizes[a] and 0 <= x[b] < sizes[b]:
                         cands.append(x)
         cands.sort(key=mass)
-        if not try_candidates(cands):
+        if not try_candidates(cands) or state['refused']:
             break
-    return SearchResult(x=best, mass=mass(best), objective=best_f, constraints=best_c,
-                        evaluations=state['evals'], history=history)
+    result = SearchResult(x=best, mass=mass(best), objective=best_f, constraints=best_c,
+                          evaluations=state['evals'], history=history,
+                          stop_reason='budget' if state['refused'] else 'converged')
+    say('  ' + result.stop_text(max_evaluations))
+    return result
 
 
 # ------------------------------------------------------------------------- the arm problem

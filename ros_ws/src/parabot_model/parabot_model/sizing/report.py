@@ -274,7 +274,8 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
             problem, res = optimise_arm(raw, design, payload, cfg, moves,
                                         max_evaluations=budget, progress=progress,
                                         include_motors=with_motors)
-            progress(f'  {label}: {res.evaluations} evaluations in {time.time() - t1:.1f} s')
+            progress(f'  {label}: {res.evaluations} evaluations in {time.time() - t1:.1f} s; '
+                     f'{res.stop_text(budget or cfg.max_evaluations)}')
             d_opt = problem.design(res.x)
             r_opt = Robot(parse_description(candidate_config(raw, d_opt)))
             ev_opt = evaluate(r_opt, d_opt, payload, cfg, moves)
@@ -326,6 +327,10 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
         rows.append(['acceleration limits within the motor peak (x configured; 0: static)']
                     + [f'{c[3]:.3f}' for c in cols])
         rows.append(['evaluations'] + ['-'] + [str(c[4].evaluations) for c in cols[1:]])
+        rows.append(['search stopped'] + ['-'] + [
+            'converged (local optimum)' if c[4].converged else
+            f'budget of {budget or cfg.max_evaluations} spent (not converged)'
+            for c in cols[1:]])
         L += ['## 3. Design optimisation', '',
               'Minimise the moving tube mass over the catalogue of `sizing.optimisation` '
               '(outer size and wall of each tube) and the lengths, with d2 + d4 >= '
@@ -339,10 +344,20 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
               'square root) up to which motors 1, 2, 5 stay within their 9 N.m peak (0: a '
               'static pose already exceeds it).', '',
               _table(head, rows), '']
+        unconverged = [k for k, v in runs.items() if not v[1].converged]
+        if unconverged:
+            L += [f'The {" and the ".join(unconverged)} search stopped on its evaluation '
+                  f'budget ({budget or cfg.max_evaluations}, `sizing.optimisation.'
+                  'max_evaluations` or `--budget`), not on convergence: a lighter or feasible '
+                  'design may be a few moves away. Even a converged run is a local optimum '
+                  'of a heuristic search: it does not prove that no catalogue design does '
+                  'better.', '']
         for label, (problem, res, ev_opt, _) in runs.items():
             if not res.feasible:
-                L += [f'**{label}: no feasible design found** within the bounds and budget '
-                      '(least-penalised design shown; worst constraint above).', '']
+                L += [f'**{label}: no feasible design found** by this search '
+                      f'({res.stop_text(budget or cfg.max_evaluations)}); least-penalised '
+                      'design shown, worst constraint above. This does not show that none '
+                      'exists.', '']
             L += _evaluation_sections(ev_opt, cfg, f'The {label} in full')
         opt = (runs['full optimum'][0], runs['structural optimum'][1],
                runs['structural optimum'][2])
