@@ -17,6 +17,11 @@ MOTOR_JOINTS = ('joint1', 'joint2', 'joint5', 'joint4')
 ALL_JOINTS = tuple(f'joint{i}' for i in range(1, 8))
 PASSIVE_JOINTS = ('joint3', 'joint6', 'joint7')
 LENGTH_NAMES = ('d2', 'd3', 'd4')
+# (joint, MDH field, what it is): lengths of the table the geometric model needs > 0
+MODEL_LENGTHS = (('joint3', 'd', 'the upper arm length d2'),
+                 ('joint6', 'd', 'the crank length d3'),
+                 ('joint7', 'd', 'the coupler length'),
+                 ('joint4', 'r', 'the forearm front span d4'))
 
 
 class ConfigError(ValueError):
@@ -131,6 +136,7 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     if not isinstance(raw_mdh, list):
         raise ConfigError(f'mdh: expected a list of 7 rows, got {raw_mdh!r}')
     rows = {}
+    raw_rows = {}
     for i, raw in enumerate(raw_mdh):
         path = f'mdh[{i}]'
         joint = require(raw, 'joint', path)
@@ -152,6 +158,7 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
         if motorized != (joint in MOTOR_JOINTS):
             raise ConfigError(f'{path}.motorized: {motorized!r} contradicts the motor joints '
                               f'{", ".join(MOTOR_JOINTS)}')
+        raw_rows[joint] = (i, raw)
         rows[joint] = MdhRow(
             joint=joint, index=index, antecedent=antecedent, motorized=motorized,
             alpha=config_number(require(raw, 'alpha', path), f'{path}.alpha'),
@@ -162,6 +169,15 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     if missing:
         raise ConfigError(f'mdh: missing rows for {", ".join(missing)}')
     mdh = tuple(rows[j] for j in ALL_JOINTS)
+    # the lengths the geometric model reads from the table (geometry.Geometry)
+    for joint, key, what in MODEL_LENGTHS:
+        value = getattr(rows[joint], key)
+        if not value > 0.0:
+            i, raw = raw_rows[joint]
+            given = raw[key]
+            shown = f'{given!r} = {value!r}' if isinstance(given, str) else repr(value)
+            raise ConfigError(f'mdh.{joint}.{key} (mdh[{i}].{key}): {what} must be > 0, '
+                              f'got {shown}')
     expected_tree = {2: 1, 3: 2, 4: 3, 5: 1, 6: 5, 7: 6}
     for j, a in expected_tree.items():
         if mdh[j - 1].antecedent != a:
@@ -237,16 +253,26 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     if tool_xyz[0] != 0.0 or tool_xyz[1] != 0.0:
         raise ConfigError(f'tool.xyz: the tool point must lie on the roll axis z4 '
                           f'(x = y = 0), got {list(tool_xyz)!r}')
+    front = rows['joint4'].r + tool_xyz[2]
+    if not front > 0.0:
+        raise ConfigError(f'tool.xyz: the tool point must lie beyond the elbow along the '
+                          f'forearm (mdh.joint4.r + z = {front!r} must be > 0), got '
+                          f'{list(tool_xyz)!r}')
     gravity = _vector(require(data, 'gravity', ''), 3, 'gravity')
 
     known = {'name', 'lengths_m', 'mdh', 'loop', 'limits', 'parallelogram', 'configurations',
              'tool', 'gravity'}
     sections = {k: v for k, v in data.items() if k not in known}
-    return RobotDescription(
+    desc = RobotDescription(
         name=name, lengths_m=lengths, mdh=mdh, loop_T_7_3=loop_t73, limits=limits,
         parallelogram_range=(pmin, pmax), configurations=configurations,
         tool_xyz=tool_xyz, tool_rpy=tool_rpy, gravity=gravity, source=source,
         sections=sections)
+    # the loop closes and the closed-form model matches the chain product (ConfigError naming
+    # the keys otherwise); geometry imports this module, hence the late import
+    from .geometry import Geometry
+    Geometry(desc)
+    return desc
 
 
 def load_description(path) -> RobotDescription:

@@ -13,9 +13,19 @@ import math
 
 import numpy as np
 
-from .description import RobotDescription
+from .description import ConfigError, RobotDescription
 
 HALF_PI = 0.5 * math.pi
+# Load-time checks (Geometry.__init__): configurations spread over every joint's range (none
+# special: no zero angle, no aligned bodies), and the tolerance on the loop closure (m, rad).
+CHECK_Q = np.array([[0.3, -1.2, -3.0, 0.5], [-2.0, -0.4, -2.2, -3.0],
+                    [1.1, -2.7, -4.2, 2.0], [2.9, 0.8, 1.9, -1.0], [-0.7, 2.3, 0.6, 1.3]])
+CLOSURE_TOL = 1e-9
+# What the closed-form fk (and the analytic ik) assume of the main chain: (alpha, d,
+# theta_offset, r) per row, None where the value is free (the lengths d2, d4).
+CLOSED_FORM_TABLE = {'joint1': (0.0, 0.0, 0.0, 0.0), 'joint2': (-HALF_PI, 0.0, 0.0, 0.0),
+                     'joint3': (0.0, None, 0.0, 0.0), 'joint4': (-HALF_PI, 0.0, 0.0, None)}
+MDH_FIELDS = ('alpha', 'd', 'theta_offset', 'r')
 
 
 def mdh_matrix(alpha, d, theta, r):
@@ -116,6 +126,25 @@ def _raise_non_finite(name, q):
     raise ValueError(f'{name}[{where}] ({joint}): non-finite value {float(q[tuple(bad)])!r}')
 
 
+def _wrap(a):
+    """An angle difference in (-pi, pi]."""
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+def _mdh_parameters(T):
+    """(alpha, d, theta, r) with mdh_matrix(alpha, d, theta, r) == T (4x4), or None when T is
+    not of that form (R = Rx(alpha) Rz(theta) has R[0, 2] = 0)."""
+    R, p = T[:3, :3], T[:3, 3]
+    if abs(R[0, 2]) > 1e-9:
+        return None
+    theta = math.atan2(-R[0, 1], R[0, 0])
+    alpha = math.atan2(-R[1, 2], R[2, 2])
+    r = -p[1] * math.sin(alpha) + p[2] * math.cos(alpha)
+    if not np.allclose(mdh_matrix(alpha, p[0], theta, r), T, atol=1e-9, rtol=0.0):
+        return None
+    return alpha, float(p[0]), theta, r
+
+
 class Geometry:
     """The fixed geometric model (built once from a description; no per-call state)."""
 
@@ -135,6 +164,92 @@ class Geometry:
         # Distance from the elbow O3 to the tool point, along the forearm.
         self.L = self.d4 + self.tool_z
         self._closed_form = self._closed_form_matches()
+        self._check_loop()
+        self._check_closed_form()
+
+    # ----------------------------------------------------------------- load-time checks
+    def _check_loop(self):
+        """ConfigError unless frame 7 reached through the crank chain 1-5-6-7 (with the closure
+        relations of :meth:`passive`) coincides with frame 7 fixed on body 3 by loop.T_7_3, to
+        CLOSURE_TOL, on CHECK_Q. The message names the keys at fault."""
+        dp, dr = self.closure_residual(CHECK_Q)
+        if max(dp.max(), dr.max()) <= CLOSURE_TOL:
+            return
+        k = int(np.argmax(dp + dr))
+        where = (f'closure residual {dp[k]:.3g} m / {dr[k]:.3g} rad at q = '
+                 f'{CHECK_Q[k].tolist()!r}')
+        f = self.frames(CHECK_Q)
+        X = np.linalg.inv(f[7]) @ f[3]       # the 7T3 the tree gives at each configuration
+        tol = CLOSURE_TOL
+        desc, rows = self.desc, self.desc.row
+        if np.abs(X - X[0]).max() <= tol:
+            # the tree is a parallelogram; the constant loop.T_7_3 does not match it
+            implied = _mdh_parameters(X[0])
+            if implied is None:
+                raise ConfigError(f'loop.T_7_3: does not close the loop ({where}), and the '
+                                  f'tree rows need a 7T3 no single MDH row gives')
+            faults = []
+            for name, given, want in zip(('alpha', 'd', 'theta', 'r'), desc.loop_T_7_3,
+                                         implied):
+                angle = name in ('alpha', 'theta')
+                if abs(_wrap(given - want) if angle else given - want) > tol:
+                    note = ''
+                    if name == 'd' and abs(want - rows('joint6').d) <= tol:
+                        note = (', the crank mdh.joint6.d: the rear span of body 3 must equal '
+                                'the crank')
+                    faults.append(f'loop.T_7_3.{name} = {given!r} (the tree rows imply '
+                                  f'{want:.12g}{note})')
+            raise ConfigError(f'loop.T_7_3 does not close the parallelogram ({where}): '
+                              + '; '.join(faults))
+        j2, j3, j5, j6, j7 = (rows(f'joint{i}') for i in (2, 3, 5, 6, 7))
+        faults = []
+        for j in (j3, j6, j7):
+            if abs(_wrap(j.alpha)) > tol:
+                faults.append(f'mdh.{j.joint}.alpha = {j.alpha!r} (must be 0: the axes of the '
+                              f'loop are parallel to the shoulder axis)')
+        for name in MDH_FIELDS:
+            a, b = getattr(j5, name), getattr(j2, name)
+            if abs(_wrap(a - b) if name in ('alpha', 'theta_offset') else a - b) > tol:
+                faults.append(f'mdh.joint2.{name} = {b!r} and mdh.joint5.{name} = {a!r} '
+                              f'differ (the upper arm and the crank turn about one shoulder '
+                              f'axis)')
+        if abs(j7.d - j3.d) > tol:
+            faults.append(f'mdh.joint7.d = {j7.d!r} differs from mdh.joint3.d = {j3.d!r} (the '
+                          f'coupler must be as long as the upper arm)')
+        if abs(_wrap(j6.theta_offset)) > tol:
+            faults.append(f'mdh.joint6.theta_offset = {j6.theta_offset!r} (must be 0: theta6 = '
+                          f'theta2 - theta5 keeps the coupler parallel to the upper arm)')
+        if not faults:
+            faults.append('check alpha, d, theta_offset and r of mdh.joint2, joint3, joint5, '
+                          'joint6 and joint7')
+        raise ConfigError('mdh: the rows of the loop do not form the parallelogram of the '
+                          'closure relations theta3 = pi/2 - theta2 + theta5, theta6 = theta2 - '
+                          f'theta5, theta7 = pi - theta2 + theta5 ({where}): '
+                          + '; '.join(faults))
+
+    def _check_closed_form(self):
+        """ConfigError unless the closed-form fk (which the analytic ik inverts) matches the
+        generic MDH chain product; the message names the rows that differ from
+        CLOSED_FORM_TABLE."""
+        if self._closed_form:
+            return
+        err = np.abs(self._fk_batch(CHECK_Q) - self.fk_generic(CHECK_Q)).max()
+        faults = []
+        for joint, expected in CLOSED_FORM_TABLE.items():
+            row = self.desc.row(joint)
+            for name, want in zip(MDH_FIELDS, expected):
+                value = getattr(row, name)
+                if want is None:
+                    continue
+                diff = _wrap(value - want) if name in ('alpha', 'theta_offset') else value - want
+                if abs(diff) > 1e-12:
+                    faults.append(f'mdh.{joint}.{name} = {value!r} (the closed form needs '
+                                  f'{want!r})')
+        if not faults:
+            faults.append('check alpha, d, theta_offset and r of mdh.joint1..joint4')
+        raise ConfigError(f'mdh: the closed-form geometric model (fk, analytic ik) does not '
+                          f'support this table: it differs from the MDH chain product by '
+                          f'{err:.3g} on the check configurations: ' + '; '.join(faults))
 
     # ----------------------------------------------------------------- loop closure
     @staticmethod
