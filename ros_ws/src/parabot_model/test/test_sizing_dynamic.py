@@ -100,3 +100,30 @@ def test_dynamic_beams_in_motion_are_in_equilibrium(robot):
         one = stresses(internal_loads(batches[b].beam(7), 61), design.sections[b])
         assert sig[7] == pytest.approx(one.normal_pa, rel=1e-9)
         assert tau[7] == pytest.approx(one.shear_pa, rel=1e-9)
+
+
+def test_base_spin_forearm_tension_is_the_centripetal_force_of_the_outboard_masses(robot):
+    """Hand case for the dynamic beam loads: the arm at home (upper arm vertical, so the elbow
+    O3 is on the base axis; forearm horizontal forward, wrist O4 at radius d4) turning about the
+    base axis at a constant omega = 3 rad/s (the joint-1 velocity limit), joints 2, 5, 4
+    still. Every point moves on a horizontal circle: acceleration omega^2 r towards the axis,
+    along the forearm. Cut the front span at x (0 <= x < d4) from the elbow: the outboard part
+    (tube mu dx at radius x..d4, wrist motor 0.6 kg and payload 1 kg at O4) is pulled inwards
+    only through the cut, so the forearm is in tension
+        N(x) = omega^2 (mu (d4^2 - x^2) / 2 + (m_wrist + m_payload) d4)   (6.52 N at x = 0);
+    gravity is vertical and adds no axial force there, and the spin adds no bending: the
+    front-span bending equals that at rest."""
+    design, payload = arm_design(robot.description)
+    w, d3, d4 = 3.0, design.d3_m, design.d4_m
+    mu = design.material.density_kg_m3 * design.sections['body3'].area_m2
+    q = np.array([[0.0, -0.5 * math.pi, -math.pi, 0.0]] * 2)
+    qd = np.array([[w, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]])
+    batches = dynamic_beams(robot, design, q, qd, np.zeros_like(q))
+    x = np.linspace(0.0, 0.99 * d4, 12)
+    spin = internal_loads(batches['body3'].beam(0), s_m=d3 + x)     # s from the rear end O7
+    rest = internal_loads(batches['body3'].beam(1), s_m=d3 + x)
+    hand = w ** 2 * (mu * (d4 ** 2 - x ** 2) / 2 + (design.wrist_mass_kg + payload) * d4)
+    assert hand[0] == pytest.approx(6.52, abs=0.01)
+    np.testing.assert_allclose(spin.axial_n, hand, rtol=1e-5)
+    np.testing.assert_allclose(rest.axial_n, 0.0, atol=1e-9)
+    np.testing.assert_allclose(spin.bending_nm, rest.bending_nm, atol=1e-6)
