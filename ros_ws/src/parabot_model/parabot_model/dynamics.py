@@ -272,7 +272,8 @@ class Dynamics:
         reason = self._bind_fast()
         if not reason:
             return ''
-        return (f'{reason}; using the numeric Newton-Euler (about 100x slower per call). '
+        return (f'{reason}; using the numeric Newton-Euler (a single call some 300x slower, '
+                f'batches some 15x: benchmarks/bench_dynamics.py). '
                 f'To regenerate the fast path for this config run `{self.regenerate_command}` '
                 f'(rewrites {GENERATED_PATH}; rebuild the package if it is installed)')
 
