@@ -126,6 +126,12 @@ def _raise_non_finite(name, q):
     raise ValueError(f'{name}[{where}] ({joint}): non-finite value {float(q[tuple(bad)])!r}')
 
 
+def passive_angles(t2, t5):
+    """(theta3, theta6, theta7) from theta2 and theta5 (floats or arrays; thesis 2.8a–c, no
+    checks: see Geometry.passive for the checked entry point)."""
+    return (HALF_PI - t2 + t5, t2 - t5, math.pi - t2 + t5)
+
+
 def _wrap(a):
     """An angle difference in (-pi, pi]."""
     return math.pi - (math.pi - a) % (2.0 * math.pi)
@@ -256,8 +262,7 @@ class Geometry:
     def passive(q):
         """(theta3, theta6, theta7) from motor angles (thesis 2.8a–c)."""
         q = as_motor_array(q)
-        t2, t5 = q[..., 1], q[..., 2]
-        return (HALF_PI - t2 + t5, t2 - t5, math.pi - t2 + t5)
+        return passive_angles(q[..., 1], q[..., 2])
 
     def joint_angles(self, q):
         """theta1..theta7 (shape (..., 7)) from motor angles (..., 4)."""

@@ -41,6 +41,7 @@ from typing import Optional, Tuple
 import numpy as np
 
 from .description import MOTOR_JOINTS, RobotDescription
+from .geometry import passive_angles
 
 # --- reason vocabulary (IkResult.reason, IkBranch.status; stable strings for the ROS service)
 REASON_OK = ''
@@ -89,6 +90,12 @@ class IkBranch:
             return ''
         return self._explain(self)
 
+    @property
+    def passive(self) -> Tuple[float, float, float]:
+        """(theta3, theta6, theta7) of the passive joints for this branch's q (loop closure,
+        thesis 2.8; computed on access)."""
+        return passive_angles(self.q[1], self.q[2])
+
     def __repr__(self):
         return (f'IkBranch(shoulder={self.shoulder!r}, elbow={self.elbow!r}, '
                 f'status={self.status!r}, q={self.q!r}, n_solutions={self.n_solutions})')
@@ -102,8 +109,9 @@ class IkResult:
     orientation residual, then nearest the seed; orientation_errors: per solution (rad);
     position_error (m) and orientation_error (rad) of solutions[0] (orientation_error is NaN
     in position-only mode; both NaN on failure); singularity_measure: |det J_position| /
-    (d2 L (d2 + L)), 0 on a singularity; branches: every geometric branch with its status.
-    The solution arrays and the branches are built on first access (then kept).
+    (d2 L (d2 + L)), 0 on a singularity; branches: every geometric branch with its status;
+    passive: (theta3, theta6, theta7) per solution. The solution arrays and the branches are
+    built on first access (then kept); passive is computed on each access.
     """
 
     __slots__ = ('success', 'reason', 'message', 'position_error', 'orientation_error',
@@ -156,6 +164,12 @@ class IkResult:
         """The best solution, or None."""
         return self.solutions[0] if self._q else None
 
+    @property
+    def passive(self) -> Tuple[Tuple[float, float, float], ...]:
+        """(theta3, theta6, theta7) of the passive joints for each of `solutions`, same order
+        (loop closure, thesis 2.8; computed on access, not on the solve path)."""
+        return tuple(passive_angles(float(q[1]), float(q[2])) for q in self._q)
+
     def __repr__(self):
         return (f'IkResult(success={self.success!r}, reason={self.reason!r}, '
                 f'message={self.message!r}, solutions={self.solutions!r}, '
@@ -174,6 +188,12 @@ class BatchIkResult:
     position_error: np.ndarray       # (N,) m
     orientation_error: np.ndarray    # (N,) rad (NaN in position-only mode)
     singularity_measure: np.ndarray  # (N,)
+
+    @property
+    def passive(self) -> np.ndarray:
+        """(N, 3): (theta3, theta6, theta7) of the passive joints for q (NaN where q is NaN;
+        loop closure, thesis 2.8; computed on access)."""
+        return np.stack(passive_angles(self.q[:, 1], self.q[:, 2]), axis=-1)
 
 
 def _windows(a, lo, hi):

@@ -358,6 +358,64 @@ def test_orientation_tolerance_must_be_a_non_negative_number(bad):
             ROBOT.ik(target, orientation_tolerance=bad)
 
 
+# ----------------------------------------------------------------- passive joints
+def _closure_error(theta):
+    """Mismatch (m + rad) of the loop for tree angles theta1..theta7, from the generic chain
+    product alone: frame 7 through the crank chain 1-5-6-7 against frame 7 fixed on body 3
+    by the constant 7T3 of the config (thesis 2.6 as corrected), plus the parallelogram's
+    corners (O3 - O2 = O7 - O6: the coupler stays parallel to the upper arm, thesis 2.7)."""
+    f = GEO.frames_from_angles(np.asarray(theta, dtype=float))
+    a, b = f[7], f['7c']
+    O2, O3, O6, O7 = (f[k][:3, 3] for k in (2, 3, 6, 7))
+    return (float(np.linalg.norm(a[:3, 3] - b[:3, 3]))
+            + float(rotation_angle(a[:3, :3].T @ b[:3, :3]))
+            + float(np.linalg.norm((O3 - O2) - (O7 - O6))))
+
+
+@settings(max_examples=50, deadline=None)
+@given(motor_configs(), st.floats(-0.5, 0.5))
+def test_passive_angles_close_the_loop(q, tilt):
+    T = GEO.fk_generic(q)
+    T = pose(T[:3, 3], T[:3, :3] @ Rx(tilt))      # some poses with an unreachable orientation
+    res = ROBOT.ik(T)
+    assert res.success and len(res.passive) == len(res.solutions)
+    for sol, (t3, t6, t7) in zip(res.solutions, res.passive):
+        t1, t2, t5, t4 = sol
+        theta = [t1, t2, t3, t4, t5, t6, t7]
+        assert _closure_error(theta) <= 1e-12
+        # the loop really constrains them: another passive angle does not close it
+        for k in (2, 5, 6):
+            wrong = list(theta)
+            wrong[k] += 1e-3
+            assert _closure_error(wrong) > 1e-4
+    # the best solution's full tree reaches the pose through the main chain 1-2-3-4
+    t1, t2, t5, t4 = res.solutions[0]
+    t3, t6, t7 = res.passive[0]
+    tool = GEO.frames_from_angles(np.array([t1, t2, t3, t4, t5, t6, t7]))['tool']
+    np.testing.assert_allclose(tool[:3, 3], T[:3, 3], atol=1e-9)
+    # every open branch that gave solutions, and the batch, carry the same angles
+    for b in res.branches:
+        if b.n_solutions:
+            assert _closure_error([b.q[0], b.q[1], *b.passive[:1], b.q[3], b.q[2],
+                                   *b.passive[1:]]) <= 1e-12
+    B = ROBOT.ik(T[None])
+    np.testing.assert_allclose(B.passive[0], res.passive[0], atol=1e-12)
+
+
+def test_passive_angles_at_home_by_hand():
+    # Directions in the arm plane, measured from x1 (positive down, config/parabot.yaml):
+    # home has the upper arm x2 up (theta2 = -90 deg) and the crank x5 backwards (theta5 =
+    # -180 deg), the forearm forward (0 deg). Body 3: the forearm O3 -> O4 runs along y3, so
+    # x3 is at -90 deg, the direction of x2: theta3 = 0. Body 6 (coupler) stays parallel to
+    # the upper arm: theta5 + theta6 = -90 deg, theta6 = 90 deg. x7 points along body 3 towards
+    # O3, i.e. forward: theta5 + theta6 + theta7 = 0, theta7 = 90 deg.
+    res = ROBOT.ik(GEO.fk_generic(np.array(ROBOT.home)))
+    t3, t6, t7 = res.passive[0]
+    assert (t3, t6, t7) == pytest.approx((0.0, math.pi / 2, math.pi / 2), abs=1e-12)
+    assert ROBOT.ik(pose([2.0, 0.0, 0.0])).passive == ()       # no solution, no angles
+    assert np.isnan(ROBOT.ik(pose([2.0, 0.0, 0.0])[None]).passive).all()
+
+
 # ----------------------------------------------------------------- shoulder singularity
 def test_wrist_on_base_axis():
     # d2 cos t2 = d4 cos t5 with t2 = -2.0, t5 = 2.0 - 2 pi: rho = 0 (psi = 130.8 deg)
