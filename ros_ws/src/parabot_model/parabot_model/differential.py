@@ -27,6 +27,16 @@ import numpy as np
 from .geometry import as_motor_array
 
 FRAMES = ('base', 'frame2')
+# damping='auto' of ik_velocity (variable damping, Maciejewski & Klein / Chiaverini): with
+# sigma the smallest singular value of the Jacobian rows in use,
+#   lambda = AUTO_DAMPING_MAX * sqrt(1 - (sigma / AUTO_DAMPING_SIGMA)^2) if sigma < SIGMA else 0,
+# so the pseudo-inverse is used unchanged away from singularities and lambda grows smoothly to
+# AUTO_DAMPING_MAX on one; each singular direction then needs at most |twist| / (2 lambda).
+# Units of J: m/rad (linear rows), 1 (angular rows). Over the joint limits sigma of the full
+# 6x4 J stays >= 0.24 (never damped); the 3x4 position rows have sigma = |rho| near the base
+# axis (shoulder singularity), damped below 0.04 m, i.e. a tenth of d2.
+AUTO_DAMPING_SIGMA = 0.04
+AUTO_DAMPING_MAX = 0.04
 
 
 def _trig(q):
@@ -138,7 +148,9 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
 
     damping None: Moore–Penrose pseudo-inverse (thesis 2.62, Annex B), the least-squares qd of
     minimum norm. damping = lambda > 0: damped least squares
-    qd = (J^T J + lambda^2 I)^-1 J^T twist, bounded near singularities.
+    qd = (J^T J + lambda^2 I)^-1 J^T twist, bounded near singularities. damping 'auto': the
+    pseudo-inverse while the smallest singular value sigma of J is >= AUTO_DAMPING_SIGMA, else
+    damped least squares with lambda = auto_damping(sigma) (see AUTO_DAMPING_SIGMA).
     A 4-DOF arm cannot follow a general 6-D twist: the result is the least-squares fit (m/s and
     rad/s weighted equally)."""
     q = as_motor_array(q)
@@ -155,7 +167,25 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
         J = J[:3]
     if damping is None:
         return np.linalg.pinv(J) @ twist
+    if isinstance(damping, str):
+        if damping != 'auto':
+            raise ValueError(f"damping: expected a number > 0, None or 'auto', got {damping!r}")
+        U, S, Vt = np.linalg.svd(J, full_matrices=False)
+        lam = auto_damping(float(S[-1]))
+        # sum_i sigma_i / (sigma_i^2 + lambda^2) (u_i . twist) v_i; lambda = 0 only when every
+        # sigma_i >= AUTO_DAMPING_SIGMA > 0: the pseudo-inverse
+        return Vt.T @ (S / (S * S + lam * lam) * (U.T @ twist))
+    if isinstance(damping, bool) or not isinstance(damping, (int, float, np.floating)) \
+            or not damping > 0.0 or not math.isfinite(damping):
+        raise ValueError(f"damping: expected a number > 0, None or 'auto', got {damping!r}")
     damping = float(damping)
-    if not damping > 0.0:
-        raise ValueError(f'damping: expected > 0 or None, got {damping!r}')
     return np.linalg.solve(J.T @ J + damping * damping * np.eye(4), J.T @ twist)
+
+
+def auto_damping(sigma):
+    """lambda of damping='auto' for the smallest singular value sigma (see AUTO_DAMPING_SIGMA):
+    0 for sigma >= AUTO_DAMPING_SIGMA, rising smoothly to AUTO_DAMPING_MAX at sigma = 0."""
+    if sigma >= AUTO_DAMPING_SIGMA:
+        return 0.0
+    x = sigma / AUTO_DAMPING_SIGMA
+    return AUTO_DAMPING_MAX * math.sqrt(1.0 - x * x)

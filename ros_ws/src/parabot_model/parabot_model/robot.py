@@ -62,7 +62,9 @@ class Robot:
 
     def ik_velocity(self, q, twist, damping=None, frame='base'):
         """Motor velocities for a tool twist [v; w] (6,) or a linear velocity (3,):
-        pseudo-inverse, or damped least squares with `damping` (lambda)."""
+        pseudo-inverse, or damped least squares with `damping` (lambda), or damping='auto':
+        the pseudo-inverse away from singularities, damped near them (differential.py,
+        AUTO_DAMPING_SIGMA for the rule)."""
         from .differential import ik_velocity
         return ik_velocity(self.geometry, q, twist, damping, frame)
 

@@ -2,6 +2,7 @@
 
 import math
 from pathlib import Path
+import re
 
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
@@ -208,13 +209,57 @@ def test_damped_least_squares():
     assert np.abs(ROBOT.ik_velocity(q_sh, v, damping=0.05)).max() < 10.0
 
 
+def _near_shoulder(rho, t1=0.3, t2=-2.0):
+    """Motor angles with the tool point at signed distance rho from the base axis:
+    rho = d2 cos t2 - L cos t5 (L = d4, no tool offset) solved for t5."""
+    t5 = -2 * math.pi + math.acos((D2 * math.cos(t2) - rho) / D4)
+    return np.array([t1, t2, t5, 0.0])
+
+
+@pytest.mark.parametrize('rho', [1e-7, 1e-3, 0.02, 0.039, 0.0399999999])
+def test_auto_damping_near_the_shoulder_singularity(rho):
+    # Position rows: the joint1 column is rho y1 (y1 = (-s1, c1, 0), normal to the arm plane),
+    # the joint2 and joint5 columns lie in the arm plane, joint4's is 0. So rho is a singular
+    # value with left vector y1 and right vector e1 (joint1), and here the smallest one (the
+    # in-plane pair stays away from 0: psi = 131 deg). A tangential velocity v y1 then gets, by
+    # the documented rule lambda = 0.04 sqrt(1 - (rho / 0.04)^2),
+    # qd = e1 rho v / (rho^2 + lambda^2) (damped least squares along that one direction).
+    q = _near_shoulder(rho)
+    y1 = np.array([-math.sin(q[0]), math.cos(q[0]), 0.0])
+    v = 0.1
+    lam = 0.04 * math.sqrt(1.0 - (rho / 0.04) ** 2)
+    qd = ROBOT.ik_velocity(q, v * y1, damping='auto')
+    np.testing.assert_allclose(qd, [rho * v / (rho ** 2 + lam ** 2), 0.0, 0.0, 0.0],
+                               rtol=1e-9, atol=1e-12)
+    assert abs(qd[0]) <= v / (2 * lam) * (1 + 1e-12)      # the DLS bound |v| / (2 lambda)
+
+
+def test_auto_damping_is_the_pseudo_inverse_away_from_singularities():
+    twist = np.array([0.1, -0.2, 0.05, 0.3, 0.2, -0.1])
+    for q in (np.array(ROBOT.home), np.array([0.2, -1.3, -3.2, 0.4]), _near_shoulder(0.0401)):
+        np.testing.assert_allclose(ROBOT.ik_velocity(q, twist, damping='auto'),
+                                   ROBOT.ik_velocity(q, twist), atol=1e-12)
+        np.testing.assert_allclose(ROBOT.ik_velocity(q, twist[:3], damping='auto'),
+                                   ROBOT.ik_velocity(q, twist[:3]), atol=1e-9)
+    # continuous where the damping starts (lambda -> 0 as sigma -> 0.04)
+    v = np.array([0.0, 0.1, 0.0])
+    below = ROBOT.ik_velocity(_near_shoulder(0.04 - 1e-9), v, damping='auto')
+    above = ROBOT.ik_velocity(_near_shoulder(0.04 + 1e-9), v, damping='auto')
+    np.testing.assert_allclose(below, above, rtol=1e-6, atol=1e-9)
+    # exactly on the singularity it stays finite and bounded
+    qd = ROBOT.ik_velocity(_near_shoulder(0.0), v, damping='auto')
+    assert np.isfinite(qd).all() and np.abs(qd).max() <= 0.1 / (2 * 0.04) + 1e-12
+
+
 def test_ik_velocity_bad_input():
     with pytest.raises(ValueError):
         ROBOT.ik_velocity(ROBOT.home, np.zeros(5))
     with pytest.raises(ValueError, match='twist'):
         ROBOT.ik_velocity(ROBOT.home, [math.nan, 0, 0, 0, 0, 0])
-    with pytest.raises(ValueError, match='damping'):
-        ROBOT.ik_velocity(ROBOT.home, np.zeros(6), damping=-1.0)
+    for bad in (-1.0, 0.0, math.nan, math.inf, 'automatic', True):
+        with pytest.raises(ValueError, match=rf'^damping: expected a number > 0, None or '
+                                             rf"'auto', got {re.escape(repr(bad))}$"):
+            ROBOT.ik_velocity(ROBOT.home, np.zeros(6), damping=bad)
 
 
 # ----------------------------------------------------------------- thesis 2.56, 2.59, 2.60
