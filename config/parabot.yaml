@@ -200,4 +200,6 @@ sizing:
       d3: [0.1, 0.3, 0.025]
       d4: [0.3, 0.5, 0.025]
     min_reach_m: 0.8
-    max_evaluations: 250          # per run (two runs: without and with the motor constraint)
+    max_evaluations: 2000         # per run (two runs: without and with the motor constraint); an
+    #   upper bound: with this catalogue both runs converge (586 and 1602 evaluations, 14.7 min
+    #   for the whole report on 2 cores, 2026-12-15); 250 stopped both runs early

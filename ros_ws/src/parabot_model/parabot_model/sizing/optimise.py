@@ -50,10 +50,10 @@ class SearchResult:
 
     def stop_text(self, budget=None):
         if self.converged:
-            return (f'converged after {self.evaluations} evaluations (no coordinate or pair '
-                    f'move improves: a local optimum)')
+            return (f'converged after {self.evaluations} evaluations: no coordinate or pair '
+                    f'move improves, a local optimum')
         return (f'stopped: evaluation budget {budget or self.evaluations} spent before '
-                f'convergence (not shown to be a local optimum)')
+                f'convergence, not shown to be a local optimum')
 
 
 def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], float],
