@@ -174,10 +174,7 @@ class IkNode(Node):
         resp.singularity_measure = float(result.singularity_measure)
         if not result.success:
             return
-        solutions = result.solutions
-        if tol is not None:   # a valid branch reaches the orientation too, not only the position
-            solutions = [q for q, err in zip(solutions, result.orientation_errors)
-                         if err <= tol]
+        solutions = result.solutions   # with a tolerance: only those that reach the pose
         stamp = req.pose_stamped.header.stamp     # the solutions are of the pose at that time
         best = self._joint_state(solutions[0], stamp, resp.solution)   # filled in place
         resp.solutions = [best] + [self._joint_state(q, stamp) for q in solutions[1:]]

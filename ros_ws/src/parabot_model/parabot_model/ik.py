@@ -106,7 +106,8 @@ class IkResult:
 
     success, reason (one of REASONS), message (names the field and the value at fault);
     solutions: motor-angle arrays (joint1, joint2, joint5, joint4), best first = smallest
-    orientation residual, then nearest the seed; orientation_errors: per solution (rad);
+    orientation residual, then nearest the seed (with an orientation_tolerance, only those
+    within it: the configurations that reach the pose); orientation_errors: per solution (rad);
     position_error (m) and orientation_error (rad) of solutions[0] (orientation_error is NaN
     in position-only mode; both NaN on failure); singularity_measure: |det J_position| /
     (d2 L (d2 + L)), 0 on a singularity; branches: every geometric branch with its status;
@@ -494,11 +495,18 @@ class IkSolver:
         dx = rho * math.cos(t1) - px
         dy = rho * math.sin(t1) - py
         pos_err = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if orientation_tolerance is not None and orient and res0 > orientation_tolerance:
-            return IkResult(False, REASON_ORIENTATION,
-                            f'orientation: closest reachable orientation is {res0:.6g} rad '
-                            f'away (tolerance {orientation_tolerance!r} rad)',
-                            sols, pos_err, res0, measure, errs, raw)
+        if orientation_tolerance is not None and orient:
+            if res0 > orientation_tolerance:
+                return IkResult(False, REASON_ORIENTATION,
+                                f'orientation: closest reachable orientation is {res0:.6g} '
+                                f'rad away (tolerance {orientation_tolerance!r} rad)',
+                                sols, pos_err, res0, measure, errs, raw)
+            if max(errs) > orientation_tolerance:
+                # with a tolerance, a solution is one that reaches the pose: the other
+                # branches (another orientation of the tool) are left out
+                kept = [i for i, e in enumerate(errs) if e <= orientation_tolerance]
+                sols = tuple(sols[i] for i in kept)
+                errs = tuple(errs[i] for i in kept)
         return IkResult(True, REASON_OK, '', sols, pos_err, res0, measure, errs, raw)
 
     @staticmethod

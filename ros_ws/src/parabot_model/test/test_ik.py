@@ -312,6 +312,39 @@ def test_orientation_tolerance():
     assert strict.solutions        # the closest solutions are still reported
 
 
+@settings(max_examples=60, deadline=None)
+@given(motor_configs())
+def test_with_a_tolerance_every_solution_reaches_the_pose(q):
+    """With orientation_tolerance, every returned solution reaches the requested pose (checked
+    with the generic MDH chain, not the solver); without one, the other branches stay listed
+    with their residuals, and the first is still exact."""
+    T = GEO.fk_generic(q)
+    tol = 1e-6
+    res = ROBOT.ik(T, orientation_tolerance=tol)
+    assert res.success, res.message
+    for s, err in zip(res.solutions, res.orientation_errors):
+        dp, dr = pose_errors(s, T)
+        assert dp < 1e-9 and dr < 1e-6 and err <= tol
+    loose = ROBOT.ik(T)
+    assert len(loose.solutions) >= len(res.solutions)
+    dp, dr = pose_errors(loose.solutions[0], T)
+    assert dp < 1e-9 and dr < 1e-6
+    exact = [s for s in loose.solutions if pose_errors(s, T)[1] < 1e-6]
+    assert len(exact) == len(res.solutions)
+
+
+def test_tolerance_drops_the_other_tool_orientations_by_hand():
+    """The audit's case: the back shoulder reaches the wrist point with the tool z axis
+    elsewhere (1.77 rad away); with a tolerance it is not a solution."""
+    q = np.array([-2.331, -2.537, -3.905, 0.5])
+    T = GEO.fk_generic(q)
+    loose = ROBOT.ik(T)
+    assert len(loose.solutions) == 3 and max(loose.orientation_errors) > 1.7
+    strict = ROBOT.ik(T, orientation_tolerance=1e-5)
+    assert strict.success and len(strict.solutions) == 1
+    np.testing.assert_allclose(strict.solutions[0], q, atol=1e-9)
+
+
 def _wide_joint1_robot():
     """joint1 limits +-200 deg: the batch goes through the scalar solver (window > 2 pi)."""
     data = yaml.safe_load(CONFIG_PATH.read_text())
