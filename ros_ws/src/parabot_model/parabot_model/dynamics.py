@@ -349,15 +349,18 @@ class Dynamics:
                              f' non-finite value {a[i, j]!r}')
 
     def _batch_inputs(self, names, arrays):
-        n = max(np.asarray(a).reshape(-1, np.shape(a)[-1]).shape[0] for a in arrays)
-        out = []
+        """The arrays as (N, 4) (a wrench (N, 6)), broadcast to one N: shapes and finiteness
+        checked once each (as_motor_array for the motor vectors), errors naming the entry."""
+        checked = []
         for name, a in zip(names, arrays):
-            a = np.asarray(a, dtype=float)
-            k = 6 if name == 'wrench' else 4
-            a = np.broadcast_to(a.reshape(-1, k), (n, k))
-            self._batch_finite(name, a)
-            out.append(a)
-        return out
+            if name == 'wrench':
+                a = np.asarray(a, dtype=float).reshape(-1, 6)
+                self._batch_finite(name, a)
+            else:
+                a = as_motor_array(a, name).reshape(-1, 4)
+            checked.append(a)
+        n = max(a.shape[0] for a in checked)
+        return [np.broadcast_to(a, (n, a.shape[1])) for a in checked]
 
     # ------------------------------------------------------------------ public model
     def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
@@ -418,9 +421,6 @@ class Dynamics:
             q, qd, qdd = (np.asarray(x, dtype=float) for x in (q, qd, qdd))
             if q.shape == qd.shape == qdd.shape == _SHAPE4:
                 return self.motor_torques(q, qd, qdd, wrench, include_friction)
-        as_motor_array(q, 'q')
-        as_motor_array(qd, 'qd')
-        as_motor_array(qdd, 'qdd')
         if wrench is None:
             q2, qd2, qdd2 = self._batch_inputs(('q', 'qd', 'qdd'), (q, qd, qdd))
             tau = self._batch(fast['tau_batch'], 4, q2, qd2, qdd2)
@@ -441,7 +441,6 @@ class Dynamics:
             return self.mass_matrix_reference(q)
         if np.ndim(q) == 1:
             return np.array(fast['mass_scalar'](*self._scalar_args(q, 'q'))).reshape(4, 4)
-        as_motor_array(q, 'q')
         (q2,) = self._batch_inputs(('q',), (q,))
         return self._batch(fast['mass_batch'], 16, q2).reshape(-1, 4, 4)
 
@@ -456,8 +455,6 @@ class Dynamics:
         if np.ndim(q) == 1 and np.ndim(qd) == 1:
             return np.array(fast['bias_scalar'](*self._scalar_args(q, 'q'),
                                                 *self._scalar_args(qd, 'qd')))
-        as_motor_array(q, 'q')
-        as_motor_array(qd, 'qd')
         q2, qd2 = self._batch_inputs(('q', 'qd'), (q, qd))
         return self._batch(fast['bias_batch'], 4, q2, qd2)
 
