@@ -1,5 +1,6 @@
 """Bring-up: starts the nodes with their parameter files and stops them all on Ctrl-C."""
 
+import contextlib
 import os
 import re
 import signal
@@ -24,38 +25,64 @@ def _alive(pid):
         return f.read().split(')')[-1].split()[0] != 'Z'
 
 
-def test_bringup_starts_nodes_and_stops_all_on_sigint(ros_context, tmp_path):
-    log = open(tmp_path / 'bringup.log', 'w+')
-    proc = subprocess.Popen([node_executable('bringup'), '--nodes', 'ik_node,reference_echo_node'],
-                            stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+HOME = [0.0, -1.5707963267948966, -3.141592653589793, 0.0]
+
+
+@contextlib.contextmanager
+def _bringup(tmp_path, *args, timeout_s=30.0):
+    """The installed bringup in its own session; yields (process, read_log). Stopped by its PID
+    (SIGINT, then wait) whatever the test does."""
+    path = tmp_path / 'bringup.log'
+    log = open(path, 'w+')
+    proc = subprocess.Popen([node_executable('bringup'), *args], stdout=log,
+                            stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                             start_new_session=True)
-    try:
-        node = rclpy.create_node('bringup_probe', context=ros_context)
-        executor = SingleThreadedExecutor(context=ros_context)
-        executor.add_node(node)
-        client = node.create_client(ComputeFK, '/parabot/compute_fk')
-        resp = call(executor, client, ComputeFK.Request(
-            robot_state=joint_state_motors([0.0, -1.5707963267948966, -3.141592653589793, 0.0])),
-            timeout_s=30.0)
-        assert resp is not None and resp.success, open(tmp_path / 'bringup.log').read()
+
+    def read_log():
         log.flush()
-        text = open(tmp_path / 'bringup.log').read()
-        pids = [int(p) for p in re.findall(r'\(pid (\d+)\)', text)]
-        assert len(pids) == 2, text
-        node.destroy_node()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(30.0) == 0
+        return path.read_text()
+    try:
+        yield proc, read_log
     finally:
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
-            proc.wait(30.0)
+            proc.wait(timeout_s)
         log.close()
-    text = open(tmp_path / 'bringup.log').read()
-    assert 'stopped' in text and 'ik_node (0)' in text and 'reference_echo_node (0)' in text, text
+
+
+def _fk_answers(executor, node, read_log):
+    client = node.create_client(ComputeFK, '/parabot/compute_fk')
+    resp = call(executor, client, ComputeFK.Request(robot_state=joint_state_motors(HOME)),
+                timeout_s=30.0)
+    assert resp is not None and resp.success, read_log()
+
+
+def _started_pids(text, n):
+    pids = [int(p) for p in re.findall(r'\(pid (\d+)\)', text)]
+    assert len(pids) == n, text
+    return pids
+
+
+def _assert_gone(pids):
     deadline = time.monotonic() + 5.0
     while any(_alive(p) for p in pids) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(p) for p in pids)
+
+
+def test_bringup_starts_nodes_and_stops_all_on_sigint(ros_context, tmp_path):
+    with _bringup(tmp_path, '--nodes', 'ik_node,reference_echo_node') as (proc, read_log):
+        node = rclpy.create_node('bringup_probe', context=ros_context)
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(node)
+        _fk_answers(executor, node, read_log)
+        pids = _started_pids(read_log(), 2)
+        node.destroy_node()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30.0) == 0
+        text = read_log()
+    assert 'stopped' in text and 'ik_node (0)' in text and 'reference_echo_node (0)' in text, text
+    _assert_gone(pids)
 
 
 def test_default_bringup_with_record_starts_every_node_and_leaves_a_bag(ros_context, tmp_path):
@@ -64,48 +91,30 @@ def test_default_bringup_with_record_starts_every_node_and_leaves_a_bag(ros_cont
     and the bag it leaves is complete (metadata.yaml, /joint_states messages)."""
     from parabot_control import bag
     from sensor_msgs.msg import JointState
-    log = open(tmp_path / 'bringup.log', 'w+')
-    proc = subprocess.Popen([node_executable('bringup'), '--record', '--bag-dir',
-                             str(tmp_path / 'bags')], stdout=log, stderr=subprocess.STDOUT,
-                            stdin=subprocess.DEVNULL, start_new_session=True)
-    try:
+    with _bringup(tmp_path, '--record', '--bag-dir', str(tmp_path / 'bags'),
+                  timeout_s=60.0) as (proc, read_log):
         node = rclpy.create_node('bringup_probe_all', context=ros_context)
         executor = SingleThreadedExecutor(context=ros_context)
         executor.add_node(node)
         states = []
         node.create_subscription(JointState, '/joint_states', states.append, 10)
-        client = node.create_client(ComputeFK, '/parabot/compute_fk')
-        resp = call(executor, client, ComputeFK.Request(
-            robot_state=joint_state_motors([0.0, -1.5707963267948966, -3.141592653589793, 0.0])),
-            timeout_s=30.0)
-        assert resp is not None and resp.success, open(tmp_path / 'bringup.log').read()
+        _fk_answers(executor, node, read_log)
         deadline = time.monotonic() + 10.0
         while len(states) < 50 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
-        assert len(states) >= 50, open(tmp_path / 'bringup.log').read()
+        assert len(states) >= 50, read_log()
         time.sleep(1.5)              # the recorder has discovered and recorded /joint_states
         node.destroy_node()
-        log.flush()
-        text = open(tmp_path / 'bringup.log').read()
-        pids = [int(p) for p in re.findall(r'\(pid (\d+)\)', text)]
-        assert len(pids) == 5, text
+        pids = _started_pids(read_log(), 5)
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(60.0) == 0, open(tmp_path / 'bringup.log').read()
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            proc.wait(60.0)
-        log.close()
-    text = open(tmp_path / 'bringup.log').read()
+        assert proc.wait(60.0) == 0, read_log()
+        text = read_log()
     stopped = text[text.index('bringup: stopped'):]
     order = re.findall(r'(\w+_node) \((-?\d+)\)', stopped)
     assert order[0] == ('recorder_node', '0'), text
     assert sorted(order) == sorted((n, '0') for n in (
         'robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node', 'recorder_node')), text
-    deadline = time.monotonic() + 5.0
-    while any(_alive(p) for p in pids) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    assert not any(_alive(p) for p in pids)
+    _assert_gone(pids)
     bags = list((tmp_path / 'bags').iterdir())
     assert len(bags) == 1 and (bags[0] / 'metadata.yaml').is_file(), bags
     msgs, problems = bag.read_messages(bags[0], topics=['/joint_states'])
