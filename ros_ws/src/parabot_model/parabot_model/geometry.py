@@ -169,7 +169,8 @@ class Geometry:
         self.tool_z = desc.tool_xyz[2]
         # Distance from the elbow O3 to the tool point, along the forearm.
         self.L = self.d4 + self.tool_z
-        self._closed_form = self._closed_form_matches()
+        R = self.T_4_tool[:3, :3]
+        self._tool_rot = None if np.allclose(R, np.eye(3), atol=0.0, rtol=0.0) else R.copy()
         self._check_loop()
         self._check_closed_form()
 
@@ -236,8 +237,8 @@ class Geometry:
     def _check_closed_form(self):
         """ConfigError unless the closed-form fk (which the analytic ik inverts) matches the
         generic MDH chain product; the message names the rows that differ from
-        CLOSED_FORM_TABLE."""
-        if self._closed_form:
+        CLOSED_FORM_TABLE. After it the closed form is the only fk path."""
+        if self._closed_form_matches():
             return
         err = np.abs(self._fk_batch(CHECK_Q) - self.fk_generic(CHECK_Q)).max()
         faults = []
@@ -305,8 +306,6 @@ class Geometry:
     def fk(self, q):
         """Tool pose in the base frame, (4, 4) or (N, 4, 4)."""
         q = as_motor_array(q)
-        if not self._closed_form:
-            return self.fk_generic(q)
         if q.ndim == 1:
             return self._fk_scalar(*q.tolist())
         return self._fk_batch(q)
@@ -357,10 +356,8 @@ class Geometry:
         return T
 
     def _closed_form_matches(self):
-        """The closed-form fk assumes this arm's table structure; check it against the generic
-        chain product on a few configurations and fall back to the generic path otherwise."""
-        R = self.T_4_tool[:3, :3]
-        self._tool_rot = None if np.allclose(R, np.eye(3), atol=0.0, rtol=0.0) else R.copy()
+        """The closed-form fk assumes this arm's table structure: does it agree with the generic
+        chain product on a few configurations?"""
         rng = np.random.default_rng(0)
         q = rng.uniform(-math.pi, math.pi, size=(8, 4))
         ok = np.allclose(self._fk_batch(q), self.fk_generic(q), atol=1e-12, rtol=0.0)

@@ -258,7 +258,6 @@ class IkSolver:
     """The analytic IGM for one robot description (fixed model; no per-call state)."""
 
     def __init__(self, geometry, desc: RobotDescription, weights=DEFAULT_WEIGHTS):
-        self.available = bool(geometry._closed_form)
         self.d2 = float(geometry.d2)
         self.L = float(geometry.L)
         self.r_max = self.d2 + self.L
@@ -301,9 +300,6 @@ class IkSolver:
             return self.solve_batch(T, seed, position_only, orientation_tolerance)
         if orientation_tolerance is not None:
             orientation_tolerance = _check_tolerance(orientation_tolerance)
-        if not self.available:
-            raise NotImplementedError('analytic IK needs the parallelogram table of '
-                                      'config/parabot.yaml (closed-form fk check failed)')
         if seed is None:
             sd0, sd1, sd2, sd3 = self.home
         else:
@@ -615,8 +611,6 @@ class IkSolver:
         orientation_tolerance (rad) as in :meth:`solve`: a pose whose closest reachable
         orientation is farther fails with REASON_ORIENTATION and, like the scalar result, keeps
         that closest solution (q, position_error, orientation_error, singularity_measure)."""
-        if not self.available:
-            raise NotImplementedError('analytic IK needs the parallelogram table')
         if orientation_tolerance is not None:
             orientation_tolerance = _check_tolerance(orientation_tolerance)
         T = np.asarray(T, dtype=float)
