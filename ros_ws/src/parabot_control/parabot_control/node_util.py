@@ -48,8 +48,7 @@ def warn_if_slow_dynamics(node, robot):
     reason = robot.dynamics.fast_path_reason
     if reason:
         node.get_logger().warning(
-            f'dynamics: the generated fast path is off ({reason}); motor torques come from the '
-            f'reference Newton-Euler, about 100 times slower: check the feedforward rate')
+            f'dynamics: the generated fast path is off: {reason}')
     return reason
 
 
