@@ -307,20 +307,32 @@ def quintic(q0, q1, T, t):
 
 
 def run_quintic(peer, q0, q1, T, settle_s=0.5, period_s=0.004):
-    """Stream the quintic reference at 250 Hz (stamp = sample time); returns the start time."""
-    t0_ns = peer.node.get_clock().now().nanoseconds
+    """Stream the quintic reference at 250 Hz (stamp = sample time); returns the start time
+    and the largest lateness (s) of a publish behind its sample time."""
+    clock = peer.node.get_clock()
+    t0_ns = clock.now().nanoseconds
     k = 0
+    late_ns = 0
     while True:
         t_ns = t0_ns + int(k * period_s * 1e9)
         q, qd, qdd = quintic(q0, q1, T, (t_ns - t0_ns) * 1e-9)
         peer.reference(q, qd, qdd, stamp_ns=t_ns)
+        late_ns = max(late_ns, clock.now().nanoseconds - t_ns)
         k += 1
         if (t_ns - t0_ns) * 1e-9 > T + settle_s:
             break
         # pace on the ROS clock, spinning meanwhile
         while peer.node.get_clock().now().nanoseconds < t0_ns + int(k * period_s * 1e9):
             peer.executor.spin_once(timeout_sec=0.001)
-    return t0_ns
+    return t0_ns, late_ns * 1e-9
+
+
+def state_gap_s(peer, t0_ns):
+    """Largest gap (s) between consecutive /joint_states stamps from t0 on: the sim publishes
+    every 4 ms, so a long gap means its process did not run (the machine stalled it)."""
+    ns = np.array([stamp_ns(js) for _, js in peer.received['/joint_states']
+                   if stamp_ns(js) >= t0_ns], dtype=np.int64)
+    return float(np.max(np.diff(ns))) * 1e-9 if ns.size > 1 else float('inf')
 
 
 def tracking_errors(peer, q0, q1, T, t0_ns):
@@ -363,11 +375,26 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
     T = 1.5
     # SCHED_FIFO while streaming (the trajectory node streams from a SCHED_FIFO thread too):
     # a reference stream starved by other processes would measure the machine's load
-    with realtime_thread():
-        run_quintic(peer, q0, q0, 1.0, settle_s=0.0)
-        peer.clear()
-        t0_ns = run_quintic(peer, q0, q1, T)
-        peer.spin_for(0.05)
+    # The tracking is measured on a move during which neither the reference stream nor the
+    # sim stalled for more than 5 periods (20 ms): a host that freezes a process for 100 ms
+    # (seen once in a full suite) measures the machine, not the tracking. Such a move is
+    # reported, undone, and made again, at most three times.
+    for attempt in range(1, 4):
+        with realtime_thread():
+            run_quintic(peer, q0, q0, 1.0, settle_s=0.0)
+            peer.clear()
+            t0_ns, late_s = run_quintic(peer, q0, q1, T)
+            peer.spin_for(0.05)
+        stall_s = max(late_s, state_gap_s(peer, t0_ns))
+        if stall_s <= 0.02:
+            break
+        print(f'\nattempt {attempt}: the reference or the sim stalled {stall_s * 1e3:.1f} ms '
+              f'(reference publish up to {late_s * 1e3:.1f} ms late); the move is repeated')
+        with realtime_thread():
+            run_quintic(peer, q1, q0, T)
+    else:
+        pytest.fail(f'the machine stalled the stream or the sim in 3 attempts (last '
+                    f'{stall_s * 1e3:.1f} ms): tracking not measured')
     err, n = tracking_errors(peer, q0, q1, T, t0_ns)
     efforts = np.array([m.effort for _, m in peer.received['/joint_states']])
     peer.destroy()
