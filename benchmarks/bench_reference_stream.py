@@ -7,7 +7,7 @@ period. Three publishers, one after the other in the same run, each in its own p
 received by a subscriber in ANOTHER process:
 
   timer    baseline: an rclpy timer at 1/rate under executor.spin() (SingleThreadedExecutor)
-  thread   the same publisher on parabot_control.deadline_loop.DeadlineLoop (absolute
+  thread   the same publisher on parabot_control.realtime.DeadlineLoop (absolute
            deadlines from a fixed start, time.sleep then ~100 us busy-wait), while a
            MultiThreadedExecutor spins the node in the main thread
   node     the real trajectory_node (rate_hz := rate), idle for the first half, then executing
@@ -80,7 +80,7 @@ def role_publisher(args):
         if args.priority > 0:     # the whole (single-threaded) process at SCHED_FIFO
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.priority))
     else:
-        from parabot_control.deadline_loop import DeadlineLoop
+        from parabot_control.realtime import DeadlineLoop
         sys.setswitchinterval(5e-4)   # as trajectory_node does (gil_switch_interval_s)
         loop = DeadlineLoop(1.0 / args.rate, lambda k, d: publish(), 1e-4, record=send.size,
                             priority=args.priority)

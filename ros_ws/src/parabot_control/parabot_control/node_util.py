@@ -1,9 +1,51 @@
 """Small helpers shared by the nodes: parameter declaration and the robot config path."""
 
+import functools
 import os
+import sys
 
 from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+
+class StartupError(SystemExit):
+    """A node refuses to start: ``str(exc)`` is the one line that says why (node, parameter,
+    value, what is allowed); the process exits with status 2 and no traceback. Raise it with
+    `refuse`, let `node_main` (or `spin_node`) print it."""
+
+    EXIT_STATUS = 2
+
+    def __init__(self, message: str):
+        super().__init__(message)
+        self.message = message
+        self.code = self.EXIT_STATUS
+
+    def __str__(self):
+        return self.message
+
+
+def refuse(node_name: str, parameter: str, value, allowed: str):
+    """Raise the one refusal of a bad parameter: ``<node>: parameter <name>=<value>: allowed
+    <allowed>`` (exit status 2). Every node refuses a bad parameter this way."""
+    raise StartupError(f'{node_name}: parameter {parameter}={value!r}: allowed {allowed}')
+
+
+def node_main(main):
+    """Decorator for a node's ``main()``: a `StartupError` raised while starting becomes its
+    one line on stderr and exit status 2 (never a traceback); other exits pass through."""
+    @functools.wraps(main)
+    def wrapper(*args, **kwargs):
+        try:
+            return main(*args, **kwargs)
+        except StartupError as exc:
+            print(exc.message, file=sys.stderr, flush=True)
+            try:
+                import rclpy
+                rclpy.try_shutdown()
+            except Exception:       # noqa: BLE001 - shutting down after a refusal, best effort
+                pass
+            sys.exit(StartupError.EXIT_STATUS)
+    return wrapper
 
 
 def installed_robot_config() -> str:
@@ -38,7 +80,7 @@ def load_node_robot(node_name: str, path: str, prepare=None):
         if prepare is not None:
             prepare(robot)
     except (ConfigError, OSError) as exc:
-        raise SystemExit(f'{node_name}: robot_config: {exc}') from None
+        raise StartupError(f'{node_name}: robot_config: {exc}') from None
     return robot
 
 
@@ -53,13 +95,54 @@ def warn_if_slow_dynamics(node, robot):
 
 
 def declare(node, name, default, description, *, read_only=False, low=None, high=None):
-    """Declare a parameter with a descriptor (description with unit, range, read_only)."""
+    """Declare a parameter with a descriptor (description with unit, range, read_only). The
+    range has the parameter's own type: `IntegerRange` for an int default (bounds and step 1),
+    `FloatingPointRange` for a float; rclpy then refuses a value outside it at set time."""
     desc = ParameterDescriptor(description=description, read_only=read_only)
     if low is not None or high is not None:
-        desc.floating_point_range = [FloatingPointRange(
-            from_value=float(low if low is not None else -1e300),
-            to_value=float(high if high is not None else 1e300), step=0.0)]
-    return node.declare_parameter(name, default, desc).value
+        if isinstance(default, int) and not isinstance(default, bool):
+            desc.integer_range = [IntegerRange(
+                from_value=int(low if low is not None else -2**63),
+                to_value=int(high if high is not None else 2**63 - 1), step=1)]
+        else:
+            desc.floating_point_range = [FloatingPointRange(
+                from_value=float(low if low is not None else -1e300),
+                to_value=float(high if high is not None else 1e300), step=0.0)]
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+    try:
+        return node.declare_parameter(name, default, desc).value
+    except InvalidParameterValueException as exc:      # outside the range
+        refuse(node.get_name(), name, _Raw(_quoted(exc, r'value \((.*)\) for parameter')),
+               _range_text(desc, default))
+    except InvalidParameterTypeException as exc:       # wrong type (a string for a number)
+        refuse(node.get_name(), name, _Raw(_quoted(exc, r"to '(.*)' of type")),
+               f'{_TYPE_NAMES.get(type(default), type(default).__name__)} in '
+               f'{_range_text(desc, default)}')
+
+
+_TYPE_NAMES = {int: 'an integer', float: 'a number', str: 'a string', bool: 'true or false',
+               list: 'a list'}
+
+
+class _Raw(str):
+    """A value already in text form (rclpy's exceptions give it only inside their message)."""
+
+    def __repr__(self):
+        return str(self)
+
+
+def _quoted(exc, pattern) -> str:
+    import re
+    match = re.search(pattern, str(exc.args[0]) if exc.args else '')
+    return match.group(1) if match else '?'
+
+
+def _range_text(desc, default) -> str:
+    """'[low, high]' of a descriptor's range, or 'any value of type <type>'."""
+    rng = list(desc.integer_range) or list(desc.floating_point_range)
+    if rng:
+        return f'[{rng[0].from_value:g}, {rng[0].to_value:g}]'
+    return 'any value'
 
 
 def joint_angle_map(robot):
@@ -81,21 +164,19 @@ def set_realtime_priority(node, priority) -> str:
     """SCHED_FIFO at `priority` (1..99) for the calling thread, the one that will spin `node`
     (0: leave normal scheduling). Returns '' or why it was refused (no CAP_SYS_NICE, rtprio
     limit), which is also logged as a warning: the node then runs at normal priority."""
-    import os
-    if priority <= 0:
-        return ''
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
-    except (OSError, AttributeError, ValueError) as exc:
-        msg = f'realtime_priority {priority}: SCHED_FIFO refused ({exc}); normal scheduling'
-        node.get_logger().warning(msg)
-        return msg
-    return ''
+    from .realtime import set_fifo
+    refused = set_fifo(priority)
+    if refused:
+        refused = f'realtime_priority {priority}: {refused}; normal scheduling'
+        node.get_logger().warning(refused)
+    return refused
 
 
+@node_main
 def spin_node(node_class, args=None):
     """The `main()` of a node that spins on the default executor: init, spin until Ctrl-C or
-    an external shutdown, then destroy the node and shut down (STYLE.md's main pattern)."""
+    an external shutdown, then destroy the node and shut down (STYLE.md's main pattern). A
+    `StartupError` while building the node is its one line and exit status 2."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     rclpy.init(args=args)

@@ -38,7 +38,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from . import bag
-from .node_util import declare
+from .node_util import declare, set_realtime_priority
 
 DEFAULT_TOPICS = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
                   '/parabot/planned_trajectory', '/diagnostics')
@@ -243,14 +243,7 @@ class RecorderNode(Node):
                 f'the backlog; messages still queued are not in the bag')
 
     def set_realtime(self):
-        prio = self.params.realtime_priority
-        if prio <= 0:
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
-        except (OSError, AttributeError, ValueError) as exc:
-            self.get_logger().warning(f'realtime_priority {prio}: SCHED_FIFO refused ({exc}); '
-                                      f'normal scheduling')
+        set_realtime_priority(self, self.params.realtime_priority)
 
     def counts(self):
         return {name: t.count for name, t in self._recorded.items()}

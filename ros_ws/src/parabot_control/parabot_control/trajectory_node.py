@@ -26,7 +26,6 @@ Topics:
 """
 
 from dataclasses import dataclass
-import os
 import sys
 import threading
 import time
@@ -45,9 +44,9 @@ from trajectory_msgs.msg import JointTrajectory
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
-from .deadline_loop import DeadlineLoop
 from .node_util import declare, load_node_robot, robot_config_parameter, \
     warn_if_slow_dynamics
+from .realtime import DeadlineLoop, set_fifo_all_threads
 
 NS = 1_000_000_000
 
@@ -367,21 +366,7 @@ class TrajectoryNode(Node):
         rest of the machine would stall it (priority inversion). Threads created later
         inherit the policy from the spinning thread. main() calls this before spinning."""
         prio = self.params.executor_priority
-        if prio <= 0:
-            return
-        try:
-            tids = [int(t) for t in os.listdir('/proc/self/task')]
-        except OSError:
-            tids = [0]
-        refused = ''
-        for tid in tids:
-            try:
-                if os.sched_getscheduler(tid) == os.SCHED_OTHER:
-                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(prio))
-            except ProcessLookupError:
-                continue              # the thread ended meanwhile
-            except (OSError, AttributeError) as exc:
-                refused = str(exc)
+        refused = set_fifo_all_threads(prio)
         if refused:
             self.get_logger().warning(f'executor threads at normal priority: SCHED_FIFO '
                                       f'priority {prio} refused: {refused}')

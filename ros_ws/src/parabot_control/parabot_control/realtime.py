@@ -1,4 +1,6 @@
-"""A periodic loop on its own thread with absolute deadlines (no drift), for 1 kHz streams.
+"""Real-time helpers in one place: SCHED_FIFO for a thread (`set_fifo`, `set_fifo_all_threads`)
+and a periodic loop on its own thread with absolute deadlines (`DeadlineLoop`, no drift), for
+1 kHz streams.
 
 Why not an rclpy timer: under `executor.spin()` an rclpy timer at 1 ms runs ~18 % of its
 periods late by more than half a period on this machine (issue 5; benchmarks/RESULTS.md), because
@@ -20,6 +22,46 @@ import threading
 import time
 
 import numpy as np
+
+
+def set_fifo(priority, tid=0) -> str:
+    """SCHED_FIFO at `priority` (1..99) for thread `tid` (0: the calling thread); a priority
+    <= 0 leaves normal scheduling. Returns '' when set (or not asked), else why the system
+    refused (no CAP_SYS_NICE, an rtprio limit): the caller says so and runs at normal
+    priority. The one place where parabot asks for real-time scheduling."""
+    priority = int(priority)
+    if priority <= 0:
+        return ''
+    try:
+        os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError, ValueError) as exc:   # PermissionError: not allowed here
+        return f'SCHED_FIFO priority {priority} refused: {exc}'
+    return ''
+
+
+def set_fifo_all_threads(priority) -> str:
+    """`set_fifo(priority)` for every thread of this process still at normal scheduling
+    (executor, DDS, logging; as if started with `chrt -f`), so that a normal-priority lock
+    holder cannot stall a real-time thread (priority inversion). Threads created later inherit
+    the policy of the thread that creates them. Returns '' or the last refusal."""
+    if int(priority) <= 0:
+        return ''
+    try:
+        tids = [int(t) for t in os.listdir('/proc/self/task')]
+    except OSError:
+        tids = [0]
+    refused = ''
+    for tid in tids:
+        try:
+            if os.sched_getscheduler(tid) != os.SCHED_OTHER:
+                continue
+        except ProcessLookupError:
+            continue              # the thread ended meanwhile
+        except OSError as exc:
+            refused = str(exc)
+            continue
+        refused = set_fifo(priority, tid) or refused
+    return refused
 
 
 class DeadlineLoop:
@@ -86,12 +128,7 @@ class DeadlineLoop:
         return self._record[:n].copy()
 
     def _set_priority(self):
-        if self.priority <= 0:
-            return
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
-        except (OSError, AttributeError) as exc:   # PermissionError: not allowed here
-            self.realtime_error = f'SCHED_FIFO priority {self.priority} refused: {exc}'
+        self.realtime_error = set_fifo(self.priority)
 
     def _run(self):
         self._set_priority()
