@@ -32,7 +32,7 @@ from rosgraph_msgs.msg import Clock
 
 from . import bag
 from .conversions import ns_to_time
-from .node_util import declare
+from .node_util import declare, node_main
 
 NS_PER_S = 1_000_000_000
 _COMPAT_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
@@ -291,6 +291,7 @@ class PlayerNode(Node):
         self._thread.join(timeout=2.0)
 
 
+@node_main
 def main(args=None):
     rclpy.init(args=args)
     try:

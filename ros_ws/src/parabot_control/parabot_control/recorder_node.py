@@ -38,7 +38,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 
 from . import bag
-from .node_util import declare, set_realtime_priority
+from .node_util import declare, node_main, set_realtime_priority
 
 DEFAULT_TOPICS = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
                   '/parabot/planned_trajectory', '/diagnostics')
@@ -260,6 +260,7 @@ class RecorderNode(Node):
         return self.bag_dir
 
 
+@node_main
 def main(args=None):
     # Our own SIGINT/SIGTERM handling: rclpy's would shut the context down at once, before
     # the messages already received (queued in the subscriptions) are written.

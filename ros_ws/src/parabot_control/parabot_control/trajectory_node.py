@@ -44,7 +44,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
-from .node_util import declare, load_node_robot, robot_config_parameter, \
+from .node_util import declare, load_node_robot, node_main, robot_config_parameter, \
     warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
 
@@ -383,6 +383,7 @@ class TrajectoryNode(Node):
         return super().destroy_node()
 
 
+@node_main
 def main(args=None):
     rclpy.init(args=args)
     node = None
