@@ -65,26 +65,20 @@ def config_dir() -> Path:
     return Path(get_package_share_directory('parabot_control')) / 'config'
 
 
-class NodeProcess:
-    """One node in its own process; `stop()` sends SIGINT and waits, escalating only on
-    timeout. Output goes to `log_path` (or is inherited)."""
+class ManagedProcess:
+    """One program in its own process (its own session); `stop()` sends SIGINT and waits,
+    escalating only on timeout. Output goes to `log_path` (or is inherited); `pass_fds` are
+    kept open in the child (subprocess.Popen's)."""
 
-    def __init__(self, node: str, params_file=None, ros_args=(), env=None, log_path=None,
-                 package='parabot_control'):
-        self.node = node
-        cmd = [node_executable(node, package)]
-        # The parameter file first: with ROS 2 arguments the last one wins, so explicit
-        # `-p name:=value` overrides in ros_args beat the file.
-        ros = ['--params-file', str(params_file)] if params_file is not None else []
-        ros += list(ros_args)
-        if ros:
-            cmd += ['--ros-args'] + ros
-        self.cmd = cmd
+    def __init__(self, name: str, cmd, env=None, log_path=None, pass_fds=()):
+        self.name = name
+        self.cmd = list(cmd)
         self._log = open(log_path, 'wb') if log_path else None
         self.proc = subprocess.Popen(
-            cmd, env=env, stdin=subprocess.DEVNULL,
+            self.cmd, env=env, stdin=subprocess.DEVNULL,
             stdout=self._log if self._log else None,
             stderr=subprocess.STDOUT if self._log else None,
+            pass_fds=tuple(pass_fds),
             start_new_session=True)  # Ctrl-C in a terminal reaches us, we forward it
 
     @property
@@ -113,11 +107,29 @@ class NodeProcess:
                 self._log = None
 
 
+class NodeProcess(ManagedProcess):
+    """One node in its own process (a ManagedProcess). `prefix`: argv put before the node's
+    executable, one that execs it in the same process (e.g. a network-namespace launcher), so
+    that the PID, and the SIGINT sent to it, are the node's."""
+
+    def __init__(self, node: str, params_file=None, ros_args=(), env=None, log_path=None,
+                 package='parabot_control', prefix=()):
+        self.node = node
+        cmd = [node_executable(node, package)]
+        # The parameter file first: with ROS 2 arguments the last one wins, so explicit
+        # `-p name:=value` overrides in ros_args beat the file.
+        ros = ['--params-file', str(params_file)] if params_file is not None else []
+        ros += list(ros_args)
+        if ros:
+            cmd += ['--ros-args'] + ros
+        super().__init__(node, list(prefix) + cmd, env=env, log_path=log_path)
+
+
 def stop_all(processes, timeout_s: float = 10.0):
     """Stop in reverse start order; returns {node: exit code}."""
     codes = {}
     for p in reversed(list(processes)):
-        codes[p.node] = p.stop(timeout_s)
+        codes[p.name] = p.stop(timeout_s)
     return codes
 
 
