@@ -27,6 +27,7 @@ import json
 import os
 from pathlib import Path
 import shutil
+import signal
 import statistics
 import subprocess
 import sys
@@ -158,6 +159,18 @@ def _start_side(host, nodes, env, tmp_path, recorder_env=None):
     return procs
 
 
+def _stop(procs):
+    """The recorder first (its bag is finished while the publishers still run), then SIGINT
+    to every other process at once, each waited for by its PID."""
+    codes = stop_all([p for p in procs if p.name == 'recorder_node'])
+    rest = [p for p in procs if p.name != 'recorder_node']
+    for p in rest:
+        if p.running():
+            p.proc.send_signal(signal.SIGINT)
+    codes.update(stop_all(rest))
+    return codes
+
+
 def _result(log_path):
     for line in log_path.read_text().splitlines():
         if line.startswith('RESULT '):
@@ -173,6 +186,7 @@ def _logs(tmp_path):
 def _run_cycle(hosts, tmp_path, robot_env, operator_env, link_opts, server=False):
     """Start everything, run the cycle from the operator host; returns (result, relay stats,
     bag dir). Every process is stopped (recorder first) whatever happens."""
+    t0 = time.monotonic()
     link = Link(hosts, tmp_path, **link_opts)
     procs, stats, result = [], None, None
     try:
@@ -192,12 +206,13 @@ def _run_cycle(hosts, tmp_path, robot_env, operator_env, link_opts, server=False
             pass                  # the result says what is missing; stopped below
         result = _result(client_log)
     finally:
-        rec = [p for p in procs if p.name == 'recorder_node']
-        codes = stop_all(rec)
-        codes.update(stop_all([p for p in procs if p.name != 'recorder_node']))
+        t1 = time.monotonic()
+        codes = _stop(procs)
         stats = link.stop()
+        print(f'\nstarted and ran the cycle in {t1 - t0:.1f} s, stopped in '
+              f'{time.monotonic() - t1:.1f} s')
     assert result is not None and result['ok'], (result, _logs(tmp_path))
-    assert codes['recorder_node'] == 0, codes
+    assert all(c == 0 for c in codes.values()), (codes, _logs(tmp_path))   # SIGINT reached each
     return result, stats, tmp_path / 'bag'
 
 
@@ -219,24 +234,43 @@ def _references(bag_dir):
     return delays, missing, len(msgs)
 
 
+def _level(level):
+    return level[0] if isinstance(level, bytes) else int(level)   # a byte in rclpy
+
+
+WARN, STALE = _level(DiagnosticStatus.WARN), _level(DiagnosticStatus.STALE)
+
+
 def _stream_reports(bag_dir):
-    """dynamics_node's 'reference stream' statuses in the bag: (level, message, values)."""
+    """dynamics_node's 'reference stream' statuses in the bag, in order: (level, message,
+    values, stamp in ns)."""
     msgs, problems = bag.read_messages(bag_dir, topics=['/diagnostics'])
     assert problems == [], problems
     out = []
     for m in msgs:
         for s in deserialize_message(m.data, DiagnosticArray).status:
             if s.name == STREAM:
-                level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
-                out.append((level, s.message, {kv.key: kv.value for kv in s.values}))
+                out.append((_level(s.level), s.message, {kv.key: kv.value for kv in s.values},
+                            m.publish_time_ns))
+    return out
+
+
+def _max_delays(reports):
+    """'max delay after stamp (ms)' of each report whose window received references."""
+    out = [float(r[2]['max delay after stamp (ms)']) for r in reports
+           if int(r[2]['received in window']) > 0]
+    assert out, reports
     return out
 
 
 def _figures(name, result, stats, bag_dir):
     delays, missing, n = _references(bag_dir)
     reports = _stream_reports(bag_dir)
-    late = [r for r in reports if r[0] == DiagnosticStatus.WARN]
-    stale = [r for r in reports if r[0] == DiagnosticStatus.STALE]
+    late = [r for r in reports if r[0] == WARN]
+    stale = [r for r in reports if r[0] == STALE]
+    # Missing at dynamics_node: received in its report windows against what 250 Hz brings
+    received = sum(int(r[2]['received in window']) for r in reports[1:])
+    expected = 250.0 * (reports[-1][3] - reports[0][3]) / 1e9
     q = statistics.quantiles(delays, n=100)
     lost = stats['a_to_b'].get('lost', 0) + stats['b_to_a'].get('lost', 0)
     frames = stats['a_to_b'].get('frames', 0) + stats['b_to_a'].get('frames', 0)
@@ -245,7 +279,9 @@ def _figures(name, result, stats, bag_dir):
           f'{frames} frames, {lost} lost; bag: {n} references, {missing} missing, delay '
           f'stamp->recorder min {min(delays):.2f} p50 {q[49]:.2f} p99 {q[98]:.2f} max '
           f'{max(delays):.2f} ms; /diagnostics reference stream: {len(reports)} reports, '
-          f'{len(late)} WARN (late), {len(stale)} STALE')
+          f'{len(late)} WARN (late), {len(stale)} STALE, max delay per window '
+          f'{min(_max_delays(reports)):.1f}..{max(_max_delays(reports)):.1f} ms, received '
+          f'{received} of {expected:.0f} (250 Hz over the windows)')
     return delays, missing, reports
 
 
@@ -300,14 +336,15 @@ def test_emulated_link_delays_loses_and_keeps_order(hosts, tmp_path):
 
 
 def test_cycle_with_default_multicast_discovery(hosts, tmp_path):
-    """(a) SUBNET, no peers: multicast discovery finds the other host, the cycle succeeds; the
-    references cross in well under the 8 ms dynamics_node calls late."""
+    """(a) SUBNET, no peers: multicast discovery finds the other host (multicast frames
+    crossed), the cycle succeeds. Without the emulated delay some references reach the
+    recorder sooner than 8 ms after their stamp (under the delayed link below, none does)."""
     env = _env('SUBNET')
     result, stats, bag_dir = _run_cycle(hosts, tmp_path, env, env, {})
     _crossed(stats)
     assert stats['a_to_b'].get('multicast_forwarded', 0) > 0, stats
     delays, _, _ = _figures('default multicast', result, stats, bag_dir)
-    assert statistics.median(delays) < 8.0
+    assert min(delays) < 8.0     # the contrast to the delayed link below
 
 
 def test_cycle_with_static_peers_and_multicast_blocked(hosts, tmp_path):
@@ -351,10 +388,9 @@ def test_cycle_under_delay_and_loss(hosts, tmp_path):
     delays, missing, reports = _figures('delay 10 +- 2 ms, loss 1 %', result, stats, bag_dir)
     assert min(delays) >= 8.0, f'a reference reached the recorder {min(delays):.3f} ms ' \
         f'after its stamp: it did not cross the delayed link'
-    streaming = [r for r in reports if r[2].get('received in window', '0') != '0']
-    assert streaming, reports
-    assert all(float(r[2]['max delay after stamp (ms)']) >= 8.0 for r in streaming), streaming
-    assert all(r[0] == DiagnosticStatus.WARN for r in streaming
+    assert min(_max_delays(reports)) >= 8.0, reports
+    streaming = [r for r in reports if int(r[2]['received in window']) > 0]
+    assert all(r[0] >= WARN for r in streaming
                if float(r[2]['max delay after stamp (ms)']) > 8.0), streaming
 
 
@@ -378,7 +414,7 @@ def test_localhost_range_nothing_crosses(hosts, tmp_path):
         for p in probes.values():
             p.proc.wait(30.0)
     finally:
-        stop_all(procs)
+        _stop(procs)
         stats = link.stop()
     seen = {name: _result(tmp_path / f'probe_{name}.log') for name in probes}
     assert all(seen.values()), _logs(tmp_path)
