@@ -167,6 +167,12 @@ def _stop(procs):
     for p in rest:
         if p.running():
             p.proc.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + 10.0
+    for p in rest:             # one SIGINT each: a second one would interrupt its shutdown
+        try:
+            p.proc.wait(max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass               # stop() below escalates (SIGINT again, SIGTERM, SIGKILL)
     codes.update(stop_all(rest))
     return codes
 
