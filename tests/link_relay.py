@@ -6,7 +6,7 @@ CONFIG_NET_SCH_NETEM, done in user space because this machine's kernel has no ne
 blocking multicast without nft/iptables). Run as a script:
 
   link_relay.py relay --fds A,B [--delay-ms D --jitter-ms J --loss P --block-multicast
-                      --seed S --stats FILE --priority N]
+                      --seed S --stats FILE --priority N --watch-port P]
       copies Ethernet frames between the TAP fds A and B (inherited), in both directions, until
       SIGINT; then writes its counts as JSON to FILE. Each direction delays a frame by
       d(t) = D + J * s(t), s a random path through [-1, 1] (linear between uniform knots every
@@ -14,7 +14,7 @@ blocking multicast without nft/iptables). Run as a script:
       2 J / KNOT_S per second, far below 1, so no frame is due before the one ahead of it).
       Each frame is lost with probability P (independently, both directions). With
       --block-multicast, frames to an IPv4 (01:00:5e:...) or IPv6 (33:33:...) multicast MAC
-      are dropped; ARP (broadcast) passes.
+      are dropped; ARP (broadcast) passes. --watch-port counts the UDP datagrams to port P.
   link_relay.py probe-recv --port P --count N --out FILE --ready FILE --timeout S [--priority N]
   link_relay.py probe-send --to HOST:P --count N --interval-ms I [--priority N]
       one-way UDP probes: each carries its sequence number and its send time on
@@ -101,7 +101,10 @@ class Direction:
                 continue
             self.counts['forwarded'] += 1
             self.counts['multicast_forwarded'] += multicast
-            self.counts['udp_forwarded'] += _is_udp(frame)
+            if _is_udp(frame):
+                self.counts['udp_forwarded'] += 1
+                if self.args.watch_port and _udp_dport(frame) == self.args.watch_port:
+                    self.counts['to_watched_port'] += 1
             t = _now()
         return self.queue[0][0] if self.queue else None
 
@@ -111,6 +114,11 @@ class Direction:
 
 def _is_udp(frame):
     return len(frame) > 23 and frame[12:14] == b'\x08\x00' and frame[23] == 17
+
+
+def _udp_dport(frame):
+    ihl = (frame[14] & 0x0f) * 4
+    return struct.unpack_from('!H', frame, 14 + ihl + 2)[0] if len(frame) >= 18 + ihl else -1
 
 
 def _drain(fd):
@@ -225,6 +233,8 @@ def main(argv=None):
     r.add_argument('--block-multicast', action='store_true')
     r.add_argument('--seed', type=int, default=None)
     r.add_argument('--stats', default='')
+    r.add_argument('--watch-port', type=int, default=0,
+                   help='count the UDP datagrams forwarded to this port (to_watched_port)')
     rv = sub.add_parser('probe-recv')
     rv.add_argument('--port', type=int, required=True)
     rv.add_argument('--count', type=int, required=True)

@@ -80,7 +80,7 @@ class Link:
     """The relay on the two hosts' TAP fds; `stop()` returns its counts."""
 
     def __init__(self, hosts, tmp_path, delay_ms=0.0, jitter_ms=0.0, loss=0.0,
-                 block_multicast=False):
+                 block_multicast=False, watch_port=0):
         self.stats_path = tmp_path / 'relay_stats.json'
         fds = (hosts.robot.tap_fd, hosts.operator.tap_fd)
         cmd = [sys.executable, str(RELAY), 'relay', '--fds', f'{fds[0]},{fds[1]}',
@@ -88,6 +88,8 @@ class Link:
                '--stats', str(self.stats_path), '--priority', str(RELAY_PRIORITY)]
         if block_multicast:
             cmd.append('--block-multicast')
+        if watch_port:
+            cmd += ['--watch-port', str(watch_port)]
         self.log = tmp_path / 'relay.log'
         self.proc = ManagedProcess('link_relay', cmd, log_path=self.log, pass_fds=fds)
         assert _wait_for(lambda: 'running' in self.log.read_text(), 10.0), self.log.read_text()
@@ -370,14 +372,17 @@ def test_cycle_with_static_peers_and_multicast_blocked(hosts, tmp_path):
 def test_cycle_with_discovery_server(hosts, tmp_path):
     """(c) ROS_DISCOVERY_SERVER = fast-discovery-server on the robot host, multicast blocked:
     every node a client of the server (the recorder and the client super clients, as `ros2`
-    tools must be, to see the whole graph); the cycle succeeds."""
+    tools must be, to see the whole graph); the operator's clients talked to the server's port
+    across the link, and the cycle succeeds."""
     server = f'{hosts.robot.address}:{SERVER_PORT}'
     env = _env('SUBNET', server=server)
-    result, stats, bag_dir = _run_cycle(hosts, tmp_path, env, env, {'block_multicast': True},
-                                        server=True)
+    result, stats, bag_dir = _run_cycle(
+        hosts, tmp_path, env, env, {'block_multicast': True, 'watch_port': SERVER_PORT},
+        server=True)
     _crossed(stats)
     for way in ('a_to_b', 'b_to_a'):
         assert stats[way].get('multicast_forwarded', 0) == 0, stats
+    assert stats['b_to_a'].get('to_watched_port', 0) > 0, stats   # the operator's clients
     _figures('discovery server', result, stats, bag_dir)
 
 
