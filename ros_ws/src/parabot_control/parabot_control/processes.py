@@ -126,7 +126,7 @@ class NodeProcess(ManagedProcess):
 
 
 def stop_all(processes, timeout_s: float = 10.0):
-    """Stop in reverse start order; returns {node: exit code}."""
+    """Stop in reverse start order; returns {name: exit code}."""
     codes = {}
     for p in reversed(list(processes)):
         codes[p.name] = p.stop(timeout_s)
