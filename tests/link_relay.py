@@ -1,5 +1,6 @@
-"""The emulated wire between two TAP devices: delay with jitter (order kept), random loss, and
-optional multicast blocking; plus the UDP probes that measure it.
+"""The emulated wire between two TAP devices, and the UDP probes that measure it.
+
+Delay with jitter (order kept), random loss, optional multicast blocking.
 
 What `tc qdisc add dev tap0 root netem delay 10ms 2ms loss 1%` does on a kernel built with
 CONFIG_NET_SCH_NETEM, done in user space because this machine's kernel has no netem (and

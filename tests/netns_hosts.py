@@ -86,9 +86,10 @@ def _default_route(sock, device):
 
 
 def _make_host(interface):
-    """On the calling thread: a new network namespace with tap0 at `interface` (an
-    ipaddress.IPv4Interface); returns (namespace fd, TAP fd). The thread is back in its own
-    namespace on return."""
+    """Make a network namespace with tap0 at `interface`; returns (namespace fd, TAP fd).
+
+    Runs on the calling thread (`interface`: an ipaddress.IPv4Interface); the thread is back
+    in its own namespace on return."""
     own = os.open('/proc/thread-self/ns/net', os.O_RDONLY)
     ns_fd = tap_fd = None
     try:
@@ -162,8 +163,10 @@ class Host:
 
 
 class Hosts:
-    """Hosts 'robot' and 'operator' on `network` (default 192.0.2.0/24, TEST-NET-1):
-    .robot at .1, .operator at .2. Use as a context manager; `close()` tears down."""
+    """The two test hosts, 'robot' and 'operator'.
+
+    On `network` (default 192.0.2.0/24, TEST-NET-1): .robot at .1, .operator at .2. Use as
+    a context manager; `close()` tears down."""
 
     def __init__(self, network='192.0.2.0/24'):
         net = ipaddress.IPv4Network(network)
@@ -183,8 +186,10 @@ class Hosts:
         return {h.name: h.pids() for h in (self.robot, self.operator) if h.pids()}
 
     def close(self):
-        """Close the TAP and namespace fds (the devices and namespaces go with the last
-        reference); returns {host: [pids]} of processes still inside, which keep it alive."""
+        """Close the TAP and namespace fds; returns {host: [pids]} of processes still inside.
+
+        The devices and namespaces go with their last reference; a process still inside keeps
+        its namespace alive."""
         left = self.leftover_pids()
         self.robot.close()
         self.operator.close()

@@ -66,9 +66,10 @@ def config_dir() -> Path:
 
 
 class ManagedProcess:
-    """One program in its own process (its own session); `stop()` sends SIGINT and waits,
-    escalating only on timeout. Output goes to `log_path` (or is inherited); `pass_fds` are
-    kept open in the child (subprocess.Popen's)."""
+    """One program in its own process and session, stopped by its PID.
+
+    `stop()` sends SIGINT and waits, escalating only on timeout. Output goes to `log_path` (or
+    is inherited); `pass_fds` are kept open in the child (subprocess.Popen's)."""
 
     def __init__(self, name: str, cmd, env=None, log_path=None, pass_fds=()):
         self.name = name
@@ -108,9 +109,11 @@ class ManagedProcess:
 
 
 class NodeProcess(ManagedProcess):
-    """One node in its own process (a ManagedProcess). `prefix`: argv put before the node's
-    executable, one that execs it in the same process (e.g. a network-namespace launcher), so
-    that the PID, and the SIGINT sent to it, are the node's."""
+    """One node in its own process (a ManagedProcess).
+
+    `prefix`: argv put before the node's executable, of a program that execs it in the same
+    process (e.g. a network-namespace launcher), so that the PID, and the SIGINT sent to it,
+    are the node's."""
 
     def __init__(self, node: str, params_file=None, ros_args=(), env=None, log_path=None,
                  package='parabot_control', prefix=()):
