@@ -225,6 +225,7 @@ def _run_cycle(hosts, tmp_path, robot_env, operator_env, link_opts, server=False
               f'{time.monotonic() - t1:.1f} s')
     assert result is not None and result['ok'], (result, _logs(tmp_path))
     assert all(c == 0 for c in codes.values()), (codes, _logs(tmp_path))   # SIGINT reached each
+    assert (tmp_path / 'bag' / 'metadata.yaml').is_file(), _logs(tmp_path)  # the bag finished
     return result, stats, tmp_path / 'bag'
 
 
