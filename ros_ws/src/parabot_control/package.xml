@@ -19,8 +19,15 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>parabot_interfaces</exec_depend>
   <exec_depend>parabot_model</exec_depend>
+  <!-- viz_node and render (pip keys where rosdep has no system package) -->
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <exec_depend>python3-pil</exec_depend>
+  <exec_depend>python3-imageio-ffmpeg-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-websockets</test_depend>
+  <test_depend>python3-protobuf</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -17,6 +17,7 @@ NODES = [
     'reference_echo_node',
     'recorder_node',
     'player_node',
+    'viz_node',
 ]
 
 setup(
@@ -28,6 +29,9 @@ setup(
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob(os.path.join(repo_config, '*.yaml'))),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
+        ('share/' + package_name + '/config/foxglove',
+         glob(os.path.join(repo_config, 'foxglove', '*.json'))),
+        ('share/' + package_name + '/rviz', glob('rviz/*.rviz')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

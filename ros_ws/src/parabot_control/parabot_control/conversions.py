@@ -222,6 +222,27 @@ class MotorReferenceReader:
         return out[0], out[1], out[2], ''
 
 
+def motor_positions_from_trajectory(msg: JointTrajectory, field='trajectory'):
+    """Motor positions (K, 4) of every point of a JointTrajectory that names the motor joints
+    (the /parabot/planned_trajectory plan). Returns (Q, '') or (None, reason naming the field
+    and the value), with the joint-name rules of MotorReferenceReader."""
+    index, reason = MotorReferenceReader(field)._index_of(msg.joint_names)
+    if reason:
+        return None, reason
+    n = len(msg.joint_names)
+    Q = np.empty((len(msg.points), 4))
+    for k, point in enumerate(msg.points):
+        if len(point.positions) != n:
+            return None, (f'{field}.points[{k}].positions: {len(point.positions)} values for '
+                          f'{n} joint_names')
+        Q[k] = np.asarray(point.positions, dtype=float)[index]
+    if not np.isfinite(Q).all():
+        k, j = (int(v[0]) for v in np.nonzero(~np.isfinite(Q)))
+        return None, (f'{field}.points[{k}].positions[{int(index[j])}] ({MOTOR_JOINTS[j]}): '
+                      f'not finite ({float(Q[k, j])!r})')
+    return Q, ''
+
+
 def reference_msg(q, qd, qdd, stamp_ns: int, names=MOTOR_JOINTS) -> JointTrajectory:
     """The /parabot/reference sample: a JointTrajectory with ONE point (positions, velocities,
     accelerations of the motor joints, time_from_start 0), header.stamp = the sample time."""

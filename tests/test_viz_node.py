@@ -1,0 +1,302 @@
+"""viz_node over the Foxglove WebSocket protocol, fed by a running robot_sim_node.
+
+A `websockets` client speaks the Foxglove WebSocket protocol v1 as Foxglove does (spec:
+github.com/foxglove/ws-protocol docs/spec.md): serverInfo and advertise (JSON text), subscribe,
+then binary Message Data frames (opcode 0x01, uint32 subscription id, uint64 log time,
+payload). foxglove-sdk's server names that protocol `foxglove.sdk.v1` in the handshake
+(rust/foxglove/src/websocket/handshake.rs); it answers 400 to `foxglove.websocket.v1`. The
+payloads are decoded with google.protobuf from the FileDescriptorSet the server advertises, not
+with our code. Independent expectations: the tool frame composed down the received transforms
+equals robot.fk of the /joint_states message with the same stamp (recorded by this process's
+own subscription), the two frames of the cut joint7 coincide in the base frame, the view comes
+at >= 50 Hz, and a client that never reads does not slow a client that does.
+"""
+
+import asyncio
+import base64
+import json
+import math
+import socket
+import struct
+import threading
+import time
+
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+import numpy as np
+from parabot_control.conversions import reference_msg
+from parabot_control.processes import config_dir
+from parabot_model import load_robot
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+from trajectory_msgs.msg import JointTrajectory
+import websockets
+import yaml
+
+SUBPROTOCOL = 'foxglove.sdk.v1'
+TF_TOPIC = '/parabot/viz/tf'
+TOPICS = {TF_TOPIC, '/parabot/viz/scene', '/parabot/viz/motor_torques',
+          '/parabot/viz/singularity', '/parabot/viz/tracking_error'}
+VIEW_RATE_HZ = 100.0
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def quaternion_matrix(x, y, z, w):
+    """Rotation of a unit quaternion (Hamilton convention, written out by hand)."""
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def message_class(channel):
+    """The protobuf class of an advertised channel, built from its FileDescriptorSet."""
+    assert channel['encoding'] == 'protobuf', channel
+    assert channel['schemaEncoding'] == 'protobuf', channel
+    fds = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel['schema']))
+    pool = descriptor_pool.DescriptorPool()
+    for f in fds.file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel['schemaName']))
+
+
+class Peer:
+    """This process's node: streams references to the sim and records its /joint_states."""
+
+    def __init__(self, context):
+        self.node = rclpy.create_node('viz_test_peer', context=context)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+        self.states = {}                   # stamp ns -> motor angles
+        self.pub = self.node.create_publisher(JointTrajectory, '/parabot/reference', 10)
+        self.node.create_subscription(JointState, '/joint_states', self._on_state, 100)
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.t0 = time.monotonic()
+
+    def _on_state(self, msg):
+        pos = dict(zip(msg.name, msg.position))
+        ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.states[ns] = np.array([pos['joint1'], pos['joint2'], pos['joint5'], pos['joint4']])
+
+    def reference(self, t):
+        """A slow motion inside the joint limits (rad): every motor moves."""
+        return np.array([0.6 * math.sin(0.7 * t), -1.4 + 0.3 * math.sin(0.5 * t),
+                         -3.0 + 0.3 * math.cos(0.6 * t), 1.0 * math.sin(0.9 * t)])
+
+    def _run(self):
+        next_pub = time.monotonic()
+        while not self.stop.is_set():
+            now = time.monotonic()
+            if now >= next_pub:
+                q = self.reference(now - self.t0)
+                self.pub.publish(reference_msg(q, np.zeros(4), np.zeros(4), time.time_ns()))
+                next_pub = now + 0.01
+            self.executor.spin_once(timeout_sec=0.002)
+
+    def close(self):
+        self.stop.set()
+        self.thread.join(5.0)
+        self.node.destroy_node()
+
+
+async def _recv_json(ws, op, timeout_s):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        raw = await asyncio.wait_for(ws.recv(), deadline - time.monotonic())
+        if isinstance(raw, str):
+            msg = json.loads(raw)
+            if msg.get('op') == op:
+                return msg
+    raise AssertionError(f'no {op!r} message within {timeout_s} s')
+
+
+async def _session(port, listen_s, stalled_clients=0):
+    """Connect, check serverInfo and the advertised channels, subscribe to every channel and
+    collect (receive time, channel, payload) for `listen_s`; `stalled_clients` other clients
+    subscribe to everything and never read."""
+    url = f'ws://127.0.0.1:{port}'
+    stalled = []
+    async with websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+        assert ws.subprotocol == SUBPROTOCOL
+        info = await _recv_json(ws, 'serverInfo', 10.0)
+        assert 'name' in info and isinstance(info.get('capabilities'), list), info
+        channels = {}
+        deadline = time.monotonic() + 10.0
+        while not TOPICS <= {c['topic'] for c in channels.values()}:
+            assert time.monotonic() < deadline, f'advertised: {channels}'
+            adv = await _recv_json(ws, 'advertise', deadline - time.monotonic())
+            channels.update({c['id']: c for c in adv['channels']})
+        subs = {k + 1: cid for k, cid in enumerate(sorted(channels))}
+        for _ in range(stalled_clients):
+            other = await websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None,
+                                             max_queue=1)
+            await other.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+                {'id': k, 'channelId': c} for k, c in subs.items()]}))
+            stalled.append(other)
+        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': k, 'channelId': c} for k, c in subs.items()]}))
+        received = []
+        end = time.monotonic() + listen_s
+        while time.monotonic() < end:
+            try:
+                raw = await asyncio.wait_for(ws.recv(), end - time.monotonic())
+            except asyncio.TimeoutError:
+                break
+            if isinstance(raw, bytes) and raw[0] == 0x01:
+                sub_id, log_time = struct.unpack_from('<IQ', raw, 1)
+                received.append((time.monotonic(), channels[subs[sub_id]], log_time, raw[13:]))
+        # a stalled client that goes away abruptly, the other stays connected and unread
+        if stalled:
+            stalled[0].transport.abort()
+    for other in stalled[1:]:
+        other.transport.abort()
+    return channels, received
+
+
+@pytest.fixture
+def viz(node_processes, ros_context, tmp_path):
+    port = free_port()
+    sim = node_processes('robot_sim_node', config_dir() / 'robot_sim_node.yaml',
+                         log_path=tmp_path / 'sim.log')
+    viz = node_processes('viz_node', config_dir() / 'viz_node.yaml',
+                         ros_args=['-p', f'port:={port}', '-p', f'rate_hz:={VIEW_RATE_HZ}'],
+                         log_path=tmp_path / 'viz.log')
+    peer = Peer(ros_context)
+    peer.thread.start()
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline:
+        try:
+            with socket.create_connection(('127.0.0.1', port), timeout=0.5):
+                break
+        except OSError:
+            assert viz.running(), (tmp_path / 'viz.log').read_text()
+            time.sleep(0.1)
+    deadline = time.monotonic() + 30.0
+    while not peer.states and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert peer.states, (tmp_path / 'sim.log').read_text()
+    yield port, peer, sim, viz
+    peer.close()
+
+
+def _tool_and_cut(transforms):
+    """Pose in base_link of tool0 and of both cut-joint frames, composed down the tree."""
+    local = {}
+    parent_of = {}
+    for tf in transforms:
+        T = np.eye(4)
+        T[:3, :3] = quaternion_matrix(tf.rotation.x, tf.rotation.y, tf.rotation.z,
+                                      tf.rotation.w)
+        T[:3, 3] = [tf.translation.x, tf.translation.y, tf.translation.z]
+        local[tf.child_frame_id] = T
+        parent_of[tf.child_frame_id] = tf.parent_frame_id
+
+    def pose(name):
+        T = np.eye(4)
+        while name != 'base_link':
+            T = local[name] @ T
+            name = parent_of[name]
+        return T
+    return pose('tool0'), pose('joint7_link6'), pose('joint7_link3')
+
+
+def test_frames_over_websocket_match_fk_of_the_sims_joint_states(viz):
+    port, peer, _, viz_proc = viz
+    robot = load_robot()
+    channels, received = asyncio.run(_session(port, listen_s=3.0))
+    tf_msgs = [(t, log_time, p) for t, c, log_time, p in received if c['topic'] == TF_TOPIC]
+    assert len(tf_msgs) >= 2, f'{len(received)} messages, none on {TF_TOPIC}'
+    span = tf_msgs[-1][0] - tf_msgs[0][0]
+    rate = (len(tf_msgs) - 1) / span
+    assert rate >= 50.0, f'{len(tf_msgs)} FrameTransforms in {span:.2f} s: {rate:.1f} Hz'
+    cls = message_class(next(c for c in channels.values() if c['topic'] == TF_TOPIC))
+    expected_frames = {'base_link', 'tool0', 'joint7_link6', 'joint7_link3'} | {
+        f'link{i}' for i in range(1, 7)}
+    checked = 0
+    moved = []
+    for _, log_time, payload in tf_msgs:
+        msg = cls.FromString(payload)
+        names = {tf.child_frame_id for tf in msg.transforms} | {
+            tf.parent_frame_id for tf in msg.transforms}
+        assert names == expected_frames, names
+        stamp = msg.transforms[0].timestamp
+        ns = stamp.seconds * 1_000_000_000 + stamp.nanos
+        assert ns == log_time
+        q = peer.states.get(ns)
+        if q is None:
+            continue                       # a state this process has not received (yet)
+        T_tool, T_cut6, T_cut3 = _tool_and_cut(msg.transforms)
+        fk = robot.fk(q)
+        assert np.abs(T_tool[:3, 3] - fk[:3, 3]).max() <= 1e-9, (T_tool, fk, q)
+        assert np.abs(T_tool[:3, :3] - fk[:3, :3]).max() <= 1e-9
+        assert np.linalg.norm(T_cut6[:3, 3] - T_cut3[:3, 3]) <= 1e-9, (T_cut6, T_cut3)
+        assert np.abs(T_cut6[:3, :3] - T_cut3[:3, :3]).max() <= 1e-9
+        moved.append(q)
+        checked += 1
+    assert checked >= 0.8 * len(tf_msgs), f'{checked} of {len(tf_msgs)} matched a stamp'
+    # the arm moved while we watched: the check ran on many poses, not on one
+    assert np.ptp(np.array(moved), axis=0).min() > 1e-3
+    # torques against their limits: the limit is design.drives.<joint>.peak_torque_nm
+    with open(robot.description.source) as f:
+        drives = yaml.safe_load(f)['design']['drives']
+    torque = [json.loads(p) for _, c, _, p in received
+              if c['topic'] == '/parabot/viz/motor_torques']
+    assert torque, 'no motor torques'
+    for j in ('joint1', 'joint2', 'joint5', 'joint4'):
+        assert torque[-1][f'{j}_limit_nm'] == drives[j]['peak_torque_nm']
+        assert math.isfinite(torque[-1][f'{j}_nm'])
+    margin = [json.loads(p)['measure'] for _, c, _, p in received
+              if c['topic'] == '/parabot/viz/singularity']
+    assert margin and all(0.0 < m < 1.0 for m in margin)
+    scene_cls = message_class(next(c for c in channels.values()
+                                   if c['topic'] == '/parabot/viz/scene'))
+    scenes = [scene_cls.FromString(p) for _, c, _, p in received
+              if c['topic'] == '/parabot/viz/scene']
+    ids = {e.id for s in scenes for e in s.entities}
+    assert {'upper_arm_tube', 'forearm_tube', 'crank_tube', 'coupler_tube',
+            'tool_trail'} <= ids, ids
+    assert viz_proc.running()
+
+
+def test_a_client_that_never_reads_does_not_slow_the_stream(viz):
+    """Two clients subscribe to everything and never read (one then drops its connection):
+    the reading client still gets the view at >= 50 Hz and viz_node keeps running."""
+    port, _, _, viz_proc = viz
+    _, received = asyncio.run(_session(port, listen_s=4.0, stalled_clients=2))
+    tf_times = [t for t, c, _, _ in received if c['topic'] == TF_TOPIC]
+    # the last 2 s, when the stalled clients' backlogs are long full
+    late = [t for t in tf_times if t >= tf_times[-1] - 2.0]
+    rate = (len(late) - 1) / (late[-1] - late[0])
+    assert rate >= 50.0, f'{rate:.1f} Hz with two stalled clients'
+    _, received = asyncio.run(_session(port, listen_s=1.5))
+    assert sum(1 for _, c, _, _ in received if c['topic'] == TF_TOPIC) >= 50
+    assert viz_proc.running()
+
+
+def test_a_port_in_use_is_one_line_and_exit_2(node_processes, tmp_path):
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(('127.0.0.1', 0))
+        s.listen(1)
+        port = s.getsockname()[1]
+        log = tmp_path / 'viz.log'
+        proc = node_processes('viz_node', ros_args=['-p', f'port:={port}'], log_path=log)
+        proc.proc.wait(60.0)
+    assert proc.proc.returncode == 2, log.read_text()
+    lines = [ln for ln in log.read_text().splitlines() if ln.strip()]
+    assert lines[-1].startswith(f'viz_node: parameter port={port}: allowed '), lines
+    assert 'Traceback' not in log.read_text()
+
+
+def test_a_view_rate_below_50_hz_is_refused(node_processes, tmp_path):
+    log = tmp_path / 'viz.log'
+    proc = node_processes('viz_node', ros_args=['-p', 'rate_hz:=10.0', '-p', 'port:=0'],
+                          log_path=log)
+    proc.proc.wait(60.0)
+    assert proc.proc.returncode == 2, log.read_text()
+    assert 'viz_node: parameter rate_hz=10.0: allowed [50, 1000]' in log.read_text()
