@@ -300,3 +300,38 @@ def test_a_view_rate_below_50_hz_is_refused(node_processes, tmp_path):
     proc.proc.wait(60.0)
     assert proc.proc.returncode == 2, log.read_text()
     assert 'viz_node: parameter rate_hz=10.0: allowed [50, 1000]' in log.read_text()
+
+
+def test_view_launch_file_matches_the_urdf_the_sim_and_the_rviz_config():
+    """launch/view.launch.py (a full ROS install only: no launch, robot_state_publisher or
+    RViz wheels), read without running it: it loads the URDF that exists, its RViz config
+    shows that URDF's root frame, and every moving joint of the URDF is one the sim
+    publishes on /joint_states."""
+    import ast
+    import xml.etree.ElementTree as ET
+    from parabot_model.description import ALL_JOINTS
+    root = config_dir().parent
+    pkg = root / 'ros_ws' / 'src' / 'parabot_control'
+    path = pkg / 'launch' / 'view.launch.py'
+    tree = ast.parse(path.read_text())
+    consts = {t.id: ast.literal_eval(n.value) for n in tree.body if isinstance(n, ast.Assign)
+              for t in n.targets if isinstance(t, ast.Name)}
+    text = path.read_text()
+    for arg in ('sim', 'rviz'):
+        assert f"DeclareLaunchArgument('{arg}'" in text
+    for executable in ("executable='robot_state_publisher'", "executable='rviz2'",
+                       'executable=SIM'):
+        assert executable in text
+    urdf = root / 'ros_ws' / 'src' / consts['URDF'][0] / consts['URDF'][1] / consts['URDF'][2]
+    rviz = pkg / consts['RVIZ_CONFIG'][1] / consts['RVIZ_CONFIG'][2]
+    assert (config_dir() / f"{consts['SIM']}.yaml").is_file()
+    robot = ET.parse(urdf).getroot()
+    children = {j.find('child').get('link') for j in robot.iter('joint')}
+    roots = [link.get('name') for link in robot.iter('link') if link.get('name') not in children]
+    assert roots == ['base_link']
+    moving = [j.get('name') for j in robot.iter('joint') if j.get('type') != 'fixed']
+    assert moving and set(moving) <= set(ALL_JOINTS), moving
+    cfg = yaml.safe_load(rviz.read_text())['Visualization Manager']
+    assert cfg['Global Options']['Fixed Frame'] == roots[0]
+    model = next(d for d in cfg['Displays'] if d['Class'] == 'rviz_default_plugins/RobotModel')
+    assert model['Description Topic']['Value'] == '/robot_description'
