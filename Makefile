@@ -30,7 +30,10 @@ bringup: setup
 
 replay: setup
 	@[ -n "$(BAG)" ] || { echo "usage: make replay BAG=bags/<dir or .mcap> [ARGS='...']"; exit 2; }
-	@scripts/run_node.sh player_node --ros-args -p bag:=$(abspath $(BAG)) $(ARGS)
+	@case " $(ARGS) " in \
+	  *" --viz "*) $(ENV) ros_ws/install/parabot_control/lib/parabot_control/bringup --replay $(abspath $(BAG)) $(ARGS) ;; \
+	  *) scripts/run_node.sh player_node --ros-args -p bag:=$(abspath $(BAG)) $(ARGS) ;; \
+	esac
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(ENV) python $$b || exit 1; done

@@ -125,6 +125,7 @@ def test_make_demo_style_run_exits_0(tmp_path):
     assert 'smallest singularity margin' in out
     for name in ('torques.png', 'velocities.png', 'tracking_error.png'):
         assert (tmp_path / 'run' / name).is_file()
+    assert 0 < (tmp_path / 'run' / 'arm.gif').stat().st_size <= 2_000_000
     with Reader(tmp_path / 'run') as reader:
         topics = {c.topic: c.msgcount for c in reader.connections}
     assert set(topics) == set(demo.RECORDED)

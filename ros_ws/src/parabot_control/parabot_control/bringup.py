@@ -3,15 +3,19 @@ all cleanly on Ctrl-C (SIGINT to each PID, then wait). The embedded stand-in for
 `ros2 launch parabot_control parabot.launch.py` (launch/ has that file for full ROS installs).
 
 Usage: bringup [--nodes ik_node,trajectory_node,...] [--sim-mode dynamic|kinematic]
-               [--record [--bag-dir DIR]]
+               [--record [--bag-dir DIR]] [--viz] [--replay BAG [player -p overrides]]
 
 Default nodes: robot_sim_node, ik_node, trajectory_node, dynamics_node; --record adds
 recorder_node (config/recorder_node.yaml: a bag under bags/, or DIR), started last and stopped
 first so that the bag holds the whole session. player_node needs a bag (`make replay`) and
-reference_echo_node is a benchmark baseline: neither is started by default.
+reference_echo_node is a benchmark baseline: neither is started by default. --viz adds
+viz_node (config/viz_node.yaml: the Foxglove view on ws://127.0.0.1:8765). --replay BAG runs
+player_node on BAG instead of the default nodes, staying up after the bag has played (with
+--viz: watch it in Foxglove); further `-p name:=value` arguments go to player_node.
 """
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -48,11 +52,23 @@ def main(argv=None):
                         help='also record the session with recorder_node')
     parser.add_argument('--bag-dir', default=None,
                         help='with --record: the directory the bag goes in (default: bags/)')
-    args = parser.parse_args(argv)
+    parser.add_argument('--viz', action='store_true',
+                        help='also start viz_node (Foxglove view, config/viz_node.yaml)')
+    parser.add_argument('--replay', metavar='BAG', default=None,
+                        help='replay BAG with player_node instead of the default nodes')
+    args, player_args = parser.parse_known_args(argv)
     if args.bag_dir and not args.record:
         parser.error('--bag-dir needs --record')
+    if player_args and not args.replay:
+        parser.error(f'unrecognized arguments: {" ".join(player_args)}')
     nodes = [n for n in args.nodes.split(',') if n]
     extra = {}
+    if args.replay:
+        nodes = ['player_node']
+        extra['player_node'] = ['-p', f'bag:={os.path.abspath(args.replay)}',
+                                '-p', 'exit_when_done:=false'] + player_args
+    if args.viz and 'viz_node' not in nodes:
+        nodes.append('viz_node')
     if args.sim_mode:
         extra['robot_sim_node'] = ['-p', f'mode:={args.sim_mode}']
     if args.record:

@@ -12,11 +12,12 @@
 4. Reads the bag back and prints, per motor: peak and RMS torque against the motor's peak
    torque, peak velocity against its limit, maximum tracking error (reference - simulated
    state); and the smallest singularity margin on the way; writes torques.png,
-   velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8) beside the
-   bag, in the bag directory.
+   velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8) and the
+   animation arm.gif (parabot_control.render) beside the bag, in the bag directory.
+   --viz also starts viz_node, to watch the run live in Foxglove.
 
 Usage: make demo [ARGS='...'], or python -m parabot_control.demo [--name NAME]
-       [--output-dir DIR] [--speed-scale S] [--cycles N] [--rate-hz HZ] [--force]
+       [--output-dir DIR] [--speed-scale S] [--cycles N] [--rate-hz HZ] [--force] [--viz]
 Exit code 0 when every move succeeded and the bag was read back whole.
 """
 
@@ -43,7 +44,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from . import bag
+from . import bag, render
 from .client_util import call, spin_until
 from .conversions import joint_state_motors
 from .node_util import installed_robot_config
@@ -437,6 +438,8 @@ def parse_args(argv):
                         'the node configs say 250, see DEFAULT_RATE_HZ; bags/demo used 50)')
     p.add_argument('--force', action='store_true',
                    help='replace an existing bag directory of that name')
+    p.add_argument('--viz', action='store_true',
+                   help='also start viz_node: watch the run in Foxglove (config/viz_node.yaml)')
     args = p.parse_args(argv)
     if not 0.0 < args.speed_scale <= 1.0:
         p.error(f'--speed-scale {args.speed_scale}: must be in (0, 1]')
@@ -488,6 +491,9 @@ def main(argv=None):
             procs.append(NodeProcess(node, None, [
                 '--params-file', str(cfg / f'{node}.yaml')] + extra,
                 log_path=log_dir / f'{node}.log'))
+        if args.viz:
+            procs.append(NodeProcess('viz_node', cfg / 'viz_node.yaml',
+                                     log_path=log_dir / 'viz_node.log'))
         recorder = NodeProcess('recorder_node', None, [
             '--params-file', str(cfg / 'recorder_node.yaml'),
             '-p', f'output_dir:={bag_dir.parent}', '-p', f'bag_name:={bag_dir.name}',
@@ -535,6 +541,9 @@ def main(argv=None):
     print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run))
     for path in plot(series, motors, run, bag_dir):
         say(f'wrote {path}')
+    gif = bag_dir / 'arm.gif'
+    frames = render.render(render.read_track(bag_dir), robot, gif, fps=render.GIF_FPS)
+    say(f'wrote {gif} ({frames} frames at {render.GIF_FPS:g} fps)')
     say(f'done in {time.monotonic() - t_start:.1f} s; replay it with: make replay BAG={bag_dir}')
     return code
 

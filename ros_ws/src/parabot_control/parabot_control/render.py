@@ -40,6 +40,8 @@ LOOP_COLOR = (30, 110, 200)         # the parallelogram outline O2-O3-O7-O6
 BAR_COLOR = (70, 150, 90)
 BAR_OVER_COLOR = (220, 120, 0)
 TOOL_RADIUS_PX = 4
+# `make demo`'s arm.gif: 12 fps keeps a 15 s run near 0.3 MB (the README's figure: <= 2 MB)
+GIF_FPS = 12.0
 
 
 @dataclass(frozen=True)
@@ -203,7 +205,7 @@ class Renderer:
         d.text((left, top - 14), f'|torque|, line: {self.limits.max():g} N.m', fill=INK)
 
 
-def render(track: Track, robot, out, fps=12.0, speed=1.0, start_s=0.0, end_s=None):
+def render(track: Track, robot, out, fps=GIF_FPS, speed=1.0, start_s=0.0, end_s=None):
     """Write the animation to `out` (.gif or .mp4), via a temporary file renamed at the end
     (a failure leaves no half-written file). Returns the number of frames."""
     out = Path(out)
@@ -254,7 +256,7 @@ def parse_args(argv):
                                 description=__doc__.split('\n\n')[0])
     p.add_argument('bag', help='bag directory (metadata.yaml + .mcap) or a bare .mcap')
     p.add_argument('--out', required=True, help='output file, .gif or .mp4')
-    p.add_argument('--fps', type=float, default=12.0, help='frames per second (1..60)')
+    p.add_argument('--fps', type=float, default=GIF_FPS, help='frames per second (1..60)')
     p.add_argument('--speed', type=float, default=1.0,
                    help='bag seconds per video second (default: %(default)s)')
     p.add_argument('--start', type=float, default=0.0,
