@@ -79,28 +79,34 @@ def joint_state_motors(q, stamp=None, names=MOTOR_JOINTS) -> JointState:
     return msg
 
 
-def matrix_to_pose(T) -> Pose:
-    """Pose from a 4x4 homogeneous matrix (quaternion by Shepperd's method)."""
-    R = np.asarray(T)[:3, :3]
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
+def quaternion_from_matrix(T):
+    """(x, y, z, w) of the rotation of a 4x4 (or 3x3) matrix, w >= 0 (Shepperd's method)."""
+    R = np.asarray(T, dtype=float)[:3, :3].tolist()
+    tr = R[0][0] + R[1][1] + R[2][2]
     if tr > 0.0:
         s = 2.0 * math.sqrt(tr + 1.0)
-        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, \
-            (R[1, 0] - R[0, 1]) / s
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, \
-            (R[0, 2] + R[2, 0]) / s
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, \
-            (R[1, 2] + R[2, 1]) / s
+        w, x, y, z = 0.25 * s, (R[2][1] - R[1][2]) / s, (R[0][2] - R[2][0]) / s, \
+            (R[1][0] - R[0][1]) / s
+    elif R[0][0] > R[1][1] and R[0][0] > R[2][2]:
+        s = 2.0 * math.sqrt(1.0 + R[0][0] - R[1][1] - R[2][2])
+        w, x, y, z = (R[2][1] - R[1][2]) / s, 0.25 * s, (R[0][1] + R[1][0]) / s, \
+            (R[0][2] + R[2][0]) / s
+    elif R[1][1] > R[2][2]:
+        s = 2.0 * math.sqrt(1.0 + R[1][1] - R[0][0] - R[2][2])
+        w, x, y, z = (R[0][2] - R[2][0]) / s, (R[0][1] + R[1][0]) / s, 0.25 * s, \
+            (R[1][2] + R[2][1]) / s
     else:
-        s = 2.0 * math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, \
-            (R[1, 2] + R[2, 1]) / s, 0.25 * s
+        s = 2.0 * math.sqrt(1.0 + R[2][2] - R[0][0] - R[1][1])
+        w, x, y, z = (R[1][0] - R[0][1]) / s, (R[0][2] + R[2][0]) / s, \
+            (R[1][2] + R[2][1]) / s, 0.25 * s
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
+    return float(x), float(y), float(z), float(w)
+
+
+def matrix_to_pose(T) -> Pose:
+    """Pose from a 4x4 homogeneous matrix (quaternion_from_matrix)."""
+    x, y, z, w = quaternion_from_matrix(T)
     pose = Pose()
     pose.position.x, pose.position.y, pose.position.z = (float(v) for v in np.asarray(T)[:3, 3])
     pose.orientation.w, pose.orientation.x = float(w), float(x)

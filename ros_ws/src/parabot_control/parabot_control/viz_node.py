@@ -14,10 +14,11 @@ Foxglove channels (served on ws://host:port, subprotocol foxglove.websocket.v1):
                                 peak torque of each, + and - (design.drives), as plot lines
   /parabot/viz/singularity      JSON: robot.singularity_measure (0 on a singularity)
   /parabot/viz/tracking_error   JSON: reference - measured motor angles (rad)
-The view is drawn at `rate_hz` from the latest /joint_states (decimating a faster stream; the
-subscription only stores the message). Each client has a bounded backlog
-(`message_backlog`, foxglove-sdk drops the oldest data message of a client that does not read),
-so a slow or gone client never slows the stream. Parameters: config/viz_node.yaml.
+The view is drawn at `rate_hz` from the latest /joint_states (decimating a faster stream: the
+subscription is raw and only keeps the bytes; a tick deserializes the one it draws). Each
+client has a bounded backlog (`message_backlog`: foxglove-sdk drops the oldest data message of
+a client that does not read), so a slow or gone client never slows the stream.
+Parameters: config/viz_node.yaml.
 """
 
 from dataclasses import dataclass
@@ -32,11 +33,12 @@ import numpy as np
 from parabot_model.description import MOTOR_JOINTS
 from parabot_model.scene import BASE_FRAME, Scene
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
-from .conversions import matrix_to_pose, motor_positions_from_trajectory, \
-    motor_vector_from_joint_state, MotorReferenceReader, time_to_ns
+from .conversions import motor_positions_from_trajectory, motor_vector_from_joint_state, \
+    MotorReferenceReader, quaternion_from_matrix, time_to_ns
 from .node_util import declare, load_node_robot, node_main, refuse, robot_config_parameter, \
     spin_node
 
@@ -66,11 +68,10 @@ class VizParams:
 
 
 def foxglove_pose(T) -> Pose:
-    """foxglove Pose of a 4x4 matrix (the quaternion of conversions.matrix_to_pose)."""
-    p = matrix_to_pose(T)
-    return Pose(position=Vector3(x=p.position.x, y=p.position.y, z=p.position.z),
-                orientation=Quaternion(x=p.orientation.x, y=p.orientation.y,
-                                       z=p.orientation.z, w=p.orientation.w))
+    """foxglove Pose of a 4x4 matrix (conversions.quaternion_from_matrix)."""
+    x, y, z, w = quaternion_from_matrix(T)
+    px, py, pz = np.asarray(T, dtype=float)[:3, 3].tolist()
+    return Pose(position=Vector3(x=px, y=py, z=pz), orientation=Quaternion(x=x, y=y, z=z, w=w))
 
 
 def foxglove_stamp(ns: int) -> Timestamp:
@@ -126,14 +127,15 @@ class VizNode(Node):
         self.tracking_channel = foxglove.Channel(
             TRACKING_TOPIC, schema=_number_schema([f'{j}_rad' for j in MOTOR_JOINTS]))
         self.reference_reader = MotorReferenceReader('reference')
-        self.latest = None                 # the latest JointState, read at the next tick
+        self.latest = None                 # the latest JointState (CDR bytes), for the next tick
         self.drawn = None                  # the last one drawn
         self.q_ref = None
         self.plan_points = []              # foxglove Point3 of the planned tool path
         self.trail = np.zeros((p.trail_length, 3))
         self.trail_count = 0
         self._last_warning = 0.0
-        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10)
+        self.create_subscription(JointState, '/joint_states', self._on_joint_states, 10,
+                                 raw=True)
         self.create_subscription(JointTrajectory, '/parabot/planned_trajectory',
                                  self._on_planned_trajectory, 10)
         self.create_subscription(JointTrajectory, '/parabot/reference', self._on_reference, 10)
@@ -174,6 +176,7 @@ class VizNode(Node):
         if msg is None or msg is self.drawn:
             return
         self.drawn = msg
+        msg = deserialize_message(msg, JointState)
         q, reason = motor_vector_from_joint_state(msg)
         if reason:
             self._warn(reason)
@@ -204,12 +207,11 @@ class VizNode(Node):
 
     @staticmethod
     def _frame_transform(parent, child, T, stamp):
-        pose = matrix_to_pose(T)
-        return FrameTransform(
-            timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
-            translation=Vector3(x=pose.position.x, y=pose.position.y, z=pose.position.z),
-            rotation=Quaternion(x=pose.orientation.x, y=pose.orientation.y,
-                                z=pose.orientation.z, w=pose.orientation.w))
+        x, y, z, w = quaternion_from_matrix(T)
+        px, py, pz = T[:3, 3].tolist()
+        return FrameTransform(timestamp=stamp, parent_frame_id=parent, child_frame_id=child,
+                              translation=Vector3(x=px, y=py, z=pz),
+                              rotation=Quaternion(x=x, y=y, z=z, w=w))
 
     def _on_scene_tick(self):
         if not self.scene_channel.has_sinks():

@@ -147,6 +147,7 @@ class Scene:
         self.frames = display_frames(robot.description)
         self.primitives = design_primitives(robot.description, robot.inertial_model)
         self.names = tuple(f.name for f in self.frames)
+        self._parent_index = np.array([self.names.index(f.parent) for f in self.frames[1:]])
 
     def poses(self, q) -> Dict[str, np.ndarray]:
         """Pose in base_link of every displayed frame, {name: (4, 4)}, for motor angles q."""
@@ -156,9 +157,12 @@ class Scene:
     def transforms(self, q):
         """[(parent, child, T_parent_child (4, 4))] of every frame but base_link, tree order:
         what a FrameTransforms message carries (composing them down the tree gives poses)."""
-        poses = self.poses(q)
-        out = []
-        for d in self.frames[1:]:
-            T_parent = poses[d.parent]
-            out.append((d.parent, d.name, np.linalg.solve(T_parent, poses[d.name])))
-        return out
+        f = self.robot.frames(np.asarray(q, dtype=float))
+        P = np.stack([f[d.key] for d in self.frames])
+        parent, child = P[self._parent_index], P[1:]
+        Rt = np.swapaxes(parent[:, :3, :3], 1, 2)
+        local = np.zeros_like(child)
+        local[:, :3, :3] = Rt @ child[:, :3, :3]
+        local[:, :3, 3] = np.einsum('kij,kj->ki', Rt, child[:, :3, 3] - parent[:, :3, 3])
+        local[:, 3, 3] = 1.0
+        return [(d.parent, d.name, local[k]) for k, d in enumerate(self.frames[1:])]
