@@ -14,11 +14,11 @@ Foxglove channels (served on ws://host:port, subprotocol foxglove.websocket.v1):
                                 peak torque of each, + and - (design.drives), as plot lines
   /parabot/viz/singularity      JSON: robot.singularity_measure (0 on a singularity)
   /parabot/viz/tracking_error   JSON: reference - measured motor angles (rad)
-The view is drawn at `rate_hz` from the latest /joint_states (decimating a faster stream: the
-subscription is raw and only keeps the bytes; a tick deserializes the one it draws). Each
-client has a bounded backlog (`message_backlog`: foxglove-sdk drops the oldest data message of
-a client that does not read), so a slow or gone client never slows the stream.
-Parameters: config/viz_node.yaml.
+The frames are drawn at `rate_hz`, the plots sent at `plot_rate_hz`, from the latest
+/joint_states (decimating a faster stream: the subscription is raw and only keeps the bytes; a
+tick deserializes the one it draws). Each client has a bounded backlog (`message_backlog`:
+foxglove-sdk drops the oldest data message of a client that does not read), so a slow or gone
+client never slows the stream. Parameters: config/viz_node.yaml.
 """
 
 from dataclasses import dataclass
@@ -62,6 +62,7 @@ class VizParams:
     host: str
     port: int
     rate_hz: float
+    plot_rate_hz: float
     scene_rate_hz: float
     trail_length: int
     message_backlog: int
@@ -95,9 +96,12 @@ class VizNode(Node):
                          read_only=True),
             port=declare(self, 'port', 8765, 'TCP port of the Foxglove WebSocket server '
                          '(0 = any free port, logged)', read_only=True, low=0, high=65535),
-            rate_hz=declare(self, 'rate_hz', 60.0, 'View rate (Hz): frames, torques, margin '
+            rate_hz=declare(self, 'rate_hz', 60.0, 'View rate (Hz): the frames of the bodies '
                             'from the latest /joint_states', read_only=True,
                             low=50.0, high=1000.0),
+            plot_rate_hz=declare(self, 'plot_rate_hz', 50.0, 'Rate (Hz) of the plot channels '
+                                 '(torques, margin, tracking error), from the latest drawn '
+                                 'state', read_only=True, low=1.0, high=1000.0),
             scene_rate_hz=declare(self, 'scene_rate_hz', 10.0, 'Rate (Hz) of the scene '
                                   '(geometry, planned path, trail)', read_only=True,
                                   low=0.5, high=100.0),
@@ -129,6 +133,7 @@ class VizNode(Node):
         self.reference_reader = MotorReferenceReader('reference')
         self.latest = None                 # the latest JointState (CDR bytes), for the next tick
         self.drawn = None                  # the last one drawn
+        self.plot_state = None             # (q, JointState, stamp ns) drawn, not yet plotted
         self.q_ref = None
         self.plan_points = []              # foxglove Point3 of the planned tool path
         self.trail = np.zeros((p.trail_length, 3))
@@ -140,6 +145,7 @@ class VizNode(Node):
                                  self._on_planned_trajectory, 10)
         self.create_subscription(JointTrajectory, '/parabot/reference', self._on_reference, 10)
         self.create_timer(1.0 / p.rate_hz, self._on_tick)
+        self.create_timer(1.0 / p.plot_rate_hz, self._on_plot_tick)
         self.create_timer(1.0 / p.scene_rate_hz, self._on_scene_tick)
         self.get_logger().info(f'Foxglove WebSocket server on ws://{p.host}:{self.port} '
                                f'(view {p.rate_hz:g} Hz)')
@@ -191,6 +197,13 @@ class VizNode(Node):
         tool = self.robot.fk(q)[:3, 3]
         self.trail[self.trail_count % len(self.trail)] = tool
         self.trail_count += 1
+        self.plot_state = (q, msg, stamp_ns)
+
+    def _on_plot_tick(self):
+        state, self.plot_state = self.plot_state, None
+        if state is None:
+            return
+        q, msg, stamp_ns = state
         if self.torque_channel.has_sinks() and len(msg.effort) == len(msg.name):
             effort = dict(zip(msg.name, msg.effort))
             data = {f'{j}_nm': float(effort.get(j, float('nan'))) for j in MOTOR_JOINTS}
