@@ -96,3 +96,20 @@ def test_a_wrong_extension_is_refused(tmp_path):
     res = run_render(DEMO_BAG, '--out', tmp_path / 'arm.avi')
     assert res.returncode == 2
     assert '.gif or .mp4' in res.stderr
+
+
+def test_the_committed_demo_animation_is_fresh(tmp_path):
+    """bags/demo/arm.gif (shown in the README) is what render makes of bags/demo today, and
+    what `make demo` would write: 12 fps, <= 2 MB, one frame per 1/12 s of the bag."""
+    out = tmp_path / 'arm.gif'
+    res = run_render(DEMO_BAG, '--out', out)
+    assert res.returncode == 0, res.stderr
+    with open(DEMO_BAG / 'metadata.yaml') as f:
+        duration_ns = yaml.safe_load(f)['rosbag2_bagfile_information']['duration']['nanoseconds']
+    with Image.open(out) as im:
+        # the bag's span is the /joint_states span to within one sample (the stream is 50 Hz)
+        assert abs(im.n_frames - 12 * duration_ns / 1e9) <= 1.0
+    assert out.stat().st_size <= 2_000_000
+    assert out.read_bytes() == (DEMO_BAG / 'arm.gif').read_bytes(), \
+        'bags/demo/arm.gif is stale: python -m parabot_control.render bags/demo --out ' \
+        'bags/demo/arm.gif'
