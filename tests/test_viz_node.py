@@ -335,3 +335,25 @@ def test_view_launch_file_matches_the_urdf_the_sim_and_the_rviz_config():
     assert cfg['Global Options']['Fixed Frame'] == roots[0]
     model = next(d for d in cfg['Displays'] if d['Class'] == 'rviz_default_plugins/RobotModel')
     assert model['Description Topic']['Value'] == '/robot_description'
+
+
+def test_an_unknown_host_is_one_line_and_exit_2(node_processes, tmp_path):
+    log = tmp_path / 'viz.log'
+    proc = node_processes('viz_node', ros_args=['-p', 'host:=no-such-host.invalid',
+                                                '-p', 'port:=0'], log_path=log)
+    proc.proc.wait(60.0)
+    assert proc.proc.returncode == 2, log.read_text()
+    lines = [ln for ln in log.read_text().splitlines() if ln.strip()]
+    assert lines[-1].startswith("viz_node: parameter host='no-such-host.invalid': allowed "), \
+        lines
+
+
+def test_a_bad_robot_config_stops_viz_node_with_its_name(ros_context, tmp_path):
+    from parabot_control.viz_node import VizNode
+    from rclpy.parameter import Parameter
+    missing = tmp_path / 'missing.yaml'
+    with pytest.raises(SystemExit) as info:
+        VizNode(context=ros_context, parameter_overrides=[
+            Parameter('robot_config', value=str(missing)), Parameter('port', value=0)])
+    assert str(info.value).startswith('viz_node: robot_config: ') and 'missing.yaml' in str(
+        info.value)
