@@ -99,8 +99,10 @@ def test_a_wrong_extension_is_refused(tmp_path):
 
 
 def test_the_committed_demo_animation_is_fresh(tmp_path):
-    """bags/demo/arm.gif (shown in the README) is what render makes of bags/demo today, and
-    what `make demo` would write: 12 fps, <= 2 MB, one frame per 1/12 s of the bag."""
+    """bags/demo/arm.gif, shown in the README, is what render makes of bags/demo today.
+
+    It is what `make demo` would write: 12 fps, <= 2 MB, one frame per 1/12 s of the bag.
+    """
     out = tmp_path / 'arm.gif'
     res = run_render(DEMO_BAG, '--out', out)
     assert res.returncode == 0, res.stderr

@@ -117,9 +117,11 @@ async def _recv_json(ws, op, timeout_s):
 
 
 async def _session(port, listen_s, stalled_clients=0):
-    """Connect, check serverInfo and the advertised channels, subscribe to every channel and
-    collect (receive time, channel, payload) for `listen_s`; `stalled_clients` other clients
-    subscribe to everything and never read."""
+    """Connect, check serverInfo and the channels, subscribe to all, collect for listen_s.
+
+    Returns the channels and [(receive time, channel, log time, payload)]; `stalled_clients`
+    other clients subscribe to everything and never read.
+    """
     url = f'ws://127.0.0.1:{port}'
     stalled = []
     async with websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
@@ -265,8 +267,10 @@ def test_frames_over_websocket_match_fk_of_the_sims_joint_states(viz):
 
 
 def test_a_client_that_never_reads_does_not_slow_the_stream(viz):
-    """Two clients subscribe to everything and never read (one then drops its connection):
-    the reading client still gets the view at >= 50 Hz and viz_node keeps running."""
+    """Two stalled clients (one then drops): the reading one still gets >= 50 Hz.
+
+    Both subscribe to everything and never read; viz_node keeps running.
+    """
     port, _, _, viz_proc = viz
     _, received = asyncio.run(_session(port, listen_s=4.0, stalled_clients=2))
     tf_times = [t for t, c, _, _ in received if c['topic'] == TF_TOPIC]
@@ -303,10 +307,12 @@ def test_a_view_rate_below_50_hz_is_refused(node_processes, tmp_path):
 
 
 def test_view_launch_file_matches_the_urdf_the_sim_and_the_rviz_config():
-    """launch/view.launch.py (a full ROS install only: no launch, robot_state_publisher or
-    RViz wheels), read without running it: it loads the URDF that exists, its RViz config
-    shows that URDF's root frame, and every moving joint of the URDF is one the sim
-    publishes on /joint_states."""
+    """The view launch file loads our URDF, our sim and an RViz config that shows it.
+
+    launch/view.launch.py is for a full ROS install only (no launch, robot_state_publisher or
+    RViz wheels), so it is read without running it: the URDF exists, the RViz config shows
+    that URDF's root frame, and every moving joint of the URDF is one the sim publishes.
+    """
     import ast
     import xml.etree.ElementTree as ET
     from parabot_model.description import ALL_JOINTS

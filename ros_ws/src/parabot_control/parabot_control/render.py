@@ -206,8 +206,10 @@ class Renderer:
 
 
 def render(track: Track, robot, out, fps=GIF_FPS, speed=1.0, start_s=0.0, end_s=None):
-    """Write the animation to `out` (.gif or .mp4), via a temporary file renamed at the end
-    (a failure leaves no half-written file). Returns the number of frames."""
+    """Write the animation to `out` (.gif or .mp4); returns the number of frames.
+
+    Written to a temporary file renamed at the end: a failure leaves no half-written file.
+    """
     out = Path(out)
     times = frame_times(float(track.t_s[-1]), fps, speed, start_s, end_s)
     if len(times) == 0:

@@ -43,8 +43,11 @@ class DisplayFrame:
 
 @dataclass(frozen=True)
 class Primitive:
-    """A shape fixed on a frame: kind 'cylinder' (size = diameter, diameter, length along z)
-    or 'box' (size = x, y, z extents), pose T_frame_primitive (centre, z = the long axis)."""
+    """A shape fixed on a frame.
+
+    kind 'cylinder' (size = diameter, diameter, length along z) or 'box' (size = x, y, z
+    extents); pose T_frame_primitive (centre, z = the long axis).
+    """
 
     name: str
     frame: str
@@ -112,9 +115,12 @@ def _driven_joint(desc, body, name):
 
 
 def design_primitives(desc, inertial_model):
-    """The tubes (square tubes as boxes of their outer section, round tubes as cylinders of
-    their outer diameter, each as long as in the design) and the motors (boxes of MOTOR_BOX_M
-    at the motor's point mass, along its joint axis z) of design.bodies."""
+    """The tubes and the motors of design.bodies, as primitives on their bodies' frames.
+
+    Square tubes are boxes of their outer section, round tubes cylinders of their outer
+    diameter, each as long as in the design; motors are boxes of MOTOR_BOX_M at the motor's
+    point mass, long side on the axis of the joint they drive.
+    """
     frame_of = {0: BASE_FRAME}
     frame_of.update({r.index: f'link{r.index}' for r in desc.mdh if r.index < 7})
     out = []
@@ -155,8 +161,11 @@ class Scene:
         return {d.name: np.asarray(f[d.key]) for d in self.frames}
 
     def transforms(self, q):
-        """[(parent, child, T_parent_child (4, 4))] of every frame but base_link, tree order:
-        what a FrameTransforms message carries (composing them down the tree gives poses)."""
+        """Transforms parent -> child of every frame but base_link, in tree order.
+
+        [(parent, child, T_parent_child (4, 4))]: what a FrameTransforms message carries
+        (composing them down the tree gives the poses).
+        """
         f = self.robot.frames(np.asarray(q, dtype=float))
         P = np.stack([f[d.key] for d in self.frames])
         parent, child = P[self._parent_index], P[1:]
