@@ -17,6 +17,12 @@
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <!-- pip key, defined in ros_ws/rosdep.yaml (rosdistro has none) -->
+  <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>parabot_interfaces</exec_depend>
   <exec_depend>parabot_model</exec_depend>
 

@@ -5,6 +5,9 @@ from setuptools import find_packages, setup
 
 package_name = 'parabot_control'
 here = os.path.dirname(os.path.abspath(__file__))
+# The node parameter files (config/<node>.yaml) live at the repository's top level beside the
+# robot description, where users edit them; install them with the package so that installed
+# code (launch file, `ros2 run ... --params-file`) finds share/parabot_control/config/.
 repo_config = os.path.relpath(os.path.join(here, '..', '..', '..', 'config'), here)
 
 # One console script per node: install/parabot_control/lib/parabot_control/<name>, which is

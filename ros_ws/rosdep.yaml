@@ -1,0 +1,19 @@
+# rosdep keys of parabot's pip-only dependencies (rosdistro's rosdep/python.yaml has none for
+# them; the ROS package `ruckig` of Jazzy is the C++ library 0.9, without the Python binding).
+# Register with: echo "yaml file://$PWD/ros_ws/rosdep.yaml" \
+#   | sudo tee /etc/ros/rosdep/sources.list.d/50-parabot.list && rosdep update
+# Versions are pinned in requirements/python.txt.
+python3-mcap-pip:
+  debian:
+    pip:
+      packages: [mcap]
+  ubuntu:
+    pip:
+      packages: [mcap]
+python3-ruckig-pip:
+  debian:
+    pip:
+      packages: [ruckig]
+  ubuntu:
+    pip:
+      packages: [ruckig]
