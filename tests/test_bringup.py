@@ -103,7 +103,16 @@ def test_default_bringup_with_record_starts_every_node_and_leaves_a_bag(ros_cont
         while len(states) < 50 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.01)
         assert len(states) >= 50, read_log()
-        time.sleep(1.5)              # the recorder has discovered and recorded /joint_states
+        # the recorder has subscribed to /joint_states, and 100 more states flowed since
+        deadline = time.monotonic() + 20.0
+        while 'recorder_node' not in [i.node_name for i in
+                                      node.get_subscriptions_info_by_topic('/joint_states')]:
+            assert time.monotonic() < deadline, f'no recorder subscription: {read_log()}'
+            executor.spin_once(timeout_sec=0.05)
+        seen = len(states)
+        while len(states) < seen + 100 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
+        assert len(states) >= seen + 100, read_log()
         node.destroy_node()
         pids = _started_pids(read_log(), 5)
         proc.send_signal(signal.SIGINT)
