@@ -19,6 +19,13 @@ SolveIK is shaped after moveit_msgs/srv/GetPositionIK. Differences a MoveIt user
     farther than the parameter orientation_tolerance_rad is ORIENTATION_UNREACHABLE (with the
     distance in orientation_error); position_only=true ignores the quaternion (it may be unset);
   * solution and solutions carry the stamp of the requested pose (pose_stamped.header.stamp).
+
+Request queues: both services keep up to `request_queue_depth` (1000) requests that arrived
+while the node was busy (reliable, KEEP_LAST; rclpy's default is 10, which a burst of
+concurrent clients overflows: DDS then overwrites the oldest request and its client never
+hears back). A solve takes well under a millisecond, so a full queue drains in about a
+second; a burst beyond the depth loses its oldest requests, so clients call with a timeout
+(`client_util.call`).
 """
 
 import array
@@ -31,12 +38,13 @@ from parabot_interfaces.srv import ComputeFK, SolveIK
 from parabot_model import ik as ik_model
 from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from .conversions import BASE_FRAME, duration_to_ns, joint_state_all, \
     motor_vector_from_joint_state, pose_stamped, pose_to_matrix, validate_pose_stamped
-from .node_util import declare, joint_angle_map, load_node_robot, robot_config_parameter, \
-    spin_node
+from .node_util import declare, joint_angle_map, load_node_robot, node_main, \
+    robot_config_parameter, spin_node
 
 NS_PER_S = 1_000_000_000
 
@@ -99,10 +107,18 @@ def seed_vector(seed, home):
     return [float(values.get(j, h)) for j, h in zip(MOTOR_JOINTS, home)]
 
 
+def request_queue_qos(depth: int) -> QoSProfile:
+    """The services' request queue: reliable, volatile, the last `depth` requests kept."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
 @dataclass(frozen=True)
 class IkNodeParams:
     robot_config: str
     orientation_tolerance_rad: float
+    request_queue_depth: int
 
 
 class IkNode(Node):
@@ -115,16 +131,21 @@ class IkNode(Node):
                 self, 'orientation_tolerance_rad', 1e-5,
                 'SolveIK: largest accepted angle (rad) between the requested orientation and '
                 'the closest reachable one (4-DOF arm: only the roll is free once the position '
-                'is fixed); position_only requests ignore it', low=0.0, high=math.pi))
+                'is fixed); position_only requests ignore it', low=0.0, high=math.pi),
+            request_queue_depth=declare(
+                self, 'request_queue_depth', 1000,
+                'SolveIK and ComputeFK: requests kept while the node is busy (count); beyond '
+                'it the oldest waiting request is dropped', read_only=True, low=1, high=100000))
         self.robot = load_node_robot('ik_node', self.params.robot_config)
         self._home = [float(v) for v in self.robot.home]
         self._theta0, self._G = joint_angle_map(self.robot)
         self._all_joints = list(ALL_JOINTS)
         self.robot.ik(self.robot.fk(self._home))   # build the solver before the first request
+        qos = request_queue_qos(self.params.request_queue_depth)
         self._ik_srv = self.create_service(SolveIK, '/parabot/solve_ik',
-                                           self._handle_solve_ik)
+                                           self._handle_solve_ik, qos_profile=qos)
         self._fk_srv = self.create_service(ComputeFK, '/parabot/compute_fk',
-                                           self._handle_compute_fk)
+                                           self._handle_compute_fk, qos_profile=qos)
         self.get_logger().info(f'ik_node ready (robot {self.params.robot_config})')
 
     def _handle_solve_ik(self, request, response):
@@ -195,7 +216,11 @@ class IkNode(Node):
                 response.success, response.message = False, reason
                 return response
             lim_reason = self._limit_reason(q)
-            T = self.robot.fk(q)
+            try:
+                T = self.robot.fk(q)
+            except ValueError as exc:    # the model refuses the angles (range), naming them
+                response.success, response.message = False, f'robot_state: {exc}'
+                return response
             stamp = self.get_clock().now().to_msg()
             response.pose_stamped = pose_stamped(T, stamp, BASE_FRAME)
             response.joint_state = joint_state_all(self.robot.joint_angles(q), stamp)
@@ -222,6 +247,7 @@ class IkNode(Node):
         return ''
 
 
+@node_main
 def main(args=None):
     spin_node(IkNode, args)
 
