@@ -1,0 +1,107 @@
+"""Node conventions, for every node executable started as a real process (what `ros2 run`
+execs): a parameter outside its range, a parameter of the wrong type, an integer parameter
+outside its integer range and, for the nodes that load the robot, a bad `robot_config` each
+give exactly one line on stderr naming the node, the parameter, the value and what is
+allowed, exit status 2 and no traceback.
+
+The ranges expected here are the documented ones (config/<node>.yaml comments, README); an
+integer parameter must carry an integer range (rclpy's IntegerRange), so that an integer
+outside it is refused too.
+"""
+
+from pathlib import Path
+import re
+import signal
+import subprocess
+
+from parabot_control.node_util import installed_robot_config
+from parabot_control.processes import node_executable
+import pytest
+
+START_TIMEOUT_S = 20.0   # a refusal comes at start-up (1-3 s here; margin for a loaded machine)
+
+# node -> (float parameter, a value outside its range, the allowed range as refused),
+#         (integer parameter, a value outside its range)
+CASES = {
+    'ik_node': (('orientation_tolerance_rad', '5.0', r'\[0, 3\.14159\]'),
+                ('request_queue_depth', '0')),
+    'trajectory_node': (('rate_hz', '9000.0', r'\[1, 5000\]'), ('realtime_priority', '100')),
+    'dynamics_node': (('singularity_threshold', '2.0', r'\[0, 1\]'),
+                      ('realtime_priority', '100')),
+    'robot_sim_node': (('rate_hz', '9000.0', r'\[1, 2000\]'), ('realtime_priority', '100')),
+    'recorder_node': (('flush_period_s', '7200.0', r'\[0\.01, 3600\]'),
+                      ('realtime_priority', '100')),
+    'player_node': (('rate', '5000.0', r'\[0\.001, 1000\]'), ('qos_depth', '0')),
+}
+ROBOT_NODES = ['ik_node', 'trajectory_node', 'dynamics_node', 'robot_sim_node']
+
+
+def run_node(node, *ros_args):
+    """(exit status, stderr) of the node started with these ROS arguments. A node still
+    running after START_TIMEOUT_S is stopped by its PID (SIGINT, then wait) and fails."""
+    proc = subprocess.Popen([node_executable(node), '--ros-args', *ros_args],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        out, err = proc.communicate(timeout=START_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        proc.send_signal(signal.SIGINT)
+        try:
+            out, err = proc.communicate(timeout=10.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, err = proc.communicate()
+        pytest.fail(f'{node} {ros_args} still running after {START_TIMEOUT_S} s (no refusal):'
+                    f'\n{err}')
+    return proc.returncode, err, out
+
+
+def assert_one_line_refusal(node, status, err, out, *needles):
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert 'Traceback' not in err + out, f'{node}: a traceback:\n{err}'
+    assert status == 2, f'{node}: exit status {status}, expected 2; stderr:\n{err}'
+    assert len(lines) == 1, f'{node}: {len(lines)} lines on stderr, expected 1:\n{err}'
+    line = lines[0]
+    assert line.startswith(f'{node}: '), line
+    for needle in needles:
+        assert re.search(needle, line), f'{node}: {needle!r} not in {line!r}'
+    return line
+
+
+@pytest.mark.parametrize('node', sorted(CASES))
+def test_float_parameter_out_of_range(node):
+    (name, value, allowed), _ = CASES[node]
+    status, err, out = run_node(node, '-p', f'{name}:={value}')
+    assert_one_line_refusal(node, status, err, out, rf'\b{name}\b', re.escape(value),
+                            allowed)
+
+
+@pytest.mark.parametrize('node', sorted(CASES))
+def test_float_parameter_of_the_wrong_type(node):
+    (name, _, allowed), _ = CASES[node]
+    status, err, out = run_node(node, '-p', f'{name}:=fast')
+    assert_one_line_refusal(node, status, err, out, rf'\b{name}\b', r'\bfast\b',
+                            r'a number', allowed)
+
+
+@pytest.mark.parametrize('node', sorted(CASES))
+def test_integer_parameter_out_of_its_integer_range(node):
+    _, (name, value) = CASES[node]
+    status, err, out = run_node(node, '-p', f'{name}:={value}')
+    assert_one_line_refusal(node, status, err, out, rf'\b{name}\b', rf'={value}\b',
+                            r'allowed .*\[-?\d+, \d+\]')
+
+
+def negative_length_config(tmp_path) -> Path:
+    text = Path(installed_robot_config()).read_text()
+    bad = tmp_path / 'negative_d3.yaml'
+    bad.write_text(re.sub(r'(?m)^(\s*d3:\s*)\S+', r'\g<1>-0.2', text, count=1))
+    assert '-0.2' in bad.read_text()
+    return bad
+
+
+@pytest.mark.parametrize('node', ROBOT_NODES)
+def test_bad_robot_config_is_one_line(node, tmp_path):
+    status, err, out = run_node(node, '-p', f'robot_config:={negative_length_config(tmp_path)}')
+    assert_one_line_refusal(node, status, err, out, r'robot_config', r'lengths_m\.d3',
+                            r'-0\.2')
