@@ -48,7 +48,7 @@ BATCH = 20                        # requests in flight at once
 PROBE_EVERY = 100                 # a good request after every 100 fuzzed ones
 PROBE_LIMIT_S = 1.0               # ... answered within 1 s (issue 16's acceptance)
 REQUEST_TIMEOUT_S = 5.0           # an answer later than this is a hang (the solve is < 1 ms)
-MAX_RESTARTS = 3                  # hangs or crashes before the fuzz run gives up
+MAX_RESTARTS = 5                  # restarts (after hangs or crashes) before a run gives up
 ORIENTATION_TOLERANCE_RAD = 1e-5  # config/ik_node.yaml's orientation_tolerance_rad
 POSITION_TOL_M = 1e-7             # position residual of a success against the URDF chain
 MAX_ANGLE_RAD = 1e6               # issue 16's bound: a larger angle is refused, field named
@@ -538,14 +538,21 @@ def test_fuzz_solve_ik_and_compute_fk(server, judge, robot):
 
     for label, req, q, field in fk_cases(robot, rng, N_FK):
         requests.append((label, 'fk', req, lambda resp, q=q, f=field: check_fk(resp, q, f)))
+    order = rng.permutation(len(requests))     # SolveIK and ComputeFK interleaved
+    requests = [requests[i] for i in order]
     t0 = time.monotonic()
     failures, worst_probe = run(server, judge, requests)
     elapsed = time.monotonic() - t0
+    kinds = {k: sum(f.startswith(k) for f in failures) for k in ('hang', 'crash', 'wrong')}
     print(f'\nik fuzz: {n_solve} SolveIK + {len(requests) - n_solve} ComputeFK requests in '
           f'{elapsed:.1f} s, worst probe {worst_probe * 1e3:.1f} ms, {server.starts - 1} '
-          f'restarts, {len(failures)} failures')
-    assert n_solve + len(requests) - n_solve >= 5000
-    assert not failures, f'{len(failures)} failures:\n' + '\n'.join(failures[:40])
+          f'restarts; hangs {kinds["hang"]}, crashes {kinds["crash"]}, wrong answers '
+          f'{kinds["wrong"]}')
+    assert len(requests) >= 5000 and n_solve >= 4000
+    n_fk = sum(f.startswith('wrong answer: fk ') for f in failures)
+    failures.sort(key=lambda f: f.startswith('wrong answer: fk '))    # SolveIK ones first
+    assert not failures, (f'{len(failures)} failures ({n_fk} of them ComputeFK):\n'
+                          + '\n'.join(failures[:40]))
     assert server.proc.running()
 
 
