@@ -105,3 +105,16 @@ def test_bad_robot_config_is_one_line(node, tmp_path):
     status, err, out = run_node(node, '-p', f'robot_config:={negative_length_config(tmp_path)}')
     assert_one_line_refusal(node, status, err, out, r'robot_config', r'lengths_m\.d3',
                             r'-0\.2')
+
+
+def test_absurd_limit_is_refused_at_start(tmp_path):
+    """Issue 16: a joint4 limit of +-1e308 hung ik_node's warm-up (never ready). It is a bad
+    robot_config: one line naming the limit, exit 2, within the start-up timeout."""
+    text = Path(installed_robot_config()).read_text()
+    bad = tmp_path / 'huge_limit.yaml'
+    bad.write_text(re.sub(r'(?m)^(\s*joint4: \{position: )\[[^\]]*\]',
+                          r'\g<1>[-1.0e+308, 1.0e+308]', text, count=1))
+    assert '[-1.0e+308, 1.0e+308]' in bad.read_text()     # YAML 1.1 floats need the dot
+    status, err, out = run_node('ik_node', '-p', f'robot_config:={bad}')
+    assert_one_line_refusal('ik_node', status, err, out, r'robot_config', r'joint4',
+                            r'e\+?308')
