@@ -8,7 +8,8 @@
 # its run and stopped by its PID after it. Each clone gets its own set-up (.venv, colcon build)
 # as CI does; the pip cache is shared. Logs and the table stay in $SOAK_DIR (default: a new
 # directory under ${TMPDIR:-/tmp}); the clones are removed unless KEEP_CLONES=1.
-# Only committed work is tested (a clone of HEAD): commit first.
+# Only committed work is tested (a clone of HEAD): commit first. SOAK_ARGS='tests/x.py' passes
+# arguments to pytest (make test ARGS=...), to try the script on a few tests.
 set -euo pipefail
 ROOT=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 N=${1:-}
@@ -50,7 +51,7 @@ for i in $(seq 1 "$N"); do
   fi
   t0=$(date +%s)
   set +e
-  make -C "$clone" test > "$log" 2>&1
+  make -C "$clone" test ARGS="${SOAK_ARGS:-}" > "$log" 2>&1
   status=$?
   set -e
   t1=$(date +%s)
