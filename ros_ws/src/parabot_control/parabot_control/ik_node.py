@@ -25,7 +25,9 @@ while the node was busy (reliable, KEEP_LAST; rclpy's default is 10, which a bur
 concurrent clients overflows: DDS then overwrites the oldest request and its client never
 hears back). A solve takes well under a millisecond, so a full queue drains in about a
 second; a burst beyond the depth loses its oldest requests, so clients call with a timeout
-(`client_util.call`).
+(`client_util.call`). A client that may meet a burst also needs a deep response queue
+(`request_queue_qos(1000)`): in Fast DDS every client of a service reads every response on
+its reply topic and keeps its own, so a depth-10 client loses its answer among the others'.
 """
 
 import array
