@@ -9,6 +9,7 @@ integer parameter must carry an integer range (rclpy's IntegerRange), so that an
 outside it is refused too.
 """
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 import re
 import signal
@@ -37,13 +38,15 @@ ROBOT_NODES = ['ik_node', 'trajectory_node', 'dynamics_node', 'robot_sim_node']
 
 
 def run_node(node, *ros_args):
-    """(exit status, stderr) of the node started with these ROS arguments. A node still
-    running after START_TIMEOUT_S is stopped by its PID (SIGINT, then wait) and fails."""
+    """(exit status, stderr, stdout, '') of the node started with these ROS arguments; a
+    node still running after START_TIMEOUT_S is stopped by its PID (SIGINT, then wait) and
+    its last item says so."""
     proc = subprocess.Popen([node_executable(node), '--ros-args', *ros_args],
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         out, err = proc.communicate(timeout=START_TIMEOUT_S)
+        return proc.returncode, err, out, ''
     except subprocess.TimeoutExpired:
         proc.send_signal(signal.SIGINT)
         try:
@@ -51,12 +54,47 @@ def run_node(node, *ros_args):
         except subprocess.TimeoutExpired:
             proc.kill()
             out, err = proc.communicate()
-        pytest.fail(f'{node} {ros_args} still running after {START_TIMEOUT_S} s (no refusal):'
-                    f'\n{err}')
-    return proc.returncode, err, out
+        return proc.returncode, err, out, f'still running after {START_TIMEOUT_S} s'
 
 
-def assert_one_line_refusal(node, status, err, out, *needles):
+def negative_length_config(directory) -> Path:
+    text = Path(installed_robot_config()).read_text()
+    bad = directory / 'negative_d3.yaml'
+    bad.write_text(re.sub(r'(?m)^(\s*d3:\s*)\S+', r'\g<1>-0.2', text, count=1))
+    assert '-0.2' in bad.read_text()
+    return bad
+
+
+def huge_limit_config(directory) -> Path:
+    text = Path(installed_robot_config()).read_text()
+    bad = directory / 'huge_limit.yaml'
+    bad.write_text(re.sub(r'(?m)^(\s*joint4: \{position: )\[[^\]]*\]',
+                          r'\g<1>[-1.0e+308, 1.0e+308]', text, count=1))
+    assert '[-1.0e+308, 1.0e+308]' in bad.read_text()     # YAML 1.1 floats need the dot
+    return bad
+
+
+@pytest.fixture(scope='module')
+def refusals(tmp_path_factory):
+    """{(node, case): run_node(...)} for every case, started 3 at a time (each start is a
+    second or two of imports; the cases are independent processes)."""
+    directory = tmp_path_factory.mktemp('conventions')
+    runs = {}
+    for node, ((fname, fvalue, _), (iname, ivalue)) in CASES.items():
+        runs[node, 'float_range'] = ['-p', f'{fname}:={fvalue}']
+        runs[node, 'float_type'] = ['-p', f'{fname}:=fast']
+        runs[node, 'int_range'] = ['-p', f'{iname}:={ivalue}']
+    for node in ROBOT_NODES:
+        runs[node, 'config'] = ['-p', f'robot_config:={negative_length_config(directory)}']
+    runs['ik_node', 'huge_limit'] = ['-p', f'robot_config:={huge_limit_config(directory)}']
+    with ThreadPoolExecutor(max_workers=3) as pool:
+        futures = {key: pool.submit(run_node, key[0], *args) for key, args in runs.items()}
+        return {key: f.result() for key, f in futures.items()}
+
+
+def assert_one_line_refusal(node, result, *needles):
+    status, err, out, timed_out = result
+    assert not timed_out, f'{node}: {timed_out} (no refusal):\n{err}'
     lines = [line for line in err.splitlines() if line.strip()]
     assert 'Traceback' not in err + out, f'{node}: a traceback:\n{err}'
     assert status == 2, f'{node}: exit status {status}, expected 2; stderr:\n{err}'
@@ -69,52 +107,34 @@ def assert_one_line_refusal(node, status, err, out, *needles):
 
 
 @pytest.mark.parametrize('node', sorted(CASES))
-def test_float_parameter_out_of_range(node):
+def test_float_parameter_out_of_range(refusals, node):
     (name, value, allowed), _ = CASES[node]
-    status, err, out = run_node(node, '-p', f'{name}:={value}')
-    assert_one_line_refusal(node, status, err, out, rf'\b{name}\b', re.escape(value),
-                            allowed)
+    assert_one_line_refusal(node, refusals[node, 'float_range'], rf'\b{name}\b',
+                            re.escape(value), allowed)
 
 
 @pytest.mark.parametrize('node', sorted(CASES))
-def test_float_parameter_of_the_wrong_type(node):
+def test_float_parameter_of_the_wrong_type(refusals, node):
     (name, _, allowed), _ = CASES[node]
-    status, err, out = run_node(node, '-p', f'{name}:=fast')
-    assert_one_line_refusal(node, status, err, out, rf'\b{name}\b', r'\bfast\b',
+    assert_one_line_refusal(node, refusals[node, 'float_type'], rf'\b{name}\b', r'\bfast\b',
                             r'a number', allowed)
 
 
 @pytest.mark.parametrize('node', sorted(CASES))
-def test_integer_parameter_out_of_its_integer_range(node):
+def test_integer_parameter_out_of_its_integer_range(refusals, node):
     _, (name, value) = CASES[node]
-    status, err, out = run_node(node, '-p', f'{name}:={value}')
-    assert_one_line_refusal(node, status, err, out, rf'\b{name}\b', rf'={value}\b',
-                            r'allowed .*\[-?\d+, \d+\]')
-
-
-def negative_length_config(tmp_path) -> Path:
-    text = Path(installed_robot_config()).read_text()
-    bad = tmp_path / 'negative_d3.yaml'
-    bad.write_text(re.sub(r'(?m)^(\s*d3:\s*)\S+', r'\g<1>-0.2', text, count=1))
-    assert '-0.2' in bad.read_text()
-    return bad
+    assert_one_line_refusal(node, refusals[node, 'int_range'], rf'\b{name}\b',
+                            rf'={value}\b', r'allowed .*\[-?\d+, \d+\]')
 
 
 @pytest.mark.parametrize('node', ROBOT_NODES)
-def test_bad_robot_config_is_one_line(node, tmp_path):
-    status, err, out = run_node(node, '-p', f'robot_config:={negative_length_config(tmp_path)}')
-    assert_one_line_refusal(node, status, err, out, r'robot_config', r'lengths_m\.d3',
-                            r'-0\.2')
+def test_bad_robot_config_is_one_line(refusals, node):
+    assert_one_line_refusal(node, refusals[node, 'config'], r'robot_config',
+                            r'lengths_m\.d3', r'-0\.2')
 
 
-def test_absurd_limit_is_refused_at_start(tmp_path):
+def test_absurd_limit_is_refused_at_start(refusals):
     """Issue 16: a joint4 limit of +-1e308 hung ik_node's warm-up (never ready). It is a bad
     robot_config: one line naming the limit, exit 2, within the start-up timeout."""
-    text = Path(installed_robot_config()).read_text()
-    bad = tmp_path / 'huge_limit.yaml'
-    bad.write_text(re.sub(r'(?m)^(\s*joint4: \{position: )\[[^\]]*\]',
-                          r'\g<1>[-1.0e+308, 1.0e+308]', text, count=1))
-    assert '[-1.0e+308, 1.0e+308]' in bad.read_text()     # YAML 1.1 floats need the dot
-    status, err, out = run_node('ik_node', '-p', f'robot_config:={bad}')
-    assert_one_line_refusal('ik_node', status, err, out, r'robot_config', r'joint4',
-                            r'e\+?308')
+    assert_one_line_refusal('ik_node', refusals['ik_node', 'huge_limit'], r'robot_config',
+                            r'joint4', r'e\+?308')
