@@ -146,7 +146,8 @@ def test_no_machine_path_in_any_committed_file():
 
 
 def test_the_path_check_sees_a_machine_path():
-    assert MACHINE_PATH.search('from `/work/main/config/parabot.yaml`.')
-    assert MACHINE_PATH.search('cd /home/alice/parabot')
+    root = '/'             # (split, so that this file does not hold the paths it tests)
+    assert MACHINE_PATH.search(f'from `{root}work/main/config/parabot.yaml`.')
+    assert MACHINE_PATH.search(f'cd {root}home/alice/parabot')
     assert not MACHINE_PATH.search('--bag-dir /tmp/b; source /opt/ros/jazzy/setup.bash')
     assert not MACHINE_PATH.search('docs/sizing/README.md and ros_ws/src/parabot_model/x.py')
