@@ -194,18 +194,33 @@ def test_truncated_bare_mcap_plays_what_is_complete(ros_context, node_processes,
     assert [m.position[0] for _, m in sink.got['/joint_states']] == expected
 
 
+def _refusal(log):
+    """The one refusal line of a log (node_util.refuse): no traceback, nothing else from us."""
+    assert 'Traceback' not in log, log
+    lines = [line for line in log.splitlines() if line.startswith('player_node: parameter ')]
+    assert len(lines) == 1, log
+    return lines[0]
+
+
 def test_bad_parameters_are_named(node_processes, tmp_path):
     proc = node_processes('player_node', log_path=tmp_path / 'nobag.log')
     assert proc.proc.wait(20.0) == 2
-    assert "bag: ''" in (tmp_path / 'nobag.log').read_text()
+    assert _refusal((tmp_path / 'nobag.log').read_text()).startswith(
+        "player_node: parameter bag='': allowed a bag directory")
     proc = _player(node_processes, tmp_path, tmp_path / 'missing', name='missing')
     assert proc.proc.wait(20.0) == 2
-    log = (tmp_path / 'missing.log').read_text()
-    assert str(tmp_path / 'missing') in log and 'no such file' in log
+    line = _refusal((tmp_path / 'missing.log').read_text())
+    assert str(tmp_path / 'missing') in line and 'no such file' in line
     path = _write(tmp_path / 'ok', [('/joint_states', 0.0, _js(0))])
-    proc = _player(node_processes, tmp_path, path, 'rate:=-1.0', name='rate')
-    assert proc.proc.wait(20.0) == 2
-    assert 'rate' in (tmp_path / 'rate.log').read_text()
+    # Out of the descriptor's range (rate in [1e-3, 1e3]; qos_depth an integer >= 1).
+    for name, param, expected in (
+            ('rate', 'rate:=-1.0', 'player_node: parameter rate=-1.0: allowed [0.001, 1000]'),
+            ('depth', 'qos_depth:=0', 'player_node: parameter qos_depth=0: allowed [1, 100000]'),
+            ('depth_type', 'qos_depth:=2.5', 'player_node: parameter qos_depth=2.5: allowed '
+             'an integer in [1, 100000]')):
+        proc = _player(node_processes, tmp_path, path, param, name=name)
+        assert proc.proc.wait(20.0) == 2
+        assert _refusal((tmp_path / f'{name}.log').read_text()) == expected
 
 
 def test_nothing_playable_is_named_and_exits(ros_context, node_processes, tmp_path):

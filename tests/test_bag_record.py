@@ -303,9 +303,19 @@ def test_bad_parameters_are_named(node_processes, tmp_path):
     proc = _recorder(node_processes, tmp_path, ['joint_states'], name='bad')
     assert proc.proc.wait(20.0) == 2
     log = (tmp_path / 'bad.log').read_text()
-    assert "topics: ['joint_states']" in log and 'absolute' in log
+    assert 'Traceback' not in log, log
+    assert "recorder_node: parameter topics=['joint_states']: allowed a non-empty list of " \
+        'absolute topic names' in log, log
     (tmp_path / 'taken').mkdir()
     proc = _recorder(node_processes, tmp_path, ['/x'], name='taken')
     assert proc.proc.wait(20.0) == 2
     assert 'already exists' in (tmp_path / 'taken.log').read_text()
     assert not list(Path(tmp_path / 'taken').iterdir())
+    # An integer parameter has an integer range (realtime_priority: SCHED_FIFO 0..99).
+    proc = node_processes('recorder_node', ros_args=[
+        '-p', f'output_dir:={tmp_path}', '-p', 'bag_name:=prio', '-p', 'realtime_priority:=150'],
+        log_path=tmp_path / 'prio.log')
+    assert proc.proc.wait(20.0) == 2
+    log = (tmp_path / 'prio.log').read_text()
+    assert 'recorder_node: parameter realtime_priority=150: allowed [0, 99]' in log, log
+    assert 'Traceback' not in log and not (tmp_path / 'prio').exists()

@@ -7,10 +7,13 @@ order, each message at its recorded log_time offset divided by `rate`. Options: 
 `topics` filter, `start_offset_s` (skip the first seconds of the bag), `publish_clock`
 (rosgraph_msgs/Clock on /clock at `clock_rate_hz`, carrying the bag time).
 
-Damaged input does not stop the replay: a topic whose type is not installed is reported
-(topic and type) and skipped; a truncated file or a corrupt chunk/record is reported with its
-byte offset, and every message that can be read is still played. The exit code is 0 when the
-whole bag played, 1 when something was skipped, 2 when nothing could be played.
+Damaged input does not stop the replay: a topic whose type is not installed, or is not a
+message type (a service or action type), is reported (topic and type, one line) and skipped;
+a truncated file or a corrupt chunk/record is reported with its byte offset (see
+parabot_control/bag/storage.py for how a damaged length is stepped over), and every message
+that can be read is still played. A metadata.yaml naming a file outside the bag directory is
+refused. The exit code is 0 when the whole bag played, 1 when something was skipped, 2 when
+nothing could be played or a parameter is refused (one line naming it, no traceback).
 
 Parameters: see config/player_node.yaml.
 """
@@ -20,10 +23,8 @@ import threading
 import time
 from typing import Tuple
 
-from rcl_interfaces.msg import ParameterDescriptor
 import rclpy
 from rclpy.duration import Duration
-from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -32,7 +33,7 @@ from rosgraph_msgs.msg import Clock
 
 from . import bag
 from .conversions import ns_to_time
-from .node_util import declare
+from .node_util import declare, node_main, refuse
 
 NS_PER_S = 1_000_000_000
 _COMPAT_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
@@ -55,24 +56,18 @@ class PlayerParams:
     exit_when_done: bool
 
 
-def validate_params(p: PlayerParams) -> str:
-    """'' if usable, else the reason naming the parameter and its value."""
+def validate_params(p: PlayerParams):
+    """Return None if usable, else (parameter, value, what is allowed) for `refuse`.
+
+    The numeric ranges are the descriptors' (checked by rclpy at declaration); this checks
+    what a range cannot say.
+    """
     if not p.bag:
-        return "bag: '' (give a bag directory or an .mcap file: -p bag:=/abs/path)"
-    if not p.rate > 0.0:
-        return f'rate: {p.rate!r} must be > 0'
-    if not p.start_offset_s >= 0.0:
-        return f'start_offset_s: {p.start_offset_s!r} must be >= 0'
-    if p.publish_clock and not p.clock_rate_hz > 0.0:
-        return f'clock_rate_hz: {p.clock_rate_hz!r} must be > 0 when publish_clock is true'
-    if p.wait_for_subscribers < 0:
-        return f'wait_for_subscribers: {p.wait_for_subscribers!r} must be >= 0'
-    if p.qos_depth < 1:
-        return f'qos_depth: {p.qos_depth!r} must be >= 1'
+        return 'bag', p.bag, 'a bag directory or an .mcap file (-p bag:=/abs/path)'
     for t in p.topics:
         if not t.startswith('/'):
-            return f'topics: {t!r} is not an absolute topic name'
-    return ''
+            return 'topics', list(p.topics), 'absolute topic names (/name)'
+    return None
 
 
 def playback_qos(offers, depth: int) -> Tuple[QoSProfile, str]:
@@ -93,10 +88,8 @@ class PlayerNode(Node):
     def __init__(self, **kwargs):
         super().__init__('player_node', **kwargs)
         # Typed but unset by default: an empty list literal would be taken as a byte array.
-        topics = self.declare_parameter(
-            'topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-                read_only=True, description='Only replay these topics (unset or empty = all)'
-            )).value
+        topics = declare(self, 'topics', Parameter.Type.STRING_ARRAY,
+                         'Only replay these topics (unset or empty = all)', read_only=True)
         self.params = PlayerParams(
             bag=declare(self, 'bag', '', 'Bag directory or .mcap file to replay',
                         read_only=True),
@@ -106,7 +99,7 @@ class PlayerNode(Node):
             topics=tuple(topics or ()),
             start_offset_s=declare(self, 'start_offset_s', 0.0,
                                    'Skip this much (s, bag time) from the start of the bag',
-                                   read_only=True, low=0.0),
+                                   read_only=True, low=0.0, high=1e9),
             publish_clock=declare(self, 'publish_clock', False,
                                   'Publish the bag time on /clock (rosgraph_msgs/Clock)',
                                   read_only=True),
@@ -116,28 +109,29 @@ class PlayerNode(Node):
             start_delay_s=declare(self, 'start_delay_s', 1.0,
                                   'Wait this long (s) after creating the publishers, for '
                                   'subscribers to match, before the first message',
-                                  read_only=True, low=0.0),
+                                  read_only=True, low=0.0, high=3600.0),
             qos_depth=declare(self, 'qos_depth', 100,
                               'Smallest keep_last depth of the replay publishers (messages)',
-                              read_only=True),
+                              read_only=True, low=1, high=100000),
             wait_for_subscribers=declare(self, 'wait_for_subscribers', 0,
                                          'Before playing, wait until every replayed topic has '
                                          'this many subscribers (0 = do not wait)',
-                                         read_only=True),
+                                         read_only=True, low=0, high=1000),
             ack_timeout_s=declare(self, 'ack_timeout_s', 2.0,
                                   'At the end, wait up to this long (s) for reliable '
                                   'subscribers to acknowledge the replay', read_only=True,
-                                  low=0.0),
+                                  low=0.0, high=3600.0),
             exit_when_done=declare(self, 'exit_when_done', True,
                                    'Exit when the bag has played (with loop: when a pass '
                                    'fails or plays no message)',
                                    read_only=True))
-        reason = validate_params(self.params)
-        if reason:
-            raise ValueError(reason)
+        refused = validate_params(self.params)
+        if refused:
+            refuse(self.get_name(), *refused)
         self.reader, reason = bag.open_bag(self.params.bag)
         if self.reader is None:
-            raise ValueError(f'bag: {reason}')
+            refuse(self.get_name(), 'bag', self.params.bag,
+                   f'a readable bag directory or .mcap file ({reason})')
         self.done = threading.Event()
         self._stop_event = threading.Event()
         self.skipped = False
@@ -179,10 +173,15 @@ class PlayerNode(Node):
                           f'{topic.serialization_format!r} is not cdr; skipped')
                 self.skipped = True
                 continue
-            qos, warning = playback_qos(topic.offered_qos_profiles, self.params.qos_depth)
-            if warning:
-                log.warning(f'topic {name}: {warning}')
-            self._replay_pubs[name] = self.create_publisher(cls, name, qos)
+            try:
+                qos, warning = playback_qos(topic.offered_qos_profiles, self.params.qos_depth)
+                if warning:
+                    log.warning(f'topic {name}: {warning}')
+                self._replay_pubs[name] = self.create_publisher(cls, name, qos)
+            except Exception as exc:     # noqa: BLE001 - a bad recorded topic is one line
+                log.error(f'topic {name}: cannot publish type {topic.type!r} '
+                          f'({type(exc).__name__}: {exc}); its messages are skipped')
+                self.skipped = True
         log.info(f'replaying {self.params.bag}: {", ".join(self._replay_pubs) or "nothing"} '
                  f'(rate {self.params.rate:g}{", loop" if self.params.loop else ""})')
 
@@ -291,14 +290,10 @@ class PlayerNode(Node):
         self._thread.join(timeout=2.0)
 
 
+@node_main
 def main(args=None):
     rclpy.init(args=args)
-    try:
-        node = PlayerNode()
-    except (ValueError, OSError, ParameterException) as exc:
-        rclpy.logging.get_logger('player_node').error(str(exc))
-        rclpy.try_shutdown()
-        return 2
+    node = PlayerNode()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     code = 0

@@ -1,7 +1,7 @@
 """recorder_node: records topics into a rosbag2 bag directory (MCAP), like `ros2 bag record`.
 
 The bag is `<output_dir>/<bag_name>/` with `metadata.yaml` and `<bag_name>_0.mcap` (layout in
-parabot_control/bag.py). A topic is subscribed as soon as a publisher for it is discovered,
+parabot_control/bag/). A topic is subscribed as soon as a publisher for it is discovered,
 with a QoS compatible with every publisher's offer (reliable only if all publishers are,
 transient_local only if all are); the offers are stored as `offered_qos_profiles`, as rosbag2
 does, so that the player can publish with the recorded QoS.
@@ -18,7 +18,9 @@ closes a chunk whenever it reaches chunk_size_kib or flush_period_s has passed, 
 loses at most that last chunk; the rest of the .mcap stays readable (the player and
 bag.BagReader read a file without a summary, `ros2 bag reindex` rebuilds metadata.yaml).
 
-Parameters: see config/recorder_node.yaml.
+Parameters: see config/recorder_node.yaml. Every numeric one has a range; a bad value is
+refused at start-up with one line naming the parameter, the value and what is allowed (exit
+status 2, no traceback).
 """
 
 from dataclasses import dataclass
@@ -31,14 +33,13 @@ import time
 from typing import Tuple
 
 import rclpy
-from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 
 from . import bag
-from .node_util import declare, set_realtime_priority
+from .node_util import declare, node_main, refuse, set_realtime_priority
 
 DEFAULT_TOPICS = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
                   '/parabot/planned_trajectory', '/diagnostics')
@@ -64,20 +65,24 @@ def default_output_dir() -> str:
     return str(Path(root) / 'bags') if root else str(Path.cwd() / 'bags')
 
 
-def validate_params(p: RecorderParams) -> str:
-    """'' if usable, else the reason naming the parameter and its value."""
+def validate_params(p: RecorderParams):
+    """Return None if usable, else (parameter, value, what is allowed) for `refuse`.
+
+    The numeric ranges are the descriptors' (checked by rclpy at declaration); this checks
+    what a range cannot say.
+    """
     if not p.topics or any(not t.startswith('/') for t in p.topics):
-        return f'topics: {list(p.topics)!r} must be a non-empty list of absolute topic names'
+        return 'topics', list(p.topics), 'a non-empty list of absolute topic names (/name)'
     if len(set(p.topics)) != len(p.topics):
-        return f'topics: {list(p.topics)!r} has duplicates'
+        return 'topics', list(p.topics), 'each topic once (it has duplicates)'
     if p.compression not in ('zstd', 'lz4', 'none'):
-        return f'compression: {p.compression!r} is not one of zstd, lz4, none'
+        return 'compression', p.compression, 'zstd, lz4 or none'
     if '/' in p.bag_name or p.bag_name in ('.', '..'):
-        return f'bag_name: {p.bag_name!r} must be a plain directory name'
+        return 'bag_name', p.bag_name, 'a plain directory name (no /, not . or ..)'
     bag_dir = Path(p.output_dir) / p.bag_name
-    if bag_dir.exists():
-        return f'bag_name: {str(bag_dir)!r} already exists (choose another bag_name)'
-    return ''
+    if os.path.lexists(bag_dir):
+        return 'bag_name', p.bag_name, f'a name not yet taken ({str(bag_dir)!r} already exists)'
+    return None
 
 
 def subscription_qos(offers, depth: int) -> QoSProfile:
@@ -121,10 +126,11 @@ class RecorderNode(Node):
                              "Name of the bag directory ('' = parabot_<date>_<time>)",
                              read_only=True) or bag.default_bag_name(),
             qos_depth=declare(self, 'qos_depth', 1000,
-                              'Subscription queue depth (messages) per topic', read_only=True),
+                              'Subscription queue depth (messages) per topic', read_only=True,
+                              low=1, high=1_000_000),
             chunk_size_kib=declare(self, 'chunk_size_kib', 256,
                                    'MCAP chunk size (KiB): at most this much is lost on SIGKILL',
-                                   read_only=True),
+                                   read_only=True, low=1, high=1024 * 1024),
             flush_period_s=declare(self, 'flush_period_s', 1.0,
                                    'Close the current chunk and flush the file at least this '
                                    'often (s): bounds what a SIGKILL loses', read_only=True,
@@ -140,14 +146,18 @@ class RecorderNode(Node):
                                     low=0.0, high=600.0),
             realtime_priority=declare(self, 'realtime_priority', 0,
                                       'SCHED_FIFO priority of the recording thread (0 = normal '
-                                      'scheduling)', read_only=True))
-        reason = validate_params(self.params)
-        if reason:
-            raise ValueError(reason)
+                                      'scheduling)', read_only=True, low=0, high=99))
+        refused = validate_params(self.params)
+        if refused:
+            refuse(self.get_name(), *refused)
         p = self.params
         self.bag_dir = Path(p.output_dir) / p.bag_name
-        self.writer = bag.BagWriter(self.bag_dir, chunk_size_bytes=p.chunk_size_kib * 1024,
-                                    compression=p.compression)
+        try:
+            self.writer = bag.BagWriter(self.bag_dir, chunk_size_bytes=p.chunk_size_kib * 1024,
+                                        compression=p.compression)
+        except OSError as exc:      # not writable, or taken since the check
+            refuse(self.get_name(), 'output_dir', p.output_dir,
+                   f'a directory where {p.bag_name!r} can be created ({exc})')
         self._recorded = {}
         self._pending = list(p.topics)
         self._failed = set()
@@ -260,6 +270,7 @@ class RecorderNode(Node):
         return self.bag_dir
 
 
+@node_main
 def main(args=None):
     # Our own SIGINT/SIGTERM handling: rclpy's would shut the context down at once, before
     # the messages already received (queued in the subscriptions) are written.
@@ -267,12 +278,7 @@ def main(args=None):
     stop = threading.Event()
     signal.signal(signal.SIGINT, lambda *_: stop.set())
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    try:
-        node = RecorderNode()
-    except (ValueError, OSError, ParameterException) as exc:
-        rclpy.logging.get_logger('recorder_node').error(str(exc))
-        rclpy.try_shutdown()
-        return 2
+    node = RecorderNode()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     node.set_realtime()

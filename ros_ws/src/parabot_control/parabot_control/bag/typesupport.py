@@ -46,9 +46,8 @@ def message_class(type_name: str):
     """Return (class, '') for an installed message type 'pkg/msg/Type', else (None, reason).
 
     A service or action type (`pkg/srv/SolveIK`, `pkg/action/Move`) is not a message: it is
-    refused by name. Messages that live in srv/ or action/ (`pkg/srv/SolveIK_Event`,
-    `pkg/action/Move_FeedbackMessage`, what rosbag2 records of services and actions) are
-    messages and accepted.
+    refused by name. A message that lives in srv/ (`pkg/srv/SolveIK_Event`, what rosbag2
+    records of a service) is a message and accepted.
     """
     parts = split_type_name(type_name)
     if parts is None:
