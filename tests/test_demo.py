@@ -1,4 +1,5 @@
-"""`make demo`: the summary arithmetic on a synthetic bag, and one short real run.
+"""`make demo`: the summary arithmetic (demo_analysis) and the plots (demo_plots) on a synthetic
+bag, and one short real run (demo).
 
 The synthetic bag has hand-chosen signals: torque A sin(2 pi f t) (peak A, RMS A / sqrt 2 over
 whole periods), a constant reference offset on one joint (the tracking error), a known
@@ -13,9 +14,10 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
-from parabot_control import bag, demo
+from parabot_control import bag, demo, demo_analysis, demo_plots
 from parabot_control.node_util import installed_robot_config
 from parabot_model import load_robot
+from parabot_model.description import MOTOR_JOINTS
 from rclpy.qos import QoSProfile
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader
@@ -53,7 +55,7 @@ def _synthetic_bag(path, robot):
                             effort=[tau[0], tau[1], 0.0, tau[3], tau[2], 0.0, 0.0])
             _stamp(js, ns)
             w.write('/joint_states', serialize_message(js), ns, ns)
-            ref = JointTrajectory(joint_names=list(demo.MOTORS), points=[JointTrajectoryPoint(
+            ref = JointTrajectory(joint_names=list(MOTOR_JOINTS), points=[JointTrajectoryPoint(
                 positions=[q[0], q[1], q[2] + 0.004, q[3]])])
             _stamp(ref, ns)
             w.write('/parabot/reference', serialize_message(ref), ns, ns)
@@ -71,13 +73,14 @@ def _synthetic_bag(path, robot):
 def test_summary_of_a_synthetic_bag(tmp_path):
     robot = load_robot(installed_robot_config())
     amp = _synthetic_bag(tmp_path / 'syn', robot)
-    series = demo.read_run(tmp_path / 'syn')
+    series = demo_analysis.read_run(tmp_path / 'syn')
     assert series.problems == []
     assert len(series.t_s) == 201 and series.t_s[-1] == 2.0
     # joint5 is the third motor: its effort sits at index 4 of joint1..joint7.
     np.testing.assert_allclose(series.tau[25], amp, rtol=1e-12)    # t = 0.25 s: sin = 1
-    run = demo.Run([demo.Move('quintic', 'x', T0 + 200_000_000, T0 + 1_500_000_000, True)])
-    motors, margin, per_profile = demo.summarise(series, robot, run)
+    run = demo_analysis.Run([demo_analysis.Move('quintic', 'x', T0 + 200_000_000,
+                                                T0 + 1_500_000_000, True)])
+    motors, margin, per_profile = demo_analysis.summarise(series, robot, run)
     # Window: 0.2 - 0.2 = 0.0 s .. 1.5 + 0.5 = 2.0 s, the whole bag (two full periods).
     assert [m.joint for m in motors] == ['joint1', 'joint2', 'joint5', 'joint4']
     for m, a in zip(motors, amp):
@@ -98,7 +101,7 @@ def test_summary_of_a_synthetic_bag(tmp_path):
     peaks, dur = per_profile['quintic']
     assert 'jerk_limited' not in per_profile and math.isclose(dur, 1.3)
     np.testing.assert_allclose(peaks, amp, rtol=1e-12)
-    written = demo.plot(series, motors, run, tmp_path)
+    written = demo_plots.plot(series, motors, run, tmp_path)
     assert [p.name for p in written] == ['torques.png', 'velocities.png', 'tracking_error.png']
     for p in written:
         assert p.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
@@ -120,7 +123,7 @@ def test_make_demo_style_run_exits_0(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     assert out.count(' ok\n') == 2 * len(demo.CYCLE), out
-    for joint in demo.MOTORS:
+    for joint in MOTOR_JOINTS:
         assert f'\n  {joint} ' in out
     assert 'smallest singularity margin' in out
     for name in ('torques.png', 'velocities.png', 'tracking_error.png'):

@@ -11,9 +11,11 @@
 3. Stops everything (SIGINT to each PID, recorder first so the bag is finished).
 4. Reads the bag back and prints, per motor: peak and RMS torque against the motor's peak
    torque, peak velocity against its limit, maximum tracking error (reference - simulated
-   state); and the smallest singularity margin on the way; writes torques.png,
-   velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8) beside the
-   bag, in the bag directory.
+   state); and the smallest singularity margin on the way (demo_analysis.py); writes
+   torques.png, velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8)
+   beside the bag, in the bag directory (demo_plots.py).
+
+This module is the orchestration: processes, the demo's client node, the cycle.
 
 Usage: make demo [ARGS='...'], or python -m parabot_control.demo [--name NAME]
        [--output-dir DIR] [--speed-scale S] [--cycles N] [--rate-hz HZ] [--force]
@@ -21,37 +23,34 @@ Exit code 0 when every move succeeded and the bag was read back whole.
 """
 
 import argparse
-from dataclasses import dataclass, field
 import math
 import os
 from pathlib import Path
 import shutil
 import sys
 import time
-from typing import Dict, List, Tuple
+from typing import Tuple
 
-from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from parabot_interfaces.action import Move as MoveAction
 from parabot_interfaces.srv import SolveIK
 from parabot_model import load_robot
+from parabot_model.description import MOTOR_JOINTS
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-from trajectory_msgs.msg import JointTrajectory
 
-from . import bag
 from .client_util import call, spin_until
 from .conversions import joint_state_motors
+from .demo_analysis import cycle_window, Move, print_summary, read_run, Run, say, summarise
+from .demo_plots import plot
 from .node_util import installed_robot_config
 from .processes import config_dir, NodeProcess, stop_all
 
 NODES = ('robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node')
 PROFILES = ('quintic', 'jerk_limited')
-MOTORS = ('joint1', 'joint2', 'joint5', 'joint4')
 # Tool positions in base_link (m) and the wrist roll (rad) held at each; 'home' is the robot
 # config's home configuration (joint target, no IK).
 POSES = {
@@ -69,25 +68,6 @@ CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_plac
 DEFAULT_RATE_HZ = 250.0
 RECORDED = ('/joint_states', '/parabot/reference', '/parabot/feedforward',
             '/parabot/planned_trajectory', '/diagnostics')
-
-
-def say(text):
-    print(f'demo: {text}', flush=True)
-
-
-@dataclass
-class Move:
-    profile: str
-    target: str
-    start_ns: int
-    end_ns: int = 0
-    ok: bool = False
-    message: str = ''
-
-
-@dataclass
-class Run:
-    moves: List[Move] = field(default_factory=list)
 
 
 # --------------------------------------------------------------------------------------------
@@ -159,7 +139,7 @@ class DemoClient:
         if not resp.success:
             return None, f'solve_ik: {resp.message} (error_code {resp.error_code})'
         sol = dict(zip(resp.solution.name, resp.solution.position))
-        return np.array([sol[j] for j in MOTORS]), ''
+        return np.array([sol[j] for j in MOTOR_JOINTS]), ''
 
     def move_to(self, q, profile, speed_scale, timeout_s=30.0):
         goal = MoveAction.Goal()
@@ -213,209 +193,6 @@ def run_cycles(client, robot, cycles, speed_scale) -> Tuple[Run, str]:
                 q = q_target
     client.spin_for(0.5)     # let the arm settle on the recording
     return run, ''
-
-
-# --------------------------------------------------------------------------------------------
-# Reading the bag back
-
-
-@dataclass
-class Series:
-    t_s: np.ndarray           # since the first /joint_states stamp
-    q: np.ndarray             # (N, 4) simulated motor angles, rad
-    qd: np.ndarray            # (N, 4) rad/s
-    tau: np.ndarray           # (N, 4) applied motor torque, N.m
-    q_ref: np.ndarray         # (N, 4) reference interpolated at t_s (NaN outside)
-    t_ff_s: np.ndarray        # /parabot/feedforward times, same origin
-    tau_ff: np.ndarray        # (M, 3) feedforward torques joint1, joint2, joint5, N.m
-    t0_ns: int
-    diagnostics: Dict[str, int]
-    counts: Dict[str, int]
-    problems: list
-
-
-def read_run(bag_dir) -> Series:
-    reader = bag.BagReader(bag_dir)
-    t, q, qd, tau = [], [], [], []
-    t_ref, q_ref = [], []
-    t_ff, tau_ff = [], []
-    diag = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
-    levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
-    counts = {}
-    for m in reader.messages():
-        counts[m.topic] = counts.get(m.topic, 0) + 1
-        if m.topic == '/joint_states':
-            js = deserialize_message(m.data, JointState)
-            idx = [list(js.name).index(j) for j in MOTORS]
-            t.append(js.header.stamp.sec * 1_000_000_000 + js.header.stamp.nanosec)
-            q.append([js.position[i] for i in idx])
-            qd.append([js.velocity[i] for i in idx] if js.velocity else [0.0] * 4)
-            tau.append([js.effort[i] for i in idx] if js.effort else [0.0] * 4)
-        elif m.topic == '/parabot/reference':
-            ref = deserialize_message(m.data, JointTrajectory)
-            if ref.points:
-                idx = [list(ref.joint_names).index(j) for j in MOTORS]
-                t_ref.append(ref.header.stamp.sec * 1_000_000_000 + ref.header.stamp.nanosec)
-                q_ref.append([ref.points[0].positions[i] for i in idx])
-        elif m.topic == '/parabot/feedforward':
-            ff = deserialize_message(m.data, JointState)
-            idx = [list(ff.name).index(j) for j in MOTORS[:3]]
-            t_ff.append(ff.header.stamp.sec * 1_000_000_000 + ff.header.stamp.nanosec)
-            tau_ff.append([ff.effort[i] for i in idx])
-        elif m.topic == '/diagnostics':
-            for s in deserialize_message(m.data, DiagnosticArray).status:
-                level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
-                diag[levels.get(level, 'ERROR')] += 1
-    t = np.array(t, dtype=np.int64)
-    order = np.argsort(t, kind='stable')
-    t = t[order]
-    t0 = int(t[0]) if len(t) else 0
-    q, qd, tau = (np.array(a, dtype=float).reshape(-1, 4)[order] for a in (q, qd, tau))
-    t_ref = np.array(t_ref, dtype=np.int64)
-    q_ref = np.array(q_ref, dtype=float).reshape(-1, 4)
-    ro = np.argsort(t_ref, kind='stable')
-    t_ref, q_ref = t_ref[ro], q_ref[ro]
-    q_ref_at = np.full_like(q, np.nan)
-    if len(t_ref) >= 2:
-        x = (t - t0) / 1e9
-        xr = (t_ref - t0) / 1e9
-        inside = (x >= xr[0]) & (x <= xr[-1])
-        for j in range(4):
-            q_ref_at[inside, j] = np.interp(x[inside], xr, q_ref[:, j])
-    t_ff = (np.array(t_ff, dtype=np.int64) - t0) / 1e9
-    tau_ff = np.array(tau_ff, dtype=float).reshape(-1, 3)
-    return Series((t - t0) / 1e9, q, qd, tau, q_ref_at, t_ff, tau_ff, t0, diag, counts,
-                  list(reader.problems))
-
-
-@dataclass
-class MotorSummary:
-    joint: str
-    peak_torque_nm: float
-    rms_torque_nm: float
-    torque_limit_nm: float
-    peak_velocity_rad_s: float
-    velocity_limit_rad_s: float
-    max_tracking_error_rad: float
-    peak_feedforward_nm: float    # NaN for joint4 (not on /parabot/feedforward)
-
-
-def cycle_window(series: Series, run: Run):
-    """(start, end) in s of the pick-and-place cycle: first move start - 0.2 s to last move
-    end + 0.5 s (the start-up before the first move is left out of the summary)."""
-    if not run.moves:
-        return float(series.t_s[0]), float(series.t_s[-1])
-    return ((run.moves[0].start_ns - series.t0_ns) / 1e9 - 0.2,
-            (run.moves[-1].end_ns - series.t0_ns) / 1e9 + 0.5)
-
-
-def summarise(series: Series, robot, run: Run):
-    limits = np.asarray(robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
-    vlim = [robot.description.limits[j].velocity for j in MOTORS]
-    a, b = cycle_window(series, run)
-    w = (series.t_s >= a) & (series.t_s <= b)
-    wff = (series.t_ff_s >= a) & (series.t_ff_s <= b)
-    err = (series.q_ref - series.q)[w]
-    tau, qd, q = series.tau[w], series.qd[w], series.q[w]
-    motors = []
-    for j, name in enumerate(MOTORS):
-        e = err[:, j]
-        e = e[np.isfinite(e)]
-        ff = (float(np.max(np.abs(series.tau_ff[wff, j]))) if j < 3 and wff.any()
-              else float('nan'))
-        motors.append(MotorSummary(
-            name, float(np.max(np.abs(tau[:, j]))), float(np.sqrt(np.mean(tau[:, j] ** 2))),
-            float(limits[j]), float(np.max(np.abs(qd[:, j]))), float(vlim[j]),
-            float(np.max(np.abs(e))) if len(e) else float('nan'), ff))
-    t_w = series.t_s[w]
-    step = max(1, len(q) // 2000)
-    margins = [(float(robot.singularity_measure(q[i])), float(t_w[i]))
-               for i in range(0, len(q), step)]
-    per_profile = {}
-    for profile in PROFILES:
-        spans = [((m.start_ns - series.t0_ns) / 1e9, (m.end_ns - series.t0_ns) / 1e9)
-                 for m in run.moves if m.profile == profile]
-        if not spans:
-            continue
-        mask = np.zeros(len(series.t_s), dtype=bool)
-        for a, b in spans:
-            mask |= (series.t_s >= a) & (series.t_s <= b)
-        if mask.any():
-            per_profile[profile] = (np.max(np.abs(series.tau[mask]), axis=0),
-                                    sum(b - a for a, b in spans))
-    return motors, min(margins) if margins else (float('nan'), 0.0), per_profile
-
-
-def print_summary(motors, margin, per_profile, series, bag_dir, window):
-    say(f'summary per motor over the cycle (t = {window[0]:.1f} .. {window[1]:.1f} s; applied '
-        f'torque = /joint_states effort of the dynamic simulation, feedforward = '
-        f'/parabot/feedforward, error = reference - state):')
-    print(f'  {"motor":7s} {"peak |tau|":>11s} {"RMS tau":>9s} {"limit":>7s} {"peak/limit":>10s}'
-          f' {"peak |ff|":>10s} {"peak |qd|":>10s} {"qd limit":>9s} {"max |e|":>11s}')
-    for m in motors:
-        ff = '      n/a' if math.isnan(m.peak_feedforward_nm) else \
-            f'{m.peak_feedforward_nm:6.3f} Nm'
-        print(f'  {m.joint:7s} {m.peak_torque_nm:8.3f} Nm {m.rms_torque_nm:6.3f} Nm '
-              f'{m.torque_limit_nm:4.1f} Nm {100 * m.peak_torque_nm / m.torque_limit_nm:8.1f} % '
-              f'{ff:>10s} {m.peak_velocity_rad_s:6.3f} r/s {m.velocity_limit_rad_s:5.2f} r/s '
-              f'{1e3 * m.max_tracking_error_rad:7.3f} mrad')
-    for m in motors:
-        if not math.isnan(m.peak_feedforward_nm) and \
-                m.peak_torque_nm > 1.25 * m.peak_feedforward_nm + 0.5:
-            print(f'  note: {m.joint} applied torque peaks far above its feedforward: the sim '
-                  f'or the reference stream missed ticks (CPU load?); try a lower --rate-hz')
-            break
-    for profile, (peaks, dur) in per_profile.items():
-        print(f'  {profile:12s} moves {dur:5.2f} s, peak |tau| '
-              + ', '.join(f'{j} {p:.3f}' for j, p in zip(MOTORS, peaks)) + ' N.m')
-    print(f'  smallest singularity margin {margin[0]:.3f} (0 = singular) at t = {margin[1]:.2f} s')
-    d = series.diagnostics
-    print(f'  /diagnostics statuses: {d["OK"]} OK, {d["WARN"]} WARN, {d["ERROR"]} ERROR, '
-          f'{d["STALE"]} STALE')
-    size = sum(f.stat().st_size for f in Path(bag_dir).iterdir() if f.suffix == '.mcap')
-    print(f'  bag {bag_dir}: ' + ', '.join(f'{t} {n}' for t, n in sorted(series.counts.items()))
-          + f' messages; {size / 1024:.0f} KiB')
-
-
-def plot(series: Series, motors, run: Run, out_dir):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-    colors = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red')
-    shade = {'quintic': '#f2f2f2', 'jerk_limited': '#e3ecf7'}
-    err = (series.q_ref - series.q) * 1e3
-    panels = [
-        ('torques.png', series.tau, 'motor torque (N.m)', 'torque_limit_nm',
-         'Motor torques, pick-and-place cycle (dynamic simulation)'),
-        ('velocities.png', series.qd, 'joint velocity (rad/s)', 'velocity_limit_rad_s',
-         'Motor joint velocities'),
-        ('tracking_error.png', err, 'reference - state (mrad)', None,
-         'Tracking error (reference minus simulated state)'),
-    ]
-    written = []
-    for name, data, ylabel, limit_attr, title in panels:
-        fig, ax = plt.subplots(figsize=(10, 4.2), dpi=100)
-        for m in run.moves:
-            a = (m.start_ns - series.t0_ns) / 1e9
-            b = (m.end_ns - series.t0_ns) / 1e9
-            ax.axvspan(a, b, color=shade[m.profile], lw=0)
-        for j, m in enumerate(motors):
-            ax.plot(series.t_s, data[:, j], color=colors[j], lw=1.0, label=m.joint)
-            if limit_attr:
-                lim = getattr(m, limit_attr)
-                for sign in (1, -1):
-                    ax.axhline(sign * lim, color=colors[j], lw=0.8, ls='--', alpha=0.6)
-        ax.set_xlabel('time (s)')
-        ax.set_ylabel(ylabel)
-        ax.set_title(title + ' — grey: quintic, blue: jerk-limited')
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc='upper right', ncol=4, fontsize=8)
-        fig.tight_layout()
-        path = Path(out_dir) / name
-        fig.savefig(path)
-        plt.close(fig)
-        written.append(path)
-    return written
 
 
 # --------------------------------------------------------------------------------------------
