@@ -122,8 +122,11 @@ def test_every_chunk_damaged_in_turn(layouts, tmp_path):
 
 @pytest.mark.parametrize('compression', ['zstd', 'none'])
 def test_every_length_field_damaged_in_turn(layouts, tmp_path, compression):
-    """Each record's length (a small change inside the file, and a huge one), and each
-    chunk's records length: the damaged record's own messages may be lost, no other."""
+    """Each record's length and each chunk's records length, damaged in turn.
+
+    A small change inside the file and a huge one: the damaged record's own messages may be
+    lost, no other.
+    """
     path, layout = layouts[compression]
     work = tmp_path / 'copy.mcap'
     cases = []
@@ -148,9 +151,11 @@ def test_every_length_field_damaged_in_turn(layouts, tmp_path, compression):
 
 
 def test_damaged_first_chunk_keeps_every_other_chunk(layouts, tmp_path):
-    """Issue 16.5: chunk 1 holds the Schema and Channel records; damaged, the summary's
-    channels still name every message of the intact chunks (was: 0 read, 'message on
-    unknown channel id')."""
+    """Issue 16.5: a damaged chunk 1 (it holds the Schema and Channel records).
+
+    The summary's channels still name every message of the intact chunks (was: 0 read,
+    'message on unknown channel id').
+    """
     path, layout = layouts['zstd']
     first = min(layout.chunks)
     data = bytearray(layout.data)
@@ -165,9 +170,11 @@ def test_damaged_first_chunk_keeps_every_other_chunk(layouts, tmp_path):
 
 
 def test_damaged_chunk_length_is_resynchronised_and_reported(layouts, tmp_path):
-    """Issue 16.5: a damaged length no longer stops the reading (was: 345 of 2121). With the
-    length and the records length both wrong, the chunk cannot be read by its fields: the
-    walk scans to the next valid record and says how many bytes it skipped."""
+    """Issue 16.5: a damaged length no longer stops the reading (was: 345 of 2121).
+
+    With the length and the records length both wrong, the chunk cannot be read by its
+    fields: the walk scans to the next valid record and says how many bytes it skipped.
+    """
     path, layout = layouts['zstd']
     offsets = sorted(layout.chunks)
     bad = offsets[3]
@@ -244,8 +251,10 @@ def _bag_dir_with(tmp_path, name, rels):
 
 @pytest.mark.parametrize('kind', ['dotdot', 'absolute'])
 def test_metadata_paths_outside_the_bag_are_refused(node_processes, tmp_path, kind):
-    """Issue 16.7: absolute or .. paths in metadata.yaml: info, the reader, the player and
-    reindex name the entry and never open the file."""
+    """Issue 16.7: absolute or .. paths in metadata.yaml are refused by name.
+
+    By info, the reader, the player and reindex, which never open the file.
+    """
     outside = _write(tmp_path / 'other', n=4)           # a readable bag file elsewhere
     rel = '../other/other_0.mcap' if kind == 'dotdot' else str(outside)
     path = _bag_dir_with(tmp_path, 'b', [rel])
@@ -286,9 +295,12 @@ def _killed_bag(tmp_path, name):
 
 
 def test_reindex_does_not_follow_planted_links(tmp_path):
-    """Issue 16.7: links planted at the temporary names the old reindex used
-    (metadata.yaml.tmp, <file>.recovering) and at the kept copy's name: the files they point
-    to are untouched, reindex still works, and it leaves no temporary file behind."""
+    """Issue 16.7: links planted at the names the old reindex wrote through.
+
+    At the temporary names (metadata.yaml.tmp, <file>.recovering) and at the kept copy's
+    name: the files they point to are untouched, reindex still works, and it leaves no
+    temporary file behind.
+    """
     path = _killed_bag(tmp_path, 'b')
     victims = {}
     for planted in ('metadata.yaml.tmp', 'b_0.mcap.recovering', 'b_0.mcap.damaged'):
@@ -326,8 +338,10 @@ def test_reindex_refuses_links_to_other_files(tmp_path):
 
 
 def test_recorder_metadata_is_written_through_a_fresh_file(tmp_path):
-    """The writer's metadata.yaml goes through the same exclusive temporary file: a link
-    planted at the old fixed name is left alone."""
+    """The writer's metadata.yaml goes through the same exclusive temporary file.
+
+    A link planted at the old fixed name is left alone.
+    """
     path = tmp_path / 'w'
     victim = tmp_path / 'victim'
     victim.write_text('precious\n')

@@ -96,8 +96,11 @@ class DemoClient:
             self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
 
     def wait_ready(self, procs, timeout_s=60.0):
-        """Until the sim publishes, the IK service and the Move server answer, and the
-        recorder has subscribed every recorded topic that has a publisher."""
+        """Wait until every node is up; return '' or why not.
+
+        Up: the sim publishes, the IK service and the Move server answer, and the recorder
+        has subscribed every recorded topic that has a publisher.
+        """
         deadline = time.monotonic() + timeout_s
         steps = [('robot_sim_node publishing /joint_states', lambda: self.last_js is not None),
                  ('ik_node /parabot/solve_ik', self.ik.service_is_ready),

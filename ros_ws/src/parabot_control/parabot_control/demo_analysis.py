@@ -134,8 +134,11 @@ class MotorSummary:
 
 
 def cycle_window(series: Series, run: Run):
-    """(start, end) in s of the pick-and-place cycle: first move start - 0.2 s to last move
-    end + 0.5 s (the start-up before the first move is left out of the summary)."""
+    """Return (start, end) in s of the pick-and-place cycle.
+
+    From the first move's start - 0.2 s to the last move's end + 0.5 s (the start-up before
+    the first move is left out of the summary).
+    """
     if not run.moves:
         return float(series.t_s[0]), float(series.t_s[-1])
     return ((run.moves[0].start_ns - series.t0_ns) / 1e9 - 0.2,

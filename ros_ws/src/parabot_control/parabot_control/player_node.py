@@ -71,9 +71,11 @@ def validate_params(p: PlayerParams):
 
 
 def playback_qos(offers, depth: int) -> Tuple[QoSProfile, str]:
-    """The publisher QoS from the recorded offers (rosbag2's rule: if all offers agree on
-    the policies that decide compatibility, offer that profile; otherwise the default).
-    Returns (qos, warning or '')."""
+    """Return (publisher QoS, warning or '') from the recorded offers.
+
+    rosbag2's rule: if all offers agree on the policies that decide compatibility, offer that
+    profile; otherwise the default.
+    """
     if not offers:
         return QoSProfile(depth=depth), ''
     first = {k: offers[0].get(k) for k in _COMPAT_KEYS}
@@ -243,8 +245,10 @@ class PlayerNode(Node):
             self._stop_event.wait(0.05)
 
     def _wait_acked(self):
-        """Before exiting, let reliable subscribers acknowledge what was sent (DDS drops a
-        writer's unacknowledged samples when its process ends)."""
+        """Before exiting, let reliable subscribers acknowledge what was sent.
+
+        DDS drops a writer's unacknowledged samples when its process ends.
+        """
         deadline = time.monotonic() + self.params.ack_timeout_s
         for name, pub in self._replay_pubs.items():
             left = deadline - time.monotonic()

@@ -86,8 +86,10 @@ def validate_params(p: RecorderParams):
 
 
 def subscription_qos(offers, depth: int) -> QoSProfile:
-    """A request that matches every publisher's offer (rosbag2's rule): reliable only if all
-    offer reliable, transient_local only if all do; keep_last(depth)."""
+    """Return a request that matches every publisher's offer (rosbag2's rule).
+
+    Reliable only if all offer reliable, transient_local only if all do; keep_last(depth).
+    """
     reliable = bool(offers) and all(
         o.reliability == ReliabilityPolicy.RELIABLE for o in offers)
     latched = bool(offers) and all(
@@ -241,8 +243,11 @@ class RecorderNode(Node):
             self.get_clock().now().nanoseconds
 
     def drain(self, executor):
-        """After stop(): run the callbacks until the messages that arrived before it are
-        written (no such message for 0.3 s) or drain_timeout_s has passed."""
+        """After stop(): run the callbacks until the backlog is written.
+
+        The backlog is the messages that arrived before stop(); done when no such message
+        came for 0.3 s, or drain_timeout_s has passed.
+        """
         deadline = time.monotonic() + self.params.drain_timeout_s
         self._last_write = time.monotonic()
         while time.monotonic() < deadline and time.monotonic() - self._last_write < 0.3:

@@ -130,8 +130,11 @@ class BagReader:
                     yield rec
 
     def _records(self, f, messages):
-        """Yield ('channel', Channel, Schema or None) before a channel's first message, and
-        (with `messages`) each BagMessage, in file order."""
+        """Yield the channels and (with `messages`) the messages of one file, in file order.
+
+        A channel is ('channel', Channel, Schema or None), yielded before its first message;
+        a message is a BagMessage.
+        """
         summary = self._summary(f)
         schemas: Dict[int, Schema] = dict(summary.schemas) if summary else {}
         channels: Dict[int, Channel] = dict(summary.channels) if summary else {}
