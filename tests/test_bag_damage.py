@@ -10,6 +10,7 @@ written, and the damage reported.
 
 import io
 import os
+import random
 import struct
 import subprocess
 import sys
@@ -148,6 +149,34 @@ def test_every_length_field_damaged_in_turn(layouts, tmp_path, compression):
         recovered += len(got) == len(layout.all)
     # Most damaged lengths cost nothing: the chunk is read by its own fields.
     assert recovered > len(cases) // 2, (recovered, len(cases))
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'none'])
+def test_random_byte_flips_anywhere(layouts, tmp_path, compression):
+    """300 single bytes flipped at seeded random places of the whole file.
+
+    Header, chunks, indexes, summary, footer: never an exception, nothing invented, every
+    chunk that does not hold the flipped byte read whole, and a lost chunk reported.
+    """
+    path, layout = layouts[compression]
+    work = tmp_path / 'copy.mcap'
+    spans = [(off, off + 9 + struct.unpack_from('<Q', layout.data, off + 1)[0])
+             for off in layout.chunks]
+    rng = random.Random(16_5)
+    for _ in range(300):
+        pos = rng.randrange(len(layout.data))
+        flip = rng.randrange(1, 256)
+        data = bytearray(layout.data)
+        data[pos] ^= flip
+        hit = next((a for a, b in spans if a <= pos < b), None)
+        got, problems = _read(work, data)
+        what = f'{compression}: byte {pos} ^ 0x{flip:02x}'
+        positions = [layout.all.index(m) for m in got if m in layout.all]
+        assert len(positions) == len(got) and positions == sorted(positions), what
+        intact = [m for off, msgs in layout.chunks.items() if off != hit for m in msgs]
+        assert all(m in got for m in intact), f'{what}: {problems}'
+        if hit is not None and len(got) < len(layout.all):
+            assert problems, what
 
 
 def test_damaged_first_chunk_keeps_every_other_chunk(layouts, tmp_path):

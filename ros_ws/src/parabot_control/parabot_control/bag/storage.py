@@ -251,12 +251,19 @@ class McapScan:
     def records(self):
         with open(self.path, 'rb') as fh:
             magic = fh.read(MAGIC_SIZE)
-            if magic != MCAP_MAGIC:
+            size = fh.seek(0, io.SEEK_END)
+            if size < MAGIC_SIZE + 9:
                 self._report(0, 'not an MCAP file (bad magic)')
                 return
-            size = fh.seek(0, io.SEEK_END)
             buf = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
             try:
+                if magic != MCAP_MAGIC:
+                    # A damaged magic before a framed header record: read on, say so.
+                    if buf[MAGIC_SIZE] != Opcode.HEADER or frame_reason(buf, MAGIC_SIZE, size):
+                        self._report(0, 'not an MCAP file (bad magic)')
+                        return
+                    self._report(0, 'damaged leading magic (a framed header record follows '
+                                 'it: read on)')
                 yield from self._walk(buf, size)
             finally:
                 try:
