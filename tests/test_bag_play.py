@@ -217,7 +217,11 @@ def test_bad_parameters_are_named(node_processes, tmp_path):
             ('rate', 'rate:=-1.0', 'player_node: parameter rate=-1.0: allowed [0.001, 1000]'),
             ('depth', 'qos_depth:=0', 'player_node: parameter qos_depth=0: allowed [1, 100000]'),
             ('depth_type', 'qos_depth:=2.5', 'player_node: parameter qos_depth=2.5: allowed '
-             'an integer in [1, 100000]')):
+             'an integer in [1, 100000]'),
+            ('topics_type', 'topics:=5', 'player_node: parameter topics=5: allowed a list of '
+             'absolute topic names ([/a, /b])'),
+            ('topics_relative', 'topics:=[joint_states]', 'player_node: parameter '
+             "topics=['joint_states']: allowed absolute topic names (/name)")):
         proc = _player(node_processes, tmp_path, path, param, name=name)
         assert proc.proc.wait(20.0) == 2
         assert _refusal((tmp_path / f'{name}.log').read_text()) == expected

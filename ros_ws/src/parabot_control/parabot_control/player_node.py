@@ -19,6 +19,7 @@ Parameters: see config/player_node.yaml.
 """
 
 from dataclasses import dataclass
+import re
 import threading
 import time
 from typing import Tuple
@@ -33,7 +34,7 @@ from rosgraph_msgs.msg import Clock
 
 from . import bag
 from .conversions import ns_to_time
-from .node_util import declare, node_main, refuse
+from .node_util import declare, node_main, refuse, StartupError
 
 NS_PER_S = 1_000_000_000
 _COMPAT_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
@@ -90,8 +91,12 @@ class PlayerNode(Node):
     def __init__(self, **kwargs):
         super().__init__('player_node', **kwargs)
         # Typed but unset by default: an empty list literal would be taken as a byte array.
-        topics = declare(self, 'topics', Parameter.Type.STRING_ARRAY,
-                         'Only replay these topics (unset or empty = all)', read_only=True)
+        try:
+            topics = declare(self, 'topics', Parameter.Type.STRING_ARRAY,
+                             'Only replay these topics (unset or empty = all)', read_only=True)
+        except StartupError as exc:     # not a list of strings: say what is allowed
+            raise StartupError(re.sub(r': allowed .*$', ': allowed a list of absolute topic '
+                                      'names ([/a, /b])', exc.message)) from None
         self.params = PlayerParams(
             bag=declare(self, 'bag', '', 'Bag directory or .mcap file to replay',
                         read_only=True),
