@@ -115,9 +115,10 @@ def declare(node, name, default, description, *, read_only=False, low=None, high
         refuse(node.get_name(), name, _Raw(_quoted(exc, r'value \((.*)\) for parameter')),
                _range_text(desc, default))
     except InvalidParameterTypeException as exc:       # wrong type (a string for a number)
+        kind = _TYPE_NAMES.get(type(default), type(default).__name__)
+        ranged = list(desc.integer_range) or list(desc.floating_point_range)
         refuse(node.get_name(), name, _Raw(_quoted(exc, r"to '(.*)' of type")),
-               f'{_TYPE_NAMES.get(type(default), type(default).__name__)} in '
-               f'{_range_text(desc, default)}')
+               f'{kind} in {_range_text(desc, default)}' if ranged else kind)
 
 
 _TYPE_NAMES = {int: 'an integer', float: 'a number', str: 'a string', bool: 'true or false',
