@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-from .geometry import as_motor_array
+from .description import MAGNITUDE_BOUND
+from .geometry import as_motor_array, check_values
 
 FRAMES = ('base', 'frame2')
 # damping='auto' of ik_velocity (variable damping, Maciejewski & Klein / Chiaverini): with
@@ -159,9 +160,7 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
     twist = np.asarray(twist, dtype=float)
     if twist.shape not in ((6,), (3,)):
         raise ValueError(f'twist: expected shape (6,) [v; w] or (3,) [v], got {twist.shape}')
-    if not np.isfinite(twist).all():        # (q was checked by as_motor_array)
-        i = int(np.flatnonzero(~np.isfinite(twist))[0])
-        raise ValueError(f'twist[{i}]: non-finite value {float(twist[i])!r}')
+    check_values('twist', twist)            # (q was checked by as_motor_array)
     J = jacobian(geometry, q, frame)
     if twist.shape == (3,):
         J = J[:3]
@@ -179,6 +178,8 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
             or not damping > 0.0 or not math.isfinite(damping):
         raise ValueError(f"damping: expected a number > 0, None or 'auto', got {damping!r}")
     damping = float(damping)
+    if damping > MAGNITUDE_BOUND:           # lambda^2 would swamp J^T J (inf beyond 1e154)
+        raise ValueError(f'damping: {damping!r} outside (0, {MAGNITUDE_BOUND:g}]')
     return np.linalg.solve(J.T @ J + damping * damping * np.eye(4), J.T @ twist)
 
 

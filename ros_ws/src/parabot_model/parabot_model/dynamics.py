@@ -50,8 +50,8 @@ import shlex
 
 import numpy as np
 
-from .description import ConfigError, MOTOR_JOINTS
-from .geometry import as_motor_array, Geometry, mdh_matrix
+from .description import ANGLE_BOUND_RAD, ConfigError, MAGNITUDE_BOUND, MOTOR_JOINTS
+from .geometry import as_motor_array, check_values, Geometry, mdh_matrix
 from .inertia import BODIES, InertialModel
 
 TREE_JOINTS = (1, 2, 3, 4, 5, 6)        # joint j moves body j; joint 7 is the cut
@@ -151,11 +151,10 @@ def _solve_spd4(A, b):
     return (x0, x1, x2, x3)
 
 
-def _check_finite(name, values):
-    for i, v in enumerate(values):
-        if not math.isfinite(v):
-            raise ValueError(f'{name}[{i}] ({MOTOR_JOINTS[i] if len(values) == 4 else i}): '
-                             f'non-finite value {v!r}')
+# the hot paths test a whole state with one comparison: the sum of the squares of q, qd and
+# qdd (or tau) <= this bounds each |value| by the smaller bound (and fails for NaN / inf); on
+# failure geometry.check_values names the entry, or finds none (a false alarm)
+_STATE_BOUND_SQ = min(ANGLE_BOUND_RAD, MAGNITUDE_BOUND) ** 2
 
 
 def _cross(a, b):
@@ -176,10 +175,14 @@ def _mtv(R, v):
 
 
 def check_wrench(wrench):
+    """The wrench as a float array (6,) or (N, 6); ValueError on a bad shape, a NaN / inf or
+    a value beyond MAGNITUDE_BOUND (geometry.check_values)."""
     w = np.asarray(wrench, dtype=float)
     if w.shape[-1:] != (6,) or w.ndim > 2:
         raise ValueError(f'wrench: expected shape (6,) or (N, 6) [fx, fy, fz, mx, my, mz], '
                          f'got shape {w.shape}')
+    if w.size and not np.abs(w).max() <= MAGNITUDE_BOUND:
+        check_values('wrench', w)
     return w
 
 
@@ -323,9 +326,8 @@ class Dynamics:
         elif len(x) != 4:
             raise ValueError(f'{name}: expected 4 values in motor order, got {len(x)}')
         a, b, c, d = x
-        s = a + b + c + d
-        if s - s != 0.0:
-            _check_finite(name, (a, b, c, d))
+        if not a * a + b * b + c * c + d * d <= _STATE_BOUND_SQ:
+            check_values(name, (a, b, c, d))
         return a, b, c, d
 
     def _batch(self, fn, n_out, *arrays):
@@ -341,21 +343,13 @@ class Dynamics:
                 out[s:s + BATCH_CHUNK, i] = res[i]
         return out
 
-    @staticmethod
-    def _batch_finite(name, a):
-        if not np.isfinite(a).all():
-            i, j = np.argwhere(~np.isfinite(a))[0]
-            raise ValueError(f'{name}[{i}, {j}] ({MOTOR_JOINTS[j] if a.shape[1] == 4 else j}):'
-                             f' non-finite value {a[i, j]!r}')
-
     def _batch_inputs(self, names, arrays):
         """The arrays as (N, 4) (a wrench (N, 6)), broadcast to one N: shapes and finiteness
         checked once each (as_motor_array for the motor vectors), errors naming the entry."""
         checked = []
         for name, a in zip(names, arrays):
             if name == 'wrench':
-                a = np.asarray(a, dtype=float).reshape(-1, 6)
-                self._batch_finite(name, a)
+                a = check_wrench(a).reshape(-1, 6)
             else:
                 a = as_motor_array(a, name).reshape(-1, 4)
             checked.append(a)
@@ -377,8 +371,9 @@ class Dynamics:
                     q1, q2, q5, q4 = q.tolist()
                     v1, v2, v5, v4 = qd.tolist()
                     a1, a2, a5, a4 = qdd.tolist()
-                    s = q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + a1 + a2 + a5 + a4
-                    if s - s == 0.0:
+                    if (q1 * q1 + q2 * q2 + q5 * q5 + q4 * q4 + v1 * v1 + v2 * v2 + v5 * v5
+                            + v4 * v4 + a1 * a1 + a2 * a2 + a5 * a5 + a4 * a4
+                            <= _STATE_BOUND_SQ):
                         return _array(self._tau_friction_scalar(
                             q1, q2, q5, q4, v1, v2, v5, v4, a1, a2, a5, a4))
             except (AttributeError, TypeError):
@@ -388,11 +383,11 @@ class Dynamics:
             q1, q2, q5, q4 = q.tolist()
             v1, v2, v5, v4 = qd.tolist()
             a1, a2, a5, a4 = qdd.tolist()
-            s = q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + a1 + a2 + a5 + a4
-            if s - s != 0.0:
-                _check_finite('q', (q1, q2, q5, q4))
-                _check_finite('qd', (v1, v2, v5, v4))
-                _check_finite('qdd', (a1, a2, a5, a4))
+            if not (q1 * q1 + q2 * q2 + q5 * q5 + q4 * q4 + v1 * v1 + v2 * v2 + v5 * v5
+                    + v4 * v4 + a1 * a1 + a2 * a2 + a5 * a5 + a4 * a4 <= _STATE_BOUND_SQ):
+                check_values('q', q)
+                check_values('qd', qd)
+                check_values('qdd', qdd)
             if wrench is None:
                 t1, t2, t5, t4 = self._tau_scalar(q1, q2, q5, q4, v1, v2, v5, v4,
                                                   a1, a2, a5, a4)
@@ -405,8 +400,10 @@ class Dynamics:
                         return self.motor_torques(q.reshape(1, 4), qd, qdd, wrench,
                                                   include_friction)
                     w = w.tolist()
-                if not math.isfinite(sum(w)):
-                    self._batch_finite('wrench', np.array([w]))
+                w0, w1, w2, w3, w4, w5 = w
+                if not (w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3 + w4 * w4 + w5 * w5
+                        <= MAGNITUDE_BOUND * MAGNITUDE_BOUND):
+                    check_values('wrench', w)
                 t1, t2, t5, t4 = fast['tau_wrench_scalar'](
                     q1, q2, q5, q4, v1, v2, v5, v4, a1, a2, a5, a4, *w)
             if include_friction:
@@ -629,8 +626,7 @@ class Dynamics:
             return self._forward_dynamics_scalar(q, qd, tau, include_friction)
         q = as_motor_array(q, 'q')
         tau = as_motor_array(tau, 'tau')
-        if not np.isfinite(tau).all():
-            self._batch_finite('tau', tau.reshape(-1, 4))
+        qd = as_motor_array(qd, 'qd')
         single = q.ndim == 1 and np.ndim(qd) == 1 and tau.ndim == 1
         if not single:
             n = max(q.reshape(-1, 4).shape[0], np.reshape(qd, (-1, 4)).shape[0],
@@ -652,10 +648,12 @@ class Dynamics:
         q1, q2, q5, q4 = q.tolist()
         v1, v2, v5, v4 = qd.tolist()
         t = tau.tolist()
-        if not math.isfinite(q1 + q2 + q5 + q4 + v1 + v2 + v5 + v4 + sum(t)):
-            _check_finite('q', (q1, q2, q5, q4))
-            _check_finite('qd', (v1, v2, v5, v4))
-            _check_finite('tau', t)
+        t1, t2, t5, t4 = t
+        if not (q1 * q1 + q2 * q2 + q5 * q5 + q4 * q4 + v1 * v1 + v2 * v2 + v5 * v5 + v4 * v4
+                + t1 * t1 + t2 * t2 + t5 * t5 + t4 * t4 <= _STATE_BOUND_SQ):
+            check_values('q', q)
+            check_values('qd', qd)
+            check_values('tau', tau)
         h = fast['bias_scalar'](q1, q2, q5, q4, v1, v2, v5, v4)
         A = fast['mass_scalar'](q1, q2, q5, q4)
         b = [t[0] - h[0], t[1] - h[1], t[2] - h[2], t[3] - h[3]]

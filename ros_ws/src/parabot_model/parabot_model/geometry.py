@@ -13,7 +13,8 @@ import math
 
 import numpy as np
 
-from .description import ConfigError, RobotDescription
+from .description import ANGLE_BOUND_RAD, ConfigError, MAGNITUDE_BOUND, MOTOR_JOINTS, \
+    RobotDescription
 
 HALF_PI = 0.5 * math.pi
 # Load-time checks (Geometry.__init__): configurations spread over every joint's range (none
@@ -94,36 +95,71 @@ def rotation_angle(R):
     return np.arctan2(sin_part, cos_part)
 
 
-def as_motor_array(q, name='q'):
+# (bound, unit) of the model's numeric inputs by argument name (description.py derives the
+# bounds); check_values and as_motor_array look them up
+INPUT_RANGES = {'q': (ANGLE_BOUND_RAD, 'rad'), 'seed': (ANGLE_BOUND_RAD, 'rad'),
+                'qd': (MAGNITUDE_BOUND, 'rad/s'), 'qdd': (MAGNITUDE_BOUND, 'rad/s^2'),
+                'qddd': (MAGNITUDE_BOUND, 'rad/s^3'), 'tau': (MAGNITUDE_BOUND, 'N.m'),
+                'twist': (MAGNITUDE_BOUND, 'm/s or rad/s'),
+                'wrench': (MAGNITUDE_BOUND, 'N or N.m')}
+_BOUND_OF = {k: v[0] for k, v in INPUT_RANGES.items()}
+
+
+def as_motor_array(q, name='q', bound=None):
     """Motor-order values as a float array of shape (4,) or (N, 4). Raises ValueError on a bad
-    shape, or on a NaN / inf naming the argument, the index, the joint and the value
-    (``q[1] (joint2): non-finite value nan``, ``q[3, 0] (joint1): ...`` for a batch; the same
-    wording as the dynamics' own checks)."""
+    shape, or (see :func:`check_values`) on a NaN / inf or a value beyond +-bound (default:
+    INPUT_RANGES of `name`, ANGLE_BOUND_RAD for an angle), naming
+    the argument, the index, the joint and the value (``q[1] (joint2): non-finite value
+    nan``, ``q[3, 0] (joint1): 2e+07 outside [-1e+06, 1e+06] rad`` for a batch)."""
     q = np.asarray(q, dtype=float)
+    if bound is None:
+        bound = _BOUND_OF.get(name, ANGLE_BOUND_RAD)
     if q.ndim == 1 and q.shape[0] == 4:
-        a, b, c, d = v = q.tolist()
-        s = a + b + c + d
-        if s - s != 0.0:            # NaN or +-inf somewhere (or a sum overflowing to inf)
-            _raise_non_finite(name, np.array(v))
+        a, b, c, d = q.tolist()
+        # one comparison: False for NaN / inf and whenever some |value| > bound (a sum of
+        # squares <= bound^2 bounds each term; a false alarm is settled by check_values)
+        if not a * a + b * b + c * c + d * d <= bound * bound:
+            check_values(name, q, bound)
         return q
     if q.shape[-1:] != (4,) or q.ndim > 2:
         raise ValueError(f'{name}: expected shape (4,) or (N, 4) in motor order '
                          f'(joint1, joint2, joint5, joint4), got shape {q.shape}')
-    if not np.isfinite(q).all():
-        _raise_non_finite(name, q)
+    if q.size and not np.abs(q).max() <= bound:
+        check_values(name, q, bound)
     return q
 
 
-def _raise_non_finite(name, q):
-    """The ValueError for the first non-finite entry of q (4,) or (N, 4) (failure path;
-    returns if every entry is finite after all)."""
-    bad = np.argwhere(~np.isfinite(q))
+def check_values(name, x, bound=None, unit=None):
+    """The one range check of the model's numeric inputs: a ValueError (the message of
+    :func:`bad_value_message`) for the first entry of x that is NaN / inf or outside
+    [-bound, bound]; returns if every entry is within range."""
+    message = bad_value_message(name, x, bound, unit)
+    if message:
+        raise ValueError(message)
+
+
+def bad_value_message(name, x, bound=None, unit=None) -> str:
+    """'' if every entry of x (any shape) is finite and within [-bound, bound], else the reason
+    for the first that is not, naming `name`, the index, the joint (when the last axis is in
+    motor order) and the value: ``q[2] (joint5): 2000000.0 outside [-1e+06, 1e+06] rad``,
+    ``qd[0, 1] (joint2): non-finite value nan``. bound and unit default to
+    INPUT_RANGES[name]."""
+    default = INPUT_RANGES.get(name, (ANGLE_BOUND_RAD, ''))
+    bound = default[0] if bound is None else bound
+    unit = default[1] if unit is None else unit
+    x = np.asarray(x, dtype=float)
+    with np.errstate(invalid='ignore'):
+        bad = np.argwhere(~(np.abs(x) <= bound))
     if not bad.size:
-        return
-    bad = bad[0]
-    joint = ('joint1', 'joint2', 'joint5', 'joint4')[bad[-1]]
-    where = ', '.join(str(int(i)) for i in bad)
-    raise ValueError(f'{name}[{where}] ({joint}): non-finite value {float(q[tuple(bad)])!r}')
+        return ''
+    index = tuple(int(i) for i in bad[0])
+    value = float(x[index])
+    where = f'[{", ".join(map(str, index))}]' if index else ''
+    joint = f' ({MOTOR_JOINTS[index[-1]]})' if x.ndim and x.shape[-1] == 4 else ''
+    if not math.isfinite(value):
+        return f'{name}{where}{joint}: non-finite value {value!r}'
+    return (f'{name}{where}{joint}: {value!r} outside [{-bound:g}, {bound:g}]'
+            + (f' {unit}' if unit else ''))
 
 
 def passive_angles(t2, t5):

@@ -40,8 +40,8 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from .description import MOTOR_JOINTS, RobotDescription
-from .geometry import passive_angles
+from .description import ANGLE_BOUND_RAD, MOTOR_JOINTS, RobotDescription
+from .geometry import bad_value_message, passive_angles
 
 # --- reason vocabulary (IkResult.reason, IkBranch.status; stable strings for the ROS service)
 REASON_OK = ''
@@ -49,7 +49,8 @@ REASON_OUT_OF_REACH = 'out_of_reach'          # |p| outside [|d2 - L|, d2 + L]
 REASON_JOINT_LIMITS = 'joint_limits'          # a motor angle outside its limits in every 2 pi k
 REASON_PARALLELOGRAM = 'parallelogram_limit'  # psi outside [min_angle, max_angle] (or crossed)
 REASON_SINGULAR = 'singular'                  # the only geometric solution is a flat loop
-REASON_INVALID_INPUT = 'invalid_input'        # NaN / inf, not a rotation, bad bottom row
+REASON_INVALID_INPUT = 'invalid_input'        # NaN / inf, a seed beyond ANGLE_BOUND_RAD,
+#                                               not a rotation, bad bottom row
 REASON_ORIENTATION = 'orientation_unreachable'  # residual above the caller's tolerance
 REASONS = (REASON_OK, REASON_OUT_OF_REACH, REASON_JOINT_LIMITS, REASON_PARALLELOGRAM,
            REASON_SINGULAR, REASON_INVALID_INPUT, REASON_ORIENTATION)
@@ -63,6 +64,7 @@ ROTATION_TOL = 1e-6        # |R^T R - I| and |det R - 1| accepted for a target r
 DEFAULT_WEIGHTS = (1.0, 1.0, 1.0, 1.0)  # seed distance: sum w_i (q_i - seed_i)^2
 BATCH_BLOCK = 16384        # poses per vectorized block (temporaries stay in cache)
 ROLL_FREE_TOL = 1e-12      # |(N00 + N11, N10 - N01)| below this: every roll equally close
+_SEED_BOUND_SQ = ANGLE_BOUND_RAD * ANGLE_BOUND_RAD   # sum of the seed's squares (one test)
 
 _F64 = np.dtype(np.float64)
 _UNPACK_4X4 = struct.Struct('=16d').unpack   # a native float64 (4, 4) array as 16 floats
@@ -198,7 +200,10 @@ class BatchIkResult:
 
 
 def _windows(a, lo, hi):
-    """All a + 2 pi k inside [lo, hi] (with LIMIT_TOL_RAD), ascending."""
+    """All a + 2 pi k inside [lo, hi] (with LIMIT_TOL_RAD), ascending. a is first reduced to
+    [-pi, pi] (math.remainder, exact), so k stays small whatever a; the loop runs at most
+    (hi - lo) / 2 pi + 1 <= 3 times (description.POSITION_SPAN_MAX_RAD)."""
+    a = math.remainder(a, TWO_PI)
     k = math.ceil((lo - LIMIT_TOL_RAD - a) / TWO_PI)
     out = []
     v = a + k * TWO_PI
@@ -306,10 +311,13 @@ class IkSolver:
             seed = np.asarray(seed, dtype=float)
             if seed.shape != (4,):
                 raise ValueError(f'seed: expected shape (4,) in motor order, got {seed.shape}')
-            seed = seed.tolist()
-            if not math.isfinite(seed[0] + seed[1] + seed[2] + seed[3]):
-                return _fail(REASON_INVALID_INPUT, f'seed: not finite, got {seed!r}')
-            sd0, sd1, sd2, sd3 = seed
+            sd0, sd1, sd2, sd3 = seed.tolist()
+            # NaN, inf or an angle beyond ANGLE_BOUND_RAD (one comparison; check_values names
+            # the entry, or finds none when only the sum of squares was large)
+            if not sd0 * sd0 + sd1 * sd1 + sd2 * sd2 + sd3 * sd3 <= _SEED_BOUND_SQ:
+                message = bad_value_message('seed', seed)
+                if message:
+                    return _fail(REASON_INVALID_INPUT, message)
         (d2, L, d2d2_LL, two_d2_L, d2_L, r_hi, r_lo, psi_lo, psi_hi, windows, weights, narrow,
          R_tool) = self._consts
 
@@ -438,11 +446,13 @@ class IkSolver:
                 if xs * xs + ys * ys > ROLL_FREE_TOL * ROLL_FREE_TOL:
                     t4 = math.atan2(ys, xs)
                 else:               # every roll is equally close: keep the seed's
-                    t4 = sd3
+                    t4 = math.remainder(sd3, TWO_PI)
                 n02 = sg * s5 * m2 + c5 * a22      # -N02
                 res = math.atan2(math.sqrt(n02 * n02 + k2 * k2), s5 * a22 - sg * c5 * m2)
             else:
-                t4, res = sd3, nan
+                # the seed's roll, reduced to [-pi, pi] (exact) so that the window below is
+                # O(1) and exact whatever the seed (|seed| <= ANGLE_BOUND_RAD)
+                t4, res = math.remainder(sd3, TWO_PI), nan
             e0, e1, e2 = a - sd0, b - sd1, c - sd2
             dist = w0 * (e0 * e0) + w1 * (e1 * e1) + w2 * (e2 * e2)
             v = t4 + math.ceil((lo3 - t4) / TWO_PI) * TWO_PI
@@ -543,9 +553,10 @@ class IkSolver:
             return 0, math.nan
         s0, s1, s2, s3 = seed
         if R is None:
-            t4, res = s3, math.nan
+            t4, res = math.remainder(s3, TWO_PI), math.nan
         else:
-            t4, res = _roll(R, math.cos(t1), math.sin(t1), math.cos(t5), math.sin(t5), s3)
+            t4, res = _roll(R, math.cos(t1), math.sin(t1), math.cos(t5), math.sin(t5),
+                            math.remainder(s3, TWO_PI))
         d = t4 + math.ceil((lo3 - tol - t4) / TWO_PI) * TWO_PI
         if d > hi3 + tol:
             return 0, t4
@@ -579,7 +590,7 @@ class IkSolver:
                 c5 = math.cos(t2 - psi)
                 a = math.atan2(zy, zx)
                 return a if -c5 >= 0.0 else a + math.pi
-        return seed_t1
+        return math.remainder(seed_t1, TWO_PI)      # [-pi, pi]: the windows stay exact
 
     def _explain(self, branch):
         """The message of a failed branch (built on demand)."""
@@ -687,13 +698,19 @@ class IkSolver:
                 px, py, pz = (np.ascontiguousarray(T[:, k]) for k in range(3))
                 valid = np.ones(n, dtype=bool)
             valid &= np.isfinite(px + py + pz)
+            # seeds: finite and within ANGLE_BOUND_RAD; the roll the seed gives (position
+            # only, or every roll equally close) is reduced to (-2 pi, 2 pi) (fmod, exact)
             if seed.ndim == 1:                   # one seed for all: scalars
                 sd0, sd1, sd2, sd3 = seed.tolist()
-                if not math.isfinite(sd0 + sd1 + sd2 + sd3):
+                if not sd0 * sd0 + sd1 * sd1 + sd2 * sd2 + sd3 * sd3 <= _SEED_BOUND_SQ \
+                        and not (np.abs(seed) <= ANGLE_BOUND_RAD).all():
                     valid[:] = False
+                    sd0 = sd1 = sd2 = sd3 = 0.0
+                sr3 = math.fmod(sd3, TWO_PI)
             else:
-                valid &= np.isfinite(seed.sum(axis=1))
+                valid &= (np.abs(seed) <= ANGLE_BOUND_RAD).all(axis=1)
                 sd0, sd1, sd2, sd3 = (np.ascontiguousarray(seed[:, k]) for k in range(4))
+                sr3 = np.fmod(sd3, TWO_PI)
             if orient:
                 if R_tool is not None:           # R_target_4 = R_target_tool R_4_tool^T
                     C = (T[:, :3, :3] @ self.R_tool.T).reshape(n, 9)
@@ -750,7 +767,7 @@ class IkSolver:
 
             def shoulder(sg, t1, c2, s2, cp, sp, psi_s, sd, rows):
                 """Joint angles, residual, distance of one shoulder on some rows."""
-                s0, s1_, s2_, s3 = sd
+                s0, s1_, s2_, s3, r3 = sd          # r3: the seed roll reduced
                 t2 = _atan2(s2, c2)
                 t5 = t2 - psi_s
                 w1 = _window(t1, lo0)
@@ -780,7 +797,7 @@ class IkSolver:
                     xs += ys
                     free = ~(xs > ROLL_FREE_TOL * ROLL_FREE_TOL)
                     if free.any():            # every roll equally close: keep the seed's
-                        t4[free] = s3 if np.ndim(s3) == 0 else s3[free]
+                        t4[free] = r3 if np.ndim(r3) == 0 else r3[free]
                     n02 = s5 * M2
                     n02 += c5 * A22
                     n02 *= n02
@@ -791,7 +808,7 @@ class IkSolver:
                     res = _atan2(n02, n22)
                     rkey = res
                 else:
-                    t4 = np.broadcast_to(s3, t2.shape).copy()
+                    t4 = np.broadcast_to(r3, t2.shape).copy()
                     res = np.full(t2.shape, np.nan)
                     rkey = np.zeros(t2.shape)
                 dist = _sq(w1 - s0, wt0)
@@ -816,7 +833,7 @@ class IkSolver:
 
             # ---- front shoulder on every row
             (qf, d_f, rkey_f, res_f, (c2, s2, c5, s5)) = shoulder(
-                1.0, base, rw - zv, -zw - rv, c_psi, s_psi, psi, (sd0, sd1, sd2, sd3), None)
+                1.0, base, rw - zv, -zw - rv, c_psi, s_psi, psi, (sd0, sd1, sd2, sd3, sr3), None)
             d_f[~psi_ok] = np.inf
             q_best = list(qf)
             best_d, best_res = d_f, res_f
@@ -834,7 +851,8 @@ class IkSolver:
                 cand &= cm >= math.cos(half) - 1e-6
             idx = np.flatnonzero(cand)
             if idx.size:
-                sdb = tuple(x if np.ndim(x) == 0 else x[idx] for x in (sd0, sd1, sd2, sd3))
+                sdb = tuple(x if np.ndim(x) == 0 else x[idx]
+                            for x in (sd0, sd1, sd2, sd3, sr3))
                 tb = base[idx] + math.pi
                 qb, d_b, rkey_b, res_b, csb = shoulder(
                     -1.0, tb, c2b[idx], s2b[idx], c_psi[idx], s_psi[idx], psi[idx], sdb, idx)

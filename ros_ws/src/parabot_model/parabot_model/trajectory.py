@@ -30,7 +30,8 @@ from typing import Optional, Tuple
 import numpy as np
 import ruckig
 
-from .description import MOTOR_JOINTS, RobotDescription
+from .description import ANGLE_BOUND_RAD, MAGNITUDE_BOUND, MOTOR_JOINTS, RobotDescription
+from .geometry import bad_value_message
 from .ik import (LIMIT_TOL_RAD, limit_violation, REASON_INVALID_INPUT, REASON_JOINT_LIMITS,
                  REASON_PARALLELOGRAM)
 
@@ -324,10 +325,9 @@ def plan_quintic(q_start, q_goal, limits: KinematicLimits, duration_s=None) -> P
     limits allow."""
     q_start, q_goal = _vec(q_start, 'q_start'), _vec(q_goal, 'q_goal')
     for name, v in (('q_start', q_start), ('q_goal', q_goal)):
-        bad = [i for i in range(N) if not math.isfinite(v[i])]
-        if bad:
-            return _fail(REASON_INVALID_INPUT, f'{name}: {MOTOR_JOINTS[bad[0]]} = '
-                                               f'{v[bad[0]]!r} is not finite')
+        message = bad_value_message(name, v, ANGLE_BOUND_RAD, 'rad')
+        if message:
+            return _fail(REASON_INVALID_INPUT, message)
     t_min = quintic_min_duration(q_goal - q_start, limits)
     if duration_s is None or duration_s == 0.0:
         return PlanResult(True, REASON_OK, '', QuinticPlan(q_start, q_goal, t_min))
@@ -359,13 +359,13 @@ def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
     RuntimeError / RuckigError on invalid input, or an error Result) come back as
     REASON_PLANNER with ruckig's message."""
     q_goal = _vec(q_goal, 'q_goal')
-    for name, v in (('start.q', start.q), ('start.qd', start.qd), ('start.qdd', start.qdd),
-                    ('q_goal', q_goal)):
-        v = _vec(v, name)
-        bad = [i for i in range(N) if not math.isfinite(v[i])]
-        if bad:
-            return _fail(REASON_INVALID_INPUT, f'{name}: {MOTOR_JOINTS[bad[0]]} = '
-                                               f'{v[bad[0]]!r} is not finite')
+    for name, v, bound, unit in (('start.q', start.q, ANGLE_BOUND_RAD, 'rad'),
+                                 ('start.qd', start.qd, MAGNITUDE_BOUND, 'rad/s'),
+                                 ('start.qdd', start.qdd, MAGNITUDE_BOUND, 'rad/s^2'),
+                                 ('q_goal', q_goal, ANGLE_BOUND_RAD, 'rad')):
+        message = bad_value_message(name, _vec(v, name), bound, unit)
+        if message:
+            return _fail(REASON_INVALID_INPUT, message)
     otg = ruckig.Ruckig(N)   # no waypoints: state to state only (never the cloud client)
     inp = ruckig.InputParameter(N)
     inp.current_position = start.q.tolist()

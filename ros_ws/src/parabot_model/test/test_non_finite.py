@@ -1,6 +1,6 @@
-"""NaN / inf motor angles are rejected by every kinematic entry point taking q, with a
+"""NaN / inf and out-of-range values are rejected by every kinematic entry point taking q, with a
 ValueError naming the argument, the index, the joint and the value (not a NaN result, nor a
-'math domain error')."""
+'math domain error'); angles are bounded by description.ANGLE_BOUND_RAD (1e6 rad)."""
 
 import math
 from pathlib import Path
@@ -57,8 +57,37 @@ def test_ik_velocity_non_finite(bad):
         ROBOT.ik_velocity(np.array(ROBOT.home), twist)
 
 
-def test_large_finite_angles_still_accepted():
-    # the cheap scalar check sums the four angles: an overflowing sum is not a non-finite angle
-    q = np.array([1e308, 1e308, 1e308, 1e308])
-    assert np.isfinite(ROBOT.passive(q)[1])
+def test_angles_up_to_the_bound_accepted():
+    # the bound itself is inside; fk is 2 pi periodic in every motor angle, so the pose at
+    # +-1e6 rad is the pose at the angle reduced by the nearest multiple of 2 pi (the reduction
+    # by the double 2 pi is off by k (2 pi - double(2 pi)) < 1e-10 rad at k = 1.6e5)
+    q = np.array([1e6, -1e6, -1e6 + 0.5, 1e6])
     assert ROBOT.joint_angles(q).shape == (7,)
+    reduced = np.array([math.remainder(v, 2 * math.pi) for v in q])
+    np.testing.assert_allclose(ROBOT.fk(q), ROBOT.fk(reduced), atol=1e-9)
+    # a sum of squares above 1e12 with each angle inside is not a refusal
+    assert np.isfinite(ROBOT.passive([9e5, 9e5, 9e5, 9e5])[1])
+
+
+@pytest.mark.parametrize('name', sorted(ENTRY_POINTS))
+def test_angle_beyond_the_bound_refused(name):
+    f = ENTRY_POINTS[name]
+    q = np.array(ROBOT.home)
+    q[2] = -1000000.5                                   # joint5, just beyond 1e6 rad
+    with pytest.raises(ValueError, match=r'^q\[2\] \(joint5\): -1000000\.5 outside '
+                                         r'\[-1e\+06, 1e\+06\] rad$'):
+        f(q)
+    Q = np.tile(np.array(ROBOT.home), (3, 1))
+    Q[2, 0] = 1e308                                     # batch: row 2, joint1
+    with pytest.raises(ValueError, match=r'^q\[2, 0\] \(joint1\): 1e\+308 outside '):
+        f(Q)
+
+
+def test_twist_beyond_the_bound_refused():
+    twist = np.zeros(6)
+    twist[1] = 2e6                                      # m/s
+    with pytest.raises(ValueError, match=r'^twist\[1\]: 2000000\.0 outside \[-1e\+06, '
+                                         r'1e\+06\] m/s or rad/s$'):
+        ROBOT.ik_velocity(np.array(ROBOT.home), twist)
+    with pytest.raises(ValueError, match=r'^damping: 1e\+300 outside \(0, 1e\+06\]$'):
+        ROBOT.ik_velocity(np.array(ROBOT.home), np.zeros(6), damping=1e300)
