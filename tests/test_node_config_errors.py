@@ -25,9 +25,22 @@ def bad_configs(tmp_path):
     not_a_number.write_text(text.replace('gravity: [0.0, 0.0, -9.81]',
                                          'gravity: [0.0, 0.0, down]'))
     assert 'down' in not_a_number.read_text()
+    # issue 16.6 / 16.1: a duplicate key, an overflowing length, a limit of +-1e308 (which
+    # made ik_node's warm-up loop for ever): each refused at load, naming the key
+    duplicate = tmp_path / 'duplicate_d2.yaml'
+    duplicate.write_text(re.sub(r'(?m)^(\s*)(d2:\s*\S+)', r'\g<1>\g<2>\n\g<1>d2: 0.5', text,
+                                count=1))
+    huge = tmp_path / 'huge_d2.yaml'
+    huge.write_text(re.sub(r'(?m)^(\s*d2:\s*)\S+', r'\g<1>1e308', text, count=1))
+    wide = tmp_path / 'wide_limit.yaml'
+    wide.write_text(re.sub(r'(?m)^(\s*joint4: \{position: )\[[^]]*\]', r'\g<1>[-1e308, 1e308]',
+                           text, count=1))
     return [(negative, ['lengths_m.d3', '-0.2']),
             (not_a_number, ['gravity', 'down']),
-            (tmp_path / 'missing.yaml', ['missing.yaml'])]
+            (tmp_path / 'missing.yaml', ['missing.yaml']),
+            (duplicate, ["duplicate key 'd2'", 'first at line']),
+            (huge, ['lengths_m.d2', '1e+308']),
+            (wide, ['limits.joint4.position[0]', '-1e+308'])]
 
 
 @pytest.mark.parametrize('name,node_class', NODES)

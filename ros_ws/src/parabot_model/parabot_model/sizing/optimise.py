@@ -21,13 +21,11 @@ import math
 import sys
 from typing import Callable, Dict, List, Tuple
 
-import yaml
-
 from .analysis import evaluate
 from .config import candidate_config
 from .loads import ArmDesign, BODIES
 from .sections import with_wall
-from ..description import parse_description
+from ..description import load_yaml, parse_description
 
 
 @dataclass
@@ -252,7 +250,7 @@ def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
 
 def load_raw_config(path):
     with open(path) as f:
-        return yaml.safe_load(f)
+        return load_yaml(f.read())     # the description's loader: duplicate keys refused
 
 
 def describe_x(problem: ArmProblem, x) -> Dict[str, str]:
