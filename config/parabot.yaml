@@ -11,13 +11,16 @@
 
 name: parabot
 
-# Lengths, metres (thesis §4.5: L3 = d2, L1 = d3, L2 = d4).
+# Lengths, metres (thesis §4.5: L3 = d2, L1 = d3, L2 = d4), each in (0, 1000] m. This is the one
+# owner of each length: the MDH table names it (d: d2) or holds the same number; a number that
+# disagrees is refused at load, naming both keys.
 lengths_m:
   d2: 0.4    # upper arm (body 2) and coupler (body 6)
   d3: 0.2    # crank (body 5) and rear span of the forearm (body 3)
   d4: 0.4    # front span of the forearm (body 3), elbow O3 to wrist O4
 
-# Khalil–Kleinfinger table (thesis Table 2.1). d and r are metres or the name of a length above.
+# Khalil–Kleinfinger table (thesis Table 2.1). d and r are metres or the name of a length above
+# (joint3.d = joint7.d = d2, joint6.d = d3, joint4.r = d4 must be those lengths); angles in rad.
 # antecedent 0 is the base. joint7 is the cut joint of the parallelogram loop (see `loop`).
 mdh:
   - {joint: joint1, antecedent: 0, motorized: true,  alpha: 0.0,                 d: 0.0, theta_offset: 0.0, r: 0.0}
@@ -38,6 +41,8 @@ loop:
   T_7_3: {alpha: 0.0, d: d3, theta: -1.5707963267948966, r: 0.0}
 
 # Motor-joint limits (order of the motor vector q: joint1, joint2, joint5, joint4).
+# Ranges accepted at load (parabot_model/description.py): |position| <= 1e6 rad with
+# upper - lower <= 4 pi (two turns); velocity, acceleration, jerk in (0, 1e6].
 # Position ranges are chosen for this arm (the thesis gives none); velocity, acceleration and
 # jerk are ASSUMED from the GM9236 no-load speed (about 85 rpm = 8.9 rad/s at the output at
 # 24 V, ratio 65.5) derated to a third for load and safety.
