@@ -3,7 +3,9 @@
 Every error names the key at fault and the value found there, e.g.
 ``limits.joint2.position: lower -0.3 > upper -2.8``. Sections that belong to other modules
 (dynamics, sizing) are kept raw in :attr:`RobotDescription.sections` and validated by those
-modules.
+modules. Also owned here: the ranges of the numbers the model takes (ANGLE_BOUND_RAD,
+MAGNITUDE_BOUND, LENGTH_BOUND_M, ...; geometry.check_values applies them at run time), the
+YAML loader (duplicate keys refused) and the one owner of each length (lengths_m).
 """
 
 from dataclasses import dataclass, field
@@ -118,8 +120,10 @@ def require(mapping: Mapping, key: str, path: str):
 
 def config_number(value, path: str, *, positive=False, non_negative=False,
                   bound=CONFIG_NUMBER_BOUND, unit='') -> float:
-    """A finite float with |value| <= bound (optionally > 0 or >= 0), or a ConfigError naming
-    `path`, the value and the range (`unit` is shown in the message)."""
+    """Return a finite float with |value| <= bound (optionally > 0 or >= 0).
+
+    Otherwise a ConfigError naming `path`, the value and the range (with `unit`).
+    """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f'{path}: expected a number, got {value!r}')
     value = float(value)
@@ -148,7 +152,7 @@ def config_length(value, lengths: Mapping[str, float], path: str) -> float:
 
 
 def config_angle(value, path: str) -> float:
-    """An angle in radians within ANGLE_BOUND_RAD, or a ConfigError naming `path`."""
+    """Return an angle in radians within ANGLE_BOUND_RAD, or raise a ConfigError naming path."""
     return config_number(value, path, bound=ANGLE_BOUND_RAD, unit='rad')
 
 
@@ -159,8 +163,11 @@ def _vector(value, n: int, path: str, **bounds) -> Tuple[float, ...]:
 
 
 def _check_length_owner(path, given, value, owner, lengths, what):
-    """ConfigError unless the table entry at `path` (`given` in the YAML, `value` resolved) is
-    the length lengths_m.<owner>: one owner per length (named, or a number equal to it)."""
+    """Refuse a table entry that is not the length lengths_m.<owner> it stands for.
+
+    One owner per length: the entry at `path` (`given` in the YAML, `value` resolved) names
+    the length or is a number equal to it; otherwise a ConfigError naming both keys and values.
+    """
     want = lengths[owner]
     if abs(value - want) <= LENGTH_AGREEMENT_TOL_M:
         return

@@ -175,8 +175,11 @@ def _mtv(R, v):
 
 
 def check_wrench(wrench):
-    """The wrench as a float array (6,) or (N, 6); ValueError on a bad shape, a NaN / inf or
-    a value beyond MAGNITUDE_BOUND (geometry.check_values)."""
+    """Return the wrench as a float array (6,) or (N, 6).
+
+    ValueError on a bad shape, a NaN / inf or a value beyond MAGNITUDE_BOUND
+    (geometry.check_values).
+    """
     w = np.asarray(wrench, dtype=float)
     if w.shape[-1:] != (6,) or w.ndim > 2:
         raise ValueError(f'wrench: expected shape (6,) or (N, 6) [fx, fy, fz, mx, my, mz], '

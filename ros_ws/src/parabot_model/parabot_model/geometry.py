@@ -106,11 +106,13 @@ _BOUND_OF = {k: v[0] for k, v in INPUT_RANGES.items()}
 
 
 def as_motor_array(q, name='q', bound=None):
-    """Motor-order values as a float array of shape (4,) or (N, 4). Raises ValueError on a bad
-    shape, or (see :func:`check_values`) on a NaN / inf or a value beyond +-bound (default:
-    INPUT_RANGES of `name`, ANGLE_BOUND_RAD for an angle), naming
+    """Return motor-order values as a float array of shape (4,) or (N, 4), range-checked.
+
+    Raises ValueError on a bad shape, or (see :func:`check_values`) on a NaN / inf or a value
+    beyond +-bound (default: INPUT_RANGES of `name`, ANGLE_BOUND_RAD for an angle), naming
     the argument, the index, the joint and the value (``q[1] (joint2): non-finite value
-    nan``, ``q[3, 0] (joint1): 2e+07 outside [-1e+06, 1e+06] rad`` for a batch)."""
+    nan``, ``q[3, 0] (joint1): 2e+07 outside [-1e+06, 1e+06] rad`` for a batch).
+    """
     q = np.asarray(q, dtype=float)
     if bound is None:
         bound = _BOUND_OF.get(name, ANGLE_BOUND_RAD)
@@ -130,20 +132,24 @@ def as_motor_array(q, name='q', bound=None):
 
 
 def check_values(name, x, bound=None, unit=None):
-    """The one range check of the model's numeric inputs: a ValueError (the message of
-    :func:`bad_value_message`) for the first entry of x that is NaN / inf or outside
-    [-bound, bound]; returns if every entry is within range."""
+    """Raise the ValueError of :func:`bad_value_message` if x has a bad entry.
+
+    The one range check of the model's numeric inputs: NaN, inf or outside [-bound, bound]
+    is refused; returns if every entry is within range.
+    """
     message = bad_value_message(name, x, bound, unit)
     if message:
         raise ValueError(message)
 
 
 def bad_value_message(name, x, bound=None, unit=None) -> str:
-    """'' if every entry of x (any shape) is finite and within [-bound, bound], else the reason
-    for the first that is not, naming `name`, the index, the joint (when the last axis is in
-    motor order) and the value: ``q[2] (joint5): 2000000.0 outside [-1e+06, 1e+06] rad``,
-    ``qd[0, 1] (joint2): non-finite value nan``. bound and unit default to
-    INPUT_RANGES[name]."""
+    """Return '' if every entry of x is finite and within [-bound, bound], else the reason.
+
+    The reason is for the first bad entry of x (any shape), naming `name`, the index, the
+    joint (when the last axis is in motor order) and the value:
+    ``q[2] (joint5): 2000000.0 outside [-1e+06, 1e+06] rad``,
+    ``qd[0, 1] (joint2): non-finite value nan``. bound and unit default to INPUT_RANGES[name].
+    """
     default = INPUT_RANGES.get(name, (ANGLE_BOUND_RAD, ''))
     bound = default[0] if bound is None else bound
     unit = default[1] if unit is None else unit

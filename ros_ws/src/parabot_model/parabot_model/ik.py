@@ -200,9 +200,11 @@ class BatchIkResult:
 
 
 def _windows(a, lo, hi):
-    """All a + 2 pi k inside [lo, hi] (with LIMIT_TOL_RAD), ascending. a is first reduced to
-    [-pi, pi] (math.remainder, exact), so k stays small whatever a; the loop runs at most
-    (hi - lo) / 2 pi + 1 <= 3 times (description.POSITION_SPAN_MAX_RAD)."""
+    """Return all a + 2 pi k inside [lo, hi] (with LIMIT_TOL_RAD), ascending.
+
+    a is first reduced to [-pi, pi] (math.remainder, exact), so k stays small whatever a; the
+    loop runs at most (hi - lo) / 2 pi + 1 <= 3 times (description.POSITION_SPAN_MAX_RAD).
+    """
     a = math.remainder(a, TWO_PI)
     k = math.ceil((lo - LIMIT_TOL_RAD - a) / TWO_PI)
     out = []
