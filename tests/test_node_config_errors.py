@@ -43,6 +43,20 @@ def bad_configs(tmp_path):
             (wide, ['limits.joint4.position[0]', '-1e+308'])]
 
 
+@pytest.mark.parametrize('name,node_class', [n for n in NODES if n[0] != 'ik_node'])
+def test_bad_design_stops_the_nodes_using_the_dynamics(ros_context, tmp_path, name,
+                                                       node_class):
+    # issue 16.6: trajectory_node printed a 20-line traceback here, dynamics_node one line
+    text = Path(installed_robot_config()).read_text()
+    path = tmp_path / 'negative_density.yaml'
+    path.write_text(re.sub(r'(?m)^(\s*density_kg_m3:\s*)\S+', r'\g<1>-2700.0', text, count=1))
+    with pytest.raises(SystemExit) as info:
+        node_class(context=ros_context, parameter_overrides=[
+            Parameter('robot_config', value=str(path))])
+    assert str(info.value) == (f'{name}: robot_config: design.material.density_kg_m3: must '
+                               f'be > 0, got -2700.0')
+
+
 @pytest.mark.parametrize('name,node_class', NODES)
 def test_bad_robot_config_stops_the_node_with_the_key(ros_context, tmp_path, name, node_class):
     for path, needles in bad_configs(tmp_path):

@@ -124,7 +124,9 @@ class TrajectoryNode(Node):
             raise SystemExit(f'trajectory_node: default_profile: unknown '
                              f'{self.params.default_profile!r} (expected one of '
                              f'{", ".join(tj.PROFILES)})')
-        self.robot = load_node_robot('trajectory_node', self.params.robot_config)
+        # the dynamics built inside the guarded load: a bad design section is one line too
+        self.robot = load_node_robot('trajectory_node', self.params.robot_config,
+                                     lambda robot: robot.dynamics)
         warn_if_slow_dynamics(self, self.robot)
         self._desc = self.robot.description
         # build the dynamic model and the IK solver now, not on the first goal
