@@ -148,6 +148,8 @@ def test_position_only_ignores_an_unset_orientation(ik, robot):
     ('seed_length_mismatch', 'seed: name has 4 entries but position has 3',
      R.INVALID_REQUEST),
     ('seed_nan', 'seed.position[0] (joint1): not finite', R.INVALID_REQUEST),
+    # issue 16: this seed made the solver loop for ever (the node stopped answering)
+    ('seed_huge', 'seed[3] (joint4): 1.19e+182 outside [-1e+06, 1e+06] rad', R.INVALID_REQUEST),
     ('negative_timeout', 'timeout: negative', R.INVALID_REQUEST),
     ('nanosec_overflow', 'timeout.nanosec: 1500000000', R.INVALID_REQUEST),
 ])
@@ -175,6 +177,9 @@ def test_bad_request_is_answered_naming_the_field(ik, robot, case, field, code):
         req.seed = JointState(name=list(MOTORS), position=[0.0, -1.5, -3.1])
     elif case == 'seed_nan':
         req.seed = JointState(name=['joint1'], position=[math.nan])
+    elif case == 'seed_huge':
+        req = request_for(translation(0.5, 0.0, 0.3), position_only=True)
+        req.seed = JointState(name=list(MOTORS), position=[0.0, -1.5708, -3.1416, 1.19e182])
     elif case == 'negative_timeout':
         req.timeout = Duration(sec=-1, nanosec=500_000_000)
     elif case == 'nanosec_overflow':
