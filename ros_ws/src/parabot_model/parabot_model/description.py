@@ -134,9 +134,9 @@ def config_number(value, path: str, *, positive=False, non_negative=False,
     if non_negative and value < 0.0:
         raise ConfigError(f'{path}: must be >= 0, got {value!r}')
     if not -bound <= value <= bound:
-        low = '0' if positive or non_negative else f'{-bound:g}'
+        low = '(0' if positive else '[0' if non_negative else f'[{-bound:g}'
         unit = f' {unit}' if unit else ''
-        raise ConfigError(f'{path}: {value!r} outside the range [{low}, {bound:g}]{unit}')
+        raise ConfigError(f'{path}: {value!r} outside the range {low}, {bound:g}]{unit}')
     return value
 
 

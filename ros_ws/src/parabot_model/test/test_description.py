@@ -276,7 +276,7 @@ def test_overflowing_length_is_refused_at_its_key(tmp_path, text):
         warnings.simplefilter('error')                  # no numpy overflow warning on the way
         with pytest.raises(ConfigError) as info:
             load_description(path)
-    assert str(info.value) == 'lengths_m.d2: 1e+308 outside the range [0, 1000] m'
+    assert str(info.value) == 'lengths_m.d2: 1e+308 outside the range (0, 1000] m'
 
 
 @pytest.mark.parametrize('path, value, expected', [
@@ -286,7 +286,7 @@ def test_overflowing_length_is_refused_at_its_key(tmp_path, text):
      'limits.joint1.position: the range [-7.0, 7.0] spans 14.0 rad, more than two turns '
      f'({4 * math.pi!r} rad)'),
     (('limits', 'joint2', 'velocity'), 1e300,
-     'limits.joint2.velocity: 1e+300 outside the range [0, 1e+06] rad/s'),
+     'limits.joint2.velocity: 1e+300 outside the range (0, 1e+06] rad/s'),
     (('gravity',), [0.0, 0.0, -1e9], 'gravity[2]: -1000000000.0 outside the range '
      '[-1e+06, 1e+06] m/s^2'),
     (('tool', 'xyz'), [0.0, 0.0, 2e3], 'tool.xyz[2]: 2000.0 outside the range [-1000, 1000] m'),
