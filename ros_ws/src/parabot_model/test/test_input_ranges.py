@@ -191,3 +191,63 @@ def test_absurd_limit_refused_at_load_and_ik_stays_bounded():
         res = robot.ik(robot.fk(robot.home))
         assert time.monotonic() - t0 < 1.0
         assert res.success and 1 <= len(res.solutions) <= 81
+
+
+def _magnitudes(rng, n):
+    """n values over every scale a double holds, both signs, with NaN and +-inf among them."""
+    v = rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-300, 308, n)
+    v[rng.random(n) < 0.05] = math.nan
+    v[rng.random(n) < 0.05] = math.inf
+    v[rng.random(n) < 0.05] = -math.inf
+    small = rng.random(n) < 0.3                           # and ordinary values
+    v[small] = rng.uniform(-4.0, 4.0, int(small.sum()))
+    return v
+
+
+def test_ik_fuzz_with_huge_and_non_finite_values():
+    # 3000 scalar requests (position only and full pose, seeds and positions over every
+    # magnitude, NaN / inf): each answered at once, a failure with a reason and a message, or a
+    # success whose solutions lie within the YAML limits and reach the target (fk)
+    from parabot_model.ik import REASONS
+    rng = np.random.default_rng(1616)
+    t0 = time.monotonic()
+    n_ok = 0
+    for i in range(3000):
+        seed = np.array(ROBOT.home)
+        k = rng.integers(4)
+        seed[k] = _magnitudes(rng, 1)[0]
+        if rng.random() < 0.5:
+            target = np.array(TARGET)
+            target[rng.integers(3)] = _magnitudes(rng, 1)[0] if rng.random() < 0.3 else 0.3
+            position_only = True
+        else:
+            target = ROBOT.fk([rng.uniform(-2.9, 2.9), rng.uniform(-2.7, -0.4),
+                               rng.uniform(-4.3, -2.1), rng.uniform(-4.7, 4.7)])
+            if rng.random() < 0.3:
+                target[rng.integers(3), rng.integers(4)] = _magnitudes(rng, 1)[0]
+            position_only = False
+        res = ROBOT.ik(target, seed=seed, position_only=position_only)
+        assert res.reason in REASONS
+        if res.success:
+            n_ok += 1
+            for q in res.solutions:
+                assert _within_yaml_limits(q), (seed, target, q)
+            p = target if position_only else target[:3, 3]
+            np.testing.assert_allclose(ROBOT.fk(res.solutions[0])[:3, 3], p, atol=1e-9)
+        else:
+            assert res.message, (seed, target, res.reason)
+    assert n_ok > 300                                     # the fuzz reaches the solver too
+    assert time.monotonic() - t0 < 60.0                   # well under 1 s on a quiet machine
+    # the batch solver on the same kind of rows: per-row seeds, NaN / inf / huge values
+    n = 2000
+    Q = np.column_stack([rng.uniform(-2.9, 2.9, n), rng.uniform(-2.7, -0.4, n),
+                         rng.uniform(-4.3, -2.1, n), rng.uniform(-4.7, 4.7, n)])
+    T = ROBOT.fk(Q)
+    seeds = np.tile(np.array(ROBOT.home), (n, 1))
+    seeds[np.arange(n), rng.integers(0, 4, n)] = _magnitudes(rng, n)
+    res = ROBOT.ik(T, seed=seeds)
+    bad_seed = ~(np.abs(seeds) <= ANGLE_BOUND_RAD).all(axis=1)
+    assert (res.reason[bad_seed] == 'invalid_input').all()
+    assert res.success[~bad_seed].mean() > 0.5
+    for q in res.q[res.success]:
+        assert _within_yaml_limits(q)
