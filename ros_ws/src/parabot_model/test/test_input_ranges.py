@@ -251,3 +251,30 @@ def test_ik_fuzz_with_huge_and_non_finite_values():
     assert res.success[~bad_seed].mean() > 0.5
     for q in res.q[res.success]:
         assert _within_yaml_limits(q)
+
+
+def test_kinematics_and_dynamics_fuzz_refuse_exactly_the_out_of_range_values():
+    # one entry of q, qd, qdd or tau from every magnitude: refused (ValueError naming it) iff
+    # it is NaN / inf or beyond its bound (1e6 rad for q, 1e6 SI for the others), else the
+    # results are finite
+    rng = np.random.default_rng(1617)
+    q0 = np.array([0.3, -1.2, -3.0, 0.5])
+    values = _magnitudes(rng, 1500)
+    for i, v in enumerate(values):
+        field = ('q', 'qd', 'qdd', 'tau')[i % 4]
+        args = {'q': q0.copy(), 'qd': np.zeros(4), 'qdd': np.zeros(4), 'tau': np.zeros(4)}
+        k = int(rng.integers(4))
+        args[field][k] = v
+        refused = not abs(v) <= 1e6
+        calls = [lambda a: ROBOT.motor_torques(a['q'], a['qd'], a['qdd']),
+                 lambda a: ROBOT.forward_dynamics(a['q'], a['qd'], a['tau'])]
+        if field == 'q':
+            calls += [lambda a: ROBOT.fk(a['q']), lambda a: ROBOT.jacobian(a['q'])]
+        for call in calls:
+            if (field, call) in (('qdd', calls[1]), ('tau', calls[0])):
+                continue                                  # that call does not take the field
+            if refused:
+                with pytest.raises(ValueError, match=rf'^{field}\[{k}\] \({MOTOR_JOINTS[k]}\): '):
+                    call(args)
+            else:
+                assert np.isfinite(call(args)).all(), (field, k, v)
