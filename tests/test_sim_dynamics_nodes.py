@@ -224,9 +224,11 @@ def test_diagnostics_on_over_limit_singular_malformed_and_stale(peer, node_proce
         for x in a for s in x.status), 5.0)
     torque = [s for s in statuses(peer, 'dynamics_node: motor torque')
               if s.level == DiagnosticStatus.WARN][0]
-    assert 'joint1' in torque.message and 'exceeds the motor limit 9.000 N.m' in torque.message
-    # wrist on the base axis (rho = 0)
-    t2 = math.radians(-100.0)
+    assert torque.message.startswith('joint1 torque ') and \
+        "beyond the drive's peak 9.000 N.m: clamped" in torque.message, torque.message
+    # wrist on the base axis (rho = 0), inside the limits: t2 = -120 deg, t5 = -t2 - 2 pi
+    # = -240 deg, psi = 120 deg
+    t2 = math.radians(-120.0)
     peer.reference([0.0, t2, -t2 - 2 * math.pi, 0.0])
     assert peer.wait_for('/diagnostics', lambda a: any(
         s.name == 'dynamics_node: singularity' and s.level == DiagnosticStatus.WARN

@@ -11,15 +11,20 @@ Topics (defaults, remappable):
                           a status gets worse
 
 The torques are robot.motor_torques(q, qd, qdd) (inverse dynamics of the closed loop, rotor
-inertia and friction included), without saturation: what the motors must give to follow the
-reference. Diagnostic statuses (hardware_id 'parabot'):
-  'dynamics_node: motor torque'     WARN when a motor torque (joint4 included) exceeds its peak
-                                    torque (design.drives.<joint>.peak_torque_nm)
+inertia and friction included), clamped to each drive's peak torque
+(design.drives.<joint>.peak_torque_nm): what the motors must give to follow the reference, never
+more than a drive has. A reference outside the joint limits or the parallelogram range, or with
+a velocity or acceleration beyond 50 x its limit (parabot_model.command_limits), gets no
+command at all. Diagnostic statuses (hardware_id 'parabot'):
+  'dynamics_node: motor torque'     WARN when a motor torque exceeds its drive's peak torque:
+                                    joints 1, 2, 5 published clamped to it ("clamped"), joint4
+                                    (not published here) reported
   'dynamics_node: singularity'      WARN when robot.singularity_measure(q) < singularity_threshold
   'dynamics_node: reference stream' WARN when a reference arrives more than late_periods
                                     expected periods after its stamp; STALE when none arrived
                                     for more than stale_periods periods (or none yet)
-  'dynamics_node: reference input'  ERROR when a malformed reference was dropped (names the field)
+  'dynamics_node: reference input'  ERROR when a reference was dropped, malformed or out of
+                                    range (names the field and the value); no command for it
 A WARN/ERROR holds for the report window in which it happened (the worst case of the window);
 a worse level (or a stream back from STALE) is reported at once, a recovery with the next
 periodic report.
@@ -32,7 +37,10 @@ from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 import numpy as np
+from parabot_model.command_limits import peak_torques, saturate, saturation_message, \
+    validate_reference
 from parabot_model.description import MOTOR_JOINTS
+from parabot_model.simulation import FEEDFORWARD_JOINTS
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
@@ -40,10 +48,11 @@ from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
-from .node_util import declare, load_node_robot, robot_config_parameter, \
+from .node_util import declare, load_node_robot, node_main, robot_config_parameter, \
     set_realtime_priority, spin_node, warn_if_slow_dynamics
 
-FEEDFORWARD_JOINTS = ('joint1', 'joint2', 'joint5')
+REFERENCE_FIELDS = tuple(f'reference.points[0].{a}' for a in
+                         ('positions', 'velocities', 'accelerations'))
 FF_INDEX = tuple(MOTOR_JOINTS.index(j) for j in FEEDFORWARD_JOINTS)
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)
@@ -72,7 +81,7 @@ class _Window:
     def __init__(self):
         self.count = 0
         self.peak_abs_tau = np.zeros(4)
-        self.over_limit = ''        # first over-limit message of the window
+        self.over_limit = ''        # first over-peak message of the window
         self.min_measure = float('inf')
         self.near_singular = ''
         self.max_delay_s = 0.0
@@ -124,13 +133,13 @@ class DynamicsNode(Node):
                 self, 'realtime_priority', 0,
                 'SCHED_FIFO priority (1..99) of the thread that spins this node (the '
                 'feedforward path); 0 = normal scheduling. Refused: a warning, normal '
-                'scheduling', read_only=True))
+                'scheduling', read_only=True, low=0, high=99))
         p = self.params
         self.realtime_error = set_realtime_priority(self, p.realtime_priority)
         self.robot = load_node_robot('dynamics_node', p.robot_config, _build_models)
         warn_if_slow_dynamics(self, self.robot)
-        self.peak_torque_nm = np.asarray(
-            self.robot.inertial_model.drive_vector('peak_torque_nm'), dtype=float)
+        self.peak_torque_nm = peak_torques(self.robot)
+        self._ff_peak_nm = [float(self.peak_torque_nm[i]) for i in FF_INDEX]
         self._reader = MotorReferenceReader('reference')
         self._late_ns = int(p.late_periods * p.expected_period_s * 1e9)
         self._stale_ns = int(p.stale_periods * p.expected_period_s * 1e9)
@@ -157,11 +166,15 @@ class DynamicsNode(Node):
     def _on_reference(self, msg):
         try:
             q, qd, qdd, reason = self._reader.read(msg)
+            if not reason:
+                reason = validate_reference(self.robot.description, q, qd, qdd,
+                                            REFERENCE_FIELDS)
             if reason:
                 self._on_bad_reference(reason)
                 return
             tau = self.robot.motor_torques(q, qd, qdd)
-            ff = [float(tau[i]) for i in FF_INDEX]
+            t = tau.tolist()
+            ff = saturate([t[i] for i in FF_INDEX], self._ff_peak_nm)
             self._ff_msg.header.stamp = msg.header.stamp
             self._ff_msg.effort = ff
             self._ff_pub.publish(self._ff_msg)
@@ -182,9 +195,9 @@ class DynamicsNode(Node):
         np.maximum(w.peak_abs_tau, abs_tau, out=w.peak_abs_tau)
         changed = False
         if not w.over_limit and (abs_tau > self.peak_torque_nm).any():
-            i = int(np.argmax(abs_tau - self.peak_torque_nm))
-            w.over_limit = (f'{MOTOR_JOINTS[i]} torque {tau[i]:.3f} N.m exceeds the motor '
-                            f'limit {self.peak_torque_nm[i]:.3f} N.m')
+            over = saturation_message(tau, self.peak_torque_nm)
+            w.over_limit = over + (': clamped' if over.split()[0] in FEEDFORWARD_JOINTS
+                                   else ' (not commanded here)')
             changed = self._worse(NAME_TORQUE, WARN)
         measure = self.robot.singularity_measure(q)
         if measure < w.min_measure:
@@ -263,7 +276,7 @@ class DynamicsNode(Node):
                           ('max delay after stamp (ms)', f'{w.max_delay_s * 1e3:.3f}'),
                           ('received total', str(self._received))]),
             self._status(NAME_INPUT, ERROR if w.bad_input else OK,
-                         w.bad_input or 'no malformed reference',
+                         w.bad_input or 'no malformed or out-of-range reference',
                          [('dropped in window', str(w.dropped))]),
         ]
         msg = DiagnosticArray(status=statuses)
@@ -280,6 +293,7 @@ class DynamicsNode(Node):
                                 values=[KeyValue(key=k, value=v) for k, v in values])
 
 
+@node_main
 def main(args=None):
     spin_node(DynamicsNode, args)
 
