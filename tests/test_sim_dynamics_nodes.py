@@ -505,3 +505,45 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
     assert len(errs) > 0.5 * len(r_t)
     assert sim.running()
     assert np.max(err) < 5e-3, err
+
+
+# ---------------------------------------------------------------- bad parameters
+@pytest.mark.parametrize('node,name,value,allowed', [
+    ('robot_sim_node', 'mode', 'fast', "allowed 'kinematic' or 'dynamic'"),
+    ('robot_sim_node', 'kp_nm_rad', [400.0, 400.0, 400.0],
+     'allowed 4 numbers in [0, 1e+06] in motor order joint1, joint2, joint5, joint4'),
+    ('robot_sim_node', 'kd_nm_s_rad', [16.0, -1.0, 16.0, 2.5], 'allowed 4 numbers in [0, 10000]'),
+    ('robot_sim_node', 'integration_dt_s', 0.01, 'allowed [1e-05, 0.001]'),
+    ('robot_sim_node', 'feedforward_timeout_s', -1.0, 'allowed [0, 3600]'),
+    ('robot_sim_node', 'realtime_priority', 100, 'allowed [0, 99]'),
+    ('robot_sim_node', 'rate_hz', 'fast', 'allowed a number in [1, 2000]'),
+    ('dynamics_node', 'realtime_priority', -1, 'allowed [0, 99]'),
+    ('dynamics_node', 'diagnostics_period_s', 0.0, 'allowed [0.05, 60]'),
+    ('dynamics_node', 'singularity_threshold', 2.0, 'allowed [0, 1]'),
+])
+def test_a_bad_parameter_is_one_line_naming_it(ros_context, node, name, value, allowed):
+    """Built in-process with the real rclpy: the StartupError (exit status 2 from main) is
+    the one line naming node, parameter, value and what is allowed."""
+    from parabot_control.dynamics_node import DynamicsNode
+    from parabot_control.node_util import StartupError
+    from parabot_control.robot_sim_node import RobotSimNode
+    from rclpy.parameter import Parameter
+    node_class = {'robot_sim_node': RobotSimNode, 'dynamics_node': DynamicsNode}[node]
+    with pytest.raises(StartupError) as info:
+        node_class(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    message = str(info.value)
+    assert message.startswith(f'{node}: parameter {name}='), message
+    assert allowed in message and '\n' not in message, message
+    assert info.value.code == 2
+
+
+def test_a_refused_node_process_exits_2_with_one_line(node_processes, tmp_path):
+    from parabot_control.processes import wait_until
+    log = tmp_path / 'robot_sim_node.log'
+    proc = node_processes('robot_sim_node', ros_args=['-p', 'kp_nm_rad:=[1.0, 2.0]'],
+                          log_path=log)
+    assert wait_until(lambda: not proc.running(), 30.0)
+    assert proc.proc.returncode == 2
+    lines = [x for x in log.read_text().splitlines() if x.strip()]
+    assert lines == ['robot_sim_node: parameter kp_nm_rad=[1.0, 2.0]: allowed 4 numbers in '
+                     '[0, 1e+06] in motor order joint1, joint2, joint5, joint4'], lines

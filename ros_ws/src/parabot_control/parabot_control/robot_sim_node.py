@@ -108,7 +108,8 @@ class RobotSimNode(Node):
                 low=MAX_EXTRAPOLATION_RANGE_S[0], high=MAX_EXTRAPOLATION_RANGE_S[1]))
         bad = self.params.violation()
         if bad:
-            refuse(NODE, *bad)
+            name, value, allowed = bad
+            refuse(NODE, name, list(value) if isinstance(value, tuple) else value, allowed)
         realtime_priority = declare(
             self, 'realtime_priority', 0,
             'SCHED_FIFO priority (1..99) of the thread that spins this node, so that the '
