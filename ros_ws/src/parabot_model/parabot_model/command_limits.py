@@ -42,30 +42,50 @@ def validate_reference(desc: RobotDescription, q, qd, qdd,
     follow, else the reason naming the field (``fields``: the caller's names of the three
     vectors), the joint and the value, e.g.
     ``qd (joint2) = 1e+200 rad/s: beyond 50 x its velocity limit 2 rad/s``.
-    A wrong shape raises ValueError (a programmer error)."""
-    values = []
-    for name, x in zip(fields, (q, qd, qdd)):
-        v = np.asarray(x, dtype=float)
-        if v.shape != (4,):
-            raise ValueError(f'{name}: expected shape (4,) in motor order {MOTOR_JOINTS}, '
-                             f'got {v.shape}')
-        values.append(v.tolist())
-    for name, v in zip(fields, values):
-        for joint, x in zip(MOTOR_JOINTS, v):
-            if not math.isfinite(x):
-                return f'{name} ({joint}) = {x!r}: not finite'
-    reason, message = limit_violation(desc, np.asarray(values[0]))
+    A wrong shape raises ValueError (a programmer error). Cheap on the accepted path (the
+    1 kHz-capable feedforward calls it on every reference)."""
+    values = [_four_floats(x, name) for name, x in zip(fields, (q, qd, qdd))]
+    if not math.isfinite(sum(values[0]) + sum(values[1]) + sum(values[2])):
+        for name, v in zip(fields, values):      # NaN/inf (or huge values summing to inf)
+            for joint, x in zip(MOTOR_JOINTS, v):
+                if not math.isfinite(x):
+                    return f'{name} ({joint}) = {x!r}: not finite'
+    reason, message = limit_violation(desc, q if type(q) is np.ndarray else np.asarray(values[0]))
     if reason:
         return f'{fields[0]}: {message}'
-    k = REFERENCE_LIMIT_FACTOR
-    for name, v, attr, unit in ((fields[1], values[1], 'velocity', 'rad/s'),
-                                (fields[2], values[2], 'acceleration', 'rad/s^2')):
-        for joint, x in zip(MOTOR_JOINTS, v):
-            limit = getattr(desc.limits[joint], attr)
-            if abs(x) > k * limit:
-                return (f'{name} ({joint}) = {x!r} {unit}: beyond {k:g} x its {attr} limit '
-                        f'{limit:g} {unit}')
+    bounds = _bounds(desc)
+    for name, v, (attr, unit, limits, allowed) in zip(fields[1:], values[1:], bounds):
+        for joint, x, limit, high in zip(MOTOR_JOINTS, v, limits, allowed):
+            if not -high <= x <= high:
+                return (f'{name} ({joint}) = {x!r} {unit}: beyond {REFERENCE_LIMIT_FACTOR:g} x '
+                        f'its {attr} limit {limit:g} {unit}')
     return ''
+
+
+def _four_floats(x, name):
+    if type(x) is np.ndarray and x.shape == (4,):
+        return x.tolist()
+    v = np.asarray(x, dtype=float)
+    if v.shape != (4,):
+        raise ValueError(f'{name}: expected shape (4,) in motor order {MOTOR_JOINTS}, '
+                         f'got {v.shape}')
+    return v.tolist()
+
+
+_BOUNDS = {}        # id(description) -> (description, bounds): the scaled limits, once each
+
+
+def _bounds(desc):
+    """((attr, unit, limits, k x limits) for velocity and acceleration) of a description."""
+    entry = _BOUNDS.get(id(desc))
+    if entry is None or entry[0] is not desc:
+        bounds = []
+        for attr, unit in (('velocity', 'rad/s'), ('acceleration', 'rad/s^2')):
+            limits = tuple(getattr(desc.limits[j], attr) for j in MOTOR_JOINTS)
+            bounds.append((attr, unit, limits,
+                           tuple(REFERENCE_LIMIT_FACTOR * x for x in limits)))
+        entry = _BOUNDS[id(desc)] = (desc, tuple(bounds))
+    return entry[1]
 
 
 def peak_torques(robot) -> np.ndarray:
