@@ -40,6 +40,8 @@ a warning, normal scheduling). A bad parameter stops the node at start with one 
 it, its value and what is allowed (exit status 2).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from parabot_model.description import ALL_JOINTS, MOTOR_JOINTS
 from parabot_model.simulation import FEEDFORWARD_JOINTS, INTEGRATION_DT_RANGE_S, \
@@ -61,6 +63,15 @@ MAX_SUBSTEPS = 1000           # a tick integrates at most this many steps (then 
 DEFAULTS = SimulationParams()
 
 
+@dataclass(frozen=True)
+class RobotSimParams:
+    robot_config: str
+    mode: str
+    rate_hz: float
+    realtime_priority: int
+    simulation: SimulationParams
+
+
 def _build_model(robot):
     """Build the forward dynamic model now, not on the first tick."""
     robot.forward_dynamics(np.asarray(robot.home, dtype=float), np.zeros(4), np.zeros(4))
@@ -70,17 +81,17 @@ class RobotSimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__(NODE, **kwargs)
-        self.mode = declare(self, 'mode', 'kinematic',
-                            "'kinematic' (follow /parabot/reference exactly) or 'dynamic' "
-                            '(integrate the forward dynamics under feedforward + PD torques)',
-                            read_only=True)
-        if self.mode not in MODES:
-            refuse(NODE, 'mode', self.mode, "'kinematic' or 'dynamic'")
+        mode = declare(self, 'mode', 'kinematic',
+                       "'kinematic' (follow /parabot/reference exactly) or 'dynamic' "
+                       '(integrate the forward dynamics under feedforward + PD torques)',
+                       read_only=True)
+        if mode not in MODES:
+            refuse(NODE, 'mode', mode, "'kinematic' or 'dynamic'")
         robot_config = robot_config_parameter(self)
-        self.rate_hz = declare(self, 'rate_hz', 250.0, 'Publish rate of /joint_states (Hz)',
-                               read_only=True, low=1.0, high=2000.0)
+        rate_hz = declare(self, 'rate_hz', 250.0, 'Publish rate of /joint_states (Hz)',
+                          read_only=True, low=1.0, high=2000.0)
         motor_order = ', '.join(MOTOR_JOINTS)
-        self.params = SimulationParams(
+        simulation = SimulationParams(
             integration_dt_s=declare(
                 self, 'integration_dt_s', DEFAULTS.integration_dt_s,
                 'dynamic mode: fixed integration step (s), at most 1 ms (>= 1 kHz)',
@@ -106,7 +117,7 @@ class RobotSimNode(Node):
                 'dynamic mode: the reference is extrapolated from its stamp with its velocity '
                 'and acceleration by at most this (s), forward or back (0 = held as is)',
                 low=MAX_EXTRAPOLATION_RANGE_S[0], high=MAX_EXTRAPOLATION_RANGE_S[1]))
-        bad = self.params.violation()
+        bad = simulation.violation()
         if bad:
             name, value, allowed = bad
             refuse(NODE, name, list(value) if isinstance(value, tuple) else value, allowed)
@@ -116,12 +127,15 @@ class RobotSimNode(Node):
             'wall-clock simulation keeps its rate on a loaded machine; 0 = normal '
             'scheduling. Refused (no CAP_SYS_NICE / rtprio limit): a warning, normal '
             'scheduling', read_only=True, low=0, high=99)
+        self.params = p = RobotSimParams(robot_config, mode, rate_hz, realtime_priority,
+                                         simulation)
+        self.mode = mode
         self.realtime_error = set_realtime_priority(self, realtime_priority)
         self.robot = load_node_robot(NODE, robot_config, _build_model)
         warn_if_slow_dynamics(self, self.robot)
         # all seven joint angles theta = theta0 + G q (the loop closure is affine)
         self.theta0, self.G = joint_angle_map(self.robot)
-        self.sim = Simulator(self.robot, self.params, t_ns=self.get_clock().now().nanoseconds)
+        self.sim = Simulator(self.robot, p.simulation, t_ns=self.get_clock().now().nanoseconds)
         self._reader = MotorReferenceReader('reference')
         self._msg = JointState(name=list(ALL_JOINTS))
         self._lag_s = 0.0
@@ -131,14 +145,14 @@ class RobotSimNode(Node):
                                                  self._on_reference, qos)
         self._ff_sub = self.create_subscription(JointState, '/parabot/feedforward',
                                                 self._on_feedforward, qos)
-        self._timer = self.create_timer(1.0 / self.rate_hz, self._on_timer)
+        self._timer = self.create_timer(1.0 / p.rate_hz, self._on_timer)
         self.get_logger().info(
-            f'robot_sim_node ready: mode {self.mode}, {self.rate_hz:g} Hz'
-            + (f', integration step {self.params.integration_dt_s * 1e3:g} ms'
-               if self.mode == 'dynamic' else '')
-            + (f', SCHED_FIFO {realtime_priority}'
-               if realtime_priority > 0 and not self.realtime_error else '')
-            + f' (robot {robot_config})')
+            f'robot_sim_node ready: mode {p.mode}, {p.rate_hz:g} Hz'
+            + (f', integration step {simulation.integration_dt_s * 1e3:g} ms (RK4)'
+               if p.mode == 'dynamic' else '')
+            + (f', SCHED_FIFO {p.realtime_priority}'
+               if p.realtime_priority > 0 and not self.realtime_error else '')
+            + f' (robot {p.robot_config})')
 
     # ------------------------------------------------------------------ inputs
     def _on_reference(self, msg):

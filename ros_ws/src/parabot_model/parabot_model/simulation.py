@@ -192,9 +192,10 @@ class Simulator:
         self.t_ns = int(t_ns)
 
     def advance_to(self, t_ns: int, max_steps: Optional[int] = None) -> AdvanceReport:
-        """Integrate whole steps up to t_ns (the state's time ends within one step before it).
-        More than max_steps due (a caller that could not keep up with a wall clock): the
-        oldest are skipped, reported in dropped_s."""
+        """Integrate whole steps up to t_ns (the state's time ends within one step before it);
+        the work is proportional to the time asked for. More than max_steps due (a caller
+        that could not keep up with a wall clock): the oldest are skipped, reported in
+        dropped_s."""
         dt_ns = self._dt_ns
         n = (int(t_ns) - self.t_ns) // dt_ns
         if n <= 0:
@@ -235,14 +236,14 @@ class Simulator:
             if stamp is not None:
                 h = min(max((t_ns - stamp) * 1e-9, -m), m)
             hh = 0.5 * h * h
-            # the drive's torque, computed at the start of the step and held over it
-            tau = saturate([f1 + p1 * (r1 + w1 * h + a1 * hh - x1) + d1 * (w1 + a1 * h - v1),
-                            f2 + p2 * (r2 + w2 * h + a2 * hh - x2) + d2 * (w2 + a2 * h - v2),
-                            f5 + p5 * (r5 + w5 * h + a5 * hh - x5) + d5 * (w5 + a5 * h - v5),
-                            f4 + p4 * (r4 + w4 * h + a4 * hh - x4) + d4 * (w4 + a4 * h - v4)],
-                           peak)
             t_ns += dt_ns
             try:
+                # the drive's torque, computed at the start of the step and held over it
+                tau = saturate(
+                    [f1 + p1 * (r1 + w1 * h + a1 * hh - x1) + d1 * (w1 + a1 * h - v1),
+                     f2 + p2 * (r2 + w2 * h + a2 * hh - x2) + d2 * (w2 + a2 * h - v2),
+                     f5 + p5 * (r5 + w5 * h + a5 * hh - x5) + d5 * (w5 + a5 * h - v5),
+                     f4 + p4 * (r4 + w4 * h + a4 * hh - x4) + d4 * (w4 + a4 * h - v4)], peak)
                 u = array(tau)
                 # classical Runge-Kutta 4 on (q, qd) under the held torque
                 k1, k2, k5, k4 = fd(array((x1, x2, x5, x4)), array((v1, v2, v5, v4)), u,
@@ -270,10 +271,11 @@ class Simulator:
                 ok = math.isfinite(x1 + x2 + x5 + x4 + v1 + v2 + v5 + v4)
             except (ValueError, np.linalg.LinAlgError):     # non-finite state or torque
                 ok = False
-            if not ok:          # diverged: back to the reference, at rest
+            if not ok:          # diverged: back to the reference, at rest, no torque
                 diverged = True
                 x1, x2, x5, x4 = self.reference_at(t_ns)[0].tolist()
                 v1 = v2 = v5 = v4 = 0.0
+                tau = [0.0] * 4
         self.q, self.qd = np.array([x1, x2, x5, x4]), np.array([v1, v2, v5, v4])
         self.tau, self.t_ns = np.array(tau), t_ns
         return diverged
