@@ -298,6 +298,32 @@ def test_sim_starts_at_home_and_follows_in_kinematic_mode(peer, node_processes, 
     assert proc.running()
 
 
+def test_sim_drops_a_reference_out_of_range_and_keeps_its_state(peer, node_processes, tmp_path):
+    """The simulator's reference input is range-checked like dynamics_node's: a position
+    beyond joint1's 170 deg limit, or a velocity of 1e200 rad/s, moves nothing."""
+    log = tmp_path / 'robot_sim_node.log'
+    proc = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=kinematic')
+    assert peer.wait_for('/joint_states', timeout_s=20.0), log.read_text()
+    peer.wait_matched()
+    q = HOME + np.array([0.3, 0.2, -0.1, 1.0])
+    peer.reference(q)
+    assert peer.wait_for('/joint_states', lambda m: abs(m[-1].position[0] - q[0]) < 1e-12, 5.0)
+    peer.reference(HOME + np.array([10.0, 0.0, 0.0, 0.0]))
+    peer.reference(HOME, qd=(0.0, 1e200, 0.0, 0.0))
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end and 'reference.points[0].positions: joint1 = ' not in \
+            log.read_text():
+        peer.spin_for(0.05)
+    peer.clear()
+    peer.spin_for(0.3)
+    assert peer.received['/joint_states']
+    for _, js in peer.received['/joint_states']:
+        check_seven_joints(js, q, np.zeros(4))
+    text = log.read_text()
+    assert 'dropped reference: reference.points[0].positions: joint1 = ' in text, text
+    assert proc.running()
+
+
 def quintic(q0, q1, T, t):
     """Thesis eq. 4.45: q = q0 + D s(tau), s = 10 tau^3 - 15 tau^4 + 6 tau^5, tau = t / T."""
     tau = min(max(t / T, 0.0), 1.0)

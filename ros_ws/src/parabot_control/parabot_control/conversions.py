@@ -173,6 +173,9 @@ class MotorReferenceReader:
 
     def __init__(self, field='reference'):
         self.field = field
+        # the message's names of the three vectors, for checks further on to name them
+        self.vector_fields = tuple(f'{field}.points[0].{a}'
+                                   for a in ('positions', 'velocities', 'accelerations'))
         self._names = None
         self._index = None
 

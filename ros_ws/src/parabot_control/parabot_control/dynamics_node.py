@@ -51,8 +51,6 @@ from .conversions import MotorReferenceReader, time_to_ns
 from .node_util import declare, load_node_robot, node_main, robot_config_parameter, \
     set_realtime_priority, spin_node, warn_if_slow_dynamics
 
-REFERENCE_FIELDS = tuple(f'reference.points[0].{a}' for a in
-                         ('positions', 'velocities', 'accelerations'))
 FF_INDEX = tuple(MOTOR_JOINTS.index(j) for j in FEEDFORWARD_JOINTS)
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)
@@ -168,7 +166,7 @@ class DynamicsNode(Node):
             q, qd, qdd, reason = self._reader.read(msg)
             if not reason:
                 reason = validate_reference(self.robot.description, q, qd, qdd,
-                                            REFERENCE_FIELDS)
+                                            self._reader.vector_fields)
             if reason:
                 self._on_bad_reference(reason)
                 return

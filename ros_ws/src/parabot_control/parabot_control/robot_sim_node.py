@@ -165,7 +165,8 @@ class RobotSimNode(Node):
                     # to it first, so that references queued while this process was not
                     # scheduled still act at their own times (never beyond the wall clock)
                     self._advance(min(stamp_ns, self.get_clock().now().nanoseconds))
-                reason = self.sim.set_reference(q, qd, qdd, stamp_ns)
+                reason = self.sim.set_reference(q, qd, qdd, stamp_ns,
+                                                self._reader.vector_fields)
             if reason:
                 self.get_logger().warning(f'dropped reference: {reason}',
                                           throttle_duration_sec=1.0)

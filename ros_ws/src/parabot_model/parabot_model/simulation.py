@@ -29,7 +29,7 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from .command_limits import peak_torques, saturate, validate_reference
+from .command_limits import peak_torques, REFERENCE_FIELDS, saturate, validate_reference
 from .description import MOTOR_JOINTS
 
 FEEDFORWARD_JOINTS = MOTOR_JOINTS[:3]    # joint1, joint2, joint5: what /parabot/feedforward holds
@@ -137,10 +137,11 @@ class Simulator:
         self.q_ref, self.qd_ref, self.qdd_ref = np.array(q, dtype=float), np.zeros(4), np.zeros(4)
         self.ref_stamp_ns = None
 
-    def set_reference(self, q, qd, qdd, stamp_ns: int) -> str:
+    def set_reference(self, q, qd, qdd, stamp_ns: int, fields=REFERENCE_FIELDS) -> str:
         """Take the reference (q, qd, qdd) sampled at stamp_ns: '' when taken, else the reason
-        (command_limits.validate_reference) and nothing changes."""
-        reason = validate_reference(self.robot.description, q, qd, qdd)
+        (command_limits.validate_reference, naming the vectors by ``fields``) and nothing
+        changes."""
+        reason = validate_reference(self.robot.description, q, qd, qdd, fields)
         if reason:
             return reason
         self.q_ref = np.array(q, dtype=float)
