@@ -224,9 +224,11 @@ def test_diagnostics_on_over_limit_singular_malformed_and_stale(peer, node_proce
         for x in a for s in x.status), 5.0)
     torque = [s for s in statuses(peer, 'dynamics_node: motor torque')
               if s.level == DiagnosticStatus.WARN][0]
-    assert 'joint1' in torque.message and 'exceeds the motor limit 9.000 N.m' in torque.message
-    # wrist on the base axis (rho = 0)
-    t2 = math.radians(-100.0)
+    assert torque.message.startswith('joint1 torque ') and \
+        "beyond the drive's peak 9.000 N.m: clamped" in torque.message, torque.message
+    # wrist on the base axis (rho = 0), inside the limits: t2 = -120 deg, t5 = -t2 - 2 pi
+    # = -240 deg, psi = 120 deg
+    t2 = math.radians(-120.0)
     peer.reference([0.0, t2, -t2 - 2 * math.pi, 0.0])
     assert peer.wait_for('/diagnostics', lambda a: any(
         s.name == 'dynamics_node: singularity' and s.level == DiagnosticStatus.WARN
@@ -293,6 +295,32 @@ def test_sim_starts_at_home_and_follows_in_kinematic_mode(peer, node_processes, 
     check_seven_joints(peer.received['/joint_states'][-1][1], q, qd)
     efforts = peer.received['/joint_states'][-1][1].effort
     assert len(efforts) == 7 and efforts[2] == 0.0 and efforts[5] == 0.0 and efforts[6] == 0.0
+    assert proc.running()
+
+
+def test_sim_drops_a_reference_out_of_range_and_keeps_its_state(peer, node_processes, tmp_path):
+    """The simulator's reference input is range-checked like dynamics_node's: a position
+    beyond joint1's 170 deg limit, or a velocity of 1e200 rad/s, moves nothing."""
+    log = tmp_path / 'robot_sim_node.log'
+    proc = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=kinematic')
+    assert peer.wait_for('/joint_states', timeout_s=20.0), log.read_text()
+    peer.wait_matched()
+    q = HOME + np.array([0.3, 0.2, -0.1, 1.0])
+    peer.reference(q)
+    assert peer.wait_for('/joint_states', lambda m: abs(m[-1].position[0] - q[0]) < 1e-12, 5.0)
+    peer.reference(HOME + np.array([10.0, 0.0, 0.0, 0.0]))
+    peer.reference(HOME, qd=(0.0, 1e200, 0.0, 0.0))
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end and 'reference.points[0].positions: joint1 = ' not in \
+            log.read_text():
+        peer.spin_for(0.05)
+    peer.clear()
+    peer.spin_for(0.3)
+    assert peer.received['/joint_states']
+    for _, js in peer.received['/joint_states']:
+        check_seven_joints(js, q, np.zeros(4))
+    text = log.read_text()
+    assert 'dropped reference: reference.points[0].positions: joint1 = ' in text, text
     assert proc.running()
 
 
@@ -503,3 +531,45 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
     assert len(errs) > 0.5 * len(r_t)
     assert sim.running()
     assert np.max(err) < 5e-3, err
+
+
+# ---------------------------------------------------------------- bad parameters
+@pytest.mark.parametrize('node,name,value,allowed', [
+    ('robot_sim_node', 'mode', 'fast', "allowed 'kinematic' or 'dynamic'"),
+    ('robot_sim_node', 'kp_nm_rad', [400.0, 400.0, 400.0],
+     'allowed 4 numbers in [0, 1e+06] in motor order joint1, joint2, joint5, joint4'),
+    ('robot_sim_node', 'kd_nm_s_rad', [16.0, -1.0, 16.0, 2.5], 'allowed 4 numbers in [0, 10000]'),
+    ('robot_sim_node', 'integration_dt_s', 0.01, 'allowed [1e-05, 0.001]'),
+    ('robot_sim_node', 'feedforward_timeout_s', -1.0, 'allowed [0, 3600]'),
+    ('robot_sim_node', 'realtime_priority', 100, 'allowed [0, 99]'),
+    ('robot_sim_node', 'rate_hz', 'fast', 'allowed a number in [1, 2000]'),
+    ('dynamics_node', 'realtime_priority', -1, 'allowed [0, 99]'),
+    ('dynamics_node', 'diagnostics_period_s', 0.0, 'allowed [0.05, 60]'),
+    ('dynamics_node', 'singularity_threshold', 2.0, 'allowed [0, 1]'),
+])
+def test_a_bad_parameter_is_one_line_naming_it(ros_context, node, name, value, allowed):
+    """Built in-process with the real rclpy: the StartupError (exit status 2 from main) is
+    the one line naming node, parameter, value and what is allowed."""
+    from parabot_control.dynamics_node import DynamicsNode
+    from parabot_control.node_util import StartupError
+    from parabot_control.robot_sim_node import RobotSimNode
+    from rclpy.parameter import Parameter
+    node_class = {'robot_sim_node': RobotSimNode, 'dynamics_node': DynamicsNode}[node]
+    with pytest.raises(StartupError) as info:
+        node_class(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    message = str(info.value)
+    assert message.startswith(f'{node}: parameter {name}='), message
+    assert allowed in message and '\n' not in message, message
+    assert info.value.code == 2
+
+
+def test_a_refused_node_process_exits_2_with_one_line(node_processes, tmp_path):
+    from parabot_control.processes import wait_until
+    log = tmp_path / 'robot_sim_node.log'
+    proc = node_processes('robot_sim_node', ros_args=['-p', 'kp_nm_rad:=[1.0, 2.0]'],
+                          log_path=log)
+    assert wait_until(lambda: not proc.running(), 30.0)
+    assert proc.proc.returncode == 2
+    lines = [x for x in log.read_text().splitlines() if x.strip()]
+    assert lines == ['robot_sim_node: parameter kp_nm_rad=[1.0, 2.0]: allowed 4 numbers in '
+                     '[0, 1e+06] in motor order joint1, joint2, joint5, joint4'], lines

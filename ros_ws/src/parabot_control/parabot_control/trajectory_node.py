@@ -44,7 +44,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
-from .node_util import declare, load_node_robot, robot_config_parameter, \
+from .node_util import declare, load_node_robot, node_main, robot_config_parameter, \
     warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
 
@@ -124,7 +124,9 @@ class TrajectoryNode(Node):
             raise SystemExit(f'trajectory_node: default_profile: unknown '
                              f'{self.params.default_profile!r} (expected one of '
                              f'{", ".join(tj.PROFILES)})')
-        self.robot = load_node_robot('trajectory_node', self.params.robot_config)
+        # the dynamics built inside the guarded load: a bad design section is one line too
+        self.robot = load_node_robot('trajectory_node', self.params.robot_config,
+                                     lambda robot: robot.dynamics)
         warn_if_slow_dynamics(self, self.robot)
         self._desc = self.robot.description
         # build the dynamic model and the IK solver now, not on the first goal
@@ -383,6 +385,7 @@ class TrajectoryNode(Node):
         return super().destroy_node()
 
 
+@node_main
 def main(args=None):
     rclpy.init(args=args)
     node = None
