@@ -17,6 +17,7 @@ from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import numpy as np
 import rclpy
+from rclpy.duration import Duration
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.highlevel import AnyReader
@@ -92,14 +93,14 @@ def _record(ros_context, node_processes, tmp_path, n=25):
     while not all(p.get_subscription_count() for p in pubs.values()):
         assert time.monotonic() < deadline and proc.running(), (tmp_path / 'rec.log').read_text()
         time.sleep(0.05)
-    time.sleep(0.2)
     sent = {t: [] for t in TOPICS}
     for k in range(n):
         for topic, msg in _messages(k).items():
             pubs[topic].publish(msg)
             sent[topic].append(msg)
         time.sleep(0.004)
-    time.sleep(1.0)
+    for pub in pubs.values():             # delivered to the recorder's queues
+        assert pub.wait_for_all_acked(Duration(seconds=10))
     assert proc.stop() == 0, (tmp_path / 'rec.log').read_text()
     node.destroy_node()
     return tmp_path / 'interop', sent

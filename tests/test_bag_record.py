@@ -41,7 +41,6 @@ def _wait_matched(pubs, proc, log, timeout_s=20.0):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if all(p.get_subscription_count() > 0 for p in pubs):
-            time.sleep(0.2)    # let the reliable writer see the reader's acknowledgements
             return
         assert proc.running(), log.read_text()
         time.sleep(0.05)
@@ -82,7 +81,8 @@ def test_records_what_was_published_with_qos_stamps_and_latched(ros_context, nod
     diag.header.stamp.sec = 7
     diag_pub.publish(diag)
     t_last = time.time_ns()
-    time.sleep(1.0)
+    for pub in (js_pub, diag_pub, plan_pub):     # delivered to the recorder's queues
+        assert pub.wait_for_all_acked(Duration(seconds=10))
     assert proc.stop() == 0, (tmp_path / 'rec.log').read_text()
     node.destroy_node()
 
@@ -123,7 +123,7 @@ def test_best_effort_publisher_is_matched(ros_context, node_processes, tmp_path)
     for k in range(20):
         pub.publish(_joint_state(k, k))
         time.sleep(0.01)
-    time.sleep(0.5)
+    time.sleep(0.5)   # sleep-ok: best effort has no acknowledgement to wait on
     assert proc.stop() == 0
     node.destroy_node()
     msgs, _ = bag.read_messages(tmp_path / 'be')
@@ -142,7 +142,7 @@ def test_sigterm_finishes_the_file(ros_context, node_processes, tmp_path):
     for k in range(20):
         pub.publish(_joint_state(k, k))
         time.sleep(0.005)
-    time.sleep(0.5)
+    assert pub.wait_for_all_acked(Duration(seconds=10))   # delivered to the recorder's queue
     proc.proc.send_signal(signal.SIGTERM)
     assert proc.proc.wait(10.0) == 0, (tmp_path / 'term.log').read_text()
     node.destroy_node()
@@ -193,7 +193,8 @@ def test_sigkill_leaves_a_readable_file(ros_context, node_processes, tmp_path):
     for k in range(300):
         pub.publish(_joint_state(k, k))
         time.sleep(0.003)
-    time.sleep(1.0)        # > several flush periods after the last message
+    assert pub.wait_for_all_acked(Duration(seconds=10))   # delivered to the recorder's queue
+    time.sleep(1.0)   # sleep-ok: several flush periods (0.2 s) pass: the loss bound is measured
     proc.proc.send_signal(signal.SIGKILL)
     proc.proc.wait(5.0)
     node.destroy_node()
@@ -282,7 +283,7 @@ def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path, realt
                                                                     1_000_000_000)
             pub.publish(msg)
         elapsed = time.perf_counter() - t0
-    time.sleep(2.0)
+    assert pub.wait_for_all_acked(Duration(seconds=20))   # delivered to the recorder's queue
     assert proc.stop(timeout_s=20.0) == 0, (tmp_path / 'khz.log').read_text()
     node.destroy_node()
     msgs, problems = bag.read_messages(tmp_path / 'khz')
