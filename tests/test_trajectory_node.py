@@ -105,7 +105,8 @@ class Harness:
                                         self.plans.append, latched)
         self.action = ActionClient(self.client, Move, '/parabot/move')
         # the node as in production (multi-threaded); the client on its own single thread
-        node_executor = MultiThreadedExecutor(num_threads=4, context=context)
+        node_executor = MultiThreadedExecutor(num_threads=self.node.executor_threads,
+                                              context=context)
         node_executor.add_node(self.node)
         self.node_spinner = ExecutorThread(node_executor)
         client_executor = SingleThreadedExecutor(context=context)

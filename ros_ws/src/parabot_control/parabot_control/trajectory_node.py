@@ -1,19 +1,26 @@
-"""trajectory_node: the motion generator of the parabot arm.
+"""trajectory_node: the motion generator of the parabot arm (an adapter).
 
 Action (default name, remappable):
   /parabot/move  parabot_interfaces/action/Move
       goal: a motor-joint target (JointState naming joint1, joint2, joint5, joint4) or a tool
       pose (PoseStamped in base_link, solved with the IK model seeded by the current
       reference); profile 'quintic' (thesis eq. 4.45) or 'jerk_limited' (ruckig);
-      speed_scale in (0, 1] (0 = unset = 1.0); duration (0 = shortest within the limits).
+      speed_scale in (0, 1] (0 = unset = 1.0) and >= the lowest scale at which every move
+      fits in max_duration_s; duration (0 = shortest within the limits; at most
+      max_duration_s).
       feedback: progress (0..1) and time left. A new goal preempts the running one from the
       current reference state (jerk-limited: position, velocity, acceleration continuous);
-      the preempted goal ends ABORTED with error_code PREEMPTED. A cancel brakes to rest.
+      the preempted goal ends ABORTED with error_code PREEMPTED (so does a goal overtaken by
+      a newer one before it was planned: the newest goal wins). A cancel brakes to rest.
       Rejections: rclpy's goal callback can only say accept/reject, without a reason, so every
-      well-formed request is ACCEPTED and a goal that cannot be executed (target outside the
-      limits, unreachable pose, unknown profile, NaN, bad speed scale, too short a duration)
-      is immediately ABORTED with success=false, error_code REJECTED and a message naming the
-      field and the value; the running motion is not touched. The reason is also logged.
+      request is ACCEPTED and a goal that cannot be executed (target outside the limits,
+      unreachable pose, unknown profile, NaN, speed scale or duration outside their bounds,
+      too short a duration) is immediately ABORTED with success=false, error_code REJECTED
+      and a message naming the field and the value; the running motion is not touched. So is
+      a goal that arrives while max_pending_goals goals wait to be planned ('rejected: busy:
+      8 goals pending'). Nothing is dropped silently: the action's services queue
+      action_queue_depth requests each, and the executor has max_pending_goals + 4 threads,
+      so goals waiting to be planned never keep the server from taking the next request.
 Topics:
   /parabot/reference           trajectory_msgs/JointTrajectory, ONE point (positions,
                                velocities, accelerations of the motor joints), header.stamp =
@@ -22,33 +29,40 @@ Topics:
   /parabot/planned_trajectory  trajectory_msgs/JointTrajectory, the whole plan of each accepted
                                goal (transient local): positions, velocities, accelerations and
                                the feedforward effort (robot.motor_torques), final velocity 0,
-                               header.stamp = the plan's start time
+                               header.stamp = the plan's start time; at most
+                               planned_trajectory_max_points points (a long plan at a lower
+                               rate: converting the message holds the GIL ~6 us per point)
+The timeline (install, preempt, brake, retry rule) is parabot_model.timeline, the planners and
+their checks parabot_model.trajectory; this node turns goals into installs and the timeline
+into messages. Planning runs in executor threads, never in the reference thread, which reads
+the timeline without a lock.
 """
 
 from dataclasses import dataclass
 import sys
 import threading
-import time
 
 import numpy as np
 from parabot_interfaces.action import Move
+from parabot_model import timeline as tl
 from parabot_model import trajectory as tj
 import rclpy
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
-from .node_util import declare, load_node_robot, robot_config_parameter, \
+from .node_util import declare, load_node_robot, node_main, refuse, robot_config_parameter, \
     warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
 
-NS = 1_000_000_000
+NS = tl.NS
+SPARE_THREADS = 4     # executor threads beyond max_pending_goals (action server, active goal)
 
 
 @dataclass(frozen=True)
@@ -56,26 +70,26 @@ class TrajectoryNodeParams:
     robot_config: str
     rate_hz: float                      # reference stream
     planned_trajectory_rate_hz: float   # points of /parabot/planned_trajectory
+    planned_trajectory_max_points: int
     feedback_rate_hz: float
     default_profile: str
     start_lead_s: float                 # a new plan starts this far ahead of now
+    max_duration_s: float               # longest move a goal may ask or produce
+    max_pending_goals: int              # goals waiting to be planned; more: REJECTED busy
+    action_queue_depth: int             # depth of the action's service queues
     busy_wait_s: float
     gil_switch_interval_s: float
     realtime_priority: int
     executor_priority: int
 
 
-@dataclass(frozen=True)
-class _Segment:
-    """A plan on the reference timeline: it applies from start_ns (node clock) on."""
+@dataclass
+class _Ticket:
+    """A goal's place in line: its arrival order and whether it was admitted."""
 
-    start_ns: int
-    plan: object
-    goal_key: object = None
-
-    @property
-    def end_ns(self) -> int:
-        return self.start_ns + int(round(self.plan.duration_s * NS))
+    order: int
+    admitted: bool
+    pending: int
 
 
 class TrajectoryNode(Node):
@@ -91,6 +105,11 @@ class TrajectoryNode(Node):
                 self, 'planned_trajectory_rate_hz', 50.0,
                 'Point rate of /parabot/planned_trajectory, Hz', read_only=True,
                 low=1.0, high=5000.0),
+            planned_trajectory_max_points=declare(
+                self, 'planned_trajectory_max_points', 500,
+                'Most points in one /parabot/planned_trajectory message (a longer plan is '
+                'published at a lower rate; each point costs ~6 us of GIL)', read_only=True,
+                low=2, high=100000),
             feedback_rate_hz=declare(self, 'feedback_rate_hz', 10.0,
                                      'Rate of the Move action feedback, Hz', low=0.1,
                                      high=1000.0),
@@ -101,6 +120,19 @@ class TrajectoryNode(Node):
                                  'A new plan starts this long after the goal is planned, s '
                                  '(time to plan; grows automatically if planning is slower)',
                                  low=0.0, high=1.0),
+            max_duration_s=declare(
+                self, 'max_duration_s', tj.MAX_DURATION_S,
+                'Longest move a goal may ask (duration) or produce (speed_scale), s; ruckig '
+                f'computes at most {tj.RUCKIG_MAX_DURATION_S:g} s', read_only=True,
+                low=1.0, high=tj.RUCKIG_MAX_DURATION_S),
+            max_pending_goals=declare(
+                self, 'max_pending_goals', 8,
+                'Goals that may wait to be planned; one more is REJECTED "busy"',
+                read_only=True, low=1, high=64),
+            action_queue_depth=declare(
+                self, 'action_queue_depth', 100,
+                'Depth of the goal, cancel and result request queues of the Move action',
+                read_only=True, low=10, high=10000),
             busy_wait_s=declare(self, 'busy_wait_s', 1e-4,
                                 'Reference thread: busy-wait this long before each deadline '
                                 'instead of sleeping, s', read_only=True, low=0.0, high=0.01),
@@ -113,17 +145,17 @@ class TrajectoryNode(Node):
                 self, 'realtime_priority', 20,
                 'SCHED_FIFO priority of the reference thread (1..99; 0 = normal scheduling). '
                 'Refused without CAP_SYS_NICE / an rtprio limit: then a warning and normal '
-                'scheduling', read_only=True),
+                'scheduling', read_only=True, low=0, high=99),
             executor_priority=declare(
                 self, 'executor_priority', 10,
                 'SCHED_FIFO priority of the executor threads (0 = normal scheduling; keep it '
                 'below realtime_priority). They share the GIL with the reference thread: at '
                 'normal priority a loaded machine preempts them while they hold it, and the '
-                'reference thread waits (priority inversion)', read_only=True))
+                'reference thread waits (priority inversion)', read_only=True,
+                low=0, high=99))
         if self.params.default_profile not in tj.PROFILES:
-            raise SystemExit(f'trajectory_node: default_profile: unknown '
-                             f'{self.params.default_profile!r} (expected one of '
-                             f'{", ".join(tj.PROFILES)})')
+            refuse('trajectory_node', 'default_profile', self.params.default_profile,
+                   ' or '.join(tj.PROFILES))
         self.robot = load_node_robot('trajectory_node', self.params.robot_config)
         warn_if_slow_dynamics(self, self.robot)
         self._desc = self.robot.description
@@ -131,14 +163,16 @@ class TrajectoryNode(Node):
         self.robot.motor_torques(np.array([self.robot.home]), np.zeros((1, 4)),
                                  np.zeros((1, 4)))
         self.robot.ik_solver
-        self._stop_limits = tj.KinematicLimits.from_description(self._desc)
+        self._lowest_speed_scale = tj.min_speed_scale(self._desc, self.params.max_duration_s)
         sys.setswitchinterval(self.params.gil_switch_interval_s)
 
-        # The reference timeline: an immutable tuple of segments, replaced whole under
-        # _plan_lock (the planners); the streaming thread only reads it (no lock there).
-        self._plan_lock = threading.Lock()
-        self._timeline = (_Segment(0, tj.HoldPlan(self.robot.home)),)
-        self._active_goal = None     # key of the goal whose plan is last on the timeline
+        self.timeline = tl.Timeline(self._desc, self.robot.home, self._now_ns,
+                                    start_lead_s=self.params.start_lead_s,
+                                    guard_s=2.0 / self.params.rate_hz)
+        self._tickets = {}           # goal id -> _Ticket, from acceptance to execution
+        self._admit_lock = threading.Lock()
+        self._arrivals = 0
+        self._pending = 0            # admitted goals not yet planned
 
         self._ref_pub = self.create_publisher(JointTrajectory, '/parabot/reference',
                                               QoSProfile(depth=10))
@@ -146,10 +180,16 @@ class TrajectoryNode(Node):
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._plan_pub = self.create_publisher(JointTrajectory, '/parabot/planned_trajectory',
                                                latched)
+        requests = QoSProfile(depth=self.params.action_queue_depth,
+                              history=HistoryPolicy.KEEP_LAST,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
         self._action = ActionServer(
             self, Move, '/parabot/move', execute_callback=self._handle_move,
             goal_callback=self._on_goal, cancel_callback=self._on_cancel,
-            callback_group=ReentrantCallbackGroup())
+            handle_accepted_callback=self._on_accepted,
+            goal_service_qos_profile=requests, result_service_qos_profile=requests,
+            cancel_service_qos_profile=requests, callback_group=ReentrantCallbackGroup())
         self._stream_errors = 0
         self._stream = DeadlineLoop(1.0 / self.params.rate_hz, self._publish_reference,
                                     self.params.busy_wait_s, name='reference_stream',
@@ -164,23 +204,20 @@ class TrajectoryNode(Node):
             f'{" (SCHED_FIFO)" if self._stream.realtime else ""}, action /parabot/move '
             f'(robot {self.params.robot_config})')
 
+    @property
+    def executor_threads(self) -> int:
+        """Threads the node's MultiThreadedExecutor needs (see the module docstring)."""
+        return self.params.max_pending_goals + SPARE_THREADS
+
     # --- the reference stream (dedicated thread) -------------------------------------------
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
-
-    def _state_at(self, t_ns, timeline=None) -> tj.MotionState:
-        timeline = self._timeline if timeline is None else timeline
-        seg = timeline[0]
-        for s in timeline[1:]:
-            if s.start_ns <= t_ns:
-                seg = s
-        return seg.plan.evaluate((t_ns - seg.start_ns) / NS)
 
     def _publish_reference(self, k, deadline_s):
         if not self.context.ok():    # shutting down (SIGINT): the publisher is gone
             return
         t_ns = self._now_ns()
-        st = self._state_at(t_ns)
+        st = self.timeline.state_at(t_ns)
         self._ref_pub.publish(reference_msg(st.q, st.qd, st.qdd, t_ns))
 
     def _on_stream_error(self, exc):
@@ -195,7 +232,18 @@ class TrajectoryNode(Node):
         # (a rejection here would reach the client without any reason).
         return GoalResponse.ACCEPT
 
+    def _on_accepted(self, goal_handle):
+        # goal requests are taken one at a time: this is their arrival order
+        with self._admit_lock:
+            self._arrivals += 1
+            admitted = self._pending < self.params.max_pending_goals
+            self._pending += admitted
+            ticket = _Ticket(self._arrivals, admitted, self._pending)
+        self._tickets[bytes(goal_handle.goal_id.uuid)] = ticket
+        goal_handle.execute()
+
     def _on_cancel(self, goal_handle):
+        self.timeline.notify()       # wake the goal's wait at once
         return CancelResponse.ACCEPT
 
     def _goal_target(self, goal, seed_q):
@@ -227,43 +275,9 @@ class TrajectoryNode(Node):
         getattr(goal_handle, status)()
         return result
 
-    def _install(self, make_plan, goal_key):
-        """Plan from the reference state at the start time and put the plan on the timeline.
-
-        make_plan(start_state) -> PlanResult. The start is now + start_lead_s; if planning took
-        longer than that, the start time is pushed back and the plan redone from the new start
-        state (not needed when the timeline is at rest by then). Returns (PlanResult, start_ns).
-        """
-        lead_ns = int(self.params.start_lead_s * NS)
-        guard_ns = int(2 * NS / self.params.rate_hz)
-        with self._plan_lock:
-            for _ in range(6):
-                t0 = self._now_ns()
-                start_ns = t0 + lead_ns
-                timeline = self._timeline
-                state = self._state_at(start_ns, timeline)
-                res = make_plan(state)
-                if not res.success:
-                    return res, start_ns
-                t1 = self._now_ns()
-                settled = timeline[-1].end_ns <= start_ns   # the state stays put from there on
-                if t1 + guard_ns > start_ns and settled:
-                    start_ns = t1 + guard_ns
-                if t1 + guard_ns <= start_ns:
-                    # keep what applies before start_ns: the segment running now and any
-                    # pending one that starts before start_ns (the start state came from it)
-                    keep = [s for s in timeline if s.start_ns <= start_ns]
-                    first = max([i for i, s in enumerate(keep) if s.start_ns <= t1] or [0])
-                    self._timeline = tuple(keep[first:]) + (
-                        _Segment(start_ns, res.plan, goal_key),)
-                    self._active_goal = goal_key
-                    return res, start_ns
-                lead_ns = 2 * (t1 - t0) + lead_ns
-            return tj.PlanResult(False, tj.REASON_PLANNER,
-                                 'planning kept overrunning its start time'), start_ns
-
     def _publish_plan(self, plan, start_ns):
-        smp = tj.sample(plan, self.params.planned_trajectory_rate_hz)
+        smp = tj.sample(plan, self.params.planned_trajectory_rate_hz,
+                        self.params.planned_trajectory_max_points)
         effort = np.asarray(self.robot.motor_torques(smp.q, smp.qd, smp.qdd))
         msg = joint_trajectory_msg(smp.t, smp.q, smp.qd, smp.qdd, effort, start_ns)
         # rclpy converts the message to C holding the GIL (~6 us per point): start right
@@ -273,98 +287,114 @@ class TrajectoryNode(Node):
 
     def _handle_move(self, goal_handle):
         key = object()   # identity of this goal on the timeline
+        ticket = self._tickets.pop(bytes(goal_handle.goal_id.uuid), None)
         try:
-            return self._run_move(goal_handle, key)
+            return self._run_move(goal_handle, key, ticket)
         except Exception as exc:  # an exception escaping here would kill the executor
             self.get_logger().error(f'move failed: {exc!r}')
-            q = self._state_at(self._now_ns()).q
-            if self._active_goal is key:
-                self._brake(key)
+            self.timeline.brake(key)
             return self._result(goal_handle, Move.Result.ABORTED, f'internal error: {exc!r}',
-                                q, 'abort')
+                                self.timeline.state().q, 'abort')
+        finally:
+            if ticket is not None and ticket.admitted:
+                self._done_planning(ticket)
 
-    def _run_move(self, goal_handle, key):
+    def _done_planning(self, ticket):
+        with self._admit_lock:
+            if ticket.admitted:
+                ticket.admitted = False      # released once
+                self._pending -= 1
+
+    def _reject(self, goal_handle, message):
+        message = f'rejected: {message}'
+        self.get_logger().warning(f'move goal {message}', throttle_duration_sec=1.0)
+        return self._result(goal_handle, Move.Result.REJECTED, message,
+                            self.timeline.state().q, 'abort')
+
+    def _run_move(self, goal_handle, key, ticket):
+        if ticket is None or not ticket.admitted:
+            pending = ticket.pending if ticket is not None else self._pending
+            return self._reject(goal_handle, f'busy: {pending} goals pending (at most '
+                                             f'{self.params.max_pending_goals} wait to be '
+                                             f'planned; try again)')
         goal = goal_handle.request
         profile = goal.profile or self.params.default_profile
         speed_scale = 1.0 if goal.speed_scale == 0.0 else goal.speed_scale
         duration_s = duration_to_ns(goal.duration) / NS or None
-        target = {}
 
         def make_plan(state):
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
-            target['q'] = q_goal
-            return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s)
+            return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s,
+                                max_duration_s=self.params.max_duration_s,
+                                lowest_speed_scale=self._lowest_speed_scale)
 
-        res, start_ns = self._install(make_plan, key)
+        done = self.timeline.install(make_plan, key, ticket.order)
+        self._done_planning(ticket)
+        res = done.result
+        if res.reason == tl.REASON_SUPERSEDED:
+            return self._result(goal_handle, Move.Result.PREEMPTED, res.message,
+                                self.timeline.state().q, 'abort')
         if not res.success:
-            message = f'rejected: {res.message}'
-            self.get_logger().warning(f'move goal {message}')
-            q_now = self._state_at(self._now_ns()).q
-            return self._result(goal_handle, Move.Result.REJECTED, message, q_now, 'abort')
+            return self._reject(goal_handle, res.message)
         plan = res.plan
         if res.message:
             self.get_logger().info(res.message)
-        self._publish_plan(plan, start_ns)
-        end_ns = start_ns + int(round(plan.duration_s * NS))
+        self._publish_plan(plan, done.start_ns)
+        return self._follow(goal_handle, key, plan, done)
+
+    def _follow(self, goal_handle, key, plan, done):
+        """Feedback until the goal's plan ends, is preempted or the goal is canceled."""
         period_s = 1.0 / self.params.feedback_rate_hz
         feedback = Move.Feedback()
+        version = None
         while True:
             now = self._now_ns()
-            if self._active_goal is not key:
+            if not self.timeline.is_active(key):
                 return self._result(goal_handle, Move.Result.PREEMPTED,
-                                    'preempted by a new goal', self._state_at(now).q, 'abort')
+                                    'preempted by a new goal', self.timeline.state_at(now).q,
+                                    'abort')
             if goal_handle.is_cancel_requested:
                 return self._cancel(goal_handle, key)
-            if now >= end_ns:
+            if now >= done.end_ns:
                 return self._result(goal_handle, Move.Result.SUCCESS,
                                     f'reached the target ({plan.profile}, '
                                     f'{plan.duration_s:.3f} s)', plan.q_goal, 'succeed')
-            feedback.progress = min(1.0, max(0.0, (now - start_ns) / max(end_ns - start_ns, 1)))
-            feedback.time_left = ns_to_duration(max(0, end_ns - now))
+            feedback.progress, left_s = tl.progress(done.start_ns, done.end_ns, now)
+            feedback.time_left = ns_to_duration(int(left_s * NS))
             goal_handle.publish_feedback(feedback)
-            time.sleep(min(period_s, max((end_ns - now) / NS, 0.0) + 1e-4))
-
-    def _brake(self, key):
-        """Replace the goal's plan by a stop as fast as the limits allow (if still active)."""
-        def make_stop(state):
-            if state.is_at_rest():
-                return tj.PlanResult(True, '', '', tj.HoldPlan(state.q))
-            res = tj.stop_plan(state, self._stop_limits)
-            if res.success:
-                reason, message = tj.check_path(self._desc, res.plan)
-                if reason:
-                    return tj.PlanResult(False, reason, message)
-            return res
-        if self._active_goal is not key:
-            return None, None
-        return self._install(make_stop, key)
+            version = self.timeline.wait(min(period_s, left_s + 1e-4), version)
 
     def _cancel(self, goal_handle, key):
-        res, start_ns = self._brake(key)
-        if res is None:
-            q = self._state_at(self._now_ns()).q
-            return self._result(goal_handle, Move.Result.PREEMPTED, 'preempted', q, 'abort')
+        done = self.timeline.brake(key)
+        if done is None:
+            return self._result(goal_handle, Move.Result.PREEMPTED, 'preempted',
+                                self.timeline.state().q, 'abort')
         note = ''
-        if not res.success:
+        end_ns = done.end_ns
+        if not done.success:
             # braking would leave the limits: finish the planned move instead
-            note = f' (could not brake within the limits: {res.message}; finished the move)'
-            end_ns = self._timeline[-1].end_ns
-        else:
-            end_ns = start_ns + int(round(res.plan.duration_s * NS))
-        while self._now_ns() < end_ns and self._active_goal is key:
-            time.sleep(0.005)
-        q = self._state_at(self._now_ns()).q
+            note = f' (could not brake within the limits: {done.result.message}; finished ' \
+                   f'the move)'
+            end_ns = self.timeline.end_ns
+        version = None
+        while self._now_ns() < end_ns and self.timeline.is_active(key):
+            version = self.timeline.wait(max(0.0, (end_ns - self._now_ns()) / NS) + 1e-4,
+                                         version)
         return self._result(goal_handle, Move.Result.CANCELED,
-                            f'canceled: braked to rest{note}', q, 'canceled')
+                            f'canceled: braked to rest{note}', self.timeline.state().q,
+                            'canceled')
 
     def set_executor_priority(self):
-        """SCHED_FIFO executor_priority for every other thread of this process (executor,
-        DDS, logging; as if started with `chrt -f <executor_priority>`): they share the GIL and
-        DDS locks with the reference thread, and a normal-priority holder preempted by the
-        rest of the machine would stall it (priority inversion). Threads created later
-        inherit the policy from the spinning thread. main() calls this before spinning."""
+        """SCHED_FIFO executor_priority for every other thread of this process.
+
+        Executor, DDS and logging threads, as if started with `chrt -f <executor_priority>`:
+        they share the GIL and DDS locks with the reference thread, and a normal-priority
+        holder preempted by the rest of the machine would stall it (priority inversion).
+        Threads created later inherit the policy from the spinning thread. main() calls this
+        before spinning.
+        """
         prio = self.params.executor_priority
         refused = set_fifo_all_threads(prio)
         if refused:
@@ -383,12 +413,14 @@ class TrajectoryNode(Node):
         return super().destroy_node()
 
 
+@node_main
 def main(args=None):
     rclpy.init(args=args)
     node = None
-    executor = MultiThreadedExecutor(num_threads=4)
+    executor = None
     try:
         node = TrajectoryNode()
+        executor = MultiThreadedExecutor(num_threads=node.executor_threads)
         executor.add_node(node)
         node.set_executor_priority()   # before spin: the executor's threads inherit it
         executor.spin()
@@ -397,7 +429,8 @@ def main(args=None):
     finally:
         if node is not None:
             node.destroy_node()
-        executor.shutdown()
+        if executor is not None:
+            executor.shutdown()
         rclpy.try_shutdown()
 
 

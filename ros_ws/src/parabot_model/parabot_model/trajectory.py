@@ -17,6 +17,15 @@ Two profiles, both time-synchronized (all joints start and end together):
 A speed scale s in (0, 1] scales the limits as a change of time scale: velocity * s,
 acceleration * s^2, jerk * s^3, so a move at scale s takes exactly 1/s times as long.
 
+Bounded work: a move lasts at most ``max_duration_s`` (default :data:`MAX_DURATION_S`, below
+ruckig's numerical limit :data:`RUCKIG_MAX_DURATION_S`), and a speed scale below
+:func:`min_speed_scale` (the scale at which the longest move inside the joint box would take
+``max_duration_s``) is refused. The path check costs O(1) memory and time whatever the
+duration: a quintic is a straight segment in joint space (its ends decide), a ruckig plan is
+piecewise cubic between its phase switches (:meth:`RuckigPlan.linear_range`, exact); a plan
+given by samples (:class:`SampledPlan`, for planners that produce samples) is checked at its
+knots and in between in bounded chunks.
+
 Expected failures (target outside the limits, too short a duration, bad speed scale, unknown
 profile, a ruckig error) are data: :class:`PlanResult` with ``success=False``, a ``reason`` from
 :data:`REASONS` and a ``message`` naming the joint or field and the value. Only wrong shapes
@@ -42,14 +51,20 @@ REASON_OK = ''
 REASON_UNKNOWN_PROFILE = 'unknown_profile'
 REASON_DURATION = 'duration_too_short'        # a given duration violates the limits
 REASON_PLANNER = 'planner_error'              # ruckig refused the input or failed
+REASON_TOO_LONG = 'duration_too_long'         # the move would last longer than max_duration_s
 REASONS = (REASON_OK, REASON_INVALID_INPUT, REASON_JOINT_LIMITS, REASON_PARALLELOGRAM,
-           REASON_UNKNOWN_PROFILE, REASON_DURATION, REASON_PLANNER)
+           REASON_UNKNOWN_PROFILE, REASON_DURATION, REASON_PLANNER, REASON_TOO_LONG)
 
 QUINTIC_PEAK_VELOCITY = 15.0 / 8.0                 # |r'|max, eq. 4.46
 QUINTIC_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)  # |r''|max, eq. 4.47
 QUINTIC_PEAK_JERK = 60.0                           # |r'''|max, at s = 0 and s = 1
 REST_TOL = 1e-9               # |qd| (rad/s) and |qdd| (rad/s^2) below this count as at rest
-PATH_CHECK_DT_S = 1e-3        # the planned path is checked against the limits at this step
+PATH_CHECK_DT_S = 1e-3        # a sampled plan is checked against the limits at this step
+PATH_CHECK_CHUNK = 10_000     # ... this many samples at a time (bounded memory)
+# ruckig refuses a trajectory longer than about 7.6e3 s (ErrorTrajectoryDuration, -101;
+# measured here: 7600 s planned, 8000 s refused); moves are bounded well below it
+RUCKIG_MAX_DURATION_S = 7600.0
+MAX_DURATION_S = 3600.0       # default bound of a move's duration (a goal asking more: refused)
 N = len(MOTOR_JOINTS)
 
 
@@ -147,6 +162,11 @@ class HoldPlan:
         q = np.broadcast_to(self.q_goal, t.shape + (N,)).copy()
         return q, np.zeros_like(q), np.zeros_like(q)
 
+    def linear_range(self, w):
+        """(min, max, t_min, t_max) of w . q(t): constant."""
+        y = float(np.dot(w, self.q_goal))
+        return y, y, 0.0, 0.0
+
 
 class QuinticPlan:
     """Rest-to-rest quintic (eq. 4.45) from q_start to q_goal in duration_s."""
@@ -175,6 +195,13 @@ class QuinticPlan:
         q, qd, qdd = self.sample_arrays(float(t))
         return MotionState(q, qd, qdd)
 
+    def linear_range(self, w):
+        """(min, max, t_min, t_max) of w . q(t), exact: q(t) = q_start + delta r(t / T) with r
+        rising monotonically from 0 to 1, so w . q(t) runs monotonically between its ends."""
+        y0, y1 = float(np.dot(w, self.q_start)), float(np.dot(w, self.q_goal))
+        T = self.duration_s
+        return (y0, y1, 0.0, T) if y0 <= y1 else (y1, y0, T, 0.0)
+
     def peaks(self):
         """(|qd|max, |qdd|max, |qddd|max) per joint, closed form (eqs. 4.46, 4.47)."""
         T = self.duration_s
@@ -188,11 +215,8 @@ class RuckigPlan:
 
     profile = PROFILE_JERK_LIMITED
 
-    def __init__(self, start: MotionState, q_goal, trajectory: 'ruckig.Trajectory',
-                 exact_extrema=True):
+    def __init__(self, start: MotionState, q_goal, trajectory: 'ruckig.Trajectory'):
         self.start = start
-        self.exact_extrema = exact_extrema   # ruckig's position_extrema are valid (position
-        #                                      interface; not for the velocity interface)
         self.q_start = start.q.copy()
         self.q_goal = _vec(q_goal, 'q_goal').copy()
         self._trajectory = trajectory
@@ -222,13 +246,112 @@ class RuckigPlan:
         ext = self._trajectory.position_extrema
         return np.array([b.min for b in ext]), np.array([b.max for b in ext])
 
+    def breakpoints(self) -> np.ndarray:
+        """Sorted times (s) where some joint switches its jerk: ruckig's phases (a braking
+        pre-phase of two segments, then seven phases) per joint, merged; 0 and the duration
+        included. Between two of them every joint moves with constant jerk."""
+        times = [0.0, self.duration_s]
+        for prof in self._trajectory.profiles[0]:
+            edges = np.cumsum(list(prof.brake.t) + list(prof.t))
+            times.extend(edges.tolist())
+        t = np.unique(np.clip(np.array(times), 0.0, self.duration_s))
+        return t[np.concatenate(([True], np.diff(t) > 1e-12))]
+
+    def linear_range(self, w):
+        """(min, max, t_min, t_max) of y(t) = w . q(t) over the plan, exact to rounding: between
+        breakpoints y is a cubic (constant jerk (y''(end) - y''(start)) / h), so its extrema
+        are at the breakpoints or where y' = y'(0) + y''(0) tau + jerk tau^2 / 2 vanishes."""
+        w = np.asarray(w, dtype=float)
+        tb = self.breakpoints()
+        q, qd, qdd = self.sample_arrays(tb)
+        y, yd, ydd = q @ w, qd @ w, qdd @ w
+        cand_t, cand_y = [tb], [y]
+        if tb.size > 1:
+            h = np.diff(tb)
+            y0, v0, a0 = y[:-1], yd[:-1], ydd[:-1]
+            jerk = (ydd[1:] - a0) / h
+            # roots of jerk/2 tau^2 + a0 tau + v0 on (0, h)
+            roots = []
+            lin = np.abs(jerk) * h < 1e-12 * (np.abs(a0) + 1.0)
+            with np.errstate(divide='ignore', invalid='ignore'):
+                roots.append(np.where(lin & (a0 != 0.0), -v0 / a0, np.nan))
+                disc = a0 * a0 - 2.0 * jerk * v0
+                sq = np.sqrt(np.where(disc >= 0.0, disc, np.nan))
+                for sign in (1.0, -1.0):
+                    roots.append(np.where(~lin, (-a0 + sign * sq) / jerk, np.nan))
+            for tau in roots:
+                ok = np.isfinite(tau) & (tau > 0.0) & (tau < h)
+                tau = np.where(ok, tau, 0.0)
+                val = y0 + v0 * tau + a0 * tau ** 2 / 2.0 + jerk * tau ** 3 / 6.0
+                cand_t.append((tb[:-1] + tau)[ok])
+                cand_y.append(val[ok])
+        t_all, y_all = np.concatenate(cand_t), np.concatenate(cand_y)
+        i, k = int(np.argmin(y_all)), int(np.argmax(y_all))
+        return float(y_all[i]), float(y_all[k]), float(t_all[i]), float(t_all[k])
+
+
+class SampledPlan:
+    """A plan given by samples (any planner that produces them: time-optimal, Cartesian).
+
+    t (K,) s from 0, strictly increasing; q, qd, qdd (K, 4) in motor order; the last sample is
+    at rest (the plan's q_goal). Between samples a quintic Hermite polynomial matches q, qd
+    and qdd at both ends, so position, velocity and acceleration are continuous (a plan that
+    is itself a polynomial of degree <= 5 between its samples is reproduced exactly).
+    """
+
+    def __init__(self, t, q, qd, qdd, profile='sampled'):
+        t = np.asarray(t, dtype=float)
+        arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd)]
+        if t.ndim != 1 or t.size < 2 or any(a.shape != (t.size, N) for a in arrays):
+            raise ValueError(f'SampledPlan: expected t (K,) with K >= 2 and q, qd, qdd (K, {N}),'
+                             f' got {t.shape}, {[a.shape for a in arrays]}')
+        if t[0] != 0.0 or not np.all(np.diff(t) > 0.0):
+            raise ValueError('SampledPlan: t must start at 0 and increase strictly')
+        if not all(np.all(np.isfinite(a)) for a in [t] + arrays):
+            raise ValueError('SampledPlan: samples must be finite')
+        if np.any(arrays[1][-1] != 0.0) or np.any(arrays[2][-1] != 0.0):
+            raise ValueError('SampledPlan: the last sample must be at rest (qd = qdd = 0)')
+        self.profile = profile
+        self.t = t
+        self.q, self.qd, self.qdd = arrays
+        self.q_start = self.q[0].copy()
+        self.q_goal = self.q[-1].copy()
+        self.duration_s = float(t[-1])
+        # per interval: q(u) = sum c_k u^k, u = (t - t_i) / h in [0, 1]
+        h = np.diff(t)[:, None]
+        c0, c1, c2 = self.q[:-1], h * self.qd[:-1], h * h * self.qdd[:-1] / 2.0
+        P = self.q[1:] - (c0 + c1 + c2)
+        V = h * self.qd[1:] - (c1 + 2.0 * c2)
+        A = h * h * self.qdd[1:] - 2.0 * c2
+        self._h = h[:, 0]
+        self._c = np.stack([c0, c1, c2, 10.0 * P - 4.0 * V + A / 2.0,
+                            -15.0 * P + 7.0 * V - A, 6.0 * P - 3.0 * V + A / 2.0])
+
+    def sample_arrays(self, t):
+        """q, qd, qdd of shape t.shape + (4,); t is clamped to [0, duration_s]."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration_s)
+        i = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, self._h.size - 1)
+        h = self._h[i][..., None]
+        u = ((t - self.t[i])[..., None]) / h
+        c = self._c[:, i]
+        q = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
+        qd = (c[1] + u * (2 * c[2] + u * (3 * c[3] + u * (4 * c[4] + u * 5 * c[5])))) / h
+        qdd = (2 * c[2] + u * (6 * c[3] + u * (12 * c[4] + u * 20 * c[5]))) / (h * h)
+        return q, qd, qdd
+
+    def evaluate(self, t) -> MotionState:
+        if t >= self.duration_s:
+            return MotionState.at_rest(self.q_goal)
+        q, qd, qdd = self.sample_arrays(float(t))
+        return MotionState(q, qd, qdd)
+
 
 @dataclass(frozen=True)
 class PlanResult:
     success: bool
     reason: str             # REASONS
     message: str            # failure: what is wrong, naming joint/field and value; else a note
-    plan: object = None     # QuinticPlan | RuckigPlan | None
+    plan: object = None     # QuinticPlan | RuckigPlan | SampledPlan | None
 
 
 @dataclass(frozen=True)
@@ -250,13 +373,19 @@ def evaluate(plan, t) -> MotionState:
     return plan.evaluate(t)
 
 
-def sample(plan, rate_hz) -> Samples:
+def sample(plan, rate_hz, max_points=None) -> Samples:
     """Sample `plan` at `rate_hz` from 0 to its duration; the last sample is exactly at the end
-    (the target, velocity and acceleration zero)."""
+    (the target, velocity and acceleration zero). With `max_points` a long plan is sampled at
+    the lower rate that gives at most that many samples (bounded memory)."""
     rate_hz = float(rate_hz)
     if not math.isfinite(rate_hz) or rate_hz <= 0.0:
         raise ValueError(f'rate_hz: must be finite and > 0, got {rate_hz!r}')
     T = plan.duration_s
+    if max_points is not None:
+        if int(max_points) < 2:
+            raise ValueError(f'max_points: must be >= 2, got {max_points!r}')
+        if T * rate_hz > int(max_points) - 2:
+            rate_hz = (int(max_points) - 2) / T
     dt = 1.0 / rate_hz
     k = int(math.floor(T / dt + 1e-9))
     t = np.arange(k + 1) * dt
@@ -269,14 +398,31 @@ def sample(plan, rate_hz) -> Samples:
     return Samples(t, q, qd, qdd)
 
 
-def validate_speed_scale(speed_scale) -> str:
-    """'' if speed_scale is in (0, 1], else the reason naming the value."""
+def validate_speed_scale(speed_scale, lowest=0.0) -> str:
+    """'' if speed_scale is in (0, 1] and >= lowest (see min_speed_scale), else the reason
+    naming the value."""
     try:
         s = float(speed_scale)
     except (TypeError, ValueError):
         return f'speed_scale: expected a number in (0, 1], got {speed_scale!r}'
     if not math.isfinite(s) or not 0.0 < s <= 1.0:
         return f'speed_scale: {s!r} is not in (0, 1]'
+    if s < lowest:
+        return (f'speed_scale: {s!r} is below {lowest:.3g}, the slowest scale at which every '
+                f'move inside the limits fits in the longest allowed duration')
+    return ''
+
+
+def validate_duration(duration_s, max_duration_s=MAX_DURATION_S) -> str:
+    """'' if duration_s (None = unset) is finite, >= 0 and <= max_duration_s, else the reason
+    naming the value."""
+    if duration_s is None:
+        return ''
+    d = float(duration_s)
+    if not math.isfinite(d) or d < 0.0:
+        return f'duration: {d!r} s must be finite and >= 0'
+    if d > max_duration_s:
+        return f'duration: {d!r} s exceeds the longest allowed move, {max_duration_s:g} s'
     return ''
 
 
@@ -290,32 +436,76 @@ def validate_target(desc: RobotDescription, q_goal) -> Tuple[str, str]:
     return REASON_OK, ''
 
 
+PSI_WEIGHTS = np.array([0.0, 1.0, -1.0, 0.0])   # psi = joint2 - joint5 = PSI_WEIGHTS . q
+
+
+def linear_range(plan, w, dt_s=PATH_CHECK_DT_S):
+    """(min, max, t_min, t_max) of w . q(t) over the plan: the plan's own (exact) range when it
+    has one, else its values at its knots (a SampledPlan's t) and every dt_s, evaluated
+    PATH_CHECK_CHUNK samples at a time (bounded memory)."""
+    if hasattr(plan, 'linear_range'):
+        return plan.linear_range(w)
+    w = np.asarray(w, dtype=float)
+    best = [math.inf, -math.inf, 0.0, 0.0]
+    for t in _check_times(plan, dt_s):
+        y = plan.sample_arrays(t)[0] @ w
+        lo, hi = int(np.argmin(y)), int(np.argmax(y))
+        if y[lo] < best[0]:
+            best[0], best[2] = float(y[lo]), float(t[lo])
+        if y[hi] > best[1]:
+            best[1], best[3] = float(y[hi]), float(t[hi])
+    return tuple(best)
+
+
+def _check_times(plan, dt_s):
+    """Chunks of at most PATH_CHECK_CHUNK times: the plan's knots, a dt_s grid, the end."""
+    knots = np.asarray(getattr(plan, 't', ()), dtype=float)
+    for i in range(0, knots.size, PATH_CHECK_CHUNK):
+        yield knots[i:i + PATH_CHECK_CHUNK]
+    n = int(math.floor(plan.duration_s / dt_s)) + 1
+    for k0 in range(0, n, PATH_CHECK_CHUNK):
+        yield np.arange(k0, min(n, k0 + PATH_CHECK_CHUNK)) * dt_s
+    yield np.array([plan.duration_s])
+
+
 def check_path(desc: RobotDescription, plan, dt_s=PATH_CHECK_DT_S) -> Tuple[str, str]:
     """(reason, message) if the plan leaves the joint limits or the parallelogram range
-    anywhere on its way (sampled every dt_s; ruckig's exact extrema for the joint limits)."""
-    if plan.duration_s <= 0.0:
-        return REASON_OK, ''
-    smp = sample(plan, 1.0 / dt_s)
+    anywhere on its way: each joint's and psi's range over the plan (:func:`linear_range`:
+    exact for quintic and ruckig plans, in O(1) memory whatever the duration)."""
     lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS])
     hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
-    qmin, qmax = smp.q.min(axis=0), smp.q.max(axis=0)
-    if isinstance(plan, RuckigPlan) and plan.exact_extrema:
-        emin, emax = plan.position_extrema()
-        qmin, qmax = np.minimum(qmin, emin), np.maximum(qmax, emax)
     for i, joint in enumerate(MOTOR_JOINTS):
-        if qmin[i] < lo[i] - LIMIT_TOL_RAD or qmax[i] > hi[i] + LIMIT_TOL_RAD:
-            value = float(qmin[i] if qmin[i] < lo[i] - LIMIT_TOL_RAD else qmax[i])
+        qmin, qmax, _, _ = linear_range(plan, np.eye(N)[i], dt_s)
+        if qmin < lo[i] - LIMIT_TOL_RAD or qmax > hi[i] + LIMIT_TOL_RAD:
+            value = float(qmin if qmin < lo[i] - LIMIT_TOL_RAD else qmax)
             return REASON_JOINT_LIMITS, (f'path: {joint} reaches {value!r} outside its limits '
                                          f'[{float(lo[i])!r}, {float(hi[i])!r}]')
-    psi = smp.q[:, 1] - smp.q[:, 2]
     pmin, pmax = desc.parallelogram_range
-    k_lo, k_hi = int(np.argmin(psi)), int(np.argmax(psi))
-    if psi[k_lo] < pmin - LIMIT_TOL_RAD or psi[k_hi] > pmax + LIMIT_TOL_RAD:
-        k = k_lo if psi[k_lo] < pmin - LIMIT_TOL_RAD else k_hi
+    psi_lo, psi_hi, t_lo, t_hi = linear_range(plan, PSI_WEIGHTS, dt_s)
+    if psi_lo < pmin - LIMIT_TOL_RAD or psi_hi > pmax + LIMIT_TOL_RAD:
+        value, t = (psi_lo, t_lo) if psi_lo < pmin - LIMIT_TOL_RAD else (psi_hi, t_hi)
         return REASON_PARALLELOGRAM, (f'path: parallelogram angle joint2 - joint5 reaches '
-                                      f'{float(psi[k])!r} at t = {smp.t[k]:.3f} s, outside '
+                                      f'{value!r} at t = {t:.3f} s, outside '
                                       f'[{pmin!r}, {pmax!r}]')
     return REASON_OK, ''
+
+
+def longest_move_s(desc: RobotDescription) -> float:
+    """Duration at speed scale 1 of the longest rest-to-rest move inside the joint box: each
+    joint over its whole range, the slower of the quintic and the jerk-limited profile."""
+    limits = KinematicLimits.from_description(desc)
+    lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS])
+    hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
+    t_q = quintic_min_duration(hi - lo, limits)
+    res = plan_jerk_limited(MotionState.at_rest(lo), hi, limits)
+    return max(t_q, res.plan.duration_s if res.success else 0.0)
+
+
+def min_speed_scale(desc: RobotDescription, max_duration_s=MAX_DURATION_S) -> float:
+    """The smallest speed scale a move may ask: the one at which the longest move inside the
+    joint box (:func:`longest_move_s`) takes max_duration_s (a move at scale s lasts 1/s as
+    long as at scale 1)."""
+    return min(1.0, longest_move_s(desc) / float(max_duration_s))
 
 
 def plan_quintic(q_start, q_goal, limits: KinematicLimits, duration_s=None) -> PlanResult:
@@ -392,25 +582,26 @@ def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
 
 
 def plan_move(desc: RobotDescription, start: MotionState, q_goal, profile=PROFILE_QUINTIC,
-              speed_scale=1.0, duration_s=None) -> PlanResult:
+              speed_scale=1.0, duration_s=None, max_duration_s=MAX_DURATION_S,
+              lowest_speed_scale=0.0) -> PlanResult:
     """Validate and plan a move of the motor joints from `start` to rest at q_goal.
 
-    profile: 'quintic' or 'jerk_limited'; speed_scale in (0, 1] scales the limits (module
-    docstring); duration_s None/0 = shortest within the limits. A quintic is rest to rest: if
-    `start` is moving (a preemption), the move is planned jerk-limited from `start` instead
-    (with duration_s as its minimum duration), and the message says so. The whole path is
-    checked against the joint limits and the parallelogram range.
+    profile: 'quintic' or 'jerk_limited'; speed_scale in (0, 1] (and >= lowest_speed_scale,
+    see min_speed_scale) scales the limits (module docstring); duration_s None/0 = shortest
+    within the limits, at most max_duration_s (<= RUCKIG_MAX_DURATION_S), like the planned
+    move. A quintic is rest to rest: if `start` is moving (a preemption), the move is planned
+    jerk-limited from `start` instead (with duration_s as its minimum duration), and the
+    message says so. The whole path is checked against the joint limits and the
+    parallelogram range, in time and memory independent of the duration.
     """
     if profile not in PROFILES:
         return _fail(REASON_UNKNOWN_PROFILE,
                      f'profile: unknown {profile!r} (expected one of {", ".join(PROFILES)})')
-    msg = validate_speed_scale(speed_scale)
+    max_duration_s = min(float(max_duration_s), RUCKIG_MAX_DURATION_S)
+    msg = validate_speed_scale(speed_scale, lowest_speed_scale) or \
+        validate_duration(duration_s, max_duration_s)
     if msg:
         return _fail(REASON_INVALID_INPUT, msg)
-    if duration_s is not None:
-        d = float(duration_s)
-        if not math.isfinite(d) or d < 0.0:
-            return _fail(REASON_INVALID_INPUT, f'duration: {d!r} s must be finite and >= 0')
     reason, message = validate_target(desc, q_goal)
     if reason:
         return _fail(reason, message)
@@ -425,6 +616,11 @@ def plan_move(desc: RobotDescription, start: MotionState, q_goal, profile=PROFIL
         res = plan_jerk_limited(start, q_goal, limits, duration_s or None)
     if not res.success:
         return res
+    if res.plan.duration_s > max_duration_s:
+        return _fail(REASON_TOO_LONG, (
+            f'speed_scale: {float(speed_scale)!r} makes this move last '
+            f'{res.plan.duration_s:.6g} s, longer than the longest allowed, '
+            f'{max_duration_s:g} s'))
     reason, message = check_path(desc, res.plan)
     if reason:
         return _fail(reason, message)
@@ -438,6 +634,10 @@ def _ruckig_calculate(otg, inp):
         result = otg.calculate(inp, traj)
     except (RuntimeError, ruckig.RuckigError) as exc:
         return None, f'ruckig: {str(exc).strip()}'
+    except ValueError as exc:
+        # an error code the binding's Result enum lacks (-101: ErrorTrajectoryDuration, a
+        # trajectory longer than ruckig's numerical range, RUCKIG_MAX_DURATION_S)
+        return None, f'ruckig: {exc} (a trajectory longer than ruckig can compute?)'
     if result not in (ruckig.Result.Working, ruckig.Result.Finished):
         return None, f'ruckig: {result.name}'
     return traj, ''
@@ -462,5 +662,4 @@ def stop_plan(start: MotionState, limits: KinematicLimits) -> Optional[PlanResul
     if error:
         return _fail(REASON_PLANNER, error)
     q_end, _, _ = traj.at_time(traj.duration)
-    return PlanResult(True, REASON_OK, '', RuckigPlan(start, np.array(q_end), traj,
-                                                      exact_extrema=False))
+    return PlanResult(True, REASON_OK, '', RuckigPlan(start, np.array(q_end), traj))
