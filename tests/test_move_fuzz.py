@@ -316,11 +316,15 @@ def test_move_goals_under_abuse_all_answered(ros_context, node_processes, tmp_pa
                 (s.label, res.message)
 
         # extreme but valid: long moves (each preempted by the next goal), slowest scale
+        # (each from rest: a tiny speed scale cannot take over a fast move, ruckig refuses)
         extreme = []
         for label, goal in (('600 s', joint_goal(targets[1], 'jerk_limited', 0.0, 600.0)),
                             ('3600 s', joint_goal(targets[2], 'quintic', 0.0, 3600.0)),
                             ('slowest', joint_goal(targets[3], 'jerk_limited', 0.0025))):
+            previous = probes[-1][0]
+            assert fz.results([previous])[0].error_code == Move.Result.SUCCESS
             extreme += fz.send_many([(label, goal, None)])
+            assert not fz.answered(extreme[-1:], 10.0)
             probes.append(fz.probe(targets[4 + len(extreme)]))
         assert not fz.answered(extreme, 10.0)
         fz.send_many([('final', joint_goal(targets[10], 'jerk_limited'), None)])

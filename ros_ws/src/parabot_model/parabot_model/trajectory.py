@@ -613,6 +613,13 @@ def plan_move(desc: RobotDescription, start: MotionState, q_goal, profile=PROFIL
         if profile == PROFILE_QUINTIC:
             note = ('quintic requested while moving: planned jerk-limited (ruckig) from the '
                     'current state so that position, velocity and acceleration stay continuous')
+        if not start.is_at_rest():
+            # taking over a moving state: the full jerk limit. With v, a of one sign the
+            # velocity still grows by a^2 / (2 j) while a is brought to 0; the running plan
+            # kept v + a^2 / (2 j_old) within its limit, so any j >= j_old stays within it,
+            # a scaled-down jerk (s^3 j) would overshoot the velocity limit
+            limits = KinematicLimits(limits.velocity, limits.acceleration,
+                                     KinematicLimits.from_description(desc).jerk)
         res = plan_jerk_limited(start, q_goal, limits, duration_s or None)
     if not res.success:
         return res
@@ -633,7 +640,8 @@ def _ruckig_calculate(otg, inp):
     try:
         result = otg.calculate(inp, traj)
     except (RuntimeError, ruckig.RuckigError) as exc:
-        return None, f'ruckig: {str(exc).strip()}'
+        # its first line says what failed; the rest repeats the whole input
+        return None, f'ruckig: {str(exc).strip().splitlines()[0].strip()}'
     except ValueError as exc:
         # an error code the binding's Result enum lacks (-101: ErrorTrajectoryDuration, a
         # trajectory longer than ruckig's numerical range, RUCKIG_MAX_DURATION_S)
