@@ -15,6 +15,11 @@ received by a subscriber in ANOTHER process:
 
 --sub-priority N runs the subscriber at SCHED_FIFO N (a receiver at normal priority on a
 loaded machine loses messages and sees late arrivals whatever the publisher does).
+--goal-duration S makes the node case send goals of that duration (600, 3600: issue 16.3),
+one every --goal-interval s, each preempting the last (the stream must keep its deadlines
+while such goals are planned). --install DIR runs the trajectory_node of another tree's
+ros_ws/install (e.g. /work/main/ros_ws/install, run from that tree's environment), with
+that tree's config/trajectory_node.yaml: a baseline in the same run.
 
 Each publisher evaluates a quintic plan at the sample time and publishes the one-point
 JointTrajectory that trajectory_node publishes. Measured: the header stamps (the sample times)
@@ -129,7 +134,7 @@ def role_subscriber(args):
     executor.add_node(node)
     goals = None
     if args.moves:
-        goals = _MoveSender(node)
+        goals = _MoveSender(node, args.goal_duration, args.goal_interval)
     t_end = None
     deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline:
@@ -152,7 +157,7 @@ def role_subscriber(args):
 class _MoveSender:
     """Back-to-back Move goals (alternating targets, jerk_limited and quintic)."""
 
-    def __init__(self, node):
+    def __init__(self, node, duration_s=0.0, interval_s=1.0):
         from parabot_interfaces.action import Move
         from parabot_model import load_robot
         from rclpy.action import ActionClient
@@ -164,9 +169,18 @@ class _MoveSender:
         self.sent = 0
         self._send = None      # future of the goal request
         self._result = None    # future of the result
+        self.duration_s = float(duration_s)   # > 0: long goals, one every interval_s
+        self.interval_s = float(interval_s)
+        self._next = 0.0
 
     def step(self):
         from parabot_control.conversions import joint_state_motors
+        if self.duration_s > 0.0:
+            if time.monotonic() < self._next or not self.client.server_is_ready():
+                return
+            self._next = time.monotonic() + self.interval_s
+            self._send = None
+            self._result = None
         if self._send is not None:
             if not self._send.done():
                 return
@@ -183,6 +197,8 @@ class _MoveSender:
         goal.joint_target = joint_state_motors(self.targets[self.k % 2])
         goal.profile = ('jerk_limited', 'quintic')[self.k % 2]
         goal.speed_scale = 1.0
+        if self.duration_s > 0.0:
+            goal.duration.sec = int(self.duration_s)
         self.k += 1
         self.sent += 1
         self._result = None
@@ -261,17 +277,18 @@ def run_case(name, role, priority, args, tmp, env):
     topic = '/parabot/reference' if role == 'node' else f'/bench/reference_{name}'
     sub_out = tmp / f'sub_{name}.npz'
     send_out = tmp / f'send_{name}.npy'
-    me = [sys.executable, __file__, '--seconds', str(args.seconds), '--rate', str(args.rate)]
+    me = [sys.executable, __file__, '--seconds', str(args.seconds), '--rate', str(args.rate),
+          '--goal-duration', str(args.goal_duration), '--goal-interval', str(args.goal_interval)]
     sub = subprocess.Popen(me + ['--role', 'subscriber', '--topic', topic, '--out', str(sub_out),
                                  '--priority', str(args.sub_priority)]
                            + (['--moves'] if role == 'node' else []),
                            env=env, start_new_session=True)
     log = open(tmp / f'{name}.log', 'wb')
     if role == 'node':
-        exe = ROOT / 'ros_ws' / 'install' / 'parabot_control' / 'lib' / 'parabot_control' / \
-            'trajectory_node'
+        install = Path(args.install) if args.install else ROOT / 'ros_ws' / 'install'
+        exe = install / 'parabot_control' / 'lib' / 'parabot_control' / 'trajectory_node'
         pub = subprocess.Popen([str(exe), '--ros-args', '--params-file',
-                                str(ROOT / 'config' / 'trajectory_node.yaml'),
+                                str(install.parents[1] / 'config' / 'trajectory_node.yaml'),
                                 '-p', f'rate_hz:={float(args.rate)}',
                                 '-p', f'realtime_priority:={priority}']
                                + [a for p in args.node_param for a in ('-p', p)],
@@ -322,6 +339,12 @@ def main():
                     help='SCHED_FIFO priority of the subscriber process (0 = normal)')
     ap.add_argument('--cases', default=','.join(c[0] for c in CASES),
                     help='comma-separated subset of ' + ', '.join(c[0] for c in CASES))
+    ap.add_argument('--goal-duration', type=float, default=0.0,
+                    help='node case: goals of this duration, s (0 = back-to-back moves)')
+    ap.add_argument('--goal-interval', type=float, default=1.0,
+                    help='with --goal-duration: one goal every this many s')
+    ap.add_argument('--install', default='',
+                    help="another tree's ros_ws/install whose trajectory_node to run")
     ap.add_argument('--node-param', action='append', default=[],
                     help='extra trajectory_node parameter name:=value (repeatable)')
     args = ap.parse_args()

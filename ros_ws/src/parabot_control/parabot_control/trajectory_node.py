@@ -106,9 +106,10 @@ class TrajectoryNode(Node):
                 'Point rate of /parabot/planned_trajectory, Hz', read_only=True,
                 low=1.0, high=5000.0),
             planned_trajectory_max_points=declare(
-                self, 'planned_trajectory_max_points', 500,
+                self, 'planned_trajectory_max_points', 150,
                 'Most points in one /parabot/planned_trajectory message (a longer plan is '
-                'published at a lower rate; each point costs ~6 us of GIL)', read_only=True,
+                'published at a lower rate): each point costs ~6 us of GIL, 150 fit in one '
+                '1 kHz period after a reference tick', read_only=True,
                 low=2, high=100000),
             feedback_rate_hz=declare(self, 'feedback_rate_hz', 10.0,
                                      'Rate of the Move action feedback, Hz', low=0.1,

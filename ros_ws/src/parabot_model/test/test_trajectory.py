@@ -306,3 +306,124 @@ def test_sample_grid_and_end():
     assert st_.is_at_rest()
     with pytest.raises(ValueError):
         tj.sample(res.plan, 0.0)
+
+
+# --- bounded work (issue 16.3) ----------------------------------------------------------------
+
+def _random_moving_plans(n, seed):
+    """Ruckig plans from random moving states (some above the scaled limits: a braking
+    pre-phase) and stop plans (each joint on its own)."""
+    rng = np.random.default_rng(seed)
+    plans = []
+    for k in range(n):
+        st_ = tj.MotionState(HOME + rng.uniform(-0.3, 0.3, 4), rng.uniform(-1.5, 1.5, 4),
+                             rng.uniform(-4.0, 4.0, 4))
+        if k % 2:
+            res = tj.plan_jerk_limited(st_, HOME + rng.uniform(-0.5, 0.5, 4),
+                                       LIMITS.scaled(rng.uniform(0.2, 1.0)))
+        else:
+            res = tj.stop_plan(st_, LIMITS)
+        if res.success:
+            plans.append(res.plan)
+    return plans
+
+
+def test_ruckig_linear_range_is_exact_against_dense_sampling():
+    """The exact range (piecewise cubic between the phase switches) brackets a dense sampling
+    (20 001 samples) of ruckig's own at_time and is attained to the sampling error
+    (|y'| <= |w| . v_max, so a sample lies within that x half a step of the extremum)."""
+    for plan in _random_moving_plans(60, 11):
+        t = np.linspace(0.0, plan.duration_s, 20_001)
+        q = plan.sample_arrays(t)[0]
+        for w in (np.eye(4)[1], tj.PSI_WEIGHTS, np.array([1.0, 0.3, -2.0, 0.5])):
+            lo, hi, t_lo, t_hi = plan.linear_range(w)
+            y = q @ w
+            tol = 1e-9 * max(1.0, np.abs(y).max())
+            assert lo <= y.min() + tol and hi >= y.max() - tol
+            slack = np.abs(w) @ (2 * V) * (t[1] - t[0])    # v may exceed v_max before braking
+            assert y.min() - lo <= slack + tol and hi - y.max() <= slack + tol
+            np.testing.assert_allclose(plan.evaluate(t_lo).q @ w, lo, atol=tol)
+            np.testing.assert_allclose(plan.evaluate(t_hi).q @ w, hi, atol=tol)
+
+
+def test_path_check_of_an_hour_long_move_costs_no_memory():
+    """On main the check sampled the plan at 1 kHz: 3.6 M samples for a 3600 s move (and a
+    MemoryError for duration.sec = 2**31 - 1). Now its memory does not grow with the
+    duration (tracemalloc peak below 1 MB for either profile)."""
+    import tracemalloc
+    goal = HOME + [0.5, 0.3, -0.2, 1.0]
+    for profile in tj.PROFILES:
+        res = tj.plan_move(DESC, tj.MotionState.at_rest(HOME), goal, profile,
+                           duration_s=3600.0)
+        assert res.success and res.plan.duration_s == 3600.0, res.message
+        tracemalloc.start()
+        try:
+            assert tj.check_path(DESC, res.plan) == ('', '')
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+        assert peak < 1_000_000, (profile, peak)
+
+
+def test_issue_reproductions_are_refused_with_the_field():
+    """duration.sec = 2147483647 and speed_scale = 1e-6 exhausted memory on main."""
+    s0 = tj.MotionState.at_rest(HOME)
+    goal = HOME + [0.5, 0.3, -0.2, 1.0]
+    lowest = tj.min_speed_scale(DESC)
+    res = tj.plan_move(DESC, s0, goal, 'jerk_limited', duration_s=2147483647.0,
+                       lowest_speed_scale=lowest)
+    assert res.reason == tj.REASON_INVALID_INPUT
+    assert 'duration: 2147483647.0 s' in res.message and '3600' in res.message
+    res = tj.plan_move(DESC, s0, goal, 'quintic', speed_scale=1e-6, lowest_speed_scale=lowest)
+    assert res.reason == tj.REASON_INVALID_INPUT and 'speed_scale: 1e-06' in res.message
+    # without the lower bound the planned duration is refused (1/s times the shortest)
+    res = tj.plan_move(DESC, s0, goal, 'quintic', speed_scale=1e-6)
+    assert res.reason == tj.REASON_TOO_LONG and 'speed_scale' in res.message
+    # ruckig's own numerical range (-101, ErrorTrajectoryDuration) comes back as data
+    res = tj.plan_jerk_limited(s0, goal, LIMITS, minimum_duration_s=8000.0)
+    assert res.reason == tj.REASON_PLANNER and 'ruckig' in res.message
+
+
+def test_min_speed_scale_from_the_longest_move_by_hand():
+    """The longest move inside the joint box: every joint over its whole range. Quintic by
+    hand: T = max_j max(15/8 R_j / v_j, sqrt(10 R_j / (sqrt(3) a_j))); the lowest scale is
+    that (or the jerk-limited duration, if longer) over max_duration_s."""
+    R = HI - LO
+    t_quintic = max(np.max(15.0 / 8.0 * R / V), np.max(np.sqrt(10.0 * R / (math.sqrt(3) * A))))
+    longest = tj.longest_move_s(DESC)
+    assert longest >= t_quintic * (1 - 1e-12)
+    assert tj.min_speed_scale(DESC, 3600.0) == pytest.approx(longest / 3600.0, rel=1e-12)
+    # at that scale the longest quintic (corner to corner of the box) takes the whole hour
+    res = tj.plan_move(DESC, tj.MotionState.at_rest(LO + 1e-9), HI - 1e-9, 'quintic',
+                       speed_scale=tj.min_speed_scale(DESC))
+    assert res.success, res.message
+    assert res.plan.duration_s == pytest.approx(3600.0, rel=1e-6)
+
+
+def test_sample_with_max_points_is_bounded_and_keeps_the_end():
+    plan = tj.QuinticPlan(HOME, HOME + [0.5, 0, 0, 1.0], 3600.0)
+    smp = tj.sample(plan, 50.0, max_points=500)
+    assert smp.t.size <= 500 and smp.t[-1] == 3600.0
+    np.testing.assert_array_equal(smp.q[-1], plan.q_goal)
+    assert tj.sample(plan, 50.0).t.size == 180_001      # unbounded: 50 Hz x 3600 s + 1
+    short = tj.QuinticPlan(HOME, HOME + [0.1, 0, 0, 0], 1.0)
+    assert tj.sample(short, 50.0, max_points=500).t.size == 51   # short plans unchanged
+
+
+def test_sampled_plan_reproduces_a_quintic_and_is_checked():
+    """A quintic of t is its own quintic Hermite interpolant between any two samples."""
+    quintic = tj.QuinticPlan(HOME, HOME + [0.6, 0.2, -0.2, 1.0], 1.2)
+    smp = tj.sample(quintic, 10)
+    plan = tj.SampledPlan(smp.t, smp.q, smp.qd, smp.qdd)
+    t = np.linspace(0.0, 1.2, 1001)
+    for a, b in zip(plan.sample_arrays(t), quintic.sample_arrays(t)):
+        np.testing.assert_allclose(a, b, atol=1e-9)
+    assert tj.check_path(DESC, plan) == ('', '')
+    # samples leaving the parallelogram range are refused, naming psi
+    bad = tj.QuinticPlan(np.array([0.0, -0.4, -2.9, 0.0]), np.array([0.0, -0.4, -3.4, 0.0]),
+                         2.0)
+    smp = tj.sample(bad, 10)
+    reason, message = tj.check_path(DESC, tj.SampledPlan(smp.t, smp.q, smp.qd, smp.qdd))
+    assert reason == tj.REASON_PARALLELOGRAM and 'joint2 - joint5' in message
+    with pytest.raises(ValueError):
+        tj.SampledPlan(smp.t, smp.q, smp.qd + 1.0, smp.qdd)     # not at rest at the end
