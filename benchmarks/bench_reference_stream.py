@@ -261,7 +261,12 @@ def _stop(proc, timeout_s=10.0):
             proc.wait(timeout_s)
         except subprocess.TimeoutExpired:
             proc.terminate()
-            proc.wait(5.0)
+            try:
+                proc.wait(5.0)
+            except subprocess.TimeoutExpired:   # a node that hangs in its shutdown
+                print(f'  pid {proc.pid} ignored SIGINT and SIGTERM: SIGKILL', flush=True)
+                proc.kill()
+                proc.wait(5.0)
 
 
 CASES = (   # name, role, SCHED_FIFO priority (0 = normal scheduling)

@@ -136,9 +136,10 @@ class Fuzzer:
 
     def answered(self, sent, timeout_s):
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline and not all(s.future.done() for s in sent):
+        while time.monotonic() < deadline and not all(
+                s.future.done() and s.answered is not None for s in sent):
             time.sleep(0.01)
-        return [s for s in sent if not s.future.done()]
+        return [s for s in sent if not s.future.done() or s.answered is None]
 
     def results(self, sent, timeout_s=RESULT_TIMEOUT_S):
         for s in sent:
@@ -316,13 +317,20 @@ def test_move_goals_under_abuse_all_answered(ros_context, node_processes, tmp_pa
                 (s.label, res.message)
 
         # extreme but valid: long moves (each preempted by the next goal), slowest scale
-        # (each from rest: a tiny speed scale cannot take over a fast move, ruckig refuses)
+        # (each from rest: a tiny speed scale cannot take over a fast move, ruckig refuses;
+        # the probe that preempts it brings the arm to rest again)
+        fz.results(fz.goals)                # the storms are over: every goal has its result
+        (settle,) = fz.send_many([('settle', joint_goal(targets[0], 'jerk_limited'), None)])
+        assert not fz.answered([settle], 10.0)
+        res = fz.results([settle])[0]
+        assert res.error_code == Move.Result.SUCCESS, res.message
         extreme = []
         for label, goal in (('600 s', joint_goal(targets[1], 'jerk_limited', 0.0, 600.0)),
                             ('3600 s', joint_goal(targets[2], 'quintic', 0.0, 3600.0)),
                             ('slowest', joint_goal(targets[3], 'jerk_limited', 0.0025))):
-            previous = probes[-1][0]
-            assert fz.results([previous])[0].error_code == Move.Result.SUCCESS
+            if extreme:
+                res = fz.results([probes[-1][0]])[0]
+                assert res.error_code == Move.Result.SUCCESS, res.message
             extreme += fz.send_many([(label, goal, None)])
             assert not fz.answered(extreme[-1:], 10.0)
             probes.append(fz.probe(targets[4 + len(extreme)]))

@@ -399,3 +399,19 @@ def test_node_process_at_1khz_moves_and_streams(ros_context, node_processes, tmp
     qd = np.array([m.points[0].velocities for m in ref])
     assert_continuous(t, q, qd)
     assert np.max(np.abs(qd)) > 0.5
+
+
+@pytest.mark.parametrize('name,value,needle', [
+    ('default_profile', 'trapezoid', "default_profile='trapezoid': allowed quintic or "
+                                     'jerk_limited'),
+    ('max_pending_goals', 0, 'max_pending_goals=0: allowed [1, 64]'),
+    ('max_duration_s', 8000.0, 'max_duration_s=8000.0: allowed [1, 7600]'),
+    ('realtime_priority', 100, 'realtime_priority=100: allowed [0, 99]'),
+])
+def test_bad_parameter_is_one_line_refusal(ros_context, name, value, needle):
+    from parabot_control.node_util import StartupError
+    with pytest.raises(StartupError) as info:
+        TrajectoryNode(context=ros_context, parameter_overrides=[Parameter(name, value=value)])
+    message = str(info.value)
+    assert message == f'trajectory_node: parameter {needle}', message
+    assert info.value.code == 2

@@ -174,6 +174,7 @@ class TrajectoryNode(Node):
         self._admit_lock = threading.Lock()
         self._arrivals = 0
         self._pending = 0            # admitted goals not yet planned
+        self._closing = threading.Event()   # destroy_node: running goals end at once
 
         self._ref_pub = self.create_publisher(JointTrajectory, '/parabot/reference',
                                               QoSProfile(depth=10))
@@ -352,6 +353,8 @@ class TrajectoryNode(Node):
         version = None
         while True:
             now = self._now_ns()
+            if self._closing.is_set():
+                return self._shutting_down(goal_handle)
             if not self.timeline.is_active(key):
                 return self._result(goal_handle, Move.Result.PREEMPTED,
                                     'preempted by a new goal', self.timeline.state_at(now).q,
@@ -381,11 +384,17 @@ class TrajectoryNode(Node):
             end_ns = self.timeline.end_ns
         version = None
         while self._now_ns() < end_ns and self.timeline.is_active(key):
+            if self._closing.is_set():
+                return self._shutting_down(goal_handle)
             version = self.timeline.wait(max(0.0, (end_ns - self._now_ns()) / NS) + 1e-4,
                                          version)
         return self._result(goal_handle, Move.Result.CANCELED,
                             f'canceled: braked to rest{note}', self.timeline.state().q,
                             'canceled')
+
+    def _shutting_down(self, goal_handle):
+        return self._result(goal_handle, Move.Result.ABORTED, 'aborted: the node shuts down',
+                            self.timeline.state().q, 'abort')
 
     def set_executor_priority(self):
         """SCHED_FIFO executor_priority for every other thread of this process.
@@ -403,6 +412,8 @@ class TrajectoryNode(Node):
                                       f'priority {prio} refused: {refused}')
 
     def destroy_node(self):
+        self._closing.set()
+        self.timeline.notify()           # wake every goal waiting on the timeline
         self._stream.stop()
         stats = self._stream.stats()
         self.get_logger().info(
