@@ -221,6 +221,7 @@ class RuckigPlan:
         self.q_goal = _vec(q_goal, 'q_goal').copy()
         self._trajectory = trajectory
         self.duration_s = float(trajectory.duration)
+        self._knots = None      # (breakpoints, q, qd, qdd there), computed on first use
 
     def evaluate(self, t) -> MotionState:
         t = float(t)
@@ -262,8 +263,10 @@ class RuckigPlan:
         breakpoints y is a cubic (constant jerk (y''(end) - y''(start)) / h), so its extrema
         are at the breakpoints or where y' = y'(0) + y''(0) tau + jerk tau^2 / 2 vanishes."""
         w = np.asarray(w, dtype=float)
-        tb = self.breakpoints()
-        q, qd, qdd = self.sample_arrays(tb)
+        if self._knots is None:
+            tb = self.breakpoints()
+            self._knots = (tb,) + self.sample_arrays(tb)
+        tb, q, qd, qdd = self._knots
         y, yd, ydd = q @ w, qd @ w, qdd @ w
         cand_t, cand_y = [tb], [y]
         if tb.size > 1:
