@@ -154,6 +154,12 @@ class Harness:
         self.client.destroy_node()
 
 
+def moving_faster_than(harness, speed):
+    """True when some joint of the newest reference sample moves faster than `speed`."""
+    qd = harness.ref_arrays()[2]
+    return len(qd) > 0 and float(np.max(np.abs(qd[-1]))) > speed
+
+
 def wait_for(predicate, timeout_s):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -289,7 +295,8 @@ def test_rejections_give_the_reason_and_change_nothing(harness):
         assert not res.success and res.error_code == Move.Result.REJECTED, res.message
         assert res.message.startswith('rejected: ') and needle in res.message, res.message
     assert harness.plans == []         # nothing was planned
-    time.sleep(0.05)
+    n = len(harness.ref_arrays()[0])
+    assert wait_for(lambda: len(harness.ref_arrays()[0]) >= n + 10, 2.0)   # 10 more samples
     t, q, qd = harness.ref_arrays()
     assert np.all(q == HOME) and np.all(qd == 0.0)
 
@@ -310,11 +317,11 @@ def test_pose_goal_solved_with_ik(harness):
 def test_preemption_mid_move_is_continuous(harness):
     first = HOME + [1.2, 0.5, -0.4, 2.5]
     h1 = harness.send(joint_goal(first, 'jerk_limited'))
-    time.sleep(0.4)
+    assert wait_for(lambda: moving_faster_than(harness, 1.0), 5.0)
     # a bad goal mid-move is refused and does not disturb the move
     res_bad = harness.result(harness.send(joint_goal(HOME + [0, 2.0, 0, 0])))
     assert res_bad.error_code == Move.Result.REJECTED
-    time.sleep(0.1)
+    assert moving_faster_than(harness, 1.0)
     second = HOME + [-0.8, -0.3, 0.2, -1.0]     # turn back while moving
     t_switch = time.time()
     h2 = harness.send(joint_goal(second, 'quintic'))
@@ -348,12 +355,12 @@ def test_preemption_mid_move_is_continuous(harness):
 def test_cancel_brakes_to_rest_continuously(harness):
     target = HOME + [1.5, 0.0, 0.0, 3.0]
     h = harness.send(joint_goal(target, 'jerk_limited'))
-    time.sleep(0.4)
+    assert wait_for(lambda: moving_faster_than(harness, 1.0), 5.0)
     fut = harness.spinner.call(h.cancel_goal_async)
     assert wait_for(fut.done, 5.0)
     res = harness.result(h)
     assert not res.success and res.error_code == Move.Result.CANCELED, res.message
-    time.sleep(0.05)
+    assert wait_for(lambda: not moving_faster_than(harness, 0.0), 2.0)   # the stream at rest
     t, q, qd = harness.ref_arrays()
     assert_continuous(t, q, qd)
     assert_jerk_limited(t, harness.accelerations()[:len(t)])   # the brake too
