@@ -9,3 +9,4 @@ viz_node:
     scene_rate_hz: 10.0       # geometry, planned tool path and trail
     trail_length: 600         # tool positions in the trail (one per view tick: 10 s at 60 Hz)
     message_backlog: 256      # messages buffered per client (oldest dropped for a slow client)
+    realtime_priority: 0      # SCHED_FIFO of the spinning and server threads (0 = normal scheduling)

@@ -167,7 +167,10 @@ def viz(node_processes, ros_context, tmp_path):
     sim = node_processes('robot_sim_node', config_dir() / 'robot_sim_node.yaml',
                          log_path=tmp_path / 'sim.log')
     viz = node_processes('viz_node', config_dir() / 'viz_node.yaml',
-                         ros_args=['-p', f'port:={port}', '-p', f'rate_hz:={VIEW_RATE_HZ}'],
+                         ros_args=['-p', f'port:={port}', '-p', f'rate_hz:={VIEW_RATE_HZ}',
+                                   # below the sim (10): the test measures the node, not the
+                                   # machine's load (normal scheduling where refused)
+                                   '-p', 'realtime_priority:=5'],
                          log_path=tmp_path / 'viz.log')
     peer = Peer(ros_context)
     peer.thread.start()

@@ -40,7 +40,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .conversions import motor_positions_from_trajectory, motor_vector_from_joint_state, \
     MotorReferenceReader, quaternion_from_matrix, time_to_ns
 from .node_util import declare, load_node_robot, node_main, refuse, robot_config_parameter, \
-    spin_node
+    set_realtime_priority, spin_node
 
 TF_TOPIC = '/parabot/viz/tf'
 SCENE_TOPIC = '/parabot/viz/scene'
@@ -66,6 +66,7 @@ class VizParams:
     scene_rate_hz: float
     trail_length: int
     message_backlog: int
+    realtime_priority: int
 
 
 def foxglove_pose(T) -> Pose:
@@ -109,10 +110,16 @@ class VizNode(Node):
                                  'trail (one per view tick)', read_only=True, low=2, high=100000),
             message_backlog=declare(self, 'message_backlog', 256, 'Messages buffered per '
                                     'client; the oldest is dropped for a client that does not '
-                                    'read', read_only=True, low=1, high=100000))
+                                    'read', read_only=True, low=1, high=100000),
+            realtime_priority=declare(
+                self, 'realtime_priority', 0,
+                'SCHED_FIFO priority (1..99) of the spinning thread and of the server threads '
+                '(started after it); 0 = normal scheduling. Refused (no CAP_SYS_NICE / rtprio '
+                'limit): a warning, normal scheduling', read_only=True, low=0, high=99))
         self.robot = load_node_robot('viz_node', p.robot_config)
         self.scene = Scene(self.robot)
         self.peak_torque_nm = self.robot.inertial_model.drive_vector('peak_torque_nm')
+        set_realtime_priority(self, p.realtime_priority)
         try:
             self.server = foxglove.start_server(name='parabot', host=p.host, port=p.port,
                                                 message_backlog_size=p.message_backlog)
