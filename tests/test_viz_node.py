@@ -366,3 +366,51 @@ def test_a_bad_robot_config_stops_viz_node_with_its_name(ros_context, tmp_path):
             Parameter('robot_config', value=str(missing)), Parameter('port', value=0)])
     assert str(info.value).startswith('viz_node: robot_config: ') and 'missing.yaml' in str(
         info.value)
+
+
+def test_replay_with_the_view_draws_the_bag(tmp_path):
+    """`make replay BAG=bags/demo ARGS='--viz'` (= bringup --replay BAG --viz): player_node
+    publishes the bag and viz_node draws it; each FrameTransforms carries the stamp of a
+    recorded /joint_states and its tool0 is robot.fk of that recorded state."""
+    from parabot_control.bag import read_messages
+    from parabot_control.processes import ManagedProcess, node_executable
+    from rclpy.serialization import deserialize_message
+    root = config_dir().parent
+    recorded = {}
+    msgs, problems = read_messages(root / 'bags' / 'demo', topics=['/joint_states'])
+    assert not problems
+    for m in msgs:
+        js = deserialize_message(m.data, JointState)
+        pos = dict(zip(js.name, js.position))
+        recorded[js.header.stamp.sec * 1_000_000_000 + js.header.stamp.nanosec] = np.array(
+            [pos['joint1'], pos['joint2'], pos['joint5'], pos['joint4']])
+    port = free_port()
+    proc = ManagedProcess('bringup', [node_executable('bringup'), '--replay',
+                                      str(root / 'bags' / 'demo'), '--viz', '--viz-port',
+                                      str(port)], log_path=tmp_path / 'bringup.log')
+    try:
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline:
+            try:
+                with socket.create_connection(('127.0.0.1', port), timeout=0.5):
+                    break
+            except OSError:
+                assert proc.running(), (tmp_path / 'bringup.log').read_text()
+                time.sleep(0.1)
+        channels, received = asyncio.run(_session(port, listen_s=4.0))
+    finally:
+        code = proc.stop()
+    assert code == 0, (tmp_path / 'bringup.log').read_text()
+    cls = message_class(next(c for c in channels.values() if c['topic'] == TF_TOPIC))
+    robot = load_robot()
+    checked = 0
+    for _, c, log_time, payload in received:
+        if c['topic'] != TF_TOPIC:
+            continue
+        msg = cls.FromString(payload)
+        assert log_time in recorded, 'a FrameTransforms whose stamp is no recorded state'
+        T_tool, T_cut6, T_cut3 = _tool_and_cut(msg.transforms)
+        assert np.abs(T_tool[:3, 3] - robot.fk(recorded[log_time])[:3, 3]).max() <= 1e-9
+        assert np.linalg.norm(T_cut6[:3, 3] - T_cut3[:3, 3]) <= 1e-9
+        checked += 1
+    assert checked >= 20, f'{checked} FrameTransforms from the replay'

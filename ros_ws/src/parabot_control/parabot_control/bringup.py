@@ -3,7 +3,8 @@ all cleanly on Ctrl-C (SIGINT to each PID, then wait). The embedded stand-in for
 `ros2 launch parabot_control parabot.launch.py` (launch/ has that file for full ROS installs).
 
 Usage: bringup [--nodes ik_node,trajectory_node,...] [--sim-mode dynamic|kinematic]
-               [--record [--bag-dir DIR]] [--viz] [--replay BAG [player -p overrides]]
+               [--record [--bag-dir DIR]] [--viz [--viz-port PORT]]
+               [--replay BAG [player -p overrides]]
 
 Default nodes: robot_sim_node, ik_node, trajectory_node, dynamics_node; --record adds
 recorder_node (config/recorder_node.yaml: a bag under bags/, or DIR), started last and stopped
@@ -54,6 +55,8 @@ def main(argv=None):
                         help='with --record: the directory the bag goes in (default: bags/)')
     parser.add_argument('--viz', action='store_true',
                         help='also start viz_node (Foxglove view, config/viz_node.yaml)')
+    parser.add_argument('--viz-port', type=int, default=None,
+                        help="with --viz: viz_node's port (default: config/viz_node.yaml)")
     parser.add_argument('--replay', metavar='BAG', default=None,
                         help='replay BAG with player_node instead of the default nodes')
     args, player_args = parser.parse_known_args(argv)
@@ -67,8 +70,12 @@ def main(argv=None):
         nodes = ['player_node']
         extra['player_node'] = ['-p', f'bag:={os.path.abspath(args.replay)}',
                                 '-p', 'exit_when_done:=false'] + player_args
+    if args.viz_port is not None and not args.viz:
+        parser.error('--viz-port needs --viz')
     if args.viz and 'viz_node' not in nodes:
         nodes.append('viz_node')
+    if args.viz_port is not None:
+        extra['viz_node'] = ['-p', f'port:={args.viz_port}']
     if args.sim_mode:
         extra['robot_sim_node'] = ['-p', f'mode:={args.sim_mode}']
     if args.record:
