@@ -196,11 +196,10 @@ class VizNode(Node):
             return
         stamp_ns = time_to_ns(msg.header.stamp) or time.time_ns()
         stamp = foxglove_stamp(stamp_ns)
-        transforms = self.scene.transforms(q)
         if self.tf_channel.has_sinks():
             self.tf_channel.log(FrameTransforms(transforms=[
                 self._frame_transform(parent, child, T, stamp)
-                for parent, child, T in transforms]), log_time=stamp_ns)
+                for parent, child, T in self.scene.transforms(q)]), log_time=stamp_ns)
         tool = self.robot.fk(q)[:3, 3]
         self.trail[self.trail_count % len(self.trail)] = tool
         self.trail_count += 1
