@@ -23,7 +23,7 @@ import time
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 import numpy as np
-from parabot_control.conversions import reference_msg
+from parabot_control.conversions import joint_trajectory_msg, reference_msg
 from parabot_control.processes import config_dir
 from parabot_model import load_robot
 import pytest
@@ -74,6 +74,10 @@ class Peer:
         self.executor.add_node(self.node)
         self.states = {}                   # stamp ns -> motor angles
         self.pub = self.node.create_publisher(JointTrajectory, '/parabot/reference', 10)
+        self.plan_pub = self.node.create_publisher(JointTrajectory,
+                                                   '/parabot/planned_trajectory', 10)
+        # a plan of 5 configurations (motor order), sent every 0.5 s (a late subscriber too)
+        self.plan_q = np.array([self.reference(t) for t in np.linspace(0.0, 4.0, 5)])
         self.node.create_subscription(JointState, '/joint_states', self._on_state, 100)
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
@@ -90,9 +94,14 @@ class Peer:
                          -3.0 + 0.3 * math.cos(0.6 * t), 1.0 * math.sin(0.9 * t)])
 
     def _run(self):
-        next_pub = time.monotonic()
+        next_pub = next_plan = time.monotonic()
         while not self.stop.is_set():
             now = time.monotonic()
+            if now >= next_plan:
+                self.plan_pub.publish(joint_trajectory_msg(
+                    np.arange(5) * 1.0, self.plan_q, np.zeros_like(self.plan_q),
+                    np.zeros_like(self.plan_q)))
+                next_plan = now + 0.5
             if now >= next_pub:
                 q = self.reference(now - self.t0)
                 self.pub.publish(reference_msg(q, np.zeros(4), np.zeros(4), time.time_ns()))
@@ -266,6 +275,13 @@ def test_frames_over_websocket_match_fk_of_the_sims_joint_states(viz):
     ids = {e.id for s in scenes for e in s.entities}
     assert {'upper_arm_tube', 'forearm_tube', 'crank_tube', 'coupler_tube',
             'tool_trail'} <= ids, ids
+    # the planned tool path: fk of each planned configuration, in base_link
+    paths = [e for s in scenes for e in s.entities if e.id == 'planned_path' and e.lines
+             and len(e.lines[0].points) == len(peer.plan_q)]
+    assert paths, 'no planned path drawn'
+    assert paths[-1].frame_id == 'base_link'
+    drawn = np.array([[p.x, p.y, p.z] for p in paths[-1].lines[0].points])
+    np.testing.assert_allclose(drawn, robot.fk(peer.plan_q)[:, :3, 3], atol=1e-12)
     assert viz_proc.running()
 
 
