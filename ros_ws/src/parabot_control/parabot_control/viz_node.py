@@ -157,6 +157,11 @@ class VizNode(Node):
         self.get_logger().info(f'Foxglove WebSocket server on ws://{p.host}:{self.port} '
                                f'(view {p.rate_hz:g} Hz)')
 
+    def destroy_node(self):
+        """Stop the WebSocket server (its clients are disconnected), then the node."""
+        self.server.stop()
+        return super().destroy_node()
+
     # ------------------------------------------------------------------ subscriptions
     def _on_joint_states(self, msg):
         self.latest = msg
