@@ -208,18 +208,8 @@ class IkNode(Node):
 
     def _limit_reason(self, q) -> str:
         """A warning (not an error) when the configuration is outside the limits."""
-        desc = self.robot.description
-        for joint, angle in zip(self.robot.motor_joints, q):
-            lim = desc.limits[joint]
-            if not lim.lower <= angle <= lim.upper:
-                return (f'warning: robot_state {joint} = {angle!r} outside its limits '
-                        f'[{lim.lower!r}, {lim.upper!r}]')
-        psi = float(q[1] - q[2])
-        lo, hi = desc.parallelogram_range
-        if not lo <= psi <= hi:
-            return (f'warning: parallelogram angle joint2 - joint5 = {psi!r} outside '
-                    f'[{lo!r}, {hi!r}]')
-        return ''
+        found = self.robot.check_limits(q)
+        return f'warning: robot_state {found.message}' if found.reason else ''
 
 
 def main(args=None):

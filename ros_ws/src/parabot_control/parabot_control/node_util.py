@@ -57,7 +57,7 @@ def installed_robot_config() -> str:
     path = os.path.join(share, 'config', 'parabot.yaml')
     if share and os.path.isfile(path):
         return path
-    from parabot_model.robot import default_config_path
+    from parabot_model.description import default_config_path
     return str(default_config_path())
 
 
@@ -146,18 +146,9 @@ def _range_text(desc, default) -> str:
 
 
 def joint_angle_map(robot):
-    """(theta0 (7,), G (7, 4)) with robot.joint_angles(q) == theta0 + G @ q: the loop closure
-    of the parallelogram is affine in the motor angles. Read off the model once (a node then
-    maps motor angles and velocities to all seven joints with one small product instead of a
-    model call per message); checked on random configurations, ValueError if not affine."""
-    import numpy as np
-    theta0 = np.asarray(robot.joint_angles(np.zeros(4)), dtype=float)
-    G = np.stack([np.asarray(robot.joint_angles(e), dtype=float) - theta0
-                  for e in np.eye(4)], axis=1)
-    q = np.random.default_rng(0).uniform(-4.0, 4.0, size=(8, 4))
-    if not np.allclose(robot.joint_angles(q), theta0 + q @ G.T, atol=1e-12, rtol=0.0):
-        raise ValueError('joint_angle_map: the loop closure of this robot is not affine in q')
-    return theta0, G
+    """(theta0 (7,), G (7, 4)) with robot.joint_angles(q) == theta0 + G @ q: the model's
+    loop-closure map (geometry.Geometry.closure_map), read once by a node."""
+    return robot.geometry.closure_map()
 
 
 def set_realtime_priority(node, priority) -> str:

@@ -23,7 +23,7 @@ import sys
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
-from .description import load_description
+from .description import default_config_path, load_description
 from .dynamics import MOTOR_NAMES, parameter_values, structure_key
 from .geometry import Geometry
 from .inertia import parse_design
@@ -366,7 +366,6 @@ def main(argv=None):
     if args:
         path = Path(args[0])
     else:
-        from .robot import default_config_path
         path = default_config_path()
     desc = load_description(path)
     text = generate(desc, parse_design(desc))

@@ -3,7 +3,10 @@
 Every error names the key at fault and the value found there, e.g.
 ``limits.joint2.position: lower -0.3 > upper -2.8``. Sections that belong to other modules
 (dynamics, sizing) are kept raw in :attr:`RobotDescription.sections` and validated by those
-modules.
+modules; so is the kinematics: geometry.Geometry (built by every model, load_robot's Robot
+first) refuses a loop that does not close or a table the closed form cannot take. This module
+is the bottom floor of the package: it imports only limits.py (the named configurations'
+check), and :func:`default_config_path` says where the shipped description is.
 """
 
 from dataclasses import dataclass, field
@@ -12,6 +15,8 @@ from pathlib import Path
 from typing import Any, Dict, Mapping, Tuple
 
 import yaml
+
+from .limits import check_limits
 
 MOTOR_JOINTS = ('joint1', 'joint2', 'joint5', 'joint4')
 ALL_JOINTS = tuple(f'joint{i}' for i in range(1, 8))
@@ -231,19 +236,8 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     raw_conf = require(data, 'configurations', '')
     if not isinstance(raw_conf, Mapping):
         raise ConfigError(f'configurations: expected a mapping, got {raw_conf!r}')
-    configurations = {}
-    for key, value in raw_conf.items():
-        q = _vector(value, 4, f'configurations.{key}')
-        for joint, angle in zip(MOTOR_JOINTS, q):
-            lim = limits[joint]
-            if not lim.lower <= angle <= lim.upper:
-                raise ConfigError(f'configurations.{key}: {joint} = {angle!r} outside its '
-                                  f'limits [{lim.lower!r}, {lim.upper!r}]')
-        psi = q[1] - q[2]
-        if not pmin <= psi <= pmax:
-            raise ConfigError(f'configurations.{key}: parallelogram angle joint2 - joint5 = '
-                              f'{psi!r} outside [{pmin!r}, {pmax!r}]')
-        configurations[str(key)] = q
+    configurations = {str(key): _vector(value, 4, f'configurations.{key}')
+                      for key, value in raw_conf.items()}
     if 'home' not in configurations:
         raise ConfigError('configurations.home: missing key')
 
@@ -268,10 +262,10 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
         parallelogram_range=(pmin, pmax), configurations=configurations,
         tool_xyz=tool_xyz, tool_rpy=tool_rpy, gravity=gravity, source=source,
         sections=sections)
-    # the loop closes and the closed-form model matches the chain product (ConfigError naming
-    # the keys otherwise); geometry imports this module, hence the late import
-    from .geometry import Geometry
-    Geometry(desc)
+    for key, q in configurations.items():
+        found = check_limits(desc, q)
+        if not found.ok:
+            raise ConfigError(f'configurations.{key}: {found.message}')
     return desc
 
 
@@ -290,3 +284,18 @@ def load_description(path) -> RobotDescription:
         raise ConfigError(f'{path}: malformed YAML{where}: '
                           f'{getattr(exc, "problem", exc)}') from None
     return parse_description(data, str(path))
+
+
+def default_config_path() -> Path:
+    """Return the path of the shipped robot description.
+
+    The installed share/parabot_model/config/parabot.yaml when the package is installed, else
+    the repository's config/parabot.yaml.
+    """
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        for cand in (parent / 'share' / 'parabot_model' / 'config' / 'parabot.yaml',
+                     parent / 'config' / 'parabot.yaml'):
+            if cand.is_file():
+                return cand
+    raise FileNotFoundError('config/parabot.yaml not found; pass the path explicitly')

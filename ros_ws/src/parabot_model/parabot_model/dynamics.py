@@ -220,7 +220,7 @@ class Dynamics:
         self.Fs = model.drive_vector('coulomb_friction_nm')
         self.Fv = model.drive_vector('viscous_friction_nm_s_rad')
         self.peak_torque = model.drive_vector('peak_torque_nm')
-        self.G = self._closure_jacobian()
+        self.G = geometry.closure_map()[1]      # d theta / d q (7, 4), constant
         self.T_4_tool = geometry.T_4_tool
         self._check_mass_matrix_regular()
         self.fast_path_reason = self._setup_fast()
@@ -457,20 +457,6 @@ class Dynamics:
                                                 *self._scalar_args(qd, 'qd')))
         q2, qd2 = self._batch_inputs(('q', 'qd'), (q, qd))
         return self._batch(fast['bias_batch'], 4, q2, qd2)
-
-    # ------------------------------------------------------------------ closure
-    def _closure_jacobian(self):
-        """G = d theta / d q (7x4), read off the geometry; it must be constant (the parallelogram
-        closure is linear), which is checked on random configurations."""
-        ja = self.geometry.joint_angles
-        zero = ja(np.zeros(4))
-        G = np.stack([ja(np.eye(4)[i]) - zero for i in range(4)], axis=1)
-        rng = np.random.default_rng(1)
-        q = rng.uniform(-4.0, 4.0, size=(16, 4))
-        if not np.allclose(ja(q), zero + q @ G.T, atol=1e-12, rtol=0.0):
-            raise ValueError('loop closure is not linear in q: the constant-G projection of '
-                             'dynamics.py does not apply to this description')
-        return G
 
     # ------------------------------------------------------------------ core recursion
     def _kinematics(self, q):

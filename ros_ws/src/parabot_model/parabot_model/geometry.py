@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .description import ConfigError, RobotDescription
+from .description import ConfigError, MOTOR_JOINTS, RobotDescription
 
 HALF_PI = 0.5 * math.pi
 # Load-time checks (Geometry.__init__): configurations spread over every joint's range (none
@@ -121,7 +121,7 @@ def _raise_non_finite(name, q):
     if not bad.size:
         return
     bad = bad[0]
-    joint = ('joint1', 'joint2', 'joint5', 'joint4')[bad[-1]]
+    joint = MOTOR_JOINTS[bad[-1]]
     where = ', '.join(str(int(i)) for i in bad)
     raise ValueError(f'{name}[{where}] ({joint}): non-finite value {float(q[tuple(bad)])!r}')
 
@@ -270,6 +270,21 @@ class Geometry:
         q = as_motor_array(q)
         t3, t6, t7 = self.passive(q)
         return np.stack([q[..., 0], q[..., 1], t3, q[..., 3], q[..., 2], t6, t7], axis=-1)
+
+    def closure_map(self):
+        """Return (theta0 (7,), G (7, 4)) with joint_angles(q) == theta0 + G @ q.
+
+        The parallelogram's loop closure is affine in the motor angles, so G = d theta / d q
+        is constant: the dynamics projects with it (Gᵀ) and a node maps motor angles and
+        velocities to all seven joints with one small product. Read off joint_angles and
+        checked on random configurations (ValueError if the closure were not affine).
+        """
+        theta0 = self.joint_angles(np.zeros(4))
+        G = np.stack([self.joint_angles(e) - theta0 for e in np.eye(4)], axis=1)
+        q = np.random.default_rng(0).uniform(-4.0, 4.0, size=(8, 4))
+        if not np.allclose(self.joint_angles(q), theta0 + q @ G.T, atol=1e-12, rtol=0.0):
+            raise ValueError('closure_map: the loop closure is not affine in q')
+        return theta0, G
 
     # ----------------------------------------------------------------- frames
     def frames_from_angles(self, theta):

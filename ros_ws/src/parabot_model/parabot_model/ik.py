@@ -42,20 +42,20 @@ import numpy as np
 
 from .description import MOTOR_JOINTS, RobotDescription
 from .geometry import passive_angles
+from .limits import (LIMIT_TOL_RAD, REASON_INVALID_INPUT, REASON_JOINT_LIMITS, REASON_OK,
+                     REASON_PARALLELOGRAM)
 
 # --- reason vocabulary (IkResult.reason, IkBranch.status; stable strings for the ROS service)
-REASON_OK = ''
+# REASON_OK, REASON_JOINT_LIMITS (a motor angle outside its limits in every 2 pi k),
+# REASON_PARALLELOGRAM and REASON_INVALID_INPUT (also: not a rotation, bad bottom row) are the
+# limits module's
 REASON_OUT_OF_REACH = 'out_of_reach'          # |p| outside [|d2 - L|, d2 + L]
-REASON_JOINT_LIMITS = 'joint_limits'          # a motor angle outside its limits in every 2 pi k
-REASON_PARALLELOGRAM = 'parallelogram_limit'  # psi outside [min_angle, max_angle] (or crossed)
 REASON_SINGULAR = 'singular'                  # the only geometric solution is a flat loop
-REASON_INVALID_INPUT = 'invalid_input'        # NaN / inf, not a rotation, bad bottom row
 REASON_ORIENTATION = 'orientation_unreachable'  # residual above the caller's tolerance
 REASONS = (REASON_OK, REASON_OUT_OF_REACH, REASON_JOINT_LIMITS, REASON_PARALLELOGRAM,
            REASON_SINGULAR, REASON_INVALID_INPUT, REASON_ORIENTATION)
 
 TWO_PI = 2.0 * math.pi
-LIMIT_TOL_RAD = 1e-12      # a limit hit exactly (to rounding) still counts as inside
 REACH_TOL_M = 1e-12        # |p| this close to the reach bounds is clamped onto them
 AXIS_TOL_M = 1e-12         # wrist this close to z0: shoulder singularity, theta1 undetermined
 ELBOW_SINGULAR_TOL = 1e-9  # |sin psi| below this: flat loop (elbow singularity)
@@ -957,44 +957,3 @@ def _rotation_ok(a00, a01, a02, a10, a11, a12, a20, a21, a22):
     np.abs(det, out=det)
     np.maximum(e, det, out=e)
     return e <= tol
-
-
-# ----------------------------------------------------------------- limits
-def limit_violation(desc: RobotDescription, q):
-    """(reason, message) for motor angles q (4,): ('', '') if within the joint limits and the
-    parallelogram range psi = joint2 - joint5 in [min_angle, max_angle]."""
-    q = np.asarray(q, dtype=float)
-    if q.shape != (4,):
-        raise ValueError(f'q: expected shape (4,) in motor order {MOTOR_JOINTS}, '
-                         f'got {q.shape}')
-    values = q.tolist()
-    for joint, v in zip(MOTOR_JOINTS, values):
-        if not math.isfinite(v):
-            return REASON_INVALID_INPUT, f'{joint} = {v!r} is not finite'
-    for joint, v in zip(MOTOR_JOINTS, values):
-        lim = desc.limits[joint]
-        if not lim.lower - LIMIT_TOL_RAD <= v <= lim.upper + LIMIT_TOL_RAD:
-            return REASON_JOINT_LIMITS, (f'{joint} = {v!r} outside its limits '
-                                         f'[{lim.lower!r}, {lim.upper!r}]')
-    psi = values[1] - values[2]
-    pmin, pmax = desc.parallelogram_range
-    if not pmin - LIMIT_TOL_RAD <= psi <= pmax + LIMIT_TOL_RAD:
-        return REASON_PARALLELOGRAM, (f'parallelogram angle joint2 - joint5 = {psi!r} outside '
-                                      f'[{pmin!r}, {pmax!r}]')
-    return REASON_OK, ''
-
-
-def within_limits(desc: RobotDescription, q):
-    """True if q (4,) is within limits (see limit_violation); (N, 4) -> (N,) bool."""
-    q = np.asarray(q, dtype=float)
-    if q.ndim == 1:
-        return limit_violation(desc, q)[0] == REASON_OK
-    if q.ndim != 2 or q.shape[1] != 4:
-        raise ValueError(f'q: expected shape (4,) or (N, 4), got {q.shape}')
-    lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS]) - LIMIT_TOL_RAD
-    hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS]) + LIMIT_TOL_RAD
-    psi = q[:, 1] - q[:, 2]
-    pmin, pmax = desc.parallelogram_range
-    with np.errstate(invalid='ignore'):
-        return (np.all((q >= lo) & (q <= hi), axis=1) & (psi >= pmin - LIMIT_TOL_RAD)
-                & (psi <= pmax + LIMIT_TOL_RAD))

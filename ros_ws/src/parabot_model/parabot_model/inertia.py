@@ -22,8 +22,8 @@ from typing import Dict, Mapping, Tuple
 
 import numpy as np
 
-from .description import config_length, config_number, ConfigError, MOTOR_JOINTS, require, \
-    RobotDescription
+from .description import config_length, config_number, ConfigError, default_config_path, \
+    load_description, MOTOR_JOINTS, require, RobotDescription
 
 BODIES = (1, 2, 3, 4, 5, 6)
 AXES = {'x': 0, 'y': 1, 'z': 2}
@@ -372,8 +372,6 @@ def format_table(model: InertialModel) -> str:
 
 
 def main(argv=None):
-    from .description import load_description
-    from .robot import default_config_path
     argv = sys.argv[1:] if argv is None else argv
     path = argv[0] if argv else default_config_path()
     try:

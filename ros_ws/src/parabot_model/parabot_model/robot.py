@@ -1,9 +1,12 @@
 """The facade: ``load_robot(path) -> Robot`` with fk / ik / jacobian / motor_torques / ..."""
 
-from pathlib import Path
-
-from .description import load_description, MOTOR_JOINTS, RobotDescription
+from . import differential, limits
+from .description import default_config_path, load_description, MOTOR_JOINTS, \
+    RobotDescription
+from .dynamics import Dynamics
 from .geometry import Geometry
+from .ik import IkSolver
+from .inertia import parse_design
 
 
 class Robot:
@@ -40,7 +43,6 @@ class Robot:
         """The analytic inverse geometric model (ik.IkSolver), built on first use."""
         solver = self.__dict__.get('_ik_solver')
         if solver is None:
-            from .ik import IkSolver
             solver = IkSolver(self.geometry, self.description)
             self.__dict__['_ik_solver'] = solver
         return solver
@@ -57,37 +59,31 @@ class Robot:
     def jacobian(self, q, frame='base'):
         """6x4 Jacobian [v; w] of the tool point in motor coordinates, projected on 'base'
         (base_link) or 'frame2'; (N, 4) -> (N, 6, 4)."""
-        from .differential import jacobian
-        return jacobian(self.geometry, q, frame)
+        return differential.jacobian(self.geometry, q, frame)
 
     def ik_velocity(self, q, twist, damping=None, frame='base'):
         """Motor velocities for a tool twist [v; w] (6,) or a linear velocity (3,):
         pseudo-inverse, or damped least squares with `damping` (lambda), or damping='auto':
         the pseudo-inverse away from singularities, damped near them (differential.py,
         AUTO_DAMPING_SIGMA for the rule)."""
-        from .differential import ik_velocity
-        return ik_velocity(self.geometry, q, twist, damping, frame)
+        return differential.ik_velocity(self.geometry, q, twist, damping, frame)
 
     def singularity_measure(self, q):
         """|det J_position| / (d2 L (d2 + L)) in [0, 1): 0 on a singularity."""
-        from .differential import singularity_measure
-        return singularity_measure(self.geometry, q)
+        return differential.singularity_measure(self.geometry, q)
 
     def check_limits(self, q):
-        """(reason, message) for motor angles q (4,): ('', '') when within the joint limits
-        and the parallelogram range, else ik.REASON_JOINT_LIMITS or REASON_PARALLELOGRAM (or
-        REASON_INVALID_INPUT for NaN) and a message naming the joint and the value."""
-        from .ik import limit_violation
-        return limit_violation(self.description, q)
+        """limits.LimitCheck (reason, message) for motor angles q (4,).
 
-    def limit_violation(self, q):
-        """'' when q is within limits, else a message naming the joint and the value."""
-        return self.check_limits(q)[1]
+        ('', '') within the joint limits and the parallelogram range, else
+        limits.REASON_JOINT_LIMITS, REASON_PARALLELOGRAM or REASON_INVALID_INPUT (NaN) and a
+        message naming the joint and the value (limits.check_limits).
+        """
+        return limits.check_limits(self.description, q)
 
     def within_limits(self, q):
-        """True when q (4,) is within limits; (N, 4) -> (N,) bool array."""
-        from .ik import within_limits
-        return within_limits(self.description, q)
+        """Return True when q (4,) is within limits; (N, 4) -> (N,) bool array."""
+        return limits.within_limits(self.description, q)
 
     # --- dynamics: dynamics.py (inverse/forward dynamics, mass matrix, reactions) ---
     @property
@@ -95,8 +91,6 @@ class Robot:
         """The dynamic model (built on first use from the ``design:`` section)."""
         dyn = self.__dict__.get('_dynamics')
         if dyn is None:
-            from .dynamics import Dynamics
-            from .inertia import parse_design
             dyn = Dynamics(self.description, self.geometry, parse_design(self.description))
             self.__dict__['_dynamics'] = dyn
             # hot path (1 kHz feedforward): the instance attribute shadows the delegating
@@ -144,15 +138,3 @@ def load_robot(path=None) -> Robot:
     if path is None:
         path = default_config_path()
     return Robot(load_description(path))
-
-
-def default_config_path() -> Path:
-    """The robot config: the installed share/parabot_model/config/parabot.yaml when the package
-    is installed, else the repository's config/parabot.yaml."""
-    here = Path(__file__).resolve()
-    for parent in here.parents:
-        for cand in (parent / 'share' / 'parabot_model' / 'config' / 'parabot.yaml',
-                     parent / 'config' / 'parabot.yaml'):
-            if cand.is_file():
-                return cand
-    raise FileNotFoundError('config/parabot.yaml not found; pass the path explicitly')

@@ -31,8 +31,8 @@ import numpy as np
 import ruckig
 
 from .description import MOTOR_JOINTS, RobotDescription
-from .ik import (LIMIT_TOL_RAD, limit_violation, REASON_INVALID_INPUT, REASON_JOINT_LIMITS,
-                 REASON_PARALLELOGRAM)
+from .limits import (check_limits, LIMIT_TOL_RAD, REASON_INVALID_INPUT, REASON_JOINT_LIMITS,
+                     REASON_PARALLELOGRAM)
 
 PROFILE_QUINTIC = 'quintic'
 PROFILE_JERK_LIMITED = 'jerk_limited'
@@ -284,7 +284,7 @@ def validate_target(desc: RobotDescription, q_goal) -> Tuple[str, str]:
     """(reason, message) for a motor-joint target: ('', '') when it is finite, within the joint
     limits and the parallelogram range (joint2 - joint5), else the reason and a message naming
     the joint and the value."""
-    reason, message = limit_violation(desc, _vec(q_goal, 'q_goal'))
+    reason, message = check_limits(desc, _vec(q_goal, 'q_goal'))
     if reason:
         return reason, f'target: {message}'
     return REASON_OK, ''

@@ -23,10 +23,11 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from .description import load_description, MOTOR_JOINTS, RobotDescription
+from .description import ALL_JOINTS, load_description, MOTOR_JOINTS, RobotDescription
 from .geometry import rpy_from_matrix
+from .inertia import parse_design, urdf_inertials
 
-TREE_JOINTS = ('joint1', 'joint2', 'joint3', 'joint4', 'joint5', 'joint6')
+TREE_JOINTS = ALL_JOINTS[:6]          # the tree cut at joint7: joint1..joint6
 LINKS = ('base_link', 'link1', 'link2', 'link3', 'link4', 'link5', 'link6', 'tool0')
 VISUAL_RADIUS_M = 0.02      # display only
 
@@ -172,7 +173,6 @@ def urdf_from_description(desc: RobotDescription) -> str:
     description has a `design:` section (parabot_model.inertia), without them otherwise."""
     inertials = None
     if 'design' in desc.sections:
-        from .inertia import parse_design, urdf_inertials
         inertials = urdf_inertials(parse_design(desc))
     return urdf_string(desc, inertials=inertials)
 

@@ -3,11 +3,11 @@
 The tool point depends on (theta1, theta2, theta5) only. In the arm plane (rho, z) it is
 ``(d2 cos t2 - L cos t5, -d2 sin t2 + L sin t5)`` over the feasible set
 F = {t2 in [lo2, hi2], t5 in [lo5, hi5], psi = t2 - t5 in [min_angle, max_angle]}, a convex
-polygon in (t2, t5). The map is one-to-one on F (psi in (0, pi) fixes the elbow) and regular
-(its Jacobian determinant d2 L sin(psi) does not vanish), so the cross-section is the image of
-F and its boundary is the image of the polygon's edges; the extremes of the reach, height and
-horizontal reach lie on those edges. theta1 then sweeps the section about z0 over its window
-(thesis Fig. 1.4 shows the analogous side view).
+polygon in (t2, t5) (limits.feasible_polygon). The map is one-to-one on F (psi in (0, pi)
+fixes the elbow) and regular (its Jacobian determinant d2 L sin(psi) does not vanish), so the
+cross-section is the image of F and its boundary is the image of the polygon's edges; the
+extremes of the reach, height and horizontal reach lie on those edges. theta1 then sweeps the
+section about z0 over its window (thesis Fig. 1.4 shows the analogous side view).
 
 ``python -m parabot_model.workspace --out docs/workspace.png`` prints the figures and writes
 the PNG.
@@ -20,32 +20,9 @@ import sys
 
 import numpy as np
 
-from .description import load_description, RobotDescription
+from .description import default_config_path, load_description, RobotDescription
 from .geometry import Geometry
-
-
-def feasible_polygon(desc: RobotDescription):
-    """Vertices (t2, t5) of F, counter-clockwise: the (t2, t5) limit box clipped by
-    min_angle <= t2 - t5 <= max_angle (Sutherland–Hodgman)."""
-    a, b = desc.limits['joint2'].lower, desc.limits['joint2'].upper
-    c, d = desc.limits['joint5'].lower, desc.limits['joint5'].upper
-    pmin, pmax = desc.parallelogram_range
-    poly = [(a, c), (b, c), (b, d), (a, d)]
-    # half-planes g(t2, t5) >= 0
-    for g in (lambda p: (p[0] - p[1]) - pmin, lambda p: pmax - (p[0] - p[1])):
-        out = []
-        for i, p in enumerate(poly):
-            q = poly[(i + 1) % len(poly)]
-            gp, gq = g(p), g(q)
-            if gp >= 0.0:
-                out.append(p)
-            if (gp >= 0.0) != (gq >= 0.0):
-                s = gp / (gp - gq)
-                out.append((p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1])))
-        poly = out
-        if not poly:
-            break
-    return np.array(poly)
+from .limits import feasible_polygon
 
 
 def boundary_angles(desc: RobotDescription, n_per_edge=20001):
@@ -173,7 +150,6 @@ def main(argv=None):
     parser.add_argument('--out', default=None, help='PNG to write, e.g. docs/workspace.png')
     args = parser.parse_args(argv)
     if args.config is None:
-        from .robot import default_config_path
         args.config = default_config_path()
     desc = load_description(args.config)
     print('computing reach figures (boundary of the feasible (theta2, theta5) polygon)...',

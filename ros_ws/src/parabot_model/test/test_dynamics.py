@@ -373,8 +373,8 @@ def test_parameters_outside_the_generated_pattern_fall_back_to_reference():
     robot says why it does not use the generated code and the torques include the term."""
     import copy
     import yaml
-    from parabot_model.description import parse_description
-    from parabot_model.robot import default_config_path, Robot
+    from parabot_model.description import default_config_path, parse_description
+    from parabot_model.robot import Robot
     raw = yaml.safe_load(default_config_path().read_text())
     raw = copy.deepcopy(raw)
     raw['design']['standard_parameters'] = {'body3': {
@@ -402,8 +402,8 @@ def test_fallback_reason_gives_the_command_that_restores_the_fast_path(tmp_path,
     import shlex
     import yaml
     from parabot_model import codegen_dynamics, load_robot
+    from parabot_model.description import default_config_path
     from parabot_model.dynamics import pattern_matches
-    from parabot_model.robot import default_config_path
     raw = yaml.safe_load(default_config_path().read_text())
     raw['design']['standard_parameters'] = {'body3': {
         'mass_kg': 1.2, 'first_moment_kg_m': [0.0, 0.3, 0.0],
@@ -723,8 +723,8 @@ def test_zero_rotor_inertia_on_the_roll_axis_is_rejected():
     may be 0 (the upper arm, forearm and coupler have inertia about z2)."""
     import yaml
     from parabot_model import ConfigError
-    from parabot_model.description import parse_description
-    from parabot_model.robot import default_config_path, Robot
+    from parabot_model.description import default_config_path, parse_description
+    from parabot_model.robot import Robot
     raw = yaml.safe_load(default_config_path().read_text())
     ia4 = raw['design']['drives']['joint4']
     assert ROBOT.mass_matrix(ROBOT.home)[3, 3] == pytest.approx(

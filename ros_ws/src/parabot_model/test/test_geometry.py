@@ -64,6 +64,39 @@ def test_loop_closes(q):
     assert dp <= 1e-12 and dr <= 1e-12
 
 
+def _closure_mismatch(theta):
+    """Frame 7 through the crank chain 1-5-6-7 minus frame 7 fixed on body 3 (4x4 entries)."""
+    f = GEO.frames_from_angles(np.asarray(theta, dtype=float))
+    return (f[7] - f['7c']).ravel()
+
+
+def test_closure_map_by_hand_and_by_finite_differences_of_the_loop():
+    theta0, G = GEO.closure_map()
+    # thesis 2.8a-c in motor order (q1, q2, q5, q4): theta3 = pi/2 - t2 + t5,
+    # theta6 = t2 - t5, theta7 = pi - t2 + t5
+    np.testing.assert_allclose(theta0, [0, 0, math.pi / 2, 0, 0, 0, math.pi], atol=1e-15)
+    np.testing.assert_allclose(G, [[1, 0, 0, 0], [0, 1, 0, 0], [0, -1, 1, 0], [0, 0, 0, 1],
+                                   [0, 0, 1, 0], [0, 1, -1, 0], [0, -1, 1, 0]], atol=1e-15)
+    rng = np.random.default_rng(12)
+    h = 1e-6
+    for q in rng.uniform(-math.pi, math.pi, size=(10, 4)):
+        theta = theta0 + G @ q
+        np.testing.assert_allclose(theta, GEO.joint_angles(q), atol=1e-12)
+        assert np.abs(_closure_mismatch(theta)).max() < 1e-12
+        for i in range(4):
+            # moving along G's column keeps the loop closed to first order (central
+            # differences of the chain products, independent of the closure formulas) ...
+            along = (_closure_mismatch(theta + h * G[:, i])
+                     - _closure_mismatch(theta - h * G[:, i])) / (2 * h)
+            assert np.abs(along).max() < 1e-8, (q, i)
+        for k in (1, 4):
+            # ... while turning joint2 or joint5 alone (passive joints held) opens it
+            e = np.zeros(7)
+            e[k] = 1.0
+            alone = (_closure_mismatch(theta + h * e) - _closure_mismatch(theta - h * e)) / (2 * h)
+            assert np.abs(alone).max() > 0.05, (q, k)
+
+
 @settings(max_examples=100, deadline=None)
 @given(any_config)
 def test_parallelogram_relations(q):

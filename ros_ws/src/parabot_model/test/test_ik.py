@@ -72,7 +72,7 @@ def test_fk_ik_round_trip_all_solutions(q):
     assert np.max(np.abs(res.solutions[0] - q)) <= 1e-9
     assert res.position_error <= 1e-9 and res.orientation_error <= 1e-9
     for sol in res.solutions:
-        assert ROBOT.within_limits(sol), ROBOT.limit_violation(sol)
+        assert ROBOT.within_limits(sol), ROBOT.check_limits(sol).message
         dp, dr = GEO.closure_residual(sol)
         assert dp <= 1e-12 and dr <= 1e-12
         e_pos, e_rot = pose_errors(sol, T)

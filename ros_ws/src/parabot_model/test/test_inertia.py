@@ -4,9 +4,8 @@ import copy
 import math
 
 import numpy as np
-from parabot_model.description import ConfigError, parse_description
+from parabot_model.description import ConfigError, default_config_path, parse_description
 from parabot_model.inertia import main, parse_design
-from parabot_model.robot import default_config_path
 import pytest
 import yaml
 
