@@ -2,8 +2,7 @@
 
 import copy
 
-from parabot_model.description import ConfigError, parse_description
-from parabot_model.robot import default_config_path
+from parabot_model.description import ConfigError, default_config_path, parse_description
 from parabot_model.sizing.config import arm_design, candidate_config, parse_sizing
 from parabot_model.sizing.sections import RoundTube, SquareTube
 import pytest
@@ -42,7 +41,7 @@ def test_candidate_config_round_trip(raw):
 
 @pytest.mark.parametrize('path, value, message', [
     (('sizing', 'safety_factor'), -2.0, 'sizing.safety_factor: must be > 0'),
-    (('sizing', 'safety_factor'), float('nan'), 'sizing.safety_factor: expected a finite'),
+    (('sizing', 'safety_factor'), float('nan'), 'sizing.safety_factor: must be finite'),
     (('sizing', 'load_case', 'include_wrist_motor'), 'yes',
      'sizing.load_case.include_wrist_motor'),
     (('sizing', 'buckling_k_factor'), {'body9': 1.0}, 'sizing.buckling_k_factor.body9'),

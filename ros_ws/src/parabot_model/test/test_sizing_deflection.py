@@ -2,14 +2,15 @@
 
 import math
 
+from parabot_model.inertia import Material
 from parabot_model.sizing.beam import BeamLoads, bending_deflection_integral, internal_loads
 from parabot_model.sizing.deflection import tool_deflection
-from parabot_model.sizing.loads import ArmDesign, LoopLoads, Material
+from parabot_model.sizing.loads import ArmDesign, LoopLoads
 from parabot_model.sizing.sections import RoundTube, SquareTube
 import pytest
 
 E = 70e9
-ALU = Material(2700.0, E, 250e6)
+ALU = Material('aluminium', 2700.0, E, 250e6)
 RIGID = RoundTube(5.0, 0.0)          # I ~ 0.3 m^4: deflection contributions ~1e-12 of a tube
 HOME = (-math.pi / 2, -math.pi)
 P = 9.81
@@ -22,7 +23,7 @@ def _design(**sections):
 
 
 def _payload_only():
-    return LoopLoads(own_weight=False, payload_kg=1.0, include_wrist_mass=False)
+    return LoopLoads(gravity_m_s2=P, own_weight=False, payload_kg=1.0, include_wrist_mass=False)
 
 
 def test_cantilever_unit_load_gives_pl3_over_3ei():

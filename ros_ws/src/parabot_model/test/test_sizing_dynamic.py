@@ -4,11 +4,12 @@ the dynamic model's joint reactions against the independent loop statics at rest
 import math
 
 import numpy as np
+from parabot_model.limits import feasible_polygon
 from parabot_model.robot import load_robot
 from parabot_model.sizing.beam import batch_stresses, internal_loads, stresses
-from parabot_model.sizing.config import arm_design
+from parabot_model.sizing.config import arm_design, gravity_m_s2
 from parabot_model.sizing.dynamic import (demanding_moves, dynamic_beams, quintic_duration,
-                                          quintic_move, region_vertices)
+                                          quintic_move)
 from parabot_model.sizing.loads import BODIES, LoopLoads, solve_loop
 import pytest
 
@@ -49,9 +50,9 @@ def test_quintic_duration_picks_the_binding_limit():
     assert quintic_duration([math.sqrt(3) / 10], [1000.0], [1.0]) == pytest.approx(1.0)
 
 
-def test_region_vertices_inside_limits_and_parallelogram(robot):
+def test_feasible_polygon_inside_limits_and_parallelogram(robot):
     desc = robot.description
-    verts = region_vertices(desc)
+    verts = feasible_polygon(desc)
     assert len(verts) >= 3
     l2, l5 = desc.limits['joint2'], desc.limits['joint5']
     pmin, pmax = desc.parallelogram_range
@@ -71,10 +72,11 @@ def test_dynamic_beams_at_rest_match_the_loop_statics(robot):
     """Newton-Euler + closure force (dynamics.py) and the planar frame statics (loads.py)
     are independent derivations: at rest they must give the same internal loads."""
     design, payload = arm_design(robot.description)
+    loads = LoopLoads(gravity_m_s2=gravity_m_s2(robot.description), payload_kg=payload)
     q = np.array([[0.0, -1.2, -2.9, 0.0], [0.7, -2.6, -4.2, 1.0], [0.0, -0.5, -2.3, 0.0]])
     batches = dynamic_beams(robot, design, q, np.zeros_like(q), np.zeros_like(q))
     for i, qi in enumerate(q):
-        sol = solve_loop(design, qi[1], qi[2], LoopLoads(payload_kg=payload))
+        sol = solve_loop(design, qi[1], qi[2], loads)
         for b in BODIES:
             a = internal_loads(batches[b].beam(i))
             ref = internal_loads(sol.beams[b], s_m=a.s_m)

@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 from parabot_model.robot import load_robot
-from parabot_model.sizing.config import arm_design, parse_sizing
+from parabot_model.sizing.config import arm_design, gravity_m_s2, parse_sizing
 from parabot_model.sizing.loads import LoopLoads, solve_loop
 from parabot_model.sizing.motors import motor_verdicts, rms
 import pytest
@@ -43,13 +43,14 @@ def test_verdicts_by_hand():
 def test_static_torques_loop_statics_equal_dynamic_model_at_rest():
     robot = load_robot()
     design, payload = arm_design(robot.description)
+    loads = LoopLoads(gravity_m_s2=gravity_m_s2(robot.description), payload_kg=payload)
     rng = np.random.default_rng(11)
     for _ in range(10):
         t2 = rng.uniform(-2.7, -0.4)
         t5 = t2 - rng.uniform(0.4, 2.7)
         q = np.array([rng.uniform(-2, 2), t2, t5, rng.uniform(-3, 3)])
         tau = robot.motor_torques(q, np.zeros(4), np.zeros(4), include_friction=False)
-        sol = solve_loop(design, t2, t5, LoopLoads(payload_kg=payload))
+        sol = solve_loop(design, t2, t5, loads)
         assert tau[1] == pytest.approx(sol.tau2_nm, abs=1e-9)
         assert tau[2] == pytest.approx(sol.tau5_nm, abs=1e-9)
 

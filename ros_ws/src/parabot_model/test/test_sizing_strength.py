@@ -3,15 +3,16 @@
 import math
 
 import numpy as np
+from parabot_model.inertia import Material
 from parabot_model.robot import load_robot
 from parabot_model.sizing.beam import BeamLoads, internal_loads, stresses
-from parabot_model.sizing.loads import ArmDesign, LoopLoads, Material, plane_pose, solve_loop
+from parabot_model.sizing.loads import ArmDesign, LoopLoads, plane_pose, solve_loop
 from parabot_model.sizing.sections import RoundTube, SquareTube
 from parabot_model.sizing.strength import check_pose, minimum_outer_size
 import pytest
 
 G = 9.81
-ALU = Material(2700.0, 70e9, 250e6)
+ALU = Material('aluminium', 2700.0, 70e9, 250e6)
 THESIS_SECTIONS = {'body3': RoundTube(0.064, 0.060), 'body6': SquareTube(0.026, 0.020),
                    'body2': SquareTube(0.074, 0.070), 'body5': SquareTube(0.014, 0.010)}
 THESIS = ArmDesign(0.4, 0.2, 0.4, THESIS_SECTIONS, ALU)
@@ -65,7 +66,7 @@ def test_thesis_home_reactions_by_hand():
     L1, L2 = 0.2, 0.4
     R2 = (P3 / 2 + P) * (L1 + L2) / L1
     R1 = R2 - P3 - P
-    sol = solve_loop(THESIS, *HOME, LoopLoads(payload_kg=1.0))
+    sol = solve_loop(THESIS, *HOME, LoopLoads(gravity_m_s2=G, payload_kg=1.0))
     F23, F63 = sol.pin_forces_n['F23'], sol.pin_forces_n['F63']
     assert F23 == pytest.approx([0.0, R2], abs=1e-9)      # body 2 pushes the elbow up
     assert F63 == pytest.approx([0.0, -R1], abs=1e-9)     # body 6 pulls the rear end down
@@ -101,7 +102,7 @@ def test_static_torques_are_the_gradient_of_gravity_potential():
         h = sum(m[b] * mids[b][1] for b in m)
         return G * (h + (1.0 + 0.6) * (O3 - 0.4 * e5)[1])
 
-    loads = LoopLoads(payload_kg=1.0)
+    loads = LoopLoads(gravity_m_s2=G, payload_kg=1.0)
     h = 1e-6
     for t2, t5 in [HOME, (-1.0, -2.5), (-2.6, -4.2), (-0.5, -2.2)]:
         sol = solve_loop(d, t2, t5, loads)
@@ -128,7 +129,7 @@ def test_thesis_minimum_sections():
     a >= 20.005 mm.
     By hand (thin wall, own weight negligible at the minimum): body 3 needs
     pi/32 (D^4 - d^4)/D >= M / (sigma_e/Fs) with M = P L2 = 3.924 N.m."""
-    loads = LoopLoads(payload_kg=1.0)
+    loads = LoopLoads(gravity_m_s2=G, payload_kg=1.0)
     D = minimum_outer_size(THESIS, 'body3', 0.060, *HOME, loads, 2.0, K)
     Z = 3.924 / 125e6
     # (D^4 - d^4)/D ~ 4 d^2 (D - d) for a thin wall
@@ -157,7 +158,8 @@ def test_thesis_minimum_section_body2_compression_by_hand():
     _, R2 = thesis_home_r1_r2()
     b, rho_g_l, sig = 0.070, 2700 * G * 0.4, 250e6
     a_hand = math.sqrt(b ** 2 + (2.0 * R2 / sig) / (1.0 - 2.0 * rho_g_l / sig))
-    a2 = minimum_outer_size(THESIS, 'body2', b, *HOME, LoopLoads(payload_kg=1.0), 2.0, K)
+    a2 = minimum_outer_size(THESIS, 'body2', b, *HOME,
+                            LoopLoads(gravity_m_s2=G, payload_kg=1.0), 2.0, K)
     assert a2 == pytest.approx(a_hand, abs=2e-8)
     assert a2 * 1e3 == pytest.approx(70.0022, abs=1e-4)
     a_no_fs = math.sqrt(b ** 2 + (R2 / sig) / (1.0 - rho_g_l / sig))
@@ -188,7 +190,8 @@ def test_thesis_minimum_section_body5_bending_by_hand():
     for _ in range(80):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if sigma(mid) > allow else (lo, mid)
-    a5 = minimum_outer_size(THESIS, 'body5', b, *HOME, LoopLoads(payload_kg=1.0), 2.0, K)
+    a5 = minimum_outer_size(THESIS, 'body5', b, *HOME,
+                            LoopLoads(gravity_m_s2=G, payload_kg=1.0), 2.0, K)
     assert a5 == pytest.approx(hi, abs=2e-8)
     assert a5 * 1e3 == pytest.approx(10.46, abs=5e-3)
     V = (R1 - P6) - 2700 * G * (a5 ** 2 - b ** 2) * d3
@@ -196,9 +199,9 @@ def test_thesis_minimum_section_body5_bending_by_hand():
 
 
 def test_checks_pass_for_thesis_design_and_fail_when_overloaded():
-    ok = check_pose(THESIS, *HOME, LoopLoads(payload_kg=1.0), 2.0, K)
+    ok = check_pose(THESIS, *HOME, LoopLoads(gravity_m_s2=G, payload_kg=1.0), 2.0, K)
     assert all(c.utilisation < 1.0 for c in ok.values())
-    bad = check_pose(THESIS, *HOME, LoopLoads(payload_kg=200.0), 2.0, K)
+    bad = check_pose(THESIS, *HOME, LoopLoads(gravity_m_s2=G, payload_kg=200.0), 2.0, K)
     # crank: M ~ R1 d3 with R1 ~ 200 g d4/d3: sigma ~ 785 N.m * 7 mm / 2.37e-9 m^4 >> 125 MPa
     assert bad['body5'].utilisation > 1.0 and bad['body5'].margin < 0.0
 
@@ -207,7 +210,7 @@ def test_parallelogram_decouples_gravity_torques():
     """A parallelogram arm's potential splits U(q2, q5) = f(q2) + g(q5): the static torque of
     motor 2 does not depend on q5 and that of motor 5 not on q2."""
     d = THESIS.replace(wrist_mass_kg=0.6)
-    loads = LoopLoads(payload_kg=1.0)
+    loads = LoopLoads(gravity_m_s2=G, payload_kg=1.0)
     a = solve_loop(d, -1.0, -2.5, loads)
     b = solve_loop(d, -1.0, -3.9, loads)
     c = solve_loop(d, -2.2, -2.5, loads)

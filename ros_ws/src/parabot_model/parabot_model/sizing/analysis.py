@@ -14,11 +14,13 @@ import numpy as np
 
 from .beam import batch_stresses
 from .buckling import euler_critical_load_n
+from .config import gravity_m_s2
 from .deflection import Deflection, tool_deflection
-from .dynamic import dynamic_beams, Move, region_vertices
+from .dynamic import dynamic_beams, Move
 from .loads import ArmDesign, BODIES, LoopLoads, pose_grid, solve_loop
 from .motors import motor_verdicts, MotorVerdict
 from .strength import Allowables, BodyCheck, check_pose
+from ..limits import feasible_polygon
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,7 @@ class Evaluation:
         return name, self.constraints[name]
 
 
-def static_loads(design: ArmDesign, payload_kg, include_wrist_motor, gravity_m_s2=9.81):
+def static_loads(design: ArmDesign, payload_kg, include_wrist_motor, gravity_m_s2):
     return LoopLoads(gravity_m_s2=gravity_m_s2, own_weight=True, payload_kg=payload_kg,
                      include_wrist_mass=include_wrist_motor)
 
@@ -64,7 +66,7 @@ def grid_poses(desc, n):
     l2, l5 = desc.limits['joint2'], desc.limits['joint5']
     poses = pose_grid((l2.lower, l2.upper), (l5.lower, l5.upper), desc.parallelogram_range, n)
     pmin, pmax = desc.parallelogram_range
-    extra = list(region_vertices(desc))
+    extra = list(feasible_polygon(desc))
     if l5.lower <= -math.pi <= l5.upper:
         extra += [(t2, -math.pi) for t2 in np.linspace(l2.lower, l2.upper, n)
                   if pmin <= t2 + math.pi <= pmax]
@@ -81,7 +83,7 @@ def pose_label(pose):
 def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
              pose_grid_n=None, deflection_points=201) -> Evaluation:
     desc = robot.description
-    g = float(-desc.gravity[2])
+    g = gravity_m_s2(desc)
     fs = cfg.safety_factor
     loads = static_loads(design, payload_kg, cfg.include_wrist_motor, g)
     poses = grid_poses(desc, pose_grid_n or cfg.pose_grid)

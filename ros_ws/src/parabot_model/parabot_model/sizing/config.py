@@ -3,12 +3,11 @@
 duplicated). Errors name the key and the value (ConfigError)."""
 
 from dataclasses import dataclass
-import math
 from typing import Dict, Mapping, Tuple
 
-from .loads import ArmDesign, BODIES, Material
+from .loads import ArmDesign, BODIES
 from .sections import make_section
-from ..description import ConfigError, require, RobotDescription
+from ..description import config_number, ConfigError, require, RobotDescription
 from ..inertia import parse_design
 
 TUBE_SHAPES = {'square_tube': 'square', 'hollow_cylinder': 'round'}
@@ -53,15 +52,6 @@ class SizingConfig:
     max_evaluations: int
 
 
-def _num(value, path, positive=True):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) \
-            or not math.isfinite(value):
-        raise ConfigError(f'{path}: expected a finite number, got {value!r}')
-    if positive and value <= 0.0:
-        raise ConfigError(f'{path}: must be > 0, got {value!r}')
-    return float(value)
-
-
 def _int(value, path, minimum):
     if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
         raise ConfigError(f'{path}: expected an integer >= {minimum}, got {value!r}')
@@ -71,7 +61,7 @@ def _int(value, path, minimum):
 def _list(value, path):
     if not isinstance(value, (list, tuple)) or not value:
         raise ConfigError(f'{path}: expected a non-empty list of numbers, got {value!r}')
-    return tuple(_num(v, f'{path}[{i}]') for i, v in enumerate(value))
+    return tuple(config_number(v, f'{path}[{i}]', positive=True) for i, v in enumerate(value))
 
 
 def parse_sizing(desc: RobotDescription) -> SizingConfig:
@@ -79,7 +69,7 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
     if raw is None:
         raise ConfigError('sizing: missing section')
     p = 'sizing'
-    fs = _num(require(raw, 'safety_factor', p), f'{p}.safety_factor')
+    fs = config_number(require(raw, 'safety_factor', p), f'{p}.safety_factor', positive=True)
     lc = require(raw, 'load_case', p)
     wrist = require(lc, 'include_wrist_motor', f'{p}.load_case')
     if not isinstance(wrist, bool):
@@ -94,14 +84,16 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
         if body not in BODIES:
             raise ConfigError(f'{p}.buckling_k_factor.{body}: unknown body (expected one of '
                               f'{", ".join(BODIES)})')
-        k[body] = _num(value, f'{p}.buckling_k_factor.{body}')
-    defl = _num(require(raw, 'deflection_limit_m', p), f'{p}.deflection_limit_m')
+        k[body] = config_number(value, f'{p}.buckling_k_factor.{body}', positive=True)
+    defl = config_number(require(raw, 'deflection_limit_m', p), f'{p}.deflection_limit_m',
+                         positive=True)
 
     m = require(raw, 'motor', p)
     model = parse_design(desc)
-    mct = _num(require(m, 'motor_continuous_torque_nm', f'{p}.motor'),
-               f'{p}.motor.motor_continuous_torque_nm')
-    eff = _num(require(m, 'gear_efficiency', f'{p}.motor'), f'{p}.motor.gear_efficiency')
+    mct = config_number(require(m, 'motor_continuous_torque_nm', f'{p}.motor'),
+                        f'{p}.motor.motor_continuous_torque_nm', positive=True)
+    eff = config_number(require(m, 'gear_efficiency', f'{p}.motor'),
+                        f'{p}.motor.gear_efficiency', positive=True)
     if eff > 1.0:
         raise ConfigError(f'{p}.motor.gear_efficiency: must be <= 1, got {eff!r}')
     ratios = {j: d.gear_ratio for j, d in model.drives.items()}
@@ -143,16 +135,29 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
     return SizingConfig(
         safety_factor=fs, include_wrist_motor=wrist, pose_grid=grid, k_factors=k,
         deflection_limit_m=defl, motor=motor, samples_per_move=samples, tubes=tubes,
-        length_grid=lengths, min_reach_m=_num(require(opt, 'min_reach_m', po),
-                                              f'{po}.min_reach_m'),
+        length_grid=lengths,
+        min_reach_m=config_number(require(opt, 'min_reach_m', po), f'{po}.min_reach_m',
+                                  positive=True),
         max_evaluations=_int(require(opt, 'max_evaluations', po), f'{po}.max_evaluations', 1))
+
+
+def gravity_m_s2(desc: RobotDescription) -> float:
+    """The magnitude of the robot's gravity (``gravity:``) acting in the arm plane's -w.
+
+    The sizing's arm plane is vertical, so the configured gravity must point along -z0
+    (ConfigError naming the key and the value otherwise).
+    """
+    gx, gy, gz = desc.gravity
+    if gx != 0.0 or gy != 0.0 or not gz < 0.0:
+        raise ConfigError(f'gravity: the sizing needs gravity along -z (the arm plane is '
+                          f'vertical), got {list(desc.gravity)!r}')
+    return -gz
 
 
 def arm_design(desc: RobotDescription) -> Tuple[ArmDesign, float]:
     """The sizing's view of ``design:``: (ArmDesign, payload_kg). Each sized body must hold
     exactly one tube; point masses of body 3 must sit at the wrist (y3 = d4)."""
     model = parse_design(desc)
-    mat = model.material
     d4 = desc.lengths_m['d4']
     sections = {}
     for body, j in BODY_INDEX.items():
@@ -174,7 +179,7 @@ def arm_design(desc: RobotDescription) -> Tuple[ArmDesign, float]:
     payload = sum(pt.mass_kg for pt in model.parts[4] if pt.shape == 'point_mass')
     design = ArmDesign(
         d2_m=desc.lengths_m['d2'], d3_m=desc.lengths_m['d3'], d4_m=d4, sections=sections,
-        material=Material(mat.density_kg_m3, mat.youngs_modulus_pa, mat.yield_strength_pa),
+        material=model.material,
         wrist_mass_kg=wrist, tool_z_m=float(desc.tool_xyz[2]))
     return design, payload
 

@@ -39,8 +39,8 @@ def tool_deflection(design: ArmDesign, theta2, theta5, loads: LoopLoads,
     bending = {b: np.zeros(2) for b in BODIES}
     axial = {b: np.zeros(2) for b in BODIES}
     for k, e in enumerate((np.array([1.0, 0.0]), np.array([0.0, 1.0]))):
-        unit = LoopLoads(own_weight=False, payload_kg=0.0, include_wrist_mass=False,
-                         point_forces=[('body3', T, e)])
+        unit = LoopLoads(gravity_m_s2=loads.gravity_m_s2, own_weight=False, payload_kg=0.0,
+                         include_wrist_mass=False, point_forces=[('body3', T, e)])
         usol = solve_loop(design, theta2, theta5, unit)
         for b in BODIES:
             grid = sample_grid(design.length_m(b), real.beams[b].stations_m

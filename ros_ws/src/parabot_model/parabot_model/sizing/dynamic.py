@@ -2,7 +2,8 @@
 
 Trajectories (thesis §4.7 and its perspectives): synchronised quintic moves (thesis 4.45,
 r = 10 s^3 - 15 s^4 + 6 s^5) between the vertices of the joint2/joint5 region (joint box cut
-by the parallelogram range, a convex polygon, so every straight move stays inside), each with
+by the parallelogram range, limits.feasible_polygon: convex, so every straight move stays
+inside), each with
 the duration at which the governing joint just reaches its velocity or acceleration limit:
 peak rd = 15 D / (8 t_f), peak rdd = 10 D / (sqrt(3) t_f^2) (thesis 4.46–4.47, verified in
 test_sizing_dynamic.py). Each move once with joints 1 and 4 still, once sweeping their range.
@@ -16,16 +17,15 @@ out (the tubes' cross-section rotary inertia) shows up as the beam's equilibrium
 """
 
 from dataclasses import dataclass
-import math
 from typing import Dict, List
 
 import numpy as np
 
 from .beam import BatchBeam
 from .loads import ArmDesign
+from ..description import MOTOR_JOINTS
+from ..limits import feasible_polygon
 from ..trajectory import quintic_duration_for, quintic_time_law
-
-MOTOR_ORDER = ('joint1', 'joint2', 'joint5', 'joint4')
 
 
 @dataclass(frozen=True)
@@ -37,37 +37,6 @@ class Move:
     qdd: np.ndarray
 
 
-def region_vertices(desc):
-    """Vertices (theta2, theta5) of {joint2, joint5 limits} cut by psi = theta2 - theta5 in
-    the parallelogram range: the box polygon clipped by the two half-planes."""
-    l2, l5 = desc.limits['joint2'], desc.limits['joint5']
-    pmin, pmax = desc.parallelogram_range
-    poly = [(l2.lower, l5.lower), (l2.upper, l5.lower), (l2.upper, l5.upper),
-            (l2.lower, l5.upper)]
-
-    def clip(poly, f):          # keep f(p) >= 0
-        out = []
-        for i, p in enumerate(poly):
-            q = poly[(i + 1) % len(poly)]
-            fp, fq = f(p), f(q)
-            if fp >= 0.0:
-                out.append(p)
-            if (fp >= 0.0) != (fq >= 0.0):
-                t = fp / (fp - fq)
-                out.append((p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])))
-        return out
-
-    poly = clip(poly, lambda p: (p[0] - p[1]) - pmin)
-    poly = clip(poly, lambda p: pmax - (p[0] - p[1]))
-    cleaned = []
-    for p in poly:
-        if not cleaned or math.dist(p, cleaned[-1]) > 1e-9:
-            cleaned.append(p)
-    if len(cleaned) > 1 and math.dist(cleaned[0], cleaned[-1]) < 1e-9:
-        cleaned.pop()
-    return cleaned
-
-
 def quintic_duration(displacement, velocity_limits, acceleration_limits):
     """Shortest t_f for which no joint exceeds its velocity or acceleration limit."""
     return quintic_duration_for(displacement, velocity_limits, acceleration_limits)
@@ -76,8 +45,8 @@ def quintic_duration(displacement, velocity_limits, acceleration_limits):
 def quintic_move(name, q0, q1, desc, n_samples):
     q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
     D = q1 - q0
-    vmax = [desc.limits[j].velocity for j in MOTOR_ORDER]
-    amax = [desc.limits[j].acceleration for j in MOTOR_ORDER]
+    vmax = [desc.limits[j].velocity for j in MOTOR_JOINTS]
+    amax = [desc.limits[j].acceleration for j in MOTOR_JOINTS]
     tf = quintic_duration(D, vmax, amax)
     t = np.linspace(0.0, tf, n_samples)
     r, rd, rdd = quintic_time_law(t, tf)
@@ -85,7 +54,7 @@ def quintic_move(name, q0, q1, desc, n_samples):
 
 
 def demanding_moves(desc, n_samples) -> List[Move]:
-    verts = region_vertices(desc)
+    verts = feasible_polygon(desc)
     l1, l4 = desc.limits['joint1'], desc.limits['joint4']
     moves = []
     for i, a in enumerate(verts):

@@ -24,15 +24,9 @@ from typing import Dict, Sequence, Tuple
 import numpy as np
 
 from .beam import BeamLoads
+from ..inertia import Material
 
 BODIES = ('body2', 'body3', 'body5', 'body6')
-
-
-@dataclass(frozen=True)
-class Material:
-    density_kg_m3: float
-    youngs_modulus_pa: float
-    yield_strength_pa: float
 
 
 @dataclass(frozen=True)
@@ -93,9 +87,13 @@ def plane_pose(design: ArmDesign, theta2, theta5) -> PlanePose:
 
 @dataclass
 class LoopLoads:
-    """External loads on the loop, in the arm plane (u, w)."""
+    """External loads on the loop, in the arm plane (u, w).
 
-    gravity_m_s2: float = 9.81
+    gravity_m_s2 (> 0, acting along -w) has no default: the robot's is
+    config.gravity_m_s2(desc), the thesis's own load case thesis.G.
+    """
+
+    gravity_m_s2: float
     own_weight: bool = True
     payload_kg: float = 0.0
     include_wrist_mass: bool = True

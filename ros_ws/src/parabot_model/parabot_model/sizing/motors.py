@@ -16,8 +16,10 @@ from typing import Dict, Sequence
 
 import numpy as np
 
-CHECKED_MOTORS = ('joint1', 'joint2', 'joint5')
-MOTOR_ORDER = ('joint1', 'joint2', 'joint5', 'joint4')
+from .dynamic import Move
+from ..description import MOTOR_JOINTS
+
+CHECKED_MOTORS = MOTOR_JOINTS[:3]      # joint1, joint2, joint5: the arm motors (not the wrist)
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,7 @@ def motor_verdicts(move_names: Sequence[str], move_times: Sequence[np.ndarray],
     """move_torques: per move (N, 4) motor order; static_torques (P, 4)."""
     out = {}
     for joint in CHECKED_MOTORS:
-        k = MOTOR_ORDER.index(joint)
+        k = MOTOR_JOINTS.index(joint)
         peak, where, best_rms, rms_where = 0.0, '', 0.0, ''
         for name, t, tau in zip(move_names, move_times, move_torques):
             i = int(np.argmax(np.abs(tau[:, k])))
@@ -104,7 +106,6 @@ def motor_verdicts(move_names: Sequence[str], move_times: Sequence[np.ndarray],
 def scaled_moves(moves, scale):
     """The same paths run with accelerations times `scale` (durations / sqrt(scale),
     velocities times sqrt(scale))."""
-    from .dynamic import Move
     r = math.sqrt(scale)
     return [Move(m.name, m.t_s / r, m.q, m.qd * r, m.qdd * scale) for m in moves]
 
@@ -119,7 +120,7 @@ def acceleration_scale(robot, moves, static_peak_nm: Dict[str, float],
     q = np.concatenate([m.q for m in moves])
     qd = np.concatenate([m.qd for m in moves])
     qdd = np.concatenate([m.qdd for m in moves])
-    idx = [MOTOR_ORDER.index(j) for j in CHECKED_MOTORS]
+    idx = [MOTOR_JOINTS.index(j) for j in CHECKED_MOTORS]
     limit = np.array([peak_rating[j] for j in CHECKED_MOTORS])
 
     def ok(s):

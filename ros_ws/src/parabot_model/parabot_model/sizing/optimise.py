@@ -28,6 +28,7 @@ from .config import candidate_config
 from .loads import ArmDesign, BODIES
 from .sections import with_wall
 from ..description import parse_description
+from ..robot import Robot
 
 
 @dataclass
@@ -227,7 +228,6 @@ def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
     """Run the search from the thesis design (snapped to the catalogue). Candidates are
     evaluated on a coarser pose grid than the final report (re-evaluated there).
     include_motors=False leaves the peak motor torques out (the structural optimum)."""
-    from ..robot import Robot
     problem = arm_problem(design, cfg)
     progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
 

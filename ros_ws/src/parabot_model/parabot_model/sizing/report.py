@@ -15,16 +15,18 @@ import time
 import numpy as np
 
 from .analysis import evaluate, grid_poses, pose_label, static_loads
-from .config import arm_design, candidate_config, parse_sizing
+from .config import arm_design, candidate_config, gravity_m_s2, parse_sizing
 from .deflection import tool_deflection
-from .dynamic import demanding_moves, region_vertices
+from .dynamic import demanding_moves
 from .loads import BODIES, solve_loop
-from .motors import acceleration_scale
+from .motors import acceleration_scale, CHECKED_MOTORS
 from .optimise import describe_x, load_raw_config, optimise_arm
 from .strength import check_pose
-from .thesis import comparison, HOME, thesis_design
-from ..description import load_description, parse_description
-from ..robot import default_config_path, Robot
+from .thesis import comparison, G as THESIS_G, HOME, thesis_design
+from ..description import default_config_path, load_description, MOTOR_JOINTS, \
+    parse_description
+from ..limits import feasible_polygon
+from ..robot import Robot
 
 BODY_NAMES = {'body2': 'body 2 (upper arm)', 'body3': 'body 3 (forearm)',
               'body5': 'body 5 (crank)', 'body6': 'body 6 (coupler)'}
@@ -55,11 +57,11 @@ def _plots(out, robot, design, payload, cfg, moves, ev, opt=None):
     files = {}
     # 1. motor torques along the move with the largest peak, per motor
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=False)
-    for ax, joint in zip(axes, ('joint1', 'joint2', 'joint5')):
+    for ax, joint in zip(axes, CHECKED_MOTORS):
         v = ev.motors[joint]
         name = v.peak_where.split(' at ')[0]
         mv = next((m for m in moves if m.name == name), moves[0])
-        k = ('joint1', 'joint2', 'joint5', 'joint4').index(joint)
+        k = MOTOR_JOINTS.index(joint)
         tau = robot.motor_torques(mv.q, mv.qd, mv.qdd)[:, k]
         ax.plot(mv.t_s, tau, label=f'{joint} on {mv.name}')
         for sgn in (1, -1):
@@ -98,7 +100,8 @@ def _plots(out, robot, design, payload, cfg, moves, ev, opt=None):
     fig.savefig(out / files['static_map'], dpi=110)
     plt.close(fig)
     # 3. deflection contributions at home (thesis case) and at the worst pose
-    loads = static_loads(design, payload, cfg.include_wrist_motor)
+    loads = static_loads(design, payload, cfg.include_wrist_motor,
+                         gravity_m_s2(robot.description))
     d_home = tool_deflection(design, *HOME, loads)
     d_worst, pose = ev.deflection_worst
     fig, ax = plt.subplots(figsize=(8, 4))
@@ -231,7 +234,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
          f'- buckling effective-length factors {cfg.k_factors}; deflection limit '
          f'{cfg.deflection_limit_m * 1e3:g} mm (ASSUMED)',
          f'- trajectories: {len(moves)} synchronised quintic moves between the '
-         f'{len(region_vertices(desc))} vertices of the joint2/joint5 region, at the '
+         f'{len(feasible_polygon(desc))} vertices of the joint2/joint5 region, at the '
          'velocity/acceleration limits of `limits:` (half of them also sweeping joints 1 and '
          '4 over their range); durations ' + ', '.join(sorted({f'{m.t_s[-1]:.2f}'
                                                               for m in moves})) + ' s',
@@ -245,7 +248,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
           '14/10 mm).', '', _table(['quantity', 'eq.', 'thesis', 'recomputed', 'status',
                                     'note'], rows), '']
     td = thesis_design()
-    th_loads = static_loads(td, 1.0, False)
+    th_loads = static_loads(td, 1.0, False, THESIS_G)
     chk = check_pose(td, *HOME, th_loads, cfg.safety_factor, cfg.k_factors)
     dh = tool_deflection(td, *HOME, th_loads)
     rows = [[BODY_NAMES[b], f'{chk[b].utilisation:.4f}', f'{chk[b].margin:.3g}',

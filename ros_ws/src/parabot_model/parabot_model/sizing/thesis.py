@@ -13,15 +13,16 @@ import math
 import numpy as np
 
 from .beam import internal_loads, stresses
-from .loads import ArmDesign, LoopLoads, Material, solve_loop
+from .loads import ArmDesign, LoopLoads, solve_loop
 from .sections import RoundTube, SquareTube
 from .strength import Allowables, minimum_outer_size
+from ..inertia import Material
 
-G = 9.81
+G = 9.81            # m/s^2: the thesis's own value (its data, not the robot's gravity)
 HOME = (-math.pi / 2, -math.pi)
 THESIS_SECTIONS = {'body3': RoundTube(0.064, 0.060), 'body6': SquareTube(0.026, 0.020),
                    'body2': SquareTube(0.074, 0.070), 'body5': SquareTube(0.014, 0.010)}
-THESIS_MATERIAL = Material(2700.0, 70e9, 250e6)
+THESIS_MATERIAL = Material('aluminium (thesis)', 2700.0, 70e9, 250e6)
 
 
 def thesis_design():
