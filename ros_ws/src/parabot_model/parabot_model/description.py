@@ -92,6 +92,19 @@ def require(mapping: Mapping, key: str, path: str):
     return mapping[key]
 
 
+def check_motor_joint_keys(mapping, path: str) -> None:
+    """Refuse (ConfigError naming `path`) a value that is not a mapping keyed by motor joints.
+
+    Keys need not be complete (the caller requires each joint it needs).
+    """
+    if not isinstance(mapping, Mapping):
+        raise ConfigError(f'{path}: expected a mapping of motor joints, got {mapping!r}')
+    for key in mapping:
+        if key not in MOTOR_JOINTS:
+            raise ConfigError(f'{path}.{key}: unknown motor joint {key!r} '
+                              f'(expected one of {", ".join(MOTOR_JOINTS)})')
+
+
 def config_number(value, path: str, *, positive=False, non_negative=False) -> float:
     """A finite float (optionally > 0 or >= 0), or a ConfigError naming `path` and the value."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -204,12 +217,7 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
         config_length(require(raw_t73, 'r', 'loop.T_7_3'), lengths, 'loop.T_7_3.r'))
 
     raw_limits = require(data, 'limits', '')
-    if not isinstance(raw_limits, Mapping):
-        raise ConfigError(f'limits: expected a mapping, got {raw_limits!r}')
-    for key in raw_limits:
-        if key not in MOTOR_JOINTS:
-            raise ConfigError(f'limits.{key}: unknown motor joint {key!r} '
-                              f'(expected one of {", ".join(MOTOR_JOINTS)})')
+    check_motor_joint_keys(raw_limits, 'limits')
     limits = {}
     for joint in MOTOR_JOINTS:
         path = f'limits.{joint}'

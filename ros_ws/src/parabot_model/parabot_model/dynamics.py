@@ -540,16 +540,24 @@ class Dynamics:
         qdd2 = np.broadcast_to(as_motor_array(qdd, 'qdd').reshape(-1, 4), (n, 4))
         return single, q2, qd2, qdd2
 
-    def tree_torques(self, q, qd, qdd, wrench=None, gravity=None):
-        """Torques of the cut tree at joints 1..7 (N,7) (joint 7 is the cut: 0)."""
+    def _tree_inputs(self, q, qd, qdd, wrench):
+        """Return the cut tree's inputs for motor states.
+
+        (single, q (N, 4), A, P, theta-dot and theta-ddot (N, 7) through G, the tool wrench as
+        an external load on body 4).
+        """
         single, q2, qd2, qdd2 = self._states(q, qd, qdd)
-        n = q2.shape[0]
         _, A, P = self._kinematics(q2)
-        thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
-        w = as_wrench_array(wrench, n)
+        w = as_wrench_array(wrench, q2.shape[0])
         ext = {}
         if w is not None:
             ext[4] = self._tool_load(self._frame4(A, P), w)
+        return single, q2, A, P, qd2 @ self.G.T, qdd2 @ self.G.T, ext
+
+    def tree_torques(self, q, qd, qdd, wrench=None, gravity=None):
+        """Torques of the cut tree at joints 1..7 (N,7) (joint 7 is the cut: 0)."""
+        single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
+        n = q2.shape[0]
         g = self.gravity if gravity is None else gravity
         f, m = self._newton_euler(A, P, thd, thdd, g, ext)
         tau = np.zeros((n, 7))
@@ -654,14 +662,8 @@ class Dynamics:
     # ------------------------------------------------------------------ reactions
     def joint_reactions(self, q, qd, qdd, wrench=None):
         """Joint reaction forces and moments of the closed loop (see module doc)."""
-        single, q2, qd2, qdd2 = self._states(q, qd, qdd)
+        single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
         n = q2.shape[0]
-        _, A, P = self._kinematics(q2)
-        thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
-        w = as_wrench_array(wrench, n)
-        ext = {}
-        if w is not None:
-            ext[4] = self._tool_load(self._frame4(A, P), w)
         f, m = self._newton_euler(A, P, thd, thdd, self.gravity, ext)
         frames = self.geometry.frames(q2)
         # force of body 6 on body 3 at O7: F = a x7 + b y7 (base frame)

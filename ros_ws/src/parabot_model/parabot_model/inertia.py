@@ -22,8 +22,8 @@ from typing import Dict, Mapping, Tuple
 
 import numpy as np
 
-from .description import config_length, config_number, ConfigError, default_config_path, \
-    load_description, MOTOR_JOINTS, require, RobotDescription
+from .description import check_motor_joint_keys, config_length, config_number, ConfigError, \
+    default_config_path, load_description, MOTOR_JOINTS, require, RobotDescription
 
 BODIES = (1, 2, 3, 4, 5, 6)
 AXES = {'x': 0, 'y': 1, 'z': 2}
@@ -243,12 +243,7 @@ def _parse_explicit(raw, body, path):
 
 
 def _parse_drives(raw, path):
-    if not isinstance(raw, Mapping):
-        raise ConfigError(f'{path}: expected a mapping of motor joints, got {raw!r}')
-    for key in raw:
-        if key not in MOTOR_JOINTS:
-            raise ConfigError(f'{path}.{key}: unknown motor joint {key!r} '
-                              f'(expected one of {", ".join(MOTOR_JOINTS)})')
+    check_motor_joint_keys(raw, path)
     fields = ('gear_ratio', 'rotor_inertia_kg_m2', 'coulomb_friction_nm',
               'viscous_friction_nm_s_rad', 'peak_torque_nm')
     drives = {}

@@ -21,30 +21,47 @@ import math
 import numpy as np
 
 
+class _Tube:
+    """What every tube section derives from its outer and inner size.
+
+    A subclass names its two size fields in ``sizes`` (outer, inner; metres).
+    """
+
+    kind = ''
+    sizes = ('', '')
+
+    def __post_init__(self):
+        _check_dims(self.outer_m, self.inner_m, *self.sizes)
+
+    @property
+    def outer_m(self):
+        return getattr(self, self.sizes[0])
+
+    @property
+    def inner_m(self):
+        return getattr(self, self.sizes[1])
+
+    @property
+    def wall_m(self):
+        return 0.5 * (self.outer_m - self.inner_m)
+
+    @property
+    def outer_fibre_m(self):
+        return 0.5 * self.outer_m
+
+    def label(self):
+        return f'{self.kind} {self.outer_m * 1e3:g} x {self.wall_m * 1e3:g} mm'
+
+
 @dataclass(frozen=True)
-class RoundTube:
+class RoundTube(_Tube):
     """Round tube, outer diameter D and inner diameter d (m)."""
 
     outer_diameter_m: float
     inner_diameter_m: float
 
     kind = 'round'
-
-    def __post_init__(self):
-        _check_dims(self.outer_diameter_m, self.inner_diameter_m, 'outer_diameter_m',
-                    'inner_diameter_m')
-
-    @property
-    def outer_m(self):
-        return self.outer_diameter_m
-
-    @property
-    def inner_m(self):
-        return self.inner_diameter_m
-
-    @property
-    def wall_m(self):
-        return 0.5 * (self.outer_diameter_m - self.inner_diameter_m)
+    sizes = ('outer_diameter_m', 'inner_diameter_m')
 
     @property
     def area_m2(self):
@@ -59,10 +76,6 @@ class RoundTube:
         return 2.0 * self.second_moment_m4
 
     @property
-    def outer_fibre_m(self):
-        return 0.5 * self.outer_diameter_m
-
-    @property
     def shear_factor(self):
         R, r = 0.5 * self.outer_diameter_m, 0.5 * self.inner_diameter_m
         return 4.0 / 3.0 * (R * R + R * r + r * r) / (R * R + r * r)
@@ -75,33 +88,16 @@ class RoundTube:
         bends about the resultant axis)."""
         return np.hypot(moment_y_nm, moment_z_nm) * self.outer_fibre_m / self.second_moment_m4
 
-    def label(self):
-        return f'round {self.outer_diameter_m * 1e3:g} x {self.wall_m * 1e3:g} mm'
-
 
 @dataclass(frozen=True)
-class SquareTube:
+class SquareTube(_Tube):
     """Square tube, outer side a and inner side b (m); sides parallel to the bending axes."""
 
     outer_side_m: float
     inner_side_m: float
 
     kind = 'square'
-
-    def __post_init__(self):
-        _check_dims(self.outer_side_m, self.inner_side_m, 'outer_side_m', 'inner_side_m')
-
-    @property
-    def outer_m(self):
-        return self.outer_side_m
-
-    @property
-    def inner_m(self):
-        return self.inner_side_m
-
-    @property
-    def wall_m(self):
-        return 0.5 * (self.outer_side_m - self.inner_side_m)
+    sizes = ('outer_side_m', 'inner_side_m')
 
     @property
     def area_m2(self):
@@ -115,10 +111,6 @@ class SquareTube:
     def torsion_constant_m4(self):
         t = self.wall_m
         return t * (self.outer_side_m - t) ** 3
-
-    @property
-    def outer_fibre_m(self):
-        return 0.5 * self.outer_side_m
 
     @property
     def shear_factor(self):
@@ -135,9 +127,6 @@ class SquareTube:
         sides."""
         return ((np.abs(moment_y_nm) + np.abs(moment_z_nm)) * self.outer_fibre_m
                 / self.second_moment_m4)
-
-    def label(self):
-        return f'square {self.outer_side_m * 1e3:g} x {self.wall_m * 1e3:g} mm'
 
 
 def _check_dims(outer, inner, outer_name, inner_name):
