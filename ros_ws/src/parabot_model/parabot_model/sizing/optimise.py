@@ -222,15 +222,11 @@ def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
         min_reach_m=cfg.min_reach_m)
 
 
-def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
-                 max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
-                 include_motors=True):
-    """Run the search from the thesis design (snapped to the catalogue). Candidates are
-    evaluated on a coarser pose grid than the final report (re-evaluated there).
-    include_motors=False leaves the peak motor torques out (the structural optimum)."""
-    problem = arm_problem(design, cfg)
-    progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
-
+def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, moves,
+                    pose_grid_n=5, deflection_points=101, include_motors=True):
+    """The constraint function x -> {name: utilisation} of the arm problem (<= 1 is
+    feasible): the candidate's robot and dynamics built from the raw config, evaluated by
+    analysis.evaluate. include_motors=False leaves the peak motor torques out."""
     def constraints(x):
         d = problem.design(x)
         robot = Robot(parse_description(candidate_config(raw_config, d)))
@@ -239,7 +235,19 @@ def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
         if include_motors:
             return ev.constraints
         return {k: v for k, v in ev.constraints.items() if not k.startswith('peak torque')}
+    return constraints
 
+
+def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
+                 max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
+                 include_motors=True):
+    """Run the search from the thesis design (snapped to the catalogue). Candidates are
+    evaluated on a coarser pose grid than the final report (re-evaluated there).
+    include_motors=False leaves the peak motor torques out (the structural optimum)."""
+    problem = arm_problem(design, cfg)
+    progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    constraints = arm_constraints(raw_config, problem, payload_kg, cfg, moves, pose_grid_n,
+                                  deflection_points, include_motors)
     x0 = problem.nearest(design)
     progress(f'optimisation: {len(problem.sizes)} variables, '
              f'{math.prod(problem.sizes.values()):.3g} combinations, budget '
