@@ -1,8 +1,12 @@
 """Design optimisation (the thesis's first perspective): minimise the moving tube mass over
 standard tube sizes and the lengths d2, d3, d4, under the constraints of analysis.py.
 
-scipy is not available: `discrete_search` is a small optimiser of our own for variables that
-take values from ordered lists. Objective with an exact penalty:
+`discrete_search` is a small optimiser of our own for variables that take values from ordered
+lists, kept because it measured better than scipy's on this problem: on the structural problem
+of benchmarks/bench_optimise.py (coarse evaluation grid, same start, same penalty) it converged
+in 586 distinct evaluations at 0.5153 kg, while ``scipy.optimize.differential_evolution`` with
+``integrality`` reached 0.5397 kg after 3000 (figures in benchmarks/RESULTS.md; ``milp`` does
+not apply, the constraints are simulations). Objective with an exact penalty:
 ``f(x) = mass(x) + penalty * sum(max(0, c_i(x) - 1))``. Because the mass is cheap and the
 penalty is >= 0, any candidate whose mass alone is >= the best f so far is skipped without
 evaluating its constraints (the expensive part). Moves:
