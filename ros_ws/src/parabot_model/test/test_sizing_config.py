@@ -3,7 +3,8 @@
 import copy
 
 from parabot_model.description import ConfigError, default_config_path, parse_description
-from parabot_model.sizing.config import arm_design, candidate_config, parse_sizing
+from parabot_model.sizing.config import arm_design, candidate_config, gravity_m_s2, \
+    parse_sizing
 from parabot_model.sizing.sections import RoundTube, SquareTube
 import pytest
 import yaml
@@ -66,3 +67,16 @@ def test_missing_sizing_section(raw):
     del data['sizing']
     with pytest.raises(ConfigError, match='sizing: missing section'):
         parse_sizing(parse_description(data))
+
+
+def test_gravity_is_the_robots_and_must_be_vertical(raw):
+    data = copy.deepcopy(raw)
+    data['gravity'] = [0.0, 0.0, -9.0]
+    assert gravity_m_s2(parse_description(data)) == 9.0
+    data['gravity'] = [0.0, 1.0, -9.81]
+    with pytest.raises(ConfigError, match=r'^gravity: the sizing needs gravity along -z .*'
+                                          r'\[0\.0, 1\.0, -9\.81\]$'):
+        gravity_m_s2(parse_description(data))
+    data['gravity'] = [0.0, 0.0, 9.81]
+    with pytest.raises(ConfigError, match='gravity'):
+        gravity_m_s2(parse_description(data))
