@@ -30,7 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from .description import MOTOR_JOINTS, RobotDescription
-from .ik import limit_violation
+from .limits import check_limits
 
 REFERENCE_LIMIT_FACTOR = 50.0
 REFERENCE_FIELDS = ('q', 'qd', 'qdd')
@@ -50,7 +50,7 @@ def validate_reference(desc: RobotDescription, q, qd, qdd,
             for joint, x in zip(MOTOR_JOINTS, v):
                 if not math.isfinite(x):
                     return f'{name} ({joint}) = {x!r}: not finite'
-    reason, message = limit_violation(desc, q if type(q) is np.ndarray else np.asarray(values[0]))
+    reason, message = check_limits(desc, q if type(q) is np.ndarray else np.asarray(values[0]))
     if reason:
         return f'{fields[0]}: {message}'
     bounds = _bounds(desc)

@@ -5,7 +5,11 @@ Every error names the key at fault and the value found there, e.g.
 (dynamics, sizing) are kept raw in :attr:`RobotDescription.sections` and validated by those
 modules. Also owned here: the ranges of the numbers the model takes (ANGLE_BOUND_RAD,
 MAGNITUDE_BOUND, LENGTH_BOUND_M, ...; geometry.check_values applies them at run time), the
-YAML loader (duplicate keys refused) and the one owner of each length (lengths_m).
+YAML loader (duplicate keys refused) and the one owner of each length (lengths_m). The
+kinematics: geometry.Geometry (built by every model, load_robot's Robot first) refuses a loop
+that does not close or a table the closed form cannot take. This module is the bottom floor of
+the package: it imports only limits.py (the named configurations' check), and
+:func:`default_config_path` says where the shipped description is.
 """
 
 from dataclasses import dataclass, field
@@ -15,6 +19,8 @@ import re
 from typing import Any, Dict, Mapping, Tuple
 
 import yaml
+
+from .limits import check_limits
 
 MOTOR_JOINTS = ('joint1', 'joint2', 'joint5', 'joint4')
 ALL_JOINTS = tuple(f'joint{i}' for i in range(1, 8))
@@ -116,6 +122,19 @@ def require(mapping: Mapping, key: str, path: str):
     if key not in mapping:
         raise ConfigError(f'{path + "." if path else ""}{key}: missing key')
     return mapping[key]
+
+
+def check_motor_joint_keys(mapping, path: str) -> None:
+    """Refuse (ConfigError naming `path`) a value that is not a mapping keyed by motor joints.
+
+    Keys need not be complete (the caller requires each joint it needs).
+    """
+    if not isinstance(mapping, Mapping):
+        raise ConfigError(f'{path}: expected a mapping of motor joints, got {mapping!r}')
+    for key in mapping:
+        if key not in MOTOR_JOINTS:
+            raise ConfigError(f'{path}.{key}: unknown motor joint {key!r} '
+                              f'(expected one of {", ".join(MOTOR_JOINTS)})')
 
 
 def config_number(value, path: str, *, positive=False, non_negative=False,
@@ -262,12 +281,7 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
                         'the rear span of body 3 (= the crank length d3)')
 
     raw_limits = require(data, 'limits', '')
-    if not isinstance(raw_limits, Mapping):
-        raise ConfigError(f'limits: expected a mapping, got {raw_limits!r}')
-    for key in raw_limits:
-        if key not in MOTOR_JOINTS:
-            raise ConfigError(f'limits.{key}: unknown motor joint {key!r} '
-                              f'(expected one of {", ".join(MOTOR_JOINTS)})')
+    check_motor_joint_keys(raw_limits, 'limits')
     limits = {}
     for joint in MOTOR_JOINTS:
         path = f'limits.{joint}'
@@ -300,19 +314,9 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     raw_conf = require(data, 'configurations', '')
     if not isinstance(raw_conf, Mapping):
         raise ConfigError(f'configurations: expected a mapping, got {raw_conf!r}')
-    configurations = {}
-    for key, value in raw_conf.items():
-        q = _vector(value, 4, f'configurations.{key}', bound=ANGLE_BOUND_RAD, unit='rad')
-        for joint, angle in zip(MOTOR_JOINTS, q):
-            lim = limits[joint]
-            if not lim.lower <= angle <= lim.upper:
-                raise ConfigError(f'configurations.{key}: {joint} = {angle!r} outside its '
-                                  f'limits [{lim.lower!r}, {lim.upper!r}]')
-        psi = q[1] - q[2]
-        if not pmin <= psi <= pmax:
-            raise ConfigError(f'configurations.{key}: parallelogram angle joint2 - joint5 = '
-                              f'{psi!r} outside [{pmin!r}, {pmax!r}]')
-        configurations[str(key)] = q
+    configurations = {str(key): _vector(value, 4, f'configurations.{key}',
+                                        bound=ANGLE_BOUND_RAD, unit='rad')
+                      for key, value in raw_conf.items()}
     if 'home' not in configurations:
         raise ConfigError('configurations.home: missing key')
 
@@ -340,10 +344,10 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
         parallelogram_range=(pmin, pmax), configurations=configurations,
         tool_xyz=tool_xyz, tool_rpy=tool_rpy, gravity=gravity, source=source,
         sections=sections)
-    # the loop closes and the closed-form model matches the chain product (ConfigError naming
-    # the keys otherwise); geometry imports this module, hence the late import
-    from .geometry import Geometry
-    Geometry(desc)
+    for key, q in configurations.items():
+        found = check_limits(desc, q)
+        if not found.ok:
+            raise ConfigError(f'configurations.{key}: {found.message}')
     return desc
 
 
@@ -402,3 +406,18 @@ def load_description(path) -> RobotDescription:
         raise ConfigError(f'{path}: malformed YAML{where}: '
                           f'{getattr(exc, "problem", exc)}') from None
     return parse_description(data, str(path))
+
+
+def default_config_path() -> Path:
+    """Return the path of the shipped robot description.
+
+    The installed share/parabot_model/config/parabot.yaml when the package is installed, else
+    the repository's config/parabot.yaml.
+    """
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        for cand in (parent / 'share' / 'parabot_model' / 'config' / 'parabot.yaml',
+                     parent / 'config' / 'parabot.yaml'):
+            if cand.is_file():
+                return cand
+    raise FileNotFoundError('config/parabot.yaml not found; pass the path explicitly')

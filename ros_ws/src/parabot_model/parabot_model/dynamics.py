@@ -226,7 +226,7 @@ class Dynamics:
         self.Fs = model.drive_vector('coulomb_friction_nm')
         self.Fv = model.drive_vector('viscous_friction_nm_s_rad')
         self.peak_torque = model.drive_vector('peak_torque_nm')
-        self.G = self._closure_jacobian()
+        self.G = geometry.closure_map()[1]      # d theta / d q (7, 4), constant
         self.T_4_tool = geometry.T_4_tool
         self._check_mass_matrix_regular()
         self.fast_path_reason = self._setup_fast()
@@ -458,20 +458,6 @@ class Dynamics:
         q2, qd2 = self._batch_inputs(('q', 'qd'), (q, qd))
         return self._batch(fast['bias_batch'], 4, q2, qd2)
 
-    # ------------------------------------------------------------------ closure
-    def _closure_jacobian(self):
-        """G = d theta / d q (7x4), read off the geometry; it must be constant (the parallelogram
-        closure is linear), which is checked on random configurations."""
-        ja = self.geometry.joint_angles
-        zero = ja(np.zeros(4))
-        G = np.stack([ja(np.eye(4)[i]) - zero for i in range(4)], axis=1)
-        rng = np.random.default_rng(1)
-        q = rng.uniform(-4.0, 4.0, size=(16, 4))
-        if not np.allclose(ja(q), zero + q @ G.T, atol=1e-12, rtol=0.0):
-            raise ValueError('loop closure is not linear in q: the constant-G projection of '
-                             'dynamics.py does not apply to this description')
-        return G
-
     # ------------------------------------------------------------------ core recursion
     def _kinematics(self, q):
         """Per joint j: A_j = a(j)R_j (N,3,3), P_j = a(j)P_j (N,3); plus theta (N,7)."""
@@ -554,16 +540,24 @@ class Dynamics:
         qdd2 = np.broadcast_to(as_motor_array(qdd, 'qdd').reshape(-1, 4), (n, 4))
         return single, q2, qd2, qdd2
 
-    def tree_torques(self, q, qd, qdd, wrench=None, gravity=None):
-        """Torques of the cut tree at joints 1..7 (N,7) (joint 7 is the cut: 0)."""
+    def _tree_inputs(self, q, qd, qdd, wrench):
+        """Return the cut tree's inputs for motor states.
+
+        (single, q (N, 4), A, P, theta-dot and theta-ddot (N, 7) through G, the tool wrench as
+        an external load on body 4).
+        """
         single, q2, qd2, qdd2 = self._states(q, qd, qdd)
-        n = q2.shape[0]
         _, A, P = self._kinematics(q2)
-        thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
-        w = as_wrench_array(wrench, n)
+        w = as_wrench_array(wrench, q2.shape[0])
         ext = {}
         if w is not None:
             ext[4] = self._tool_load(self._frame4(A, P), w)
+        return single, q2, A, P, qd2 @ self.G.T, qdd2 @ self.G.T, ext
+
+    def tree_torques(self, q, qd, qdd, wrench=None, gravity=None):
+        """Torques of the cut tree at joints 1..7 (N,7) (joint 7 is the cut: 0)."""
+        single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
+        n = q2.shape[0]
         g = self.gravity if gravity is None else gravity
         f, m = self._newton_euler(A, P, thd, thdd, g, ext)
         tau = np.zeros((n, 7))
@@ -669,14 +663,8 @@ class Dynamics:
     # ------------------------------------------------------------------ reactions
     def joint_reactions(self, q, qd, qdd, wrench=None):
         """Joint reaction forces and moments of the closed loop (see module doc)."""
-        single, q2, qd2, qdd2 = self._states(q, qd, qdd)
+        single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
         n = q2.shape[0]
-        _, A, P = self._kinematics(q2)
-        thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
-        w = as_wrench_array(wrench, n)
-        ext = {}
-        if w is not None:
-            ext[4] = self._tool_load(self._frame4(A, P), w)
         f, m = self._newton_euler(A, P, thd, thdd, self.gravity, ext)
         frames = self.geometry.frames(q2)
         # force of body 6 on body 3 at O7: F = a x7 + b y7 (base frame)
