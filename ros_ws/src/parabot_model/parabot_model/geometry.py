@@ -313,6 +313,21 @@ class Geometry:
         t3, t6, t7 = self.passive(q)
         return np.stack([q[..., 0], q[..., 1], t3, q[..., 3], q[..., 2], t6, t7], axis=-1)
 
+    def closure_map(self):
+        """Return (theta0 (7,), G (7, 4)) with joint_angles(q) == theta0 + G @ q.
+
+        The parallelogram's loop closure is affine in the motor angles, so G = d theta / d q
+        is constant: the dynamics projects with it (Gᵀ) and a node maps motor angles and
+        velocities to all seven joints with one small product. Read off joint_angles and
+        checked on random configurations (ValueError if the closure were not affine).
+        """
+        theta0 = self.joint_angles(np.zeros(4))
+        G = np.stack([self.joint_angles(e) - theta0 for e in np.eye(4)], axis=1)
+        q = np.random.default_rng(0).uniform(-4.0, 4.0, size=(8, 4))
+        if not np.allclose(self.joint_angles(q), theta0 + q @ G.T, atol=1e-12, rtol=0.0):
+            raise ValueError('closure_map: the loop closure is not affine in q')
+        return theta0, G
+
     # ----------------------------------------------------------------- frames
     def frames_from_angles(self, theta):
         """Poses in the base frame of frames 1..7 of the tree, and of:

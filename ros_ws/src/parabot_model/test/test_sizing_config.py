@@ -2,9 +2,9 @@
 
 import copy
 
-from parabot_model.description import ConfigError, parse_description
-from parabot_model.robot import default_config_path
-from parabot_model.sizing.config import arm_design, candidate_config, parse_sizing
+from parabot_model.description import ConfigError, default_config_path, parse_description
+from parabot_model.sizing.config import arm_design, candidate_config, gravity_m_s2, \
+    parse_sizing
 from parabot_model.sizing.sections import RoundTube, SquareTube
 import pytest
 import yaml
@@ -42,7 +42,7 @@ def test_candidate_config_round_trip(raw):
 
 @pytest.mark.parametrize('path, value, message', [
     (('sizing', 'safety_factor'), -2.0, 'sizing.safety_factor: must be > 0'),
-    (('sizing', 'safety_factor'), float('nan'), 'sizing.safety_factor: expected a finite'),
+    (('sizing', 'safety_factor'), float('nan'), 'sizing.safety_factor: must be finite'),
     (('sizing', 'load_case', 'include_wrist_motor'), 'yes',
      'sizing.load_case.include_wrist_motor'),
     (('sizing', 'buckling_k_factor'), {'body9': 1.0}, 'sizing.buckling_k_factor.body9'),
@@ -67,3 +67,16 @@ def test_missing_sizing_section(raw):
     del data['sizing']
     with pytest.raises(ConfigError, match='sizing: missing section'):
         parse_sizing(parse_description(data))
+
+
+def test_gravity_is_the_robots_and_must_be_vertical(raw):
+    data = copy.deepcopy(raw)
+    data['gravity'] = [0.0, 0.0, -9.0]
+    assert gravity_m_s2(parse_description(data)) == 9.0
+    data['gravity'] = [0.0, 1.0, -9.81]
+    with pytest.raises(ConfigError, match=r'^gravity: the sizing needs gravity along -z .*'
+                                          r'\[0\.0, 1\.0, -9\.81\]$'):
+        gravity_m_s2(parse_description(data))
+    data['gravity'] = [0.0, 0.0, 9.81]
+    with pytest.raises(ConfigError, match='gravity'):
+        gravity_m_s2(parse_description(data))

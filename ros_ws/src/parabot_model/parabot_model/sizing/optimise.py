@@ -1,8 +1,12 @@
 """Design optimisation (the thesis's first perspective): minimise the moving tube mass over
 standard tube sizes and the lengths d2, d3, d4, under the constraints of analysis.py.
 
-scipy is not available: `discrete_search` is a small optimiser of our own for variables that
-take values from ordered lists. Objective with an exact penalty:
+`discrete_search` is a small optimiser of our own for variables that take values from ordered
+lists, kept because it measured better than scipy's on this problem: on the structural problem
+of benchmarks/bench_optimise.py (coarse evaluation grid, same start, same penalty) it converged
+in 586 distinct evaluations at 0.5153 kg, while ``scipy.optimize.differential_evolution`` with
+``integrality`` reached 0.5397 kg after 3000 (figures in benchmarks/RESULTS.md; ``milp`` does
+not apply, the constraints are simulations). Objective with an exact penalty:
 ``f(x) = mass(x) + penalty * sum(max(0, c_i(x) - 1))``. Because the mass is cheap and the
 penalty is >= 0, any candidate whose mass alone is >= the best f so far is skipped without
 evaluating its constraints (the expensive part). Moves:
@@ -26,6 +30,7 @@ from .config import candidate_config
 from .loads import ArmDesign, BODIES
 from .sections import with_wall
 from ..description import load_yaml, parse_description
+from ..robot import Robot
 
 
 @dataclass
@@ -219,16 +224,11 @@ def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
         min_reach_m=cfg.min_reach_m)
 
 
-def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
-                 max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
-                 include_motors=True):
-    """Run the search from the thesis design (snapped to the catalogue). Candidates are
-    evaluated on a coarser pose grid than the final report (re-evaluated there).
-    include_motors=False leaves the peak motor torques out (the structural optimum)."""
-    from ..robot import Robot
-    problem = arm_problem(design, cfg)
-    progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
-
+def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, moves,
+                    pose_grid_n=5, deflection_points=101, include_motors=True):
+    """The constraint function x -> {name: utilisation} of the arm problem (<= 1 is
+    feasible): the candidate's robot and dynamics built from the raw config, evaluated by
+    analysis.evaluate. include_motors=False leaves the peak motor torques out."""
     def constraints(x):
         d = problem.design(x)
         robot = Robot(parse_description(candidate_config(raw_config, d)))
@@ -237,7 +237,19 @@ def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
         if include_motors:
             return ev.constraints
         return {k: v for k, v in ev.constraints.items() if not k.startswith('peak torque')}
+    return constraints
 
+
+def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
+                 max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
+                 include_motors=True):
+    """Run the search from the thesis design (snapped to the catalogue). Candidates are
+    evaluated on a coarser pose grid than the final report (re-evaluated there).
+    include_motors=False leaves the peak motor torques out (the structural optimum)."""
+    problem = arm_problem(design, cfg)
+    progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
+    constraints = arm_constraints(raw_config, problem, payload_kg, cfg, moves, pose_grid_n,
+                                  deflection_points, include_motors)
     x0 = problem.nearest(design)
     progress(f'optimisation: {len(problem.sizes)} variables, '
              f'{math.prod(problem.sizes.values()):.3g} combinations, budget '
