@@ -35,6 +35,9 @@ import websockets
 SUBPROTOCOL = 'foxglove.sdk.v1'
 TF_TOPIC = '/parabot/viz/tf'
 TICKS = os.sysconf('SC_CLK_TCK')
+# part 2: viz_node at SCHED_FIFO 5 (below the sim's 10, where allowed), so that on a loaded
+# machine it runs its ticks and the measure is of the node, not of the load
+REALTIME_PRIORITY = 5
 
 
 def free_port():
@@ -113,7 +116,8 @@ def wait_port(port, proc, timeout_s=60.0):
 def measure(rate_hz, window_s, with_client):
     port = free_port()
     viz = NodeProcess('viz_node', config_dir() / 'viz_node.yaml',
-                      ['-p', f'port:={port}', '-p', f'rate_hz:={rate_hz}'],
+                      ['-p', f'port:={port}', '-p', f'rate_hz:={rate_hz}',
+                       '-p', f'realtime_priority:={REALTIME_PRIORITY}'],
                       log_path=f'/tmp/bench_viz_{os.getpid()}.log')
     client = None
     try:
