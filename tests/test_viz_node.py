@@ -430,3 +430,30 @@ def test_replay_with_the_view_draws_the_bag(tmp_path):
         assert np.linalg.norm(T_cut6[:3, 3] - T_cut3[:3, 3]) <= 1e-9
         checked += 1
     assert checked >= 20, f'{checked} FrameTransforms from the replay'
+
+
+def test_the_foxglove_layout_plots_fields_viz_node_serves():
+    """config/foxglove/parabot_layout.json: every plotted path is a field of a channel viz_node
+    serves (the channels' JSON fields as its module docstring lists them), the 3D panel shows
+    the scene, and the torque plot has the three arm motors and both peak-torque lines."""
+    motors = ('joint1', 'joint2', 'joint5', 'joint4')
+    fields = {'/parabot/viz/motor_torques': {f'{j}_{k}' for j in motors
+                                             for k in ('nm', 'limit_nm', 'limit_low_nm')},
+              '/parabot/viz/singularity': {'measure'},
+              '/parabot/viz/tracking_error': {f'{j}_rad' for j in motors}}
+    layout = json.loads((config_dir() / 'foxglove' / 'parabot_layout.json').read_text())
+    panels = layout['configById']
+    plotted = []
+    for panel_id, cfg in panels.items():
+        for path in cfg.get('paths', []):
+            topic, field = path['value'].split('.', 1)
+            assert field in fields.get(topic, ()), f'{panel_id}: {path["value"]}'
+            plotted.append(path['value'])
+    three_d = [cfg for pid, cfg in panels.items() if pid.startswith('3D!')]
+    assert three_d and three_d[0]['topics']['/parabot/viz/scene']['visible']
+    assert three_d[0]['followTf'] == 'base_link'
+    torques = '/parabot/viz/motor_torques'
+    for needed in ('joint1_nm', 'joint2_nm', 'joint5_nm', 'joint1_limit_nm',
+                   'joint1_limit_low_nm'):
+        assert f'{torques}.{needed}' in plotted
+    assert layout['layout'], 'no panel arrangement'
