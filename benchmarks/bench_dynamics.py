@@ -1,4 +1,5 @@
-"""Dynamics speed: robot.motor_torques single call and batch, against baselines of the same run.
+"""
+Dynamics speed: robot.motor_torques single call and batch, against baselines of the same run.
 
     .venv/bin/python benchmarks/bench_dynamics.py [--quick]
 

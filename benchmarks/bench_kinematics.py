@@ -1,4 +1,5 @@
-"""Kinematics speed: fk and all-branch ik, single call and batch, against same-run baselines.
+"""
+Kinematics speed: fk and all-branch ik, single call and batch, against same-run baselines.
 
     .venv/bin/python benchmarks/bench_kinematics.py [--quick]
 

@@ -1,4 +1,5 @@
-"""Node latencies across processes, each against a baseline measured in the same run.
+"""
+Node latencies across processes, each against a baseline measured in the same run.
 
     scripts/with_env.sh python benchmarks/bench_nodes.py [--calls 2000] [--messages 2000]
 

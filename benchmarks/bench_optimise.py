@@ -1,4 +1,5 @@
-"""The sizing optimiser against scipy on the same problem: optimum found, evaluations, time.
+"""
+The sizing optimiser against scipy on the same problem: optimum found, evaluations, time.
 
     .venv/bin/python benchmarks/bench_optimise.py [--quick] [--budget N] [--seed S]
 

@@ -1,4 +1,5 @@
-"""Streaming /parabot/reference at 1 kHz: a deadline thread against a plain rclpy timer.
+"""
+Streaming /parabot/reference at 1 kHz: a deadline thread against a plain rclpy timer.
 
     scripts/with_env.sh python benchmarks/bench_reference_stream.py [--seconds 10] [--rate 1000]
 
@@ -208,10 +209,14 @@ class _MoveSender:
 # --- the orchestrating parent ----------------------------------------------------------------
 
 def stats(times_s, period_s):
-    """Timing of one series of sample times (s). Periods are counted on the publisher's grid
-    (deadline k = t0 + k P; an rcl timer keeps such a grid too): a sample is late when it comes
-    more than P/2 after its grid time; a grid period without a sample (skipped by the
-    publisher, or lost on the way for receiver series) counts as late too."""
+    """
+    Timing of one series of sample times (s).
+
+    Periods are counted on the publisher's grid (deadline k = t0 + k P; an rcl timer keeps such a
+    grid too): a sample is late when it comes more than P/2 after its grid time; a grid period
+    without a sample (skipped by the publisher, or lost on the way for receiver series) counts as
+    late too.
+    """
     t = np.asarray(times_s, dtype=float)
     t = t[np.isfinite(t)]
     t = t - t[0]

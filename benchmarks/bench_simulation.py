@@ -1,4 +1,5 @@
-"""Simulation speed: whole plans through parabot_model.simulation, against same-run baselines.
+"""
+Simulation speed: whole plans through parabot_model.simulation, against same-run baselines.
 
     .venv/bin/python benchmarks/bench_simulation.py [--quick]
 

@@ -1,4 +1,5 @@
-"""The emulated wire between two TAP devices, and the UDP probes that measure it.
+"""
+The emulated wire between two TAP devices, and the UDP probes that measure it.
 
 Delay with jitter (order kept), random loss, optional multicast blocking.
 

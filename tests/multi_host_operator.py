@@ -1,4 +1,5 @@
-"""The operator side's client for tests/test_multi_host.py, run as its own process on a host.
+"""
+The operator side's client for tests/test_multi_host.py, run as its own process on a host.
 
   multi_host_operator.py cycle [--ready-timeout S]
       waits (bounded) until the robot side's /joint_states flows, the IK service and the Move

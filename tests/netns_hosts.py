@@ -1,4 +1,5 @@
-"""Two test hosts on one machine: network namespaces joined by one emulated Ethernet link.
+"""
+Two test hosts on one machine: network namespaces joined by one emulated Ethernet link.
 
 Nothing but the Linux kernel and the standard library (no iproute2, nft, iptables or tc):
 each host is a network namespace made with unshare(CLONE_NEWNET) on a thread of its own (a
@@ -86,10 +87,12 @@ def _default_route(sock, device):
 
 
 def _make_host(interface):
-    """Make a network namespace with tap0 at `interface`; returns (namespace fd, TAP fd).
+    """
+    Make a network namespace with tap0 at `interface`; returns (namespace fd, TAP fd).
 
     Runs on the calling thread (`interface`: an ipaddress.IPv4Interface); the thread is back
-    in its own namespace on return."""
+    in its own namespace on return.
+    """
     own = os.open('/proc/thread-self/ns/net', os.O_RDONLY)
     ns_fd = tap_fd = None
     try:
@@ -163,10 +166,12 @@ class Host:
 
 
 class Hosts:
-    """The two test hosts, 'robot' and 'operator'.
+    """
+    The two test hosts, 'robot' and 'operator'.
 
     On `network` (default 192.0.2.0/24, TEST-NET-1): .robot at .1, .operator at .2. Use as
-    a context manager; `close()` tears down."""
+    a context manager; `close()` tears down.
+    """
 
     def __init__(self, network='192.0.2.0/24'):
         net = ipaddress.IPv4Network(network)
@@ -186,10 +191,12 @@ class Hosts:
         return {h.name: h.pids() for h in (self.robot, self.operator) if h.pids()}
 
     def close(self):
-        """Close the TAP and namespace fds; returns {host: [pids]} of processes still inside.
+        """
+        Close the TAP and namespace fds; returns {host: [pids]} of processes still inside.
 
         The devices and namespaces go with their last reference; a process still inside keeps
-        its namespace alive."""
+        its namespace alive.
+        """
         left = self.leftover_pids()
         self.robot.close()
         self.operator.close()

@@ -1,4 +1,5 @@
-"""Bags under damage (issue 16.5, 16.7): every chunk and every length field damaged in turn.
+"""
+Bags under damage (issue 16.5, 16.7): every chunk and every length field damaged in turn.
 
 The bag is written here with bag.BagWriter (two topics, 150 messages in 7 chunks). What each chunk
 holds comes from the undamaged file itself, read with the mcap library: its chunk index
@@ -123,7 +124,8 @@ def test_every_chunk_damaged_in_turn(layouts, tmp_path):
 
 @pytest.mark.parametrize('compression', ['zstd', 'none'])
 def test_every_length_field_damaged_in_turn(layouts, tmp_path, compression):
-    """Each record's length and each chunk's records length, damaged in turn.
+    """
+    Each record's length and each chunk's records length, damaged in turn.
 
     A small change inside the file and a huge one: the damaged record's own messages may be
     lost, no other.
@@ -153,7 +155,8 @@ def test_every_length_field_damaged_in_turn(layouts, tmp_path, compression):
 
 @pytest.mark.parametrize('compression', ['zstd', 'none'])
 def test_random_byte_flips_anywhere(layouts, tmp_path, compression):
-    """300 single bytes flipped at seeded random places of the whole file.
+    """
+    300 single bytes flipped at seeded random places of the whole file.
 
     Header, chunks, indexes, summary, footer: never an exception, nothing invented, every
     chunk that does not hold the flipped byte read whole, and a lost chunk reported.
@@ -180,7 +183,8 @@ def test_random_byte_flips_anywhere(layouts, tmp_path, compression):
 
 
 def test_damaged_first_chunk_keeps_every_other_chunk(layouts, tmp_path):
-    """Issue 16.5: a damaged chunk 1 (it holds the Schema and Channel records).
+    """
+    Issue 16.5: a damaged chunk 1 (it holds the Schema and Channel records).
 
     The summary's channels still name every message of the intact chunks (was: 0 read,
     'message on unknown channel id').
@@ -199,7 +203,8 @@ def test_damaged_first_chunk_keeps_every_other_chunk(layouts, tmp_path):
 
 
 def test_damaged_chunk_length_is_resynchronised_and_reported(layouts, tmp_path):
-    """Issue 16.5: a damaged length no longer stops the reading (was: 345 of 2121).
+    """
+    Issue 16.5: a damaged length no longer stops the reading (was: 345 of 2121).
 
     With the length and the records length both wrong, the chunk cannot be read by its
     fields: the walk scans to the next valid record and says how many bytes it skipped.
@@ -280,7 +285,8 @@ def _bag_dir_with(tmp_path, name, rels):
 
 @pytest.mark.parametrize('kind', ['dotdot', 'absolute'])
 def test_metadata_paths_outside_the_bag_are_refused(node_processes, tmp_path, kind):
-    """Issue 16.7: absolute or .. paths in metadata.yaml are refused by name.
+    """
+    Issue 16.7: absolute or .. paths in metadata.yaml are refused by name.
 
     By info, the reader, the player and reindex, which never open the file.
     """
@@ -324,7 +330,8 @@ def _killed_bag(tmp_path, name):
 
 
 def test_reindex_does_not_follow_planted_links(tmp_path):
-    """Issue 16.7: links planted at the names the old reindex wrote through.
+    """
+    Issue 16.7: links planted at the names the old reindex wrote through.
 
     At the temporary names (metadata.yaml.tmp, <file>.recovering) and at the kept copy's
     name: the files they point to are untouched, reindex still works, and it leaves no
@@ -367,7 +374,8 @@ def test_reindex_refuses_links_to_other_files(tmp_path):
 
 
 def test_recorder_metadata_is_written_through_a_fresh_file(tmp_path):
-    """The writer's metadata.yaml goes through the same exclusive temporary file.
+    """
+    The writer's metadata.yaml goes through the same exclusive temporary file.
 
     A link planted at the old fixed name is left alone.
     """

@@ -1,4 +1,5 @@
-"""The bag package: the rosbag2 MCAP layout it writes, and reading damaged files.
+"""
+The bag package: the rosbag2 MCAP layout it writes, and reading damaged files.
 
 Expected values come from the installed .msg files read here, hand-derived dependency orders,
 rosbag2's documented version 9 layout (key names, QoS policy strings, INT64_MAX durations),

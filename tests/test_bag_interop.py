@@ -1,4 +1,5 @@
-"""Interop: our bags open in the readers users have, and their bags play through our player.
+"""
+Interop: our bags open in the readers users have, and their bags play through our player.
 
 - A bag recorded by recorder_node (its own process; messages published from here) is read back
   by rosbags (rosbag2 Reader on the directory, with its Jazzy typestore, and AnyReader with the

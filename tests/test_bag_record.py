@@ -1,4 +1,5 @@
-"""recorder_node in its own process: what it records, how it stops, what a SIGKILL leaves.
+"""
+recorder_node in its own process: what it records, how it stops, what a SIGKILL leaves.
 
 The messages are published from this process over DDS; the expected content of the bag is what
 was published (counts, values, header stamps), the publishers' QoS, and the receive window.

@@ -30,8 +30,11 @@ HOME = [0.0, -1.5707963267948966, -3.141592653589793, 0.0]
 
 @contextlib.contextmanager
 def _bringup(tmp_path, *args, timeout_s=30.0):
-    """The installed bringup in its own session; yields (process, read_log). Stopped by its PID
-    (SIGINT, then wait) whatever the test does."""
+    """
+    The installed bringup in its own session; yields (process, read_log).
+
+    Stopped by its PID (SIGINT, then wait) whatever the test does.
+    """
     path = tmp_path / 'bringup.log'
     log = open(path, 'w+')
     proc = subprocess.Popen([node_executable('bringup'), *args], stdout=log,

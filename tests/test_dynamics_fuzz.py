@@ -1,4 +1,5 @@
-"""dynamics_node under abuse (issue 16.4): references with absurd magnitudes, over real DDS.
+"""
+dynamics_node under abuse (issue 16.4): references with absurd magnitudes, over real DDS.
 
 The node runs in its own process (config/dynamics_node.yaml); this process sends the
 references and records /parabot/feedforward, /effort_controller/commands and /diagnostics.

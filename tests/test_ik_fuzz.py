@@ -1,4 +1,5 @@
-"""SolveIK and ComputeFK under abuse: a real ik_node process, >= 5000 fuzzed requests.
+"""
+SolveIK and ComputeFK under abuse: a real ik_node process, >= 5000 fuzzed requests.
 
 Every request has a timeout (a request unanswered within REQUEST_TIMEOUT_S is a hang: the
 node is stopped by its PID and restarted, the hang recorded); every answer is judged by an
@@ -138,8 +139,9 @@ class Judge:
         return ''
 
     def solve_ik(self, req, js) -> str:
-        """'' if the JointState `js` is a correct SolveIK solution of `req`, else what is
-        wrong."""
+        """
+        '' if the JointState `js` is a correct SolveIK solution of `req`, else what is wrong.
+        """
         if list(js.name) != ALL or len(js.position) != 7:
             return f'solution names {list(js.name)} / {len(js.position)} positions'
         th = dict(zip(js.name, js.position))
@@ -298,11 +300,13 @@ def random_unit_quaternion(rng):
 
 
 class Case:
-    """A fuzzed request with what a correct answer must satisfy.
+    """
+    A fuzzed request with what a correct answer must satisfy.
 
     kind: 'reachable' (a pose of an in-limit configuration: success, or a failure naming the
     seed if `seed_may_fail`), 'any' (success checked, or a failure with a message), 'refuse'
-    (failure naming `field`)."""
+    (failure naming `field`).
+    """
 
     def __init__(self, label, req, kind, field='', code=None, seed_may_fail=False):
         self.label, self.req, self.kind, self.field = label, req, kind, field
@@ -579,14 +583,16 @@ def test_issue16_huge_seed_reproductions(server, judge, label, position, seed):
 
 
 def test_storm_of_concurrent_requests_all_answered(server, judge):
-    """200 clients send one request each at once: every one is answered, correctly.
+    """
+    200 clients send one request each at once: every one is answered, correctly.
 
     ik_node's request queue (request_queue_depth, 1000) drops none (with rclpy's default
     depth 10, 10 clients x 20 requests got 53 answers of 200 here). Each client's response
     queue is deep too: in Fast DDS every client of a service reads every response on the
     service's reply topic and keeps its own, so a default depth-10 client loses its answer
     under a burst of others' (24 of 200 answered here): a client that may meet a storm
-    uses a deeper queue, as here."""
+    uses a deeper queue, as here.
+    """
     n = 200
     qos = request_queue_qos(1000)
     clients = [server.node.create_client(SolveIK, '/parabot/solve_ik', qos_profile=qos)

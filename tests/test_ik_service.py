@@ -1,4 +1,5 @@
-"""/parabot/solve_ik across processes: ik_node in its own process, this process the client.
+"""
+/parabot/solve_ik across processes: ik_node in its own process, this process the client.
 
 Expected values come from the request itself (fk of the answer must give back the requested
 pose), from the loop-closure relations theta3 = pi/2 - t2 + t5, theta6 = t2 - t5,

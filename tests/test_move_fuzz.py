@@ -1,4 +1,5 @@
-"""The Move action under abuse (issue 16.2, 16.3), against the trajectory_node process.
+"""
+The Move action under abuse (issue 16.2, 16.3), against the trajectory_node process.
 
 Over 100 goals: a storm of 50 valid goals 20 ms apart and one of 30 sent at once (the issue's
 reproductions: on main 14 and 10 of them never got a goal response), malformed goals (each

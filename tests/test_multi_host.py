@@ -1,4 +1,5 @@
-"""The nodes across two hosts: robot side and operator side on either end of one network link.
+"""
+The nodes across two hosts: robot side and operator side on either end of one network link.
 
 The test makes its own two hosts on this machine (tests/netns_hosts.py): network namespaces
 'robot' (192.0.2.1) and 'operator' (192.0.2.2, TEST-NET-1), each with a TAP device, joined by
@@ -162,10 +163,12 @@ def _start_side(host, nodes, env, tmp_path, recorder_env=None):
 
 
 def _stop(procs):
-    """Stop the recorder, then the rest; returns {name: exit code}.
+    """
+    Stop the recorder, then the rest; returns {name: exit code}.
 
     The recorder goes first (its bag is finished while the publishers still run), then every
-    other process gets one SIGINT at once and is waited for by its PID."""
+    other process gets one SIGINT at once and is waited for by its PID.
+    """
     codes = stop_all([p for p in procs if p.name == 'recorder_node'])
     rest = [p for p in procs if p.name != 'recorder_node']
     for p in rest:
@@ -194,10 +197,12 @@ def _logs(tmp_path):
 
 
 def _run_cycle(hosts, tmp_path, robot_env, operator_env, link_opts, server=False):
-    """Start everything and run the cycle from the operator host.
+    """
+    Start everything and run the cycle from the operator host.
 
     Returns (result, relay stats, bag dir). Every process is stopped (recorder first)
-    whatever happens."""
+    whatever happens.
+    """
     t0 = time.monotonic()
     link = Link(hosts, tmp_path, **link_opts)
     procs, stats, result = [], None, None
@@ -236,10 +241,12 @@ def _crossed(stats):
 
 
 def _references(bag_dir):
-    """Delays and gaps of the bag's /parabot/reference messages.
+    """
+    Delays and gaps of the bag's /parabot/reference messages.
 
     Returns (delays in ms: receive time at the recorder - stamp, of each; the number missing:
-    gaps in the stamps, in periods of 4 ms; the number recorded)."""
+    gaps in the stamps, in periods of 4 ms; the number recorded).
+    """
     msgs, problems = bag.read_messages(bag_dir, topics=['/parabot/reference'])
     assert problems == [] and msgs, problems
     delays = [(m.log_time_ns - m.publish_time_ns) / 1e6 for m in msgs]
@@ -257,9 +264,11 @@ WARN, STALE = _level(DiagnosticStatus.WARN), _level(DiagnosticStatus.STALE)
 
 
 def _stream_reports(bag_dir):
-    """Return dynamics_node's 'reference stream' statuses in the bag, in order.
+    """
+    Return dynamics_node's 'reference stream' statuses in the bag, in order.
 
-    Each is (level, message, values, stamp in ns)."""
+    Each is (level, message, values, stamp in ns).
+    """
     msgs, problems = bag.read_messages(bag_dir, topics=['/diagnostics'])
     assert problems == [], problems
     out = []
@@ -305,11 +314,13 @@ def _figures(name, result, stats, bag_dir):
 
 
 def test_emulated_link_delays_loses_and_keeps_order(hosts, tmp_path):
-    """The emulated link delays by 10 ms +- 2 ms, keeps the order and loses 1 %.
+    """
+    The emulated link delays by 10 ms +- 2 ms, keeps the order and loses 1 %.
 
     UDP probes both ways, 3000 each at 0.5 ms: every probe takes at least 8 ms (10 - 2), the
     median lies near 10 ms, the spread covers both sides of it, the order is kept, and 0.5 to
-    1.6 % are lost (1 % of 6000: 60 expected, sd 7.7; the bounds are 3.9 sd below, 4.7 above)."""
+    1.6 % are lost (1 % of 6000: 60 expected, sd 7.7; the bounds are 3.9 sd below, 4.7 above).
+    """
     link = Link(hosts, tmp_path, **NETEM)
     procs = []
     try:
@@ -354,11 +365,13 @@ def test_emulated_link_delays_loses_and_keeps_order(hosts, tmp_path):
 
 
 def test_cycle_with_default_multicast_discovery(hosts, tmp_path):
-    """(a) The cycle succeeds with multicast discovery.
+    """
+    (a) The cycle succeeds with multicast discovery.
 
     SUBNET, no peers: multicast discovery finds the other host (multicast frames crossed).
     Without the emulated delay some references reach the recorder sooner than 8 ms after their
-    stamp (under the delayed link below, none does)."""
+    stamp (under the delayed link below, none does).
+    """
     env = _env('SUBNET')
     result, stats, bag_dir = _run_cycle(hosts, tmp_path, env, env, {})
     _crossed(stats)
@@ -368,10 +381,12 @@ def test_cycle_with_default_multicast_discovery(hosts, tmp_path):
 
 
 def test_cycle_with_static_peers_and_multicast_blocked(hosts, tmp_path):
-    """(b) The cycle succeeds with static peers while multicast is blocked.
+    """
+    (b) The cycle succeeds with static peers while multicast is blocked.
 
     ROS_STATIC_PEERS = the other host; the link drops every multicast frame (some were sent
-    and dropped, none crossed): unicast discovery alone."""
+    and dropped, none crossed): unicast discovery alone.
+    """
     result, stats, bag_dir = _run_cycle(
         hosts, tmp_path, _env('SUBNET', static_peer=hosts.operator.address),
         _env('SUBNET', static_peer=hosts.robot.address), {'block_multicast': True})
@@ -384,12 +399,14 @@ def test_cycle_with_static_peers_and_multicast_blocked(hosts, tmp_path):
 
 
 def test_cycle_with_discovery_server(hosts, tmp_path):
-    """(c) The cycle succeeds with a Fast DDS discovery server.
+    """
+    (c) The cycle succeeds with a Fast DDS discovery server.
 
     ROS_DISCOVERY_SERVER = fast-discovery-server on the robot host, multicast blocked:
     every node a client of the server (the recorder and the client super clients, as `ros2`
     tools must be, to see the whole graph); the operator's clients talked to the server's port
-    across the link, and the cycle succeeds."""
+    across the link, and the cycle succeeds.
+    """
     server = f'{hosts.robot.address}:{SERVER_PORT}'
     env = _env('SUBNET', server=server)
     result, stats, bag_dir = _run_cycle(
@@ -403,11 +420,13 @@ def test_cycle_with_discovery_server(hosts, tmp_path):
 
 
 def test_cycle_under_delay_and_loss(hosts, tmp_path):
-    """The cycle completes under 10 ms +- 2 ms and 1 % loss, and the bag shows the effect.
+    """
+    The cycle completes under 10 ms +- 2 ms and 1 % loss, and the bag shows the effect.
 
     Every reference reached the recorder at least 8 ms after its stamp (it crossed the link),
     and dynamics_node's /diagnostics call the stream late (WARN: more than 2 periods of
-    4 ms) in its reports during the cycle, with a max delay of at least 8 ms in each."""
+    4 ms) in its reports during the cycle, with a max delay of at least 8 ms in each.
+    """
     env = _env('SUBNET')
     result, stats, bag_dir = _run_cycle(hosts, tmp_path, env, env, dict(NETEM))
     _crossed(stats)
@@ -423,11 +442,13 @@ def test_cycle_under_delay_and_loss(hosts, tmp_path):
 
 
 def test_localhost_range_nothing_crosses(hosts, tmp_path):
-    """With ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST nothing crosses.
+    """
+    With ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST nothing crosses.
 
     LOCALHOST on both hosts: a graph probe on the operator host sees none of the robot side's
     nodes or topics within 8 s, one on the robot host sees the robot side (it works) and none
-    of the operator's; no DDS traffic crosses the link."""
+    of the operator's; no DDS traffic crosses the link.
+    """
     env = _env('LOCALHOST')
     link = Link(hosts, tmp_path)
     procs = []

@@ -134,7 +134,10 @@ def test_bad_robot_config_is_one_line(refusals, node):
 
 
 def test_absurd_limit_is_refused_at_start(refusals):
-    """Issue 16: a joint4 limit of +-1e308 hung ik_node's warm-up (never ready). It is a bad
-    robot_config: one line naming the limit, exit 2, within the start-up timeout."""
+    """
+    Issue 16: a joint4 limit of +-1e308 hung ik_node's warm-up (never ready).
+
+    It is a bad robot_config: one line naming the limit, exit 2, within the start-up timeout.
+    """
     assert_one_line_refusal('ik_node', refusals['ik_node', 'huge_limit'], r'robot_config',
                             r'joint4', r'e\+?308')

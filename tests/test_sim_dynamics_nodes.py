@@ -1,4 +1,5 @@
-"""dynamics_node and robot_sim_node across processes (real rclpy, this process is the peer).
+"""
+dynamics_node and robot_sim_node across processes (real rclpy, this process is the peer).
 
 Independent expectations:
   * holding torques at home from a hand virtual-work sum over the design data (tube sections

@@ -1,4 +1,5 @@
-"""Test hygiene (issue 19): no test waits for another process with a bare `time.sleep`.
+"""
+Test hygiene (issue 19): no test waits for another process with a bare `time.sleep`.
 
 The rule, over every Python file of tests/ (read with ast): a call to `time.sleep` (or to
 `sleep` imported from time) is allowed only

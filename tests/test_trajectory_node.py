@@ -36,7 +36,8 @@ J = np.array([DESC.limits[j].jerk for j in MOTORS])
 
 
 class ExecutorThread:
-    """Spins an executor in a thread with `spin_once` until stopped, then shuts it down.
+    """
+    Spins an executor in a thread with `spin_once` until stopped, then shuts it down.
 
     Two rclpy 7.1.6 races are kept out of the tests here:
     - `Thread(target=executor.spin)` + `executor.shutdown()` from another thread destroys the

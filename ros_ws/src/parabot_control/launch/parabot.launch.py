@@ -1,4 +1,5 @@
-"""Full-ROS-install bring-up: `ros2 launch parabot_control parabot.launch.py`.
+"""
+Full-ROS-install bring-up: `ros2 launch parabot_control parabot.launch.py`.
 
 Starts the same nodes with the same parameter files as the embedded `make bringup`
 (parabot_control/bringup.py), with the same options: `sim_mode:=dynamic|kinematic` overrides

@@ -1,4 +1,5 @@
-"""Client-side helpers: service calls and action goals that spin with `spin_once`.
+"""
+Client-side helpers: service calls and action goals that spin with `spin_once`.
 
 In rclpy 7.1.6 `spin_until_future_complete` adds 10-20 ms to a round trip (its wait set is
 rebuilt with a guard timer each call); a `spin_once` loop on the caller's executor answers in

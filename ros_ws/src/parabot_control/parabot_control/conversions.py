@@ -29,7 +29,8 @@ def ns_to_duration(ns: int) -> Duration:
 
 
 def motor_vector_from_joint_state(msg: JointState, field='joint_state'):
-    """Motor angles (joint1, joint2, joint5, joint4) from a JointState that names them.
+    """
+    Motor angles (joint1, joint2, joint5, joint4) from a JointState that names them.
 
     Returns (q, '') or (None, reason). Extra passive joints (joint3, joint6, joint7) are
     accepted and ignored; unknown names, missing motor joints, a length mismatch or a
@@ -119,10 +120,12 @@ def pose_stamped(T, stamp=None, frame_id=BASE_FRAME) -> PoseStamped:
 
 def validate_pose_stamped(msg: PoseStamped, field='pose_stamped', frame=BASE_FRAME,
                           check_orientation=True) -> str:
-    """'' if the pose is usable, else the reason naming the field and the value.
+    """
+    '' if the pose is usable, else the reason naming the field and the value.
 
     check_orientation=False (position-only requests) ignores the quaternion entirely, so an
-    unset (all-zero) orientation is accepted."""
+    unset (all-zero) orientation is accepted.
+    """
     if msg.header.frame_id == '':
         return f'{field}.header.frame_id: empty (expected {frame!r})'
     if msg.header.frame_id != frame:
@@ -146,9 +149,13 @@ def validate_pose_stamped(msg: PoseStamped, field='pose_stamped', frame=BASE_FRA
 
 
 def pose_to_matrix(pose: Pose):
-    """4x4 homogeneous matrix from a Pose. The quaternion is normalised (s = 2 / |q|^2), so a
-    quaternion within validate_pose_stamped's 1e-6 norm tolerance gives an exact rotation;
-    validate first (a zero quaternion is not a rotation)."""
+    """
+    4x4 homogeneous matrix from a Pose.
+
+    The quaternion is normalised (s = 2 / |q|^2), so a quaternion within validate_pose_stamped's
+    1e-6 norm tolerance gives an exact rotation; validate first (a zero quaternion is not a
+    rotation).
+    """
     o = pose.orientation
     x, y, z, w = o.x, o.y, o.z, o.w
     s = 2.0 / (x * x + y * y + z * z + w * w)

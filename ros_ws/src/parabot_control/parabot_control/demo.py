@@ -1,4 +1,5 @@
-"""`make demo`: the main job — the whole product in one command.
+"""
+`make demo`: the main job — the whole product in one command.
 
 1. Starts robot_sim_node (dynamic mode: forward dynamics under PD + feedforward, motors
    saturated at their peak torque), ik_node, trajectory_node, dynamics_node and recorder_node,
@@ -96,7 +97,8 @@ class DemoClient:
             self.executor.spin_once(timeout_sec=min(0.05, max(0.0, deadline - time.monotonic())))
 
     def wait_ready(self, procs, timeout_s=60.0):
-        """Wait until every node is up; return '' or why not.
+        """
+        Wait until every node is up; return '' or why not.
 
         Up: the sim publishes, the IK service and the Move server answer, and the recorder
         has subscribed every recorded topic that has a publisher.

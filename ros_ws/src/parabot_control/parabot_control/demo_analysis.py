@@ -1,4 +1,5 @@
-"""The analysis of a demo run: the bag read back, the per-motor summary and its report.
+"""
+The analysis of a demo run: the bag read back, the per-motor summary and its report.
 
 What `make demo` prints after the cycle: from the recorded /joint_states (simulated state and
 applied torque), /parabot/reference, /parabot/feedforward and /diagnostics, per motor the
@@ -134,7 +135,8 @@ class MotorSummary:
 
 
 def cycle_window(series: Series, run: Run):
-    """Return (start, end) in s of the pick-and-place cycle.
+    """
+    Return (start, end) in s of the pick-and-place cycle.
 
     From the first move's start - 0.2 s to the last move's end + 0.5 s (the start-up before
     the first move is left out of the summary).

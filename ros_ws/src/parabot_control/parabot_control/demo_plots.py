@@ -1,4 +1,5 @@
-"""The plots of a demo run: torques, velocities, tracking error over time (cf. Fig. 4.8).
+"""
+The plots of a demo run: torques, velocities, tracking error over time (cf. Fig. 4.8).
 
 One PNG per quantity, the moves shaded by profile, the limits dashed; matplotlib with the Agg
 backend (no display needed).

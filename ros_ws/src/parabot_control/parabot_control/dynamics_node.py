@@ -1,4 +1,5 @@
-"""dynamics_node: computed-torque feedforward of the parabot arm's motors from the reference.
+"""
+dynamics_node: computed-torque feedforward of the parabot arm's motors from the reference.
 
 Topics (defaults, remappable):
   sub /parabot/reference  trajectory_msgs/JointTrajectory, one point: q, qd, qdd of the motor

@@ -1,4 +1,5 @@
-"""ik_node: the kinematics services of the parabot arm.
+"""
+ik_node: the kinematics services of the parabot arm.
 
 Services (defaults, remappable):
   /parabot/solve_ik    parabot_interfaces/srv/SolveIK     tool0 pose -> motor angles, all branches
@@ -65,7 +66,8 @@ FRAME_FIELD = 'pose_stamped.header.frame_id'
 
 
 def validate_solve_ik_request(req) -> str:
-    """'' if a SolveIK request is usable, else the reason naming the field and the value.
+    """
+    '' if a SolveIK request is usable, else the reason naming the field and the value.
 
     Checks: pose_stamped (frame base_link, finite position; unless position_only a finite unit
     quaternion), seed (name and position of equal length, known joint names, no duplicate,

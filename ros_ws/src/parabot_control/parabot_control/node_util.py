@@ -95,9 +95,12 @@ def warn_if_slow_dynamics(node, robot):
 
 
 def declare(node, name, default, description, *, read_only=False, low=None, high=None):
-    """Declare a parameter with a descriptor (description with unit, range, read_only). The
-    range has the parameter's own type: `IntegerRange` for an int default (bounds and step 1),
-    `FloatingPointRange` for a float; rclpy then refuses a value outside it at set time."""
+    """
+    Declare a parameter with a descriptor (description with unit, range, read_only).
+
+    The range has the parameter's own type: `IntegerRange` for an int default (bounds and step 1),
+    `FloatingPointRange` for a float; rclpy then refuses a value outside it at set time.
+    """
     desc = ParameterDescriptor(description=description, read_only=read_only)
     if low is not None or high is not None:
         if isinstance(default, int) and not isinstance(default, bool):

@@ -1,4 +1,5 @@
-"""player_node: replays a rosbag2 MCAP bag, like `ros2 bag play`.
+"""
+player_node: replays a rosbag2 MCAP bag, like `ros2 bag play`.
 
 `bag` is a bag directory (metadata.yaml + .mcap files, as recorder_node or `ros2 bag record -s
 mcap` write it) or a bare .mcap file. Each recorded topic is published with its recorded type
@@ -58,7 +59,8 @@ class PlayerParams:
 
 
 def validate_params(p: PlayerParams):
-    """Return None if usable, else (parameter, value, what is allowed) for `refuse`.
+    """
+    Return None if usable, else (parameter, value, what is allowed) for `refuse`.
 
     The numeric ranges are the descriptors' (checked by rclpy at declaration); this checks
     what a range cannot say.
@@ -72,7 +74,8 @@ def validate_params(p: PlayerParams):
 
 
 def playback_qos(offers, depth: int) -> Tuple[QoSProfile, str]:
-    """Return (publisher QoS, warning or '') from the recorded offers.
+    """
+    Return (publisher QoS, warning or '') from the recorded offers.
 
     rosbag2's rule: if all offers agree on the policies that decide compatibility, offer that
     profile; otherwise the default.
@@ -250,7 +253,8 @@ class PlayerNode(Node):
             self._stop_event.wait(0.05)
 
     def _wait_acked(self):
-        """Before exiting, let reliable subscribers acknowledge what was sent.
+        """
+        Before exiting, let reliable subscribers acknowledge what was sent.
 
         DDS drops a writer's unacknowledged samples when its process ends.
         """

@@ -1,4 +1,5 @@
-"""Start and stop node processes by their own PID (SIGINT, then wait; never by name).
+"""
+Start and stop node processes by their own PID (SIGINT, then wait; never by name).
 
 Used by the bring-up, the demo and the tests: the embedded stand-in for `ros2 launch`.
 """
@@ -21,12 +22,14 @@ _held_domain_locks = {}
 
 
 def reserve_domain_id(start=None, lock_dir=None) -> int:
-    """A ROS domain id no other run on this machine holds, held until this process exits.
+    """
+    A ROS domain id no other run on this machine holds, held until this process exits.
 
     Each id has a lock file (`<tmp>/parabot-ros-domain-<id>.lock`); the first id, from `start`
     (default: from the PID) round the range, whose lock this process can take without waiting
     is returned, its lock kept open. The OS drops the lock when the process ends, even on a
-    crash, so a stale file never blocks an id. RuntimeError if all are taken."""
+    crash, so a stale file never blocks an id. RuntimeError if all are taken.
+    """
     lock_dir = Path(lock_dir or tempfile.gettempdir())
     ids = list(DOMAIN_IDS)
     first = (os.getpid() if start is None else start) % len(ids)
@@ -66,10 +69,12 @@ def config_dir() -> Path:
 
 
 class ManagedProcess:
-    """One program in its own process and session, stopped by its PID.
+    """
+    One program in its own process and session, stopped by its PID.
 
     `stop()` sends SIGINT and waits, escalating only on timeout. Output goes to `log_path` (or
-    is inherited); `pass_fds` are kept open in the child (subprocess.Popen's)."""
+    is inherited); `pass_fds` are kept open in the child (subprocess.Popen's).
+    """
 
     def __init__(self, name: str, cmd, env=None, log_path=None, pass_fds=()):
         self.name = name
@@ -109,11 +114,13 @@ class ManagedProcess:
 
 
 class NodeProcess(ManagedProcess):
-    """One node in its own process (a ManagedProcess).
+    """
+    One node in its own process (a ManagedProcess).
 
     `prefix`: argv put before the node's executable, of a program that execs it in the same
     process (e.g. a network-namespace launcher), so that the PID, and the SIGINT sent to it,
-    are the node's."""
+    are the node's.
+    """
 
     def __init__(self, node: str, params_file=None, ros_args=(), env=None, log_path=None,
                  package='parabot_control', prefix=()):

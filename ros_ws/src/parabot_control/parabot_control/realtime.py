@@ -65,7 +65,8 @@ def set_fifo_all_threads(priority) -> str:
 
 
 class DeadlineLoop:
-    """Call ``callback(k, deadline_s)`` every ``period_s`` on a dedicated daemon thread.
+    """
+    Call ``callback(k, deadline_s)`` every ``period_s`` on a dedicated daemon thread.
 
     ``deadline_s`` is on the `time.perf_counter` clock. `stats()` gives the count of ticks,
     of ticks that started late by more than half a period, and of skipped periods; with
@@ -101,9 +102,12 @@ class DeadlineLoop:
         return self
 
     def wait_for_tick(self, timeout_s=None) -> bool:
-        """Block until the loop has finished its next callback (False on timeout). Work that
-        holds the GIL for a while without releasing it (converting a big message in
-        `publish`) is best started right after a tick: it then has a whole period."""
+        """
+        Block until the loop has finished its next callback (False on timeout).
+
+        Work that holds the GIL for a while without releasing it (converting a big message in
+        `publish`) is best started right after a tick: it then has a whole period.
+        """
         if not self._thread.is_alive():
             return False
         with self._tick:

@@ -1,4 +1,5 @@
-"""recorder_node: records topics into a rosbag2 bag directory (MCAP), like `ros2 bag record`.
+"""
+recorder_node: records topics into a rosbag2 bag directory (MCAP), like `ros2 bag record`.
 
 The bag is `<output_dir>/<bag_name>/` with `metadata.yaml` and `<bag_name>_0.mcap` (layout in
 parabot_control/bag/). A topic is subscribed as soon as a publisher for it is discovered,
@@ -66,7 +67,8 @@ def default_output_dir() -> str:
 
 
 def validate_params(p: RecorderParams):
-    """Return None if usable, else (parameter, value, what is allowed) for `refuse`.
+    """
+    Return None if usable, else (parameter, value, what is allowed) for `refuse`.
 
     The numeric ranges are the descriptors' (checked by rclpy at declaration); this checks
     what a range cannot say.
@@ -86,7 +88,8 @@ def validate_params(p: RecorderParams):
 
 
 def subscription_qos(offers, depth: int) -> QoSProfile:
-    """Return a request that matches every publisher's offer (rosbag2's rule).
+    """
+    Return a request that matches every publisher's offer (rosbag2's rule).
 
     Reliable only if all offer reliable, transient_local only if all do; keep_last(depth).
     """
@@ -243,7 +246,8 @@ class RecorderNode(Node):
             self.get_clock().now().nanoseconds
 
     def drain(self, executor):
-        """After stop(): run the callbacks until the backlog is written.
+        """
+        After stop(): run the callbacks until the backlog is written.
 
         The backlog is the messages that arrived before stop(); done when no such message
         came for 0.3 s, or drain_timeout_s has passed.

@@ -1,4 +1,5 @@
-"""reference_echo_node: republishes each /parabot/reference as a JointState, computing nothing.
+"""
+reference_echo_node: republishes each /parabot/reference as a JointState, computing nothing.
 
 The latency baseline of the dynamics node (benchmarks/bench_nodes.py): same subscription, same
 message types, no model call.

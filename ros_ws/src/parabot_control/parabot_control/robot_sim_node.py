@@ -1,4 +1,5 @@
-"""robot_sim_node: a simulated parabot arm publishing /joint_states.
+"""
+robot_sim_node: a simulated parabot arm publishing /joint_states.
 
 Topics (defaults, remappable):
   pub /joint_states          sensor_msgs/JointState: all seven joints joint1..joint7, positions

@@ -1,4 +1,5 @@
-"""trajectory_node: the motion generator of the parabot arm (an adapter).
+"""
+trajectory_node: the motion generator of the parabot arm (an adapter).
 
 Action (default name, remappable):
   /parabot/move  parabot_interfaces/action/Move
@@ -399,7 +400,8 @@ class TrajectoryNode(Node):
                             self.timeline.state().q, 'abort')
 
     def set_executor_priority(self):
-        """SCHED_FIFO executor_priority for every other thread of this process.
+        """
+        SCHED_FIFO executor_priority for every other thread of this process.
 
         Executor, DDS and logging threads, as if started with `chrt -f <executor_priority>`:
         they share the GIL and DDS locks with the reference thread, and a normal-priority

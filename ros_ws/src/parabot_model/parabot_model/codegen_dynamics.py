@@ -1,4 +1,5 @@
-"""Generate ``_dynamics_generated.py``: closed-form motor torques from a symbolic Newton–Euler.
+"""
+Generate ``_dynamics_generated.py``: closed-form motor torques from a symbolic Newton–Euler.
 
 The same recursion as ``dynamics.py`` (thesis 3.5–3.21 on the tree cut at joint 7, then
 ``G^T``, rotor inertia and friction) is run in sympy on symbols; common subexpressions are

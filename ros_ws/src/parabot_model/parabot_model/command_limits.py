@@ -1,4 +1,5 @@
-"""What a drive may be commanded: the range check of a motor reference and the torque clamp.
+"""
+What a drive may be commanded: the range check of a motor reference and the torque clamp.
 
 One owner for both ideas; dynamics_node and the simulator (simulation.py) call them.
 

@@ -1,4 +1,5 @@
-"""Load and validate the robot description (config/parabot.yaml) into frozen dataclasses.
+"""
+Load and validate the robot description (config/parabot.yaml) into frozen dataclasses.
 
 Every error names the key at fault and the value found there, e.g.
 ``limits.joint2.position: lower -0.3 > upper -2.8``. Sections that belong to other modules
@@ -125,7 +126,8 @@ def require(mapping: Mapping, key: str, path: str):
 
 
 def check_motor_joint_keys(mapping, path: str) -> None:
-    """Refuse (ConfigError naming `path`) a value that is not a mapping keyed by motor joints.
+    """
+    Refuse (ConfigError naming `path`) a value that is not a mapping keyed by motor joints.
 
     Keys need not be complete (the caller requires each joint it needs).
     """
@@ -139,7 +141,8 @@ def check_motor_joint_keys(mapping, path: str) -> None:
 
 def config_number(value, path: str, *, positive=False, non_negative=False,
                   bound=CONFIG_NUMBER_BOUND, unit='') -> float:
-    """Return a finite float with |value| <= bound (optionally > 0 or >= 0).
+    """
+    Return a finite float with |value| <= bound (optionally > 0 or >= 0).
 
     Otherwise a ConfigError naming `path`, the value and the range (with `unit`).
     """
@@ -182,7 +185,8 @@ def _vector(value, n: int, path: str, **bounds) -> Tuple[float, ...]:
 
 
 def _check_length_owner(path, given, value, owner, lengths, what):
-    """Refuse a table entry that is not the length lengths_m.<owner> it stands for.
+    """
+    Refuse a table entry that is not the length lengths_m.<owner> it stands for.
 
     One owner per length: the entry at `path` (`given` in the YAML, `value` resolved) names
     the length or is a number equal to it; otherwise a ConfigError naming both keys and values.
@@ -409,7 +413,8 @@ def load_description(path) -> RobotDescription:
 
 
 def default_config_path() -> Path:
-    """Return the path of the shipped robot description.
+    """
+    Return the path of the shipped robot description.
 
     The installed share/parabot_model/config/parabot.yaml when the package is installed, else
     the repository's config/parabot.yaml.

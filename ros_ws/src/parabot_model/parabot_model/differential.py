@@ -1,4 +1,5 @@
-"""Differential kinematics: analytic Jacobian, inverse kinematic model, singularities.
+"""
+Differential kinematics: analytic Jacobian, inverse kinematic model, singularities.
 
 Thesis 2.41–2.64 and Annex B, re-derived (checked against finite differences of fk in
 test_differential.py). Motor coordinates q = (theta1, theta2, theta5, theta4). With
@@ -119,8 +120,11 @@ def position_jacobian_det(geometry, q):
 
 
 def singularity_measure(geometry, q):
-    """Distance to singularity in [0, 1): |det J_p| / (d2 L (d2 + L)) = |rho sin psi| / reach.
-    0 on the shoulder (rho = 0) and elbow (sin psi = 0) singularities. Float or (N,) array."""
+    """
+    Distance to singularity in [0, 1): |det J_p| / (d2 L (d2 + L)) = |rho sin psi| / reach.
+
+    0 on the shoulder (rho = 0) and elbow (sin psi = 0) singularities. Float or (N,) array.
+    """
     m = np.abs(position_jacobian_det(geometry, q)) / (
         geometry.d2 * geometry.L * (geometry.d2 + geometry.L))
     return float(m) if np.ndim(m) == 0 else m

@@ -1,4 +1,5 @@
-"""Inverse and direct dynamics of the parallelogram arm (thesis chapter 3).
+"""
+Inverse and direct dynamics of the parallelogram arm (thesis chapter 3).
 
 Reference implementation (numpy, batched over leading axis N):
 
@@ -175,7 +176,8 @@ def _mtv(R, v):
 
 
 def check_wrench(wrench):
-    """Return the wrench as a float array (6,) or (N, 6).
+    """
+    Return the wrench as a float array (6,) or (N, 6).
 
     ValueError on a bad shape, a NaN / inf or a value beyond MAGNITUDE_BOUND
     (geometry.check_values).
@@ -232,10 +234,13 @@ class Dynamics:
         self.fast_path_reason = self._setup_fast()
 
     def _check_mass_matrix_regular(self, n_poses=16):
-        """A(q) must be positive definite (forward dynamics solves with it). The bodies alone
-        give only A >= 0: e.g. the payload is a point mass on the roll axis, so joint 4 moves
-        no inertia but its rotor's (A44 = Ia4). Checked at fixed poses within the limits; a
-        singular A names the drives with zero rotor inertia along its null direction."""
+        """
+        A(q) must be positive definite (forward dynamics solves with it).
+
+        The bodies alone give only A >= 0: e.g. the payload is a point mass on the roll axis, so
+        joint 4 moves no inertia but its rotor's (A44 = Ia4). Checked at fixed poses within the
+        limits; a singular A names the drives with zero rotor inertia along its null direction.
+        """
         lim = [self.desc.limits[j] for j in MOTOR_JOINTS]
         lo = np.array([x.lower for x in lim])
         hi = np.array([x.upper for x in lim])
@@ -471,9 +476,13 @@ class Dynamics:
         return theta, A, P
 
     def _newton_euler(self, A, P, thd, thdd, gravity, ext, keep=None):
-        """Tree NE. thd, thdd (N,7); ext: {body: (fe (N,3), me (N,3))} in frame j, moment about
-        O_j, exerted BY body j. Returns f, m dicts (N,3) per body; `keep` (dict) receives the
-        forward-pass quantities w, wd, vd, F, N."""
+        """
+        Tree NE.
+
+        thd, thdd (N,7); ext: {body: (fe (N,3), me (N,3))} in frame j, moment about O_j, exerted BY
+        body j. Returns f, m dicts (N,3) per body; `keep` (dict) receives the forward-pass
+        quantities w, wd, vd, F, N.
+        """
         n = thd.shape[0]
         zero = np.zeros((n, 3))
         w = {0: zero}
@@ -541,7 +550,8 @@ class Dynamics:
         return single, q2, qd2, qdd2
 
     def _tree_inputs(self, q, qd, qdd, wrench):
-        """Return the cut tree's inputs for motor states.
+        """
+        Return the cut tree's inputs for motor states.
 
         (single, q (N, 4), A, P, theta-dot and theta-ddot (N, 7) through G, the tool wrench as
         an external load on body 4).

@@ -1,4 +1,5 @@
-"""The thesis's dynamic check (§4.7): motor torques along a degree-5 move vs the 9 N.m motors.
+"""
+The thesis's dynamic check (§4.7): motor torques along a degree-5 move vs the 9 N.m motors.
 
     python -m parabot_model.dynamics_report --out docs/dynamics_report [--tf SECONDS]
 

@@ -1,4 +1,5 @@
-"""Geometry of the parallelogram arm: MDH transforms, loop closure, direct geometric model.
+"""
+Geometry of the parallelogram arm: MDH transforms, loop closure, direct geometric model.
 
 Thesis chapter 2.2–2.5. Frames follow Khalil–Kleinfinger (thesis eq. 2.3):
 ``^{a(j)}T_j = Rot(x, alpha_j) Trans(x, d_j) Rot(z, theta_j) Trans(z, r_j)``.
@@ -106,7 +107,8 @@ _BOUND_OF = {k: v[0] for k, v in INPUT_RANGES.items()}
 
 
 def as_motor_array(q, name='q', bound=None):
-    """Return motor-order values as a float array of shape (4,) or (N, 4), range-checked.
+    """
+    Return motor-order values as a float array of shape (4,) or (N, 4), range-checked.
 
     Raises ValueError on a bad shape, or (see :func:`check_values`) on a NaN / inf or a value
     beyond +-bound (default: INPUT_RANGES of `name`, ANGLE_BOUND_RAD for an angle), naming
@@ -132,7 +134,8 @@ def as_motor_array(q, name='q', bound=None):
 
 
 def check_values(name, x, bound=None, unit=None):
-    """Raise the ValueError of :func:`bad_value_message` if x has a bad entry.
+    """
+    Raise the ValueError of :func:`bad_value_message` if x has a bad entry.
 
     The one range check of the model's numeric inputs: NaN, inf or outside [-bound, bound]
     is refused; returns if every entry is within range.
@@ -143,7 +146,8 @@ def check_values(name, x, bound=None, unit=None):
 
 
 def bad_value_message(name, x, bound=None, unit=None) -> str:
-    """Return '' if every entry of x is finite and within [-bound, bound], else the reason.
+    """
+    Return '' if every entry of x is finite and within [-bound, bound], else the reason.
 
     The reason is for the first bad entry of x (any shape), naming `name`, the index, the
     joint (when the last axis is in motor order) and the value:
@@ -314,7 +318,8 @@ class Geometry:
         return np.stack([q[..., 0], q[..., 1], t3, q[..., 3], q[..., 2], t6, t7], axis=-1)
 
     def closure_map(self):
-        """Return (theta0 (7,), G (7, 4)) with joint_angles(q) == theta0 + G @ q.
+        """
+        Return (theta0 (7,), G (7, 4)) with joint_angles(q) == theta0 + G @ q.
 
         The parallelogram's loop closure is affine in the motor angles, so G = d theta / d q
         is constant: the dynamics projects with it (Gᵀ) and a node maps motor angles and

@@ -1,4 +1,5 @@
-"""Inverse geometric model of the parallelogram arm: analytic, all branches (thesis 2.22–2.39).
+"""
+Inverse geometric model of the parallelogram arm: analytic, all branches (thesis 2.22–2.39).
 
 Derivation (checked in test_ik.py; the thesis's Paul-method forms are compared in
 docs/seed-errata.md). The tool point lies on the roll axis z4, at L = d4 + tool_z from the elbow
@@ -103,7 +104,8 @@ class IkBranch:
 
 
 class IkResult:
-    """Result of :meth:`IkSolver.solve`.
+    """
+    Result of :meth:`IkSolver.solve`.
 
     success, reason (one of REASONS), message (names the field and the value at fault);
     solutions: motor-angle arrays (joint1, joint2, joint5, joint4), best first = smallest
@@ -199,7 +201,8 @@ class BatchIkResult:
 
 
 def _windows(a, lo, hi):
-    """Return all a + 2 pi k inside [lo, hi] (with LIMIT_TOL_RAD), ascending.
+    """
+    Return all a + 2 pi k inside [lo, hi] (with LIMIT_TOL_RAD), ascending.
 
     a is first reduced to [-pi, pi] (math.remainder, exact), so k stays small whatever a; the
     loop runs at most (hi - lo) / 2 pi + 1 <= 3 times (description.POSITION_SPAN_MAX_RAD).
@@ -577,10 +580,13 @@ class IkSolver:
         return n, t4
 
     def _axis_theta1(self, z4_xy, seed_t1, pz, psi):
-        """theta1 on the shoulder singularity (wrist on z0): any theta1 reaches the position.
-        Take it from the target's roll axis z4 (z4_xy: its x, y components in base_link, the
-        third column of R_target_4; None in position-only mode) if that is not vertical, else
-        from the seed."""
+        """
+        theta1 on the shoulder singularity (wrist on z0): any theta1 reaches the position.
+
+        Take it from the target's roll axis z4 (z4_xy: its x, y components in base_link, the third
+        column of R_target_4; None in position-only mode) if that is not vertical, else from the
+        seed.
+        """
         if z4_xy is not None:
             zx, zy = z4_xy
             if math.hypot(zx, zy) > 1e-9:

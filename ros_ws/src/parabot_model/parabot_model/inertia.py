@@ -1,4 +1,5 @@
-"""Design data -> Khalil standard inertial parameters of each body (thesis §1.4, §4.5–4.6).
+"""
+Design data -> Khalil standard inertial parameters of each body (thesis §1.4, §4.5–4.6).
 
 The ``design:`` section of config/parabot.yaml describes each body as simple parts (tubes,
 point masses) placed in the body's own MDH frame j. They are summed into the standard

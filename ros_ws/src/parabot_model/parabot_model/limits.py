@@ -1,4 +1,5 @@
-"""The motor joints' position windows and the parallelogram range: the one check of both.
+"""
+The motor joints' position windows and the parallelogram range: the one check of both.
 
 A configuration q (motor order, ``desc.motor_joints``) is within limits when every motor angle
 lies in its window ``limits.<joint>.position`` and the parallelogram angle
@@ -25,7 +26,8 @@ LIMIT_TOL_RAD = 1e-12      # a limit hit exactly (to rounding) still counts as i
 
 
 class LimitCheck(NamedTuple):
-    """The answer of :func:`check_limits`: a reason and a message.
+    """
+    The answer of :func:`check_limits`: a reason and a message.
 
     ``reason`` is '' (within limits) or one of the REASON_* constants; ``message`` names the
     joint (or the parallelogram angle) and the value.
@@ -48,7 +50,8 @@ def _motor_vector(desc, q) -> np.ndarray:
 
 
 def check_limits(desc, q) -> LimitCheck:
-    """Whether motor angles q (4,) are within the joint windows and the parallelogram range.
+    """
+    Whether motor angles q (4,) are within the joint windows and the parallelogram range.
 
     A non-finite angle gives REASON_INVALID_INPUT, then the first joint outside its window
     REASON_JOINT_LIMITS (``joint2 = 0.1 outside its limits [-2.8, -0.3]``), then psi outside
@@ -77,7 +80,8 @@ def check_limits(desc, q) -> LimitCheck:
 
 
 def within_limits(desc, q):
-    """Apply the rule of :func:`check_limits` as a bool, vectorised.
+    """
+    Apply the rule of :func:`check_limits` as a bool, vectorised.
 
     q (4,) -> bool, q (N, 4) -> (N,) bool array (a row with NaN is False).
     """
@@ -95,7 +99,8 @@ def within_limits(desc, q):
 
 
 def feasible_polygon(desc) -> np.ndarray:
-    """Vertices (theta2, theta5) of the set these limits allow, counter-clockwise.
+    """
+    Vertices (theta2, theta5) of the set these limits allow, counter-clockwise.
 
     The (joint2, joint5) limit box clipped by min_angle <= theta2 - theta5 <= max_angle
     (Sutherland–Hodgman; convex). Vertices closer than 1e-9 rad are merged; (K, 2), K = 0 when

@@ -48,12 +48,16 @@ class Robot:
         return solver
 
     def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
-        """Inverse geometric model, all branches. T: 4x4 tool pose in base_link (or a (3,)
-        position with position_only) -> ik.IkResult (.success, .reason, .solutions best first
-        = nearest `seed` (default home), .position_error, .orientation_error, .branches,
-        .singularity_measure). T (N, 4, 4) -> ik.BatchIkResult (best solution per pose).
-        Without position_only the orientation is the closest reachable one and its residual
-        is reported; orientation_tolerance (rad) turns a larger residual into a failure."""
+        """
+        Inverse geometric model, all branches.
+
+        T: 4x4 tool pose in base_link (or a (3,) position with position_only) -> ik.IkResult
+        (.success, .reason, .solutions best first = nearest `seed` (default home), .position_error,
+        .orientation_error, .branches, .singularity_measure). T (N, 4, 4) -> ik.BatchIkResult (best
+        solution per pose). Without position_only the orientation is the closest reachable one and
+        its residual is reported; orientation_tolerance (rad) turns a larger residual into a
+        failure.
+        """
         return self.ik_solver.ik(T, seed, position_only, orientation_tolerance)
 
     def jacobian(self, q, frame='base'):
@@ -73,7 +77,8 @@ class Robot:
         return differential.singularity_measure(self.geometry, q)
 
     def check_limits(self, q):
-        """limits.LimitCheck (reason, message) for motor angles q (4,).
+        """
+        limits.LimitCheck (reason, message) for motor angles q (4,).
 
         ('', '') within the joint limits and the parallelogram range, else
         limits.REASON_JOINT_LIMITS, REASON_PARALLELOGRAM or REASON_INVALID_INPUT (NaN) and a

@@ -1,4 +1,5 @@
-"""The closed-loop simulator of the arm (what robot_sim_node runs in dynamic mode), pure.
+"""
+The closed-loop simulator of the arm (what robot_sim_node runs in dynamic mode), pure.
 
 Each fixed step of ``integration_dt_s`` of a :class:`Simulator` (a drive that computes
 its torque at that rate and holds it over the step):
@@ -93,11 +94,13 @@ class AdvanceReport:
 
 
 class Simulator:
-    """The arm under PD + feedforward at its drives' peak torque, integrated at a fixed step.
+    """
+    The arm under PD + feedforward at its drives' peak torque, integrated at a fixed step.
 
     State: ``q``, ``qd`` (motor order), ``tau`` (the torque applied in the last step),
     ``t_ns`` (the time of the state). Starts at ``q0`` (default the robot's home) at rest at
-    time ``t_ns``, the reference holding that pose."""
+    time ``t_ns``, the reference holding that pose.
+    """
 
     def __init__(self, robot, params: SimulationParams = SimulationParams(), q0=None,
                  t_ns: int = 0):

@@ -1,4 +1,5 @@
-"""The reference timeline of the motor joints: which plan applies at which time, pure Python.
+"""
+The reference timeline of the motor joints: which plan applies at which time, pure Python.
 
 A :class:`Timeline` holds an immutable tuple of :class:`Segment` (a plan and the clock time it
 starts at), replaced whole when a plan is installed; :meth:`Timeline.state_at` reads one
@@ -136,7 +137,8 @@ class Timeline:
     # --- changing (serialised) --------------------------------------------------------------
     def install(self, make_plan: Callable[[MotionState], PlanResult], owner=None,
                 order=None) -> Installed:
-        """Plan from the state at the start time and put the plan on the timeline.
+        """
+        Plan from the state at the start time and put the plan on the timeline.
 
         make_plan(start_state) -> PlanResult (called under the install lock). `order` (any
         comparable, e.g. a goal's arrival count): a plan older than the last installed one is

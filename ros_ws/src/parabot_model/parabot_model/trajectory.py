@@ -1,4 +1,5 @@
-"""Joint-space motion profiles of the motor joints (thesis §4.7.2), pure Python.
+"""
+Joint-space motion profiles of the motor joints (thesis §4.7.2), pure Python.
 
 Two profiles, both time-synchronized (all joints start and end together):
 
@@ -197,8 +198,12 @@ class QuinticPlan:
         return MotionState(q, qd, qdd)
 
     def linear_range(self, w):
-        """(min, max, t_min, t_max) of w . q(t), exact: q(t) = q_start + delta r(t / T) with r
-        rising monotonically from 0 to 1, so w . q(t) runs monotonically between its ends."""
+        """
+        (min, max, t_min, t_max) of w .
+
+        q(t), exact: q(t) = q_start + delta r(t / T) with r rising monotonically from 0 to 1, so w
+        . q(t) runs monotonically between its ends.
+        """
         y0, y1 = float(np.dot(w, self.q_start)), float(np.dot(w, self.q_goal))
         T = self.duration_s
         return (y0, y1, 0.0, T) if y0 <= y1 else (y1, y0, T, 0.0)
@@ -260,9 +265,13 @@ class RuckigPlan:
         return t[np.concatenate(([True], np.diff(t) > 1e-12))]
 
     def linear_range(self, w):
-        """(min, max, t_min, t_max) of y(t) = w . q(t) over the plan, exact to rounding: between
-        breakpoints y is a cubic (constant jerk (y''(end) - y''(start)) / h), so its extrema
-        are at the breakpoints or where y' = y'(0) + y''(0) tau + jerk tau^2 / 2 vanishes."""
+        """
+        (min, max, t_min, t_max) of y(t) = w .
+
+        q(t) over the plan, exact to rounding: between breakpoints y is a cubic (constant jerk
+        (y''(end) - y''(start)) / h), so its extrema are at the breakpoints or where y' = y'(0) +
+        y''(0) tau + jerk tau^2 / 2 vanishes.
+        """
         w = np.asarray(w, dtype=float)
         if self._knots is None:
             tb = self.breakpoints()
@@ -295,7 +304,8 @@ class RuckigPlan:
 
 
 class SampledPlan:
-    """A plan given by samples (any planner that produces them: time-optimal, Cartesian).
+    """
+    A plan given by samples (any planner that produces them: time-optimal, Cartesian).
 
     t (K,) s from 0, strictly increasing; q, qd, qdd (K, 4) in motor order; the last sample is
     at rest (the plan's q_goal). Between samples a quintic Hermite polynomial matches q, qd
@@ -444,9 +454,13 @@ PSI_WEIGHTS = np.array([0.0, 1.0, -1.0, 0.0])   # psi = joint2 - joint5 = PSI_WE
 
 
 def linear_range(plan, w, dt_s=PATH_CHECK_DT_S):
-    """(min, max, t_min, t_max) of w . q(t) over the plan: the plan's own (exact) range when it
-    has one, else its values at its knots (a SampledPlan's t) and every dt_s, evaluated
-    PATH_CHECK_CHUNK samples at a time (bounded memory)."""
+    """
+    (min, max, t_min, t_max) of w .
+
+    q(t) over the plan: the plan's own (exact) range when it has one, else its values at its knots
+    (a SampledPlan's t) and every dt_s, evaluated PATH_CHECK_CHUNK samples at a time (bounded
+    memory).
+    """
     if hasattr(plan, 'linear_range'):
         return plan.linear_range(w)
     w = np.asarray(w, dtype=float)
@@ -513,9 +527,12 @@ def min_speed_scale(desc: RobotDescription, max_duration_s=MAX_DURATION_S) -> fl
 
 
 def plan_quintic(q_start, q_goal, limits: KinematicLimits, duration_s=None) -> PlanResult:
-    """Rest-to-rest quintic. duration_s None (or 0): the shortest within the limits; else that
-    duration, refused (REASON_DURATION) if it needs more than the velocity or acceleration
-    limits allow."""
+    """
+    Rest-to-rest quintic.
+
+    duration_s None (or 0): the shortest within the limits; else that duration, refused
+    (REASON_DURATION) if it needs more than the velocity or acceleration limits allow.
+    """
     q_start, q_goal = _vec(q_start, 'q_start'), _vec(q_goal, 'q_goal')
     for name, v in (('q_start', q_start), ('q_goal', q_goal)):
         message = bad_value_message(name, v, ANGLE_BOUND_RAD, 'rad')
@@ -547,10 +564,13 @@ def plan_quintic(q_start, q_goal, limits: KinematicLimits, duration_s=None) -> P
 
 def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
                       minimum_duration_s=None) -> PlanResult:
-    """ruckig from `start` (any q, qd, qdd) to rest at q_goal, time-synchronized. With
-    minimum_duration_s the move is stretched to at least that long. ruckig's errors (its
-    RuntimeError / RuckigError on invalid input, or an error Result) come back as
-    REASON_PLANNER with ruckig's message."""
+    """
+    ruckig from `start` (any q, qd, qdd) to rest at q_goal, time-synchronized.
+
+    With minimum_duration_s the move is stretched to at least that long. ruckig's errors (its
+    RuntimeError / RuckigError on invalid input, or an error Result) come back as REASON_PLANNER
+    with ruckig's message.
+    """
     q_goal = _vec(q_goal, 'q_goal')
     for name, v, bound, unit in (('start.q', start.q, ANGLE_BOUND_RAD, 'rad'),
                                  ('start.qd', start.qd, MAGNITUDE_BOUND, 'rad/s'),
@@ -587,7 +607,8 @@ def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
 def plan_move(desc: RobotDescription, start: MotionState, q_goal, profile=PROFILE_QUINTIC,
               speed_scale=1.0, duration_s=None, max_duration_s=MAX_DURATION_S,
               lowest_speed_scale=0.0) -> PlanResult:
-    """Validate and plan a move of the motor joints from `start` to rest at q_goal.
+    """
+    Validate and plan a move of the motor joints from `start` to rest at q_goal.
 
     profile: 'quintic' or 'jerk_limited'; speed_scale in (0, 1] (and >= lowest_speed_scale,
     see min_speed_scale) scales the limits (module docstring); duration_s None/0 = shortest

@@ -1,4 +1,5 @@
-"""URDF of the cut tree, generated from the robot description.
+"""
+URDF of the cut tree, generated from the robot description.
 
 The parallelogram loop is cut at joint7 (URDF describes trees only): links base_link,
 link1..link6, tool0; revolute joints joint1..joint6 (joint3, joint6 passive) and a fixed
@@ -118,8 +119,12 @@ def _inertial(spec, link):
 
 
 def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
-    """The URDF document (str). `inertials`: optional link name -> inertial spec (module doc);
-    links without an entry get no <inertial> block."""
+    """
+    The URDF document (str).
+
+    `inertials`: optional link name -> inertial spec (module doc); links without an entry get no
+    <inertial> block.
+    """
     inertials = dict(inertials or {})
     unknown = sorted(set(inertials) - set(LINKS))
     if unknown:

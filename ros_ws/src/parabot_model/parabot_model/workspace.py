@@ -1,4 +1,5 @@
-"""Workspace of the tool point: reach figures and the cross-section in the arm plane.
+"""
+Workspace of the tool point: reach figures and the cross-section in the arm plane.
 
 The tool point depends on (theta1, theta2, theta5) only. In the arm plane (rho, z) it is
 ``(d2 cos t2 - L cos t5, -d2 sin t2 + L sin t5)`` over the feasible set

@@ -1,4 +1,5 @@
-"""The range check of a motor reference and the torque clamp (command_limits.py).
+"""
+The range check of a motor reference and the torque clamp (command_limits.py).
 
 Expected values by hand from config/parabot.yaml's limits (joint2 velocity 2 rad/s, joint1
 acceleration 6 rad/s^2, joint1 position +-170 deg, parallelogram 20..160 deg) and the factor

@@ -1,4 +1,5 @@
-"""Dynamics: checks that do not trust the Newton–Euler code.
+"""
+Dynamics: checks that do not trust the Newton–Euler code.
 
 Expected values come from hand statics (potential energy of the planar parallelogram written
 out below), the principle of virtual work, energy balance with the kinetic energy computed from
@@ -37,7 +38,8 @@ def random_states(n, seed=0):
 
 # ----------------------------------------------------------------------- hand statics
 def hand_holding_torques(q):
-    """Gravity torques tau = dU/dq written out by hand for the planar parallelogram.
+    """
+    Gravity torques tau = dU/dq written out by hand for the planar parallelogram.
 
     In the arm plane (positive angles down, heights z): upper arm point at s from O2:
     z = -s sin t2; forearm point at s along body 3 from O3 (towards the wrist):
@@ -59,10 +61,13 @@ def hand_holding_torques(q):
 
 
 def test_holding_torques_at_home_by_hand():
-    """Home: upper arm vertical (joint 2 holds nothing), forearm horizontal. Joint 5 holds the
-    forearm moment about the elbow, 9.81 * (0.631*0.1 + 0.6*0.4 + 1.0*0.4) = 6.897 N.m, less
-    what the crank and the translating coupler balance behind O2,
-    9.81 * (0.0518*0.1 + 0.298*0.2) = 0.636 N.m: 6.26 N.m."""
+    """
+    Home: upper arm vertical (joint 2 holds nothing), forearm horizontal.
+
+    Joint 5 holds the forearm moment about the elbow, 9.81 * (0.631*0.1 + 0.6*0.4 + 1.0*0.4) =
+    6.897 N.m, less what the crank and the translating coupler balance behind O2, 9.81 *
+    (0.0518*0.1 + 0.298*0.2) = 0.636 N.m: 6.26 N.m.
+    """
     tau = ROBOT.motor_torques(ROBOT.home, Z4, Z4, include_friction=False)
     by_hand = 9.81 * (0.6311 * 0.1 + 0.24 + 0.4 - 0.05184 * 0.1 - 0.29808 * 0.2)
     assert abs(tau[2]) == pytest.approx(by_hand, abs=2e-3)
@@ -90,8 +95,12 @@ def test_holding_torques_random_configurations_by_hand():
 
 
 def test_tool_wrench_is_jacobian_transpose_by_virtual_work():
-    """A static wrench w exerted by the tool: tau . dq = w . (dx, dphi) for any small dq, with
-    the tool displacement taken from fk (finite differences), not from the dynamics."""
+    """
+    A static wrench w exerted by the tool: tau .
+
+    dq = w . (dx, dphi) for any small dq, with the tool displacement taken from fk (finite
+    differences), not from the dynamics.
+    """
     q, _, _ = random_states(5, seed=4)
     rng = np.random.default_rng(5)
     h = 1e-6
@@ -301,8 +310,12 @@ def trajectory(t, seed):
 
 @pytest.mark.parametrize('seed', range(6))
 def test_power_balance_along_random_trajectories(seed):
-    """Without friction, sum tau . qd = dE/dt (+ the power the tool gives the environment),
-    E from the body poses and velocities only."""
+    """
+    Without friction, sum tau .
+
+    qd = dE/dt (+ the power the tool gives the environment), E from the body poses and velocities
+    only.
+    """
     w = np.random.default_rng(100 + seed).normal(size=6) * (5.0 if seed % 2 else 0.0)
     dt = 1e-4
     for t in (0.1, 0.7, 1.3):

@@ -1,4 +1,5 @@
-"""Inverse geometric model: round trips, branches, limits, reasons, closest orientation.
+"""
+Inverse geometric model: round trips, branches, limits, reasons, closest orientation.
 
 Poses are built with the generic MDH chain product (Geometry.fk_generic), independent of the
 closed forms used by ik.py; expected failures come from hand calculations in the comments.

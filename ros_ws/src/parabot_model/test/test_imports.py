@@ -1,4 +1,5 @@
-"""No import circles in parabot_model: every import, module-level or inside a function.
+"""
+No import circles in parabot_model: every import, module-level or inside a function.
 
 Each module's source is parsed with ``ast`` (nothing is imported, so a late import that
 dodges a circle at run time is still an edge), the package-internal imports form a directed
@@ -58,7 +59,8 @@ def import_graph(package_dir: Path):
 
 
 def find_cycles(graph):
-    """Every elementary cycle found by a depth-first search, each as [a, b, ..., a].
+    """
+    Every elementary cycle found by a depth-first search, each as [a, b, ..., a].
 
     One cycle per back edge (enough to name each circle; a circle through several back edges
     is reported once per edge).

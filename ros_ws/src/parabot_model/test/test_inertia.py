@@ -23,9 +23,12 @@ def _model(raw=None):
 
 
 def test_masses_match_hand_values_from_thesis_sections():
-    """Thesis §4.6: M3 = rho pi/4 (L1+L2)(D^2-d^2) = 0.631, M6 = 0.298, M2 = 0.622 kg.
-    M5 = rho L1 (a^2-b^2) = 2700 * 0.2 * (0.014^2 - 0.010^2) = 0.0518 kg (thesis prints 0.251,
-    see docs/seed-errata.md)."""
+    """
+    Thesis §4.6: M3 = rho pi/4 (L1+L2)(D^2-d^2) = 0.631, M6 = 0.298, M2 = 0.622 kg.
+
+    M5 = rho L1 (a^2-b^2) = 2700 * 0.2 * (0.014^2 - 0.010^2) = 0.0518 kg (thesis prints 0.251, see
+    docs/seed-errata.md).
+    """
     m = _model()
     tube3 = RHO * math.pi / 4.0 * 0.6 * (0.064 ** 2 - 0.060 ** 2)
     assert tube3 == pytest.approx(0.631, abs=5e-4)

@@ -1,4 +1,5 @@
-"""Range of every numeric input of the library entry points (issue 16.1).
+"""
+Range of every numeric input of the library entry points (issue 16.1).
 
 Angles beyond ANGLE_BOUND_RAD (1e6 rad), rates, torques, twists and wrenches beyond
 MAGNITUDE_BOUND (1e6, SI) are refused naming the field and the value; the ik answers huge seeds

@@ -1,4 +1,5 @@
-"""The one limits check: hand-computed boundary cases of each window and of the parallelogram.
+"""
+The one limits check: hand-computed boundary cases of each window and of the parallelogram.
 
 A small hand-made description (windows chosen for easy arithmetic) gives the boundaries; the
 shipped config is checked against its documented degrees.

@@ -1,4 +1,5 @@
-"""NaN / inf and out-of-range angles are rejected by every kinematic entry point taking q.
+"""
+NaN / inf and out-of-range angles are rejected by every kinematic entry point taking q.
 
 A ValueError names the argument, the index, the joint and the value (not a NaN result, nor a
 'math domain error'); angles are bounded by description.ANGLE_BOUND_RAD (1e6 rad).

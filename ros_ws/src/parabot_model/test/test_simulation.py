@@ -1,4 +1,5 @@
-"""The closed-loop simulator without ROS: energy, tracking, saturation, inputs, divergence.
+"""
+The closed-loop simulator without ROS: energy, tracking, saturation, inputs, divergence.
 
 Independent expectations: the energy from the body poses (frames from geometry.py, centres of
 mass and inertias from the design table, gravity from the config; no dynamics code), the

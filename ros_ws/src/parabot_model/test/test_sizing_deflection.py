@@ -75,11 +75,15 @@ def test_upper_arm_and_coupler_axial_strain():
 
 @pytest.mark.parametrize('theta2', [-math.pi / 4, -math.pi / 3, -2.0])
 def test_upper_arm_bending_when_tilted(theta2):
-    """Only body 2 flexible, forearm horizontal (theta5 = -pi). Body 6 is a two-force link, so
-    body 2 gets the payload P at O3 plus an axial force; its transverse part P cos(theta2)
-    bends it as a cantilever: O3 moves by delta = P cos(theta2) d2^3 / (3 E I) along -n2,
-    n2 = (sin t2, cos t2). Body 6 turns about C so body 3 translates with O3 (the loop stays a
-    parallelogram): the tool moves by -delta n2, vertically -P cos^2(theta2) d2^3 / (3 E I)."""
+    """
+    Only body 2 flexible, forearm horizontal (theta5 = -pi).
+
+    Body 6 is a two-force link, so body 2 gets the payload P at O3 plus an axial force; its
+    transverse part P cos(theta2) bends it as a cantilever: O3 moves by delta = P cos(theta2) d2^3
+    / (3 E I) along -n2, n2 = (sin t2, cos t2). Body 6 turns about C so body 3 translates with O3
+    (the loop stays a parallelogram): the tool moves by -delta n2, vertically -P cos^2(theta2) d2^3
+    / (3 E I).
+    """
     sec = SquareTube(0.03, 0.026)
     d = tool_deflection(_design(body2=sec), theta2, -math.pi, _payload_only())
     delta = P * math.cos(theta2) * 0.4 ** 3 / (3 * E * sec.second_moment_m4)

@@ -7,8 +7,12 @@ import pytest
 
 
 def test_integer_product_constraint_known_optimum():
-    """min a + b s.t. a b >= 12, a, b in 1..10: optimum 7 at (3, 4) or (4, 3). Pure
-    coordinate search from (10, 10) stalls at 8 (2, 6); the pair moves reach 7."""
+    """
+    min a + b s.t.
+
+    a b >= 12, a, b in 1..10: optimum 7 at (3, 4) or (4, 3). Pure coordinate search from (10, 10)
+    stalls at 8 (2, 6); the pair moves reach 7.
+    """
     sizes = {'a': 10, 'b': 10}
 
     def mass(x):

@@ -1,4 +1,5 @@
-"""The reference timeline without DDS: install, preemption storms, brake, the retry rule.
+"""
+The reference timeline without DDS: install, preemption storms, brake, the retry rule.
 
 A fake clock (ns) stands for the node's clock; planning time is simulated by advancing it
 inside make_plan. Continuity bounds come from the limits (between samples dt apart a position

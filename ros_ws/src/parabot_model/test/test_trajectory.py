@@ -1,4 +1,5 @@
-"""Trajectory profiles: checks from hand calculation, finite differences and time scaling.
+"""
+Trajectory profiles: checks from hand calculation, finite differences and time scaling.
 
 Expected values are computed here by hand (the quintic's boundary values and peaks, the
 shortest duration of a one-joint move), or come from properties any correct planner has
@@ -385,9 +386,12 @@ def test_issue_reproductions_are_refused_with_the_field():
 
 
 def test_min_speed_scale_from_the_longest_move_by_hand():
-    """The longest move inside the joint box: every joint over its whole range. Quintic by
-    hand: T = max_j max(15/8 R_j / v_j, sqrt(10 R_j / (sqrt(3) a_j))); the lowest scale is
-    that (or the jerk-limited duration, if longer) over max_duration_s."""
+    """
+    The longest move inside the joint box: every joint over its whole range.
+
+    Quintic by hand: T = max_j max(15/8 R_j / v_j, sqrt(10 R_j / (sqrt(3) a_j))); the lowest scale
+    is that (or the jerk-limited duration, if longer) over max_duration_s.
+    """
     R = HI - LO
     t_quintic = max(np.max(15.0 / 8.0 * R / V), np.max(np.sqrt(10.0 * R / (math.sqrt(3) * A))))
     longest = tj.longest_move_s(DESC)

@@ -1,4 +1,5 @@
-"""rosbag2-compatible MCAP bags: writing (recorder_node), reading (player_node), repair.
+"""
+rosbag2-compatible MCAP bags: writing (recorder_node), reading (player_node), repair.
 
 A bag is a directory `<name>/` holding `metadata.yaml` (the version 9 layout that Jazzy's
 rosbag2 writes) and `<name>_0.mcap`, the layout `ros2 bag record -s mcap` produces:

@@ -1,4 +1,5 @@
-"""`python -m parabot_control.bag info|reindex BAG`: the ros2bag verbs we need.
+"""
+`python -m parabot_control.bag info|reindex BAG`: the ros2bag verbs we need.
 
 info: files, message count and time span, topics with type and count, every damaged part
 (exit 1 when there is one, 2 when the bag cannot be opened); reindex: rebuild metadata.yaml

@@ -1,4 +1,5 @@
-"""metadata.yaml: the rosbag2_bagfile_information document (version 9) of a bag directory.
+"""
+metadata.yaml: the rosbag2_bagfile_information document (version 9) of a bag directory.
 
 rosbag2_storage's metadata_io: the document a writer and `reindex` produce, the topics it
 lists, which files a bag directory holds (every path it names must stay inside the bag
@@ -50,7 +51,8 @@ class TopicInfo:
 
 
 def metadata_document(files, topics, ros_distro=DEFAULT_ROS_DISTRO) -> dict:
-    """Return rosbag2_bagfile_information (version 9) of files and topics.
+    """
+    Return rosbag2_bagfile_information (version 9) of files and topics.
 
     `files`: [(name, start_ns, end_ns, count)]; `topics`: TopicInfo objects with their
     message counts.
@@ -88,7 +90,8 @@ def metadata_document(files, topics, ros_distro=DEFAULT_ROS_DISTRO) -> dict:
 
 
 def write_metadata(bag_dir, doc) -> Path:
-    """Write `doc` as `<bag_dir>/metadata.yaml` atomically; return its path.
+    """
+    Write `doc` as `<bag_dir>/metadata.yaml` atomically; return its path.
 
     The text goes to a new temporary file of an unpredictable name created exclusively
     (mkstemp: O_CREAT | O_EXCL, mode 0600, then 0644) in the bag directory, which is then
@@ -111,7 +114,8 @@ def write_metadata(bag_dir, doc) -> Path:
 
 
 def inside_bag(bag_dir, rel) -> str:
-    """Return '' if the metadata path `rel` names a file inside `bag_dir`, else why not.
+    """
+    Return '' if the metadata path `rel` names a file inside `bag_dir`, else why not.
 
     Refused: anything but a non-empty relative path, an absolute path, a `..` component, and
     a path that resolves (through links) outside the bag directory.
@@ -159,7 +163,8 @@ def metadata_paths_reason(bag_dir, meta) -> str:
 
 
 def resolve_bag_files(path):
-    """Return (files, metadata dict or None, reason) of a bag.
+    """
+    Return (files, metadata dict or None, reason) of a bag.
 
     A bag directory (metadata.yaml's relative_file_paths, else its *.mcap files, sorted) or
     a bare .mcap. A metadata.yaml naming a file outside the bag directory is refused.

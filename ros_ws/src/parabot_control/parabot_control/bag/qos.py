@@ -1,4 +1,5 @@
-"""QoS profiles <-> the dictionaries rosbag2 writes (metadata version 9: policies as strings).
+"""
+QoS profiles <-> the dictionaries rosbag2 writes (metadata version 9: policies as strings).
 
 rosbag2_storage's qos conversions: what a recorder stores as `offered_qos_profiles` and what
 a player reads back into an rclpy QoSProfile (version 9 strings and the integers of older
@@ -36,7 +37,8 @@ def qos_to_dict(qos) -> dict:
 
 
 def qos_from_dict(d: dict, default_depth: int = 10):
-    """Return the QoSProfile of one rosbag2 entry (version 9 strings or <= 8 integers).
+    """
+    Return the QoSProfile of one rosbag2 entry (version 9 strings or <= 8 integers).
 
     A keep_last depth below `default_depth` is raised to it. Raises ValueError naming the
     field for a malformed entry.
@@ -91,7 +93,8 @@ def qos_from_dict(d: dict, default_depth: int = 10):
 
 
 def parse_qos_profiles(value) -> list:
-    """Return the recorded offers as a list of dicts.
+    """
+    Return the recorded offers as a list of dicts.
 
     `value` is a YAML string (channel metadata, metadata.yaml up to version 8) or the list of
     a version 9 metadata.yaml.

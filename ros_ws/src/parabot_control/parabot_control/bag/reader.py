@@ -1,4 +1,5 @@
-"""Reading a bag: its messages in file order, its topics, and every damaged part named.
+"""
+Reading a bag: its messages in file order, its topics, and every damaged part named.
 
 rosbag2_cpp's reader: a bag directory (or a bare .mcap) is read file by file with the
 storage walk (storage.McapScan). The schemas and channels of a finished file come first from
@@ -44,7 +45,8 @@ class BagInfo:
 
 
 class BagReader:
-    """Reads the messages of a bag directory or a bare .mcap, in file order.
+    """
+    Reads the messages of a bag directory or a bare .mcap, in file order.
 
     File order is the order they were written, i.e. receive order for a recording. Damaged
     parts do not stop the reading: each becomes a `BagProblem` (file, byte offset, topic
@@ -81,7 +83,8 @@ class BagReader:
         return self._summaries[f]
 
     def info(self) -> BagInfo:
-        """Return the topics (name, type, QoS offers, hash, schema, count) of the bag.
+        """
+        Return the topics (name, type, QoS offers, hash, schema, count) of the bag.
 
         From the channels of every file (summary when present, else a scan), completed by
         metadata.yaml.
@@ -119,7 +122,8 @@ class BagReader:
             schema_text=schema.data.decode(errors='replace') if schema else '')
 
     def messages(self, topics=None) -> Iterator[BagMessage]:
-        """Yield every readable message (only those on `topics` unless it is None).
+        """
+        Yield every readable message (only those on `topics` unless it is None).
 
         In file order; an empty `topics` yields nothing.
         """
@@ -130,7 +134,8 @@ class BagReader:
                     yield rec
 
     def _records(self, f, messages):
-        """Yield the channels and (with `messages`) the messages of one file, in file order.
+        """
+        Yield the channels and (with `messages`) the messages of one file, in file order.
 
         A channel is ('channel', Channel, Schema or None), yielded before its first message;
         a message is a BagMessage.

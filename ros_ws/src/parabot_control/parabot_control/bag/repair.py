@@ -1,4 +1,5 @@
-"""Repairing a bag: a damaged .mcap rewritten whole, metadata.yaml rebuilt (`reindex`).
+"""
+Repairing a bag: a damaged .mcap rewritten whole, metadata.yaml rebuilt (`reindex`).
 
 rosbag2_cpp's reindexer. Safe in a shared directory: every file it creates is a new one of an
 unpredictable name made exclusively (mkstemp: O_CREAT | O_EXCL) in the bag directory and
@@ -36,7 +37,8 @@ def _keep_original(path: Path) -> Path:
 
 
 def recover(mcap_path):
-    """Rewrite a damaged .mcap (truncated, corrupt chunks) into a complete file.
+    """
+    Rewrite a damaged .mcap (truncated, corrupt chunks) into a complete file.
 
     The new file holds every readable message (same schemas, channels, times); the original
     is kept beside it as `<file>.damaged` (or `.damaged.<k>` if that exists). Returns the
@@ -93,7 +95,8 @@ def _refused_link(bag_dir: Path):
 
 
 def reindex(bag_dir, overwrite=False):
-    """Make a bag directory whole again, e.g. after its recorder was killed.
+    """
+    Make a bag directory whole again, e.g. after its recorder was killed.
 
     Each damaged .mcap is recovered (see `recover`), then metadata.yaml is written from what
     the files hold (what `ros2 bag reindex` does). Returns (problems found, reason): reason

@@ -1,4 +1,5 @@
-"""The MCAP storage of a bag: one file walked record by record, damage found and stepped over.
+"""
+The MCAP storage of a bag: one file walked record by record, damage found and stepped over.
 
 rosbag2_storage_mcap's part: the mcap library parses the records (Schema, Channel, Message,
 Chunk, the summary); this module frames them and decides what is damaged.
@@ -81,7 +82,8 @@ def describe(exc) -> str:
 
 
 def read_summary(path):
-    """Return (FileSummary or None, offset, problem text or '') of one .mcap file.
+    """
+    Return (FileSummary or None, offset, problem text or '') of one .mcap file.
 
     None without a problem for a file without a summary or without a footer (truncated: the
     walk reports that); a summary whose CRC does not match the footer's is not used and is
@@ -120,7 +122,8 @@ def read_summary(path):
 
 
 def _expected_length(buf, opcode, b):
-    """Return the body length a record's own fields add up to (None: they do not fix it).
+    """
+    Return the body length a record's own fields add up to (None: they do not fix it).
 
     `b` is the offset of the body; -1 when the fields run past the end of the buffer.
     """
@@ -223,7 +226,8 @@ def _parse_record(opcode, body):
 
 
 class McapScan:
-    """Walks one .mcap file: yields (record offset, Schema | Channel | Message) in file order.
+    """
+    Walks one .mcap file: yields (record offset, Schema | Channel | Message) in file order.
 
     Records inside a chunk carry the chunk's offset. Every damaged part becomes one call of
     `report(offset, text)`; at most MAX_PROBLEMS_PER_FILE per file, then the rest is skipped.

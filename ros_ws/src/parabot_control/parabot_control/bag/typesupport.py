@@ -1,4 +1,5 @@
-"""Message types of a bag: names, installed classes, ros2msg definitions, RIHS01 hashes.
+"""
+Message types of a bag: names, installed classes, ros2msg definitions, RIHS01 hashes.
 
 What rosbag2_cpp's typesupport helpers and local message definition source do: a type name
 `pkg/msg/Type` is checked, its Python class imported (only message types: a service or action
@@ -43,7 +44,8 @@ def _is_message_class(cls) -> bool:
 
 
 def message_class(type_name: str):
-    """Return (class, '') for an installed message type 'pkg/msg/Type', else (None, reason).
+    """
+    Return (class, '') for an installed message type 'pkg/msg/Type', else (None, reason).
 
     A service or action type (`pkg/srv/SolveIK`, `pkg/action/Move`) is not a message: it is
     refused by name. A message that lives in srv/ (`pkg/srv/SolveIK_Event`, what rosbag2
@@ -95,7 +97,8 @@ def _msg_dependencies(text: str, pkg: str):
 
 
 def message_definition(type_name: str) -> str:
-    """Return the ros2msg schema text of an installed type.
+    """
+    Return the ros2msg schema text of an installed type.
 
     Its .msg file, then each dependency (depth first, sorted, once) after a line of 80 '='
     and 'MSG: pkg/Type'. Raises LookupError (naming the type) if a definition is not
@@ -134,7 +137,8 @@ def message_definition(type_name: str) -> str:
 
 
 def type_hash(type_name: str) -> str:
-    """Return the RIHS01 type hash of an installed type ('' if absent).
+    """
+    Return the RIHS01 type hash of an installed type ('' if absent).
 
     Read from share/<pkg>/msg/<Type>.json, the type description rosidl_generator_type_description
     writes at build time.
@@ -156,7 +160,8 @@ def type_hash(type_name: str) -> str:
 
 
 def header_stamp_getter(cls):
-    """Return a function raw CDR -> header stamp (ns), or None.
+    """
+    Return a function raw CDR -> header stamp (ns), or None.
 
     Only for a `cls` whose first field is a std_msgs/Header named header. The stamp is read
     by rclpy's deserializer (no CDR by hand).

@@ -1,4 +1,5 @@
-"""Writing a bag: one rosbag2 bag directory, `<name>/<name>_0.mcap` + metadata.yaml.
+"""
+Writing a bag: one rosbag2 bag directory, `<name>/<name>_0.mcap` + metadata.yaml.
 
 rosbag2_cpp's sequential writer with the MCAP storage: profile `ros2`, one schema per type
 (ros2msg text), one channel per topic (cdr, with `offered_qos_profiles` and
@@ -31,7 +32,8 @@ def default_bag_name(prefix='parabot') -> str:
 
 
 class BagWriter:
-    """Writes one rosbag2 bag directory. Not thread-safe (one executor thread calls it).
+    """
+    Writes one rosbag2 bag directory. Not thread-safe (one executor thread calls it).
 
     `chunk_size_bytes` bounds what a SIGKILL can lose (the chunk being filled); `flush()`
     closes the current chunk early (the recorder calls it periodically). `close()` writes the
@@ -67,7 +69,8 @@ class BagWriter:
 
     def add_topic(self, name: str, type_name: str, offered_qos=(), type_description_hash=None,
                   definition: Optional[str] = None) -> TopicInfo:
-        """Register a topic (once); `offered_qos`: rclpy QoSProfiles or rosbag2 dicts.
+        """
+        Register a topic (once); `offered_qos`: rclpy QoSProfiles or rosbag2 dicts.
 
         Raises LookupError if the type's definition is not installed and none is given.
         """
@@ -120,7 +123,8 @@ class BagWriter:
             self.topics.values(), self.ros_distro)
 
     def close(self):
-        """Finish the file (chunk, indexes, summary, `rosbag2` record), write metadata.yaml.
+        """
+        Finish the file (chunk, indexes, summary, `rosbag2` record), write metadata.yaml.
 
         Idempotent.
         """

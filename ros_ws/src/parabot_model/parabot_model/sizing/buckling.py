@@ -1,4 +1,5 @@
-"""Euler buckling of a compressed bar (left out by the thesis, §4.4 body 2).
+"""
+Euler buckling of a compressed bar (left out by the thesis, §4.4 body 2).
 
 P_cr = pi^2 E I / (K L)^2, I the smallest second moment of the section, K the effective length
 factor of the end conditions: 2 clamped-free (sway), 1 pinned-pinned, 0.7 clamped-pinned,

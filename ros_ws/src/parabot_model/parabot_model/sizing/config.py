@@ -142,7 +142,8 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
 
 
 def gravity_m_s2(desc: RobotDescription) -> float:
-    """The magnitude of the robot's gravity (``gravity:``) acting in the arm plane's -w.
+    """
+    The magnitude of the robot's gravity (``gravity:``) acting in the arm plane's -w.
 
     The sizing's arm plane is vertical, so the configured gravity must point along -z0
     (ConfigError naming the key and the value otherwise).
@@ -155,8 +156,12 @@ def gravity_m_s2(desc: RobotDescription) -> float:
 
 
 def arm_design(desc: RobotDescription) -> Tuple[ArmDesign, float]:
-    """The sizing's view of ``design:``: (ArmDesign, payload_kg). Each sized body must hold
-    exactly one tube; point masses of body 3 must sit at the wrist (y3 = d4)."""
+    """
+    The sizing's view of ``design:``: (ArmDesign, payload_kg).
+
+    Each sized body must hold exactly one tube; point masses of body 3 must sit at the wrist (y3 =
+    d4).
+    """
     model = parse_design(desc)
     d4 = desc.lengths_m['d4']
     sections = {}

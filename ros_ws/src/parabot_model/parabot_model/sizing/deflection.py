@@ -1,4 +1,5 @@
-"""Tool-point deflection from the bending (and stretching) of each body, by virtual work.
+"""
+Tool-point deflection from the bending (and stretching) of each body, by virtual work.
 
 For the statically determinate loop (loads.py), the displacement of the tool point in a
 direction e under the real loads is ``delta = sum_bodies int (M m / E I + N n / E A) ds``

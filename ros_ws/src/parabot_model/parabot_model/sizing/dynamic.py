@@ -1,4 +1,5 @@
-"""Dynamic loads: demanding trajectories, and each body's beam loads from the dynamic model.
+"""
+Dynamic loads: demanding trajectories, and each body's beam loads from the dynamic model.
 
 Trajectories (thesis §4.7 and its perspectives): synchronised quintic moves (thesis 4.45,
 r = 10 s^3 - 15 s^4 + 6 s^5) between the vertices of the joint2/joint5 region (joint box cut

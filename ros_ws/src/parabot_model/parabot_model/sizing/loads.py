@@ -1,4 +1,5 @@
-"""Static loads in the arm plane: the four bodies of the parallelogram, solved as a frame.
+"""
+Static loads in the arm plane: the four bodies of the parallelogram, solved as a frame.
 
 With motors 2 and 5 locked, the loop (bodies 2, 3, 5, 6; pins at O3, at the rear end R of body
 3, at the crank tip C; both motors clamping their body at O2) is statically determinate:
@@ -87,7 +88,8 @@ def plane_pose(design: ArmDesign, theta2, theta5) -> PlanePose:
 
 @dataclass
 class LoopLoads:
-    """External loads on the loop, in the arm plane (u, w).
+    """
+    External loads on the loop, in the arm plane (u, w).
 
     gravity_m_s2 (> 0, acting along -w) has no default: the robot's is
     config.gravity_m_s2(desc), the thesis's own load case thesis.G.

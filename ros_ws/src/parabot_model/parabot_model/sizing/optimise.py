@@ -64,8 +64,12 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
                     x0: Dict[str, int], penalty=100.0, max_evaluations=200,
                     progress: Callable[[str], None] = None, pair_steps=(1, 2),
                     progress_every=25) -> SearchResult:
-    """Minimise mass(x) s.t. constraints(x)[k] <= 1, x[name] in range(sizes[name]).
-    mass(x) may return inf for a candidate that is not allowed (never evaluated)."""
+    """
+    Minimise mass(x) s.t.
+
+    constraints(x)[k] <= 1, x[name] in range(sizes[name]). mass(x) may return inf for a candidate
+    that is not allowed (never evaluated).
+    """
     if progress_every is not None and progress_every < 1:
         raise ValueError(f'progress_every: must be >= 1 or None, got {progress_every!r}')
     names = list(sizes)
@@ -243,9 +247,12 @@ def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, move
 def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
                  max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
                  include_motors=True):
-    """Run the search from the thesis design (snapped to the catalogue). Candidates are
-    evaluated on a coarser pose grid than the final report (re-evaluated there).
-    include_motors=False leaves the peak motor torques out (the structural optimum)."""
+    """
+    Run the search from the thesis design (snapped to the catalogue).
+
+    Candidates are evaluated on a coarser pose grid than the final report (re-evaluated there).
+    include_motors=False leaves the peak motor torques out (the structural optimum).
+    """
     problem = arm_problem(design, cfg)
     progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
     constraints = arm_constraints(raw_config, problem, payload_kg, cfg, moves, pose_grid_n,

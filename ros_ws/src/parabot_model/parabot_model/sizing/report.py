@@ -1,4 +1,5 @@
-"""The sizing report: Markdown tables and PNG plots in one folder.
+"""
+The sizing report: Markdown tables and PNG plots in one folder.
 
 ``python -m parabot_model.sizing --out docs/sizing [--config path] [--budget N]
 [--no-optimise]`` runs: the thesis's §4.5–4.6 figures beside ours; static strength, buckling

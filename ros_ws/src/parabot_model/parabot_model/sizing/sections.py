@@ -1,4 +1,5 @@
-"""Hollow tube sections: area, second moment, shear and torsion factors, mass per length.
+"""
+Hollow tube sections: area, second moment, shear and torsion factors, mass per length.
 
 Thesis §4.4–4.6: body 3 is a round tube (outer diameter D, inner d); bodies 2, 5, 6 are square
 tubes (outer side a, inner side b). Formulas are the textbook ones (Timoshenko, Roark), each
@@ -22,7 +23,8 @@ import numpy as np
 
 
 class _Tube:
-    """What every tube section derives from its outer and inner size.
+    """
+    What every tube section derives from its outer and inner size.
 
     A subclass names its two size fields in ``sizes`` (outer, inner; metres).
     """
@@ -123,8 +125,9 @@ class SquareTube(_Tube):
         return np.abs(torque_nm) / (2.0 * (self.outer_side_m - t) ** 2 * t)
 
     def bending_stress_pa(self, moment_y_nm, moment_z_nm):
-        """Largest normal stress (at a corner) from bending about both axes parallel to the
-        sides."""
+        """
+        Largest normal stress (at a corner) from bending about both axes parallel to the sides.
+        """
         return ((np.abs(moment_y_nm) + np.abs(moment_z_nm)) * self.outer_fibre_m
                 / self.second_moment_m4)
 

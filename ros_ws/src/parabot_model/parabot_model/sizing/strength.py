@@ -1,4 +1,5 @@
-"""Strength checks per body (thesis §4.4–4.6, recomputed and generalised).
+"""
+Strength checks per body (thesis §4.4–4.6, recomputed and generalised).
 
 Allowables with the safety factor Fs (thesis §4.5: Fs = 2): normal stress sigma_e / Fs, shear
 sigma_e / (sqrt(3) Fs) (von Mises in pure shear, thesis 4.16). A body passes when

@@ -1,4 +1,5 @@
-"""The thesis's §4.5–4.6 figures beside our recomputation (docs/seed-errata.md, Chapter 4).
+"""
+The thesis's §4.5–4.6 figures beside our recomputation (docs/seed-errata.md, Chapter 4).
 
 The thesis's printed inputs and results are kept here as a fixed reference document (they are
 what is being checked, not the robot's data: the robot's sections are in ``design:``). The
