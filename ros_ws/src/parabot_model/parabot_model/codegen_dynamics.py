@@ -134,7 +134,10 @@ def build_expressions(desc, model, with_wrench):
 
 
 def closed_form(desc, model):
-    """From the symbolic Newton–Euler torques, the terms of the closed-loop model
+    """
+    Compute the terms A, c, g and J^T of the closed-loop model from the symbolic NE torques.
+
+    From the symbolic Newton–Euler torques, the terms of the closed-loop model
     tau = A(q) qdd + c(q, qd) + g(q) + J(q)^T w:
 
     * ``A_ij = d tau_i / d qdd_j`` and ``g_i = tau_i(q, 0, 0)`` read off the NE expressions,
@@ -162,8 +165,11 @@ def closed_form(desc, model):
         return (1 - sp.cos(x) ** 2) * sp.sin(x) ** (t.exp - 2)
 
     def simp(e):
-        """Expand in cos/sin of the motor angles and reduce modulo sin^2 + cos^2 = 1 (so
-        that identities like the wrist's cos^2 q4 + sin^2 q4 cancel exactly)."""
+        """
+        Expand in cos/sin of the motor angles and reduce modulo sin^2 + cos^2 = 1.
+
+        This makes identities like the wrist's cos^2 q4 + sin^2 q4 cancel exactly.
+        """
         e = sp.expand(e.xreplace(fun), trig=True)
         while e.has(sp.sin) and any(is_sin_power(t) for t in sp.preorder_traversal(e)):
             e = sp.expand(e.replace(is_sin_power, lower_sin_power))
@@ -201,10 +207,14 @@ class _Printer(PythonCodePrinter):
 
 
 def regroup(e, state_symbols, coefficients):
-    """Write e as a polynomial in the state atoms (trig functions of q, qd, qdd, wrench) whose
+    """
+    Rewrite e as a polynomial in the state atoms with one symbol per distinct coefficient.
+
+    Write e as a polynomial in the state atoms (trig functions of q, qd, qdd, wrench) whose
     coefficients are parameter expressions; each distinct coefficient becomes a symbol
     (``coefficients`` maps expression -> symbol), computed once in the factory: these are
-    the regrouped parameters."""
+    the regrouped parameters.
+    """
     e = sp.expand(e)
     gens = sorted(e.atoms(sp.cos, sp.sin), key=sp.default_sort_key)
     gens += [x for x in state_symbols if e.has(x)]
@@ -239,9 +249,13 @@ def _prepare(args, exprs):
 
 
 def _function_text(name, args, prepared, param_names, flavour, doc, friction=False):
-    """One factory ``make_<name>(p)`` returning the function of `args`; the regrouped
+    """
+    Generate the text of a factory ``make_<name>(p)`` and the operation count of its body.
+
+    One factory ``make_<name>(p)`` returning the function of `args`; the regrouped
     parameter coefficients are computed in the factory. `friction` (scalar flavour) adds the
-    Coulomb and viscous friction of the motor joints to the outputs (qd* arguments)."""
+    Coulomb and viscous friction of the motor joints to the outputs (qd* arguments).
+    """
     hoisted, body, reduced = prepared
     printer = _Printer({'fully_qualified_modules': True})
     prefix = '' if flavour == 'scalar' else 'np.'

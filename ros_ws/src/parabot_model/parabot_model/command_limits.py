@@ -39,12 +39,16 @@ REFERENCE_FIELDS = ('q', 'qd', 'qdd')
 
 def validate_reference(desc: RobotDescription, q, qd, qdd,
                        fields: Sequence[str] = REFERENCE_FIELDS) -> str:
-    """'' when the motor reference (q, qd, qdd), each (4,) in motor order, is one a drive may
+    """
+    Return '' when a drive may follow the motor reference (q, qd, qdd), else the reason.
+
+    '' when the motor reference (q, qd, qdd), each (4,) in motor order, is one a drive may
     follow, else the reason naming the field (``fields``: the caller's names of the three
     vectors), the joint and the value, e.g.
     ``qd (joint2) = 1e+200 rad/s: beyond 50 x its velocity limit 2 rad/s``.
     A wrong shape raises ValueError (a programmer error). Cheap on the accepted path (the
-    1 kHz-capable feedforward calls it on every reference)."""
+    1 kHz-capable feedforward calls it on every reference).
+    """
     values = [_four_floats(x, name) for name, x in zip(fields, (q, qd, qdd))]
     if not math.isfinite(sum(values[0]) + sum(values[1]) + sum(values[2])):
         for name, v in zip(fields, values):      # NaN/inf (or huge values summing to inf)
@@ -95,10 +99,14 @@ def peak_torques(robot) -> np.ndarray:
 
 
 def saturate(tau, peak_torque_nm, out=None):
-    """tau clipped to [-peak, +peak] per drive: an array (``out``: write into it), or a list
+    """
+    Clip tau to [-peak, +peak] per drive.
+
+    tau clipped to [-peak, +peak] per drive: an array (``out``: write into it), or a list
     of floats with peak_torque_nm a list too (the simulator's per-step form, 10x cheaper than
     np.clip on 4 values). A non-finite entry is not a torque: ValueError naming it (a clip
-    would pass NaN through)."""
+    would pass NaN through).
+    """
     if type(tau) is list:
         clipped = [min(max(t, -p), p) for t, p in zip(tau, peak_torque_nm)]
         if math.isfinite(sum(clipped)):
@@ -114,8 +122,12 @@ def saturate(tau, peak_torque_nm, out=None):
 
 
 def saturation_message(tau, peak_torque_nm, joints: Sequence[str] = MOTOR_JOINTS) -> str:
-    """'' when every |tau_i| <= its peak, else which drive exceeds it most (relative to its
-    peak) and by what, e.g. ``joint1 torque 14.250 N.m beyond the drive's peak 9.000 N.m``."""
+    """
+    Return '' when no drive exceeds its peak torque, else which one exceeds it most.
+
+    '' when every |tau_i| <= its peak, else which drive exceeds it most (relative to its
+    peak) and by what, e.g. ``joint1 torque 14.250 N.m beyond the drive's peak 9.000 N.m``.
+    """
     tau = np.asarray(tau, dtype=float)
     peak = np.asarray(peak_torque_nm, dtype=float)
     over = np.abs(tau) / peak

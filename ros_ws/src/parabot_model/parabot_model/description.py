@@ -163,7 +163,11 @@ def config_number(value, path: str, *, positive=False, non_negative=False,
 
 
 def config_length(value, lengths: Mapping[str, float], path: str) -> float:
-    """A length in metres, or the name of one of `lengths_m`, optionally negated ('-d3')."""
+    """
+    Return the length in metres that `value` gives.
+
+    `value`: a length in metres, or the name of one of `lengths_m`, optionally negated ('-d3').
+    """
     if isinstance(value, str):
         sign, name = (-1.0, value[1:]) if value.startswith('-') else (1.0, value)
         if name not in lengths:

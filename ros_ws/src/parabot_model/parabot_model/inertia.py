@@ -323,9 +323,12 @@ def parse_design(desc: RobotDescription) -> InertialModel:
 
 
 def urdf_inertials(model: InertialModel):
-    """The URDF inertial blocks of the cut tree (urdf.urdf_string's ``inertials`` hook): link j
-    = body j, mass, centre of mass (link frame) and inertia about the centre of mass
-    (ixx, ixy, ixz, iyy, iyz, izz). Massless bodies get no block."""
+    """
+    Return the URDF inertial blocks of the cut tree (urdf.urdf_string's ``inertials`` hook).
+
+    Link j = body j, mass, centre of mass (link frame) and inertia about the centre of mass
+    (ixx, ixy, ixz, iyy, iyz, izz). Massless bodies get no block.
+    """
     out = {}
     for j in BODIES:
         b = model.bodies[j]

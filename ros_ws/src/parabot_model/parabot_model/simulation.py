@@ -123,9 +123,12 @@ class Simulator:
 
     # ------------------------------------------------------------------ state and inputs
     def reset(self, q, qd=None, t_ns: Optional[int] = None):
-        """Put the arm at q (and qd, default at rest) at time t_ns (default: unchanged); the
-        reference holds q at rest until the next one. Finite values only (ValueError): a
-        script may start anywhere, also outside the limits."""
+        """
+        Put the arm at q (and qd, default at rest) at time t_ns (default: unchanged).
+
+        The reference holds q at rest until the next one. Finite values only (ValueError): a
+        script may start anywhere, also outside the limits.
+        """
         q = np.array(q, dtype=float)
         qd = np.zeros(4) if qd is None else np.array(qd, dtype=float)
         for name, v in (('q', q), ('qd', qd)):
@@ -141,9 +144,12 @@ class Simulator:
         self.ref_stamp_ns = None
 
     def set_reference(self, q, qd, qdd, stamp_ns: int, fields=REFERENCE_FIELDS) -> str:
-        """Take the reference (q, qd, qdd) sampled at stamp_ns: '' when taken, else the reason
-        (command_limits.validate_reference, naming the vectors by ``fields``) and nothing
-        changes."""
+        """
+        Take the reference (q, qd, qdd) sampled at stamp_ns.
+
+        Return '' when taken, else the reason (command_limits.validate_reference, naming the
+        vectors by ``fields``) and nothing changes.
+        """
         reason = validate_reference(self.robot.description, q, qd, qdd, fields)
         if reason:
             return reason
@@ -156,8 +162,11 @@ class Simulator:
         return ''
 
     def set_feedforward(self, tau_ff, time_ns: int) -> str:
-        """Take the feedforward torques of FEEDFORWARD_JOINTS (3,), received at time_ns: ''
-        when taken, else the reason (non-finite, wrong length) and nothing changes."""
+        """
+        Take the feedforward torques of FEEDFORWARD_JOINTS (3,), received at time_ns.
+
+        Return '' when taken, else the reason (non-finite, wrong length) and nothing changes.
+        """
         v = np.asarray(tau_ff, dtype=float)
         if v.shape != (3,):
             return f'feedforward: expected 3 values for {", ".join(FEEDFORWARD_JOINTS)}, ' \
@@ -170,16 +179,24 @@ class Simulator:
         return ''
 
     def feedforward(self, now_ns: int) -> np.ndarray:
-        """tau_ff (4,) as applied at now_ns: joints 1, 2, 5 zero when none came for
-        feedforward_timeout_s; joint4 from the reference (or zero without wrist_feedforward)."""
+        """
+        Return tau_ff (4,) as applied at now_ns.
+
+        Joints 1, 2, 5 zero when none came for feedforward_timeout_s; joint4 from the reference
+        (or zero without wrist_feedforward).
+        """
         tau = self._tau_ff.copy()
         if self._ff_time_ns is None or now_ns - self._ff_time_ns > self._timeout_ns:
             tau[:3] = 0.0
         return tau
 
     def reference_at(self, t_ns: int):
-        """(q_ref, qd_ref) at t_ns: the reference extrapolated from its stamp with its velocity
-        and acceleration by at most max_extrapolation_s, forward or back."""
+        """
+        Return (q_ref, qd_ref) at t_ns.
+
+        The reference extrapolated from its stamp with its velocity and acceleration by at most
+        max_extrapolation_s, forward or back.
+        """
         if self.ref_stamp_ns is None:
             return self.q_ref, self.qd_ref
         m = self._max_extra_s
@@ -189,17 +206,24 @@ class Simulator:
 
     # ------------------------------------------------------------------ integration
     def follow(self, t_ns: int):
-        """Kinematic mode: the state becomes the reference (q, qd) exactly at t_ns, the torque
-        the feedforward an ideal drive would apply."""
+        """
+        Set the state to the reference exactly at t_ns (kinematic mode).
+
+        Kinematic mode: the state becomes the reference (q, qd) exactly at t_ns, the torque
+        the feedforward an ideal drive would apply.
+        """
         self.q, self.qd = self.q_ref.copy(), self.qd_ref.copy()
         self.tau = self.feedforward(t_ns)
         self.t_ns = int(t_ns)
 
     def advance_to(self, t_ns: int, max_steps: Optional[int] = None) -> AdvanceReport:
-        """Integrate whole steps up to t_ns (the state's time ends within one step before it);
-        the work is proportional to the time asked for. More than max_steps due (a caller
+        """
+        Integrate whole steps up to t_ns (the state's time ends within one step before it).
+
+        The work is proportional to the time asked for. More than max_steps due (a caller
         that could not keep up with a wall clock): the oldest are skipped, reported in
-        dropped_s."""
+        dropped_s.
+        """
         dt_ns = self._dt_ns
         n = (int(t_ns) - self.t_ns) // dt_ns
         if n <= 0:
@@ -287,8 +311,12 @@ class Simulator:
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """A simulated move: t (K,) s; q, qd (K, 4) the arm; q_ref (K, 4) the reference at the
-    same times; tau (K, 4) applied torque; tau_ff (K, 4) feedforward used, N.m."""
+    """
+    A simulated move.
+
+    Fields: t (K,) s; q, qd (K, 4) the arm; q_ref (K, 4) the reference at the same times;
+    tau (K, 4) applied torque; tau_ff (K, 4) feedforward used, N.m.
+    """
 
     t: np.ndarray
     q: np.ndarray
@@ -310,7 +338,10 @@ class SimulationResult:
 def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
                   reference_rate_hz: float = 250.0, feedforward: bool = True,
                   settle_s: float = 0.5, q0=None) -> SimulationResult:
-    """The closed loop of the product on a whole plan (trajectory.QuinticPlan, RuckigPlan, ...:
+    """
+    Simulate the product's closed loop on a whole plan, without ROS.
+
+    The closed loop of the product on a whole plan (trajectory.QuinticPlan, RuckigPlan, ...:
     anything with duration_s and sample_arrays), without ROS: the reference sampled at
     reference_rate_hz as trajectory_node streams it, the feedforward of joints 1, 2, 5 from
     each reference as dynamics_node computes it (robot.motor_torques, clamped at the peak;
@@ -318,7 +349,8 @@ def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
     params.wrist_feedforward), the state recorded at every reference sample (before that
     sample is taken). The reference period must be a whole number of integration steps.
     Starts at the plan's start at rest (or q0), runs settle_s past the end holding the target.
-    At most MAX_SIMULATED_S in all (ValueError)."""
+    At most MAX_SIMULATED_S in all (ValueError).
+    """
     rate = float(reference_rate_hz)
     dt_ns = int(round(params.integration_dt_s * 1e9))
     period_ns = int(round(1e9 / rate)) if math.isfinite(rate) and rate >= 1e-3 else 0

@@ -56,8 +56,11 @@ def joint_origin(alpha, d, offset, r):
 
 
 def _passive_limits(desc: RobotDescription):
-    """Position and velocity bounds of the passive joints from the loop closure:
-    theta6 = psi = theta2 - theta5, theta3 = pi/2 - psi."""
+    """
+    Return the position and velocity bounds of the passive joints from the loop closure.
+
+    theta6 = psi = theta2 - theta5, theta3 = pi/2 - psi.
+    """
     pmin, pmax = desc.parallelogram_range
     v = desc.limits['joint2'].velocity + desc.limits['joint5'].velocity
     return {'joint6': (pmin, pmax, v), 'joint3': (0.5 * math.pi - pmax, 0.5 * math.pi - pmin, v)}
@@ -120,7 +123,7 @@ def _inertial(spec, link):
 
 def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
     """
-    The URDF document (str).
+    Return the URDF document (str).
 
     `inertials`: optional link name -> inertial spec (module doc); links without an entry get no
     <inertial> block.
@@ -174,8 +177,12 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
 
 
 def urdf_from_description(desc: RobotDescription) -> str:
-    """The URDF the command writes: with the inertial blocks of the dynamic model when the
-    description has a `design:` section (parabot_model.inertia), without them otherwise."""
+    """
+    Return the URDF the command writes.
+
+    With the inertial blocks of the dynamic model when the description has a `design:`
+    section (parabot_model.inertia), without them otherwise.
+    """
     inertials = None
     if 'design' in desc.sections:
         inertials = urdf_inertials(parse_design(desc))

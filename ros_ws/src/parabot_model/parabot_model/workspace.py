@@ -67,7 +67,7 @@ def _polygon_area(x, y):
 
 
 def section_path(desc: RobotDescription, n_per_edge=2001):
-    """The cross-section boundary as a closed (K, 2) array of (rho, z)."""
+    """Return the cross-section boundary as a closed (K, 2) array of (rho, z)."""
     geometry = Geometry(desc)
     ang = boundary_angles(desc, n_per_edge)
     rho, z = arm_plane(geometry, ang[:, 0], ang[:, 1])

@@ -1,5 +1,8 @@
-"""One full sizing evaluation of a design: static strength over the pose grid, dynamic
-strength and motor torques over the demanding trajectories, worst tool deflection, mass.
+"""
+One full sizing evaluation of a design.
+
+Static strength over the pose grid, dynamic strength and motor torques over the demanding
+trajectories, worst tool deflection, mass.
 
 ``constraints`` gathers the normalised utilisations (<= 1 passes) the optimiser uses: the
 strength of each body (static and dynamic, incl. buckling), the tool deflection against
@@ -60,9 +63,13 @@ def static_loads(design: ArmDesign, payload_kg, include_wrist_motor, gravity_m_s
 
 
 def grid_poses(desc, n):
-    """The static poses checked: an n x n grid of the joint2/joint5 box inside the
-    parallelogram range, plus the region's vertices (the flattest loops) and the poses of
-    that grid's q2 values with the forearm horizontal (q5 = -pi, largest motor-5 torque)."""
+    """
+    Return the static poses checked.
+
+    An n x n grid of the joint2/joint5 box inside the parallelogram range, plus the region's
+    vertices (the flattest loops) and the poses of that grid's q2 values with the forearm
+    horizontal (q5 = -pi, largest motor-5 torque).
+    """
     l2, l5 = desc.limits['joint2'], desc.limits['joint5']
     poses = pose_grid((l2.lower, l2.upper), (l5.lower, l5.upper), desc.parallelogram_range, n)
     pmin, pmax = desc.parallelogram_range

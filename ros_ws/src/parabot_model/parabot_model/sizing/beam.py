@@ -1,4 +1,7 @@
-"""Internal loads (N, V, T, M) along a straight beam from the loads applied to it, and the
+"""
+Internal loads along a straight beam and the stresses they cause in a tube section.
+
+Internal loads (N, V, T, M) along a straight beam from the loads applied to it, and the
 stresses they cause in a tube section.
 
 A body is a beam along its local x axis from s = 0 to s = L. Loads: point forces and moments
@@ -83,7 +86,7 @@ def _cumulative(beam, s, eps, include_equal):
 
 
 def sample_grid(length_m, stations_m, n_points=201):
-    """A grid on [0, L] with each load station sampled on both sides (eps apart)."""
+    """Return a grid on [0, L] with each load station sampled on both sides (eps apart)."""
     eps = 1e-9 * length_m
     extra = []
     for si in stations_m:
@@ -93,7 +96,11 @@ def sample_grid(length_m, stations_m, n_points=201):
 
 
 def internal_loads(beam: BeamLoads, n_points=201, s_m=None) -> InternalLoads:
-    """Internal loads on a grid of s (default: `sample_grid` of the beam's own stations)."""
+    """
+    Compute the internal loads on a grid of s.
+
+    The grid of s defaults to `sample_grid` of the beam's own stations.
+    """
     s = sample_grid(beam.length_m, beam.stations_m, n_points) if s_m is None \
         else np.asarray(s_m, dtype=float)
     F, M = _cumulative(beam, s, 0.0, include_equal=True)
@@ -132,8 +139,12 @@ def stresses(loads: InternalLoads, section) -> StressResult:
 
 def bending_deflection_integral(loads_a: InternalLoads, loads_b: InternalLoads, section,
                                 youngs_modulus_pa) -> Tuple[float, float]:
-    """Unit-load (virtual work) integrals over one beam: (bending, axial) parts of
-    ``int M_a M_b / (E I) ds + int N_a N_b / (E A) ds``. Both loads on the same grid."""
+    """
+    Compute the unit-load (virtual work) integrals over one beam.
+
+    Return the (bending, axial) parts of
+    ``int M_a M_b / (E I) ds + int N_a N_b / (E A) ds``. Both loads on the same grid.
+    """
     if loads_a.s_m.shape != loads_b.s_m.shape or not np.allclose(loads_a.s_m, loads_b.s_m):
         raise ValueError('loads_a, loads_b: internal loads must be sampled on the same grid')
     s = loads_a.s_m
@@ -146,8 +157,11 @@ def bending_deflection_integral(loads_a: InternalLoads, loads_b: InternalLoads, 
 
 @dataclass(frozen=True)
 class BatchBeam:
-    """The same beam under N load sets (stations shared): forces/moments (N, k, 3),
-    distributed loads per metre at the two ends (N, 3), local frame."""
+    """
+    The same beam under N load sets (stations shared).
+
+    Forces/moments (N, k, 3), distributed loads per metre at the two ends (N, 3), local frame.
+    """
 
     length_m: float
     stations_m: np.ndarray
@@ -165,8 +179,12 @@ class BatchBeam:
 
 
 def batch_stresses(batch: BatchBeam, section, n_points=61):
-    """Per load set: (largest normal stress, largest shear stress, largest compression N)
-    over the beam, arrays (N,). Same formulas as `internal_loads` + `stresses`."""
+    """
+    Compute the largest stresses and compression over the beam, per load set.
+
+    Per load set: (largest normal stress, largest shear stress, largest compression N)
+    over the beam, arrays (N,). Same formulas as `internal_loads` + `stresses`.
+    """
     L = batch.length_m
     s = sample_grid(L, list(batch.stations_m), n_points)
     w0, w1 = batch.w0_n_m, batch.w1_n_m

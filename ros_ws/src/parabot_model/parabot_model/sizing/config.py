@@ -1,6 +1,10 @@
-"""The sizing's inputs: ``sizing:`` of config/parabot.yaml (its own choices) and the arm as
-``design:`` describes it (material, tubes, point masses, drives; read through inertia.py, not
-duplicated). Errors name the key and the value (ConfigError)."""
+"""
+The sizing's inputs.
+
+``sizing:`` of config/parabot.yaml (its own choices) and the arm as ``design:`` describes it
+(material, tubes, point masses, drives; read through inertia.py, not duplicated). Errors
+name the key and the value (ConfigError).
+"""
 
 from dataclasses import dataclass
 from typing import Dict, Mapping, Tuple
@@ -143,7 +147,7 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
 
 def gravity_m_s2(desc: RobotDescription) -> float:
     """
-    The magnitude of the robot's gravity (``gravity:``) acting in the arm plane's -w.
+    Return the magnitude of the robot's gravity (``gravity:``) acting in the arm plane's -w.
 
     The sizing's arm plane is vertical, so the configured gravity must point along -z0
     (ConfigError naming the key and the value otherwise).
@@ -157,7 +161,7 @@ def gravity_m_s2(desc: RobotDescription) -> float:
 
 def arm_design(desc: RobotDescription) -> Tuple[ArmDesign, float]:
     """
-    The sizing's view of ``design:``: (ArmDesign, payload_kg).
+    Return the sizing's view of ``design:``: (ArmDesign, payload_kg).
 
     Each sized body must hold exactly one tube; point masses of body 3 must sit at the wrist (y3 =
     d4).
@@ -190,8 +194,11 @@ def arm_design(desc: RobotDescription) -> Tuple[ArmDesign, float]:
 
 
 def candidate_config(raw: dict, design: ArmDesign) -> dict:
-    """A copy of the raw YAML document with the lengths and tube sections of `design` (to
-    build the candidate's robot and dynamics in the optimiser)."""
+    """
+    Return a copy of the raw YAML document with the lengths and tube sections of `design`.
+
+    Used to build the candidate's robot and dynamics in the optimiser.
+    """
     import copy
     out = copy.deepcopy(raw)
     out['lengths_m'].update({'d2': design.d2_m, 'd3': design.d3_m, 'd4': design.d4_m})

@@ -83,8 +83,12 @@ def _tube_ends(frames, design: ArmDesign):
 
 
 def dynamic_beams(robot, design: ArmDesign, q, qd, qdd, h_s=1e-3) -> Dict[str, BatchBeam]:
-    """Beam loads of bodies 2, 3, 5, 6 at each of the N states (N, 4), as one BatchBeam per
-    body (see the module doc); ``.beam(i)`` gives state i as BeamLoads."""
+    """
+    Compute the beam loads of bodies 2, 3, 5, 6 at each of the N states (N, 4).
+
+    They come as one BatchBeam per body (see the module doc); ``.beam(i)`` gives state i as
+    BeamLoads.
+    """
     q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
     geo = robot.geometry
     frames = geo.frames(q)

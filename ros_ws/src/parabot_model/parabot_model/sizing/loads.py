@@ -218,8 +218,12 @@ def potential_energy_j(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> f
 
 def pose_grid(limits2: Tuple[float, float], limits5: Tuple[float, float],
               psi_range: Tuple[float, float], n=13) -> Sequence[Tuple[float, float]]:
-    """(theta2, theta5) on an n x n grid of the joint box, kept where the parallelogram angle
-    psi = theta2 - theta5 is within its allowed range."""
+    """
+    Return the poses of an n x n joint grid where the parallelogram angle is allowed.
+
+    (theta2, theta5) on an n x n grid of the joint box, kept where the parallelogram angle
+    psi = theta2 - theta5 is within its allowed range.
+    """
     out = []
     for t2 in np.linspace(*limits2, n):
         for t5 in np.linspace(*limits5, n):

@@ -1,5 +1,8 @@
-"""Motor check (thesis §4.7.3): peak and RMS torque of motors 1, 2, 5 over the demanding
-trajectories and the worst static poses, against the GM9236 ratings.
+"""
+Motor check (thesis §4.7.3): peak and RMS torques against the GM9236 ratings.
+
+Peak and RMS torque of motors 1, 2, 5 over the demanding trajectories and the worst static
+poses, against the GM9236 ratings.
 
 - peak: max |tau| over every sample of every move and every static pose of the grid, against
   the peak output torque of design.drives (9 N.m, thesis §4.7.3); margin = rating / peak - 1.
@@ -43,7 +46,7 @@ class MotorVerdict:
 
     @property
     def static_margin_continuous(self):
-        """Holding the worst static pose, against the continuous rating."""
+        """Return the margin holding the worst static pose, against the continuous rating."""
         if self.static_peak_nm == 0.0:
             return math.inf
         return self.continuous_rating_nm / self.static_peak_nm - 1.0
@@ -104,17 +107,24 @@ def motor_verdicts(move_names: Sequence[str], move_times: Sequence[np.ndarray],
 
 
 def scaled_moves(moves, scale):
-    """The same paths run with accelerations times `scale` (durations / sqrt(scale),
-    velocities times sqrt(scale))."""
+    """
+    Return the same paths run with accelerations times `scale`.
+
+    Durations / sqrt(scale), velocities times sqrt(scale).
+    """
     r = math.sqrt(scale)
     return [Move(m.name, m.t_s / r, m.q, m.qd * r, m.qdd * scale) for m in moves]
 
 
 def acceleration_scale(robot, moves, static_peak_nm: Dict[str, float],
                        peak_rating: Dict[str, float], tol=1e-3, s_max=4.0):
-    """Largest factor s <= s_max on the joint acceleration limits (velocities by sqrt(s)) for
+    """
+    Find the largest acceleration-limit factor s <= s_max the motors' peak ratings allow.
+
+    Largest factor s <= s_max on the joint acceleration limits (velocities by sqrt(s)) for
     which motors 1, 2, 5 stay within their peak rating on every move; 0 if a static pose
-    already exceeds it. Bisection on s (the peak grows with s)."""
+    already exceeds it. Bisection on s (the peak grows with s).
+    """
     if any(static_peak_nm[j] > peak_rating[j] for j in CHECKED_MOTORS):
         return 0.0
     q = np.concatenate([m.q for m in moves])

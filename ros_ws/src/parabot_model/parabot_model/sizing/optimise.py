@@ -1,5 +1,8 @@
-"""Design optimisation (the thesis's first perspective): minimise the moving tube mass over
-standard tube sizes and the lengths d2, d3, d4, under the constraints of analysis.py.
+"""
+Design optimisation (the thesis's first perspective).
+
+Minimise the moving tube mass over standard tube sizes and the lengths d2, d3, d4, under the
+constraints of analysis.py.
 
 `discrete_search` is a small optimiser of our own for variables that take values from ordered
 lists, kept because it measured better than scipy's on this problem: on the structural problem
@@ -164,8 +167,12 @@ def length_values(lo, hi, step):
 
 @dataclass
 class ArmProblem:
-    """The arm's optimisation variables: per tube its outer size and its wall (two ordered
-    lists, so each step changes stiffness and mass monotonically), and d2, d3, d4."""
+    """
+    The arm's optimisation variables: per tube its outer size and wall, and d2, d3, d4.
+
+    The arm's optimisation variables: per tube its outer size and its wall (two ordered
+    lists, so each step changes stiffness and mass monotonically), and d2, d3, d4.
+    """
 
     base: ArmDesign
     outer_values: Dict[str, List[float]]
@@ -206,7 +213,7 @@ class ArmProblem:
         return self.design(x).moving_tube_mass_kg
 
     def nearest(self, design: ArmDesign) -> Dict[str, int]:
-        """The catalogue point nearest to a design (to start from the thesis's)."""
+        """Return the catalogue point nearest to a design (to start from the thesis's)."""
         def closest(values, v):
             return min(range(len(values)), key=lambda i: abs(values[i] - v))
         x = {}
@@ -230,9 +237,13 @@ def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
 
 def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, moves,
                     pose_grid_n=5, deflection_points=101, include_motors=True):
-    """The constraint function x -> {name: utilisation} of the arm problem (<= 1 is
-    feasible): the candidate's robot and dynamics built from the raw config, evaluated by
-    analysis.evaluate. include_motors=False leaves the peak motor torques out."""
+    """
+    Return the constraint function x -> {name: utilisation} of the arm problem.
+
+    A utilisation <= 1 is feasible. The candidate's robot and dynamics are built from the raw
+    config and evaluated by analysis.evaluate. include_motors=False leaves the peak motor
+    torques out.
+    """
     def constraints(x):
         d = problem.design(x)
         robot = Robot(parse_description(candidate_config(raw_config, d)))

@@ -34,8 +34,12 @@ BODY_NAMES = {'body2': 'body 2 (upper arm)', 'body3': 'body 3 (forearm)',
 
 
 def _shown(path) -> str:
-    """A path as the report records it: relative to the working directory when inside it,
-    else its last two parts (a committed report carries no machine's absolute path)."""
+    """
+    Return a path as the report records it.
+
+    Relative to the working directory when inside it, else its last two parts (a committed
+    report carries no machine's absolute path).
+    """
     path = Path(path)
     try:
         return path.resolve().relative_to(Path.cwd().resolve()).as_posix()
@@ -328,7 +332,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
                        for c in cols])
 
         def own(c):
-            """The constraints of the column's own problem (structural: no motors)."""
+            """Return the constraints of the column's own problem (structural: no motors)."""
             if c[0] == 'structural optimum':
                 return {k: v for k, v in c[2].constraints.items()
                         if not k.startswith('peak torque')}

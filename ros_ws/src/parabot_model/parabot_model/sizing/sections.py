@@ -86,8 +86,11 @@ class RoundTube(_Tube):
         return np.abs(torque_nm) * self.outer_fibre_m / self.torsion_constant_m4
 
     def bending_stress_pa(self, moment_y_nm, moment_z_nm):
-        """Largest normal stress from bending about the two transverse axes (a round section
-        bends about the resultant axis)."""
+        """
+        Largest normal stress from bending about the two transverse axes.
+
+        A round section bends about the resultant axis.
+        """
         return np.hypot(moment_y_nm, moment_z_nm) * self.outer_fibre_m / self.second_moment_m4
 
 
@@ -126,7 +129,9 @@ class SquareTube(_Tube):
 
     def bending_stress_pa(self, moment_y_nm, moment_z_nm):
         """
-        Largest normal stress (at a corner) from bending about both axes parallel to the sides.
+        Largest normal stress from bending about both axes parallel to the sides.
+
+        The largest stress is at a corner.
         """
         return ((np.abs(moment_y_nm) + np.abs(moment_z_nm)) * self.outer_fibre_m
                 / self.second_moment_m4)
@@ -145,7 +150,7 @@ def _check_dims(outer, inner, outer_name, inner_name):
 
 
 def make_section(kind, outer_m, inner_m):
-    """A tube from its kind ('round' or 'square') and outer/inner sizes (m)."""
+    """Return a tube from its kind ('round' or 'square') and outer/inner sizes (m)."""
     if kind == 'round':
         return RoundTube(outer_m, inner_m)
     if kind == 'square':
@@ -154,7 +159,7 @@ def make_section(kind, outer_m, inner_m):
 
 
 def with_wall(kind, outer_m, wall_m):
-    """A tube from its outer size and wall thickness (m), as tube catalogues list them."""
+    """Return a tube from its outer size and wall thickness (m), as tube catalogues list them."""
     return make_section(kind, outer_m, outer_m - 2.0 * wall_m)
 
 

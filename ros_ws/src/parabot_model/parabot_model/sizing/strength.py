@@ -83,7 +83,7 @@ def check_beams(design: ArmDesign, beams, safety_factor, k_factors) -> Dict[str,
 
 def check_pose(design: ArmDesign, theta2, theta5, loads: LoopLoads, safety_factor,
                k_factors) -> Dict[str, BodyCheck]:
-    """Static strength of every body in one pose."""
+    """Check the static strength of every body in one pose."""
     sol = solve_loop(design, theta2, theta5, loads)
     return check_beams(design, sol.beams, safety_factor, k_factors)
 
@@ -100,10 +100,14 @@ def worst_checks(checks_list):
 
 def minimum_outer_size(design: ArmDesign, body, inner_m, theta2, theta5, loads: LoopLoads,
                        safety_factor, k_factors, criterion='separate', tol_m=1e-8):
-    """The thesis's method (§4.5): with the inner size fixed, the smallest outer size (m) for
+    """
+    Return the smallest outer size (m) for which `body` passes in the pose (thesis §4.5).
+
+    The thesis's method (§4.5): with the inner size fixed, the smallest outer size (m) for
     which `body` passes in the given pose, the body's own weight following its section.
     criterion 'separate' checks sigma and tau apart as the thesis does (4.11, 4.16, 4.20,
-    4.24); 'all' also applies the combined and buckling criteria."""
+    4.24); 'all' also applies the combined and buckling criteria.
+    """
     kind = design.sections[body].kind
 
     def ratio(outer):
