@@ -1,4 +1,5 @@
-"""URDF of the cut tree, generated from the robot description.
+"""
+URDF of the cut tree, generated from the robot description.
 
 The parallelogram loop is cut at joint7 (URDF describes trees only): links base_link,
 link1..link6, tool0; revolute joints joint1..joint6 (joint3, joint6 passive) and a fixed
@@ -55,8 +56,11 @@ def joint_origin(alpha, d, offset, r):
 
 
 def _passive_limits(desc: RobotDescription):
-    """Position and velocity bounds of the passive joints from the loop closure:
-    theta6 = psi = theta2 - theta5, theta3 = pi/2 - psi."""
+    """
+    Return the position and velocity bounds of the passive joints from the loop closure.
+
+    theta6 = psi = theta2 - theta5, theta3 = pi/2 - psi.
+    """
     pmin, pmax = desc.parallelogram_range
     v = desc.limits['joint2'].velocity + desc.limits['joint5'].velocity
     return {'joint6': (pmin, pmax, v), 'joint3': (0.5 * math.pi - pmax, 0.5 * math.pi - pmin, v)}
@@ -118,8 +122,12 @@ def _inertial(spec, link):
 
 
 def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
-    """The URDF document (str). `inertials`: optional link name -> inertial spec (module doc);
-    links without an entry get no <inertial> block."""
+    """
+    Return the URDF document (str).
+
+    `inertials`: optional link name -> inertial spec (module doc); links without an entry get no
+    <inertial> block.
+    """
     inertials = dict(inertials or {})
     unknown = sorted(set(inertials) - set(LINKS))
     if unknown:
@@ -169,8 +177,12 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
 
 
 def urdf_from_description(desc: RobotDescription) -> str:
-    """The URDF the command writes: with the inertial blocks of the dynamic model when the
-    description has a `design:` section (parabot_model.inertia), without them otherwise."""
+    """
+    Return the URDF the command writes.
+
+    With the inertial blocks of the dynamic model when the description has a `design:`
+    section (parabot_model.inertia), without them otherwise.
+    """
     inertials = None
     if 'design' in desc.sections:
         inertials = urdf_inertials(parse_design(desc))

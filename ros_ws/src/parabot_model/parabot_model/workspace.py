@@ -1,4 +1,5 @@
-"""Workspace of the tool point: reach figures and the cross-section in the arm plane.
+"""
+Workspace of the tool point: reach figures and the cross-section in the arm plane.
 
 The tool point depends on (theta1, theta2, theta5) only. In the arm plane (rho, z) it is
 ``(d2 cos t2 - L cos t5, -d2 sin t2 + L sin t5)`` over the feasible set
@@ -66,7 +67,7 @@ def _polygon_area(x, y):
 
 
 def section_path(desc: RobotDescription, n_per_edge=2001):
-    """The cross-section boundary as a closed (K, 2) array of (rho, z)."""
+    """Return the cross-section boundary as a closed (K, 2) array of (rho, z)."""
     geometry = Geometry(desc)
     ang = boundary_angles(desc, n_per_edge)
     rho, z = arm_plane(geometry, ang[:, 0], ang[:, 1])

@@ -1,4 +1,5 @@
-"""Dynamic loads: demanding trajectories, and each body's beam loads from the dynamic model.
+"""
+Dynamic loads: demanding trajectories, and each body's beam loads from the dynamic model.
 
 Trajectories (thesis §4.7 and its perspectives): synchronised quintic moves (thesis 4.45,
 r = 10 s^3 - 15 s^4 + 6 s^5) between the vertices of the joint2/joint5 region (joint box cut
@@ -82,8 +83,12 @@ def _tube_ends(frames, design: ArmDesign):
 
 
 def dynamic_beams(robot, design: ArmDesign, q, qd, qdd, h_s=1e-3) -> Dict[str, BatchBeam]:
-    """Beam loads of bodies 2, 3, 5, 6 at each of the N states (N, 4), as one BatchBeam per
-    body (see the module doc); ``.beam(i)`` gives state i as BeamLoads."""
+    """
+    Compute the beam loads of bodies 2, 3, 5, 6 at each of the N states (N, 4).
+
+    They come as one BatchBeam per body (see the module doc); ``.beam(i)`` gives state i as
+    BeamLoads.
+    """
     q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
     geo = robot.geometry
     frames = geo.frames(q)

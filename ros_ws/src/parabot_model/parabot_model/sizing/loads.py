@@ -1,4 +1,5 @@
-"""Static loads in the arm plane: the four bodies of the parallelogram, solved as a frame.
+"""
+Static loads in the arm plane: the four bodies of the parallelogram, solved as a frame.
 
 With motors 2 and 5 locked, the loop (bodies 2, 3, 5, 6; pins at O3, at the rear end R of body
 3, at the crank tip C; both motors clamping their body at O2) is statically determinate:
@@ -87,7 +88,8 @@ def plane_pose(design: ArmDesign, theta2, theta5) -> PlanePose:
 
 @dataclass
 class LoopLoads:
-    """External loads on the loop, in the arm plane (u, w).
+    """
+    External loads on the loop, in the arm plane (u, w).
 
     gravity_m_s2 (> 0, acting along -w) has no default: the robot's is
     config.gravity_m_s2(desc), the thesis's own load case thesis.G.
@@ -216,8 +218,12 @@ def potential_energy_j(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> f
 
 def pose_grid(limits2: Tuple[float, float], limits5: Tuple[float, float],
               psi_range: Tuple[float, float], n=13) -> Sequence[Tuple[float, float]]:
-    """(theta2, theta5) on an n x n grid of the joint box, kept where the parallelogram angle
-    psi = theta2 - theta5 is within its allowed range."""
+    """
+    Return the poses of an n x n joint grid where the parallelogram angle is allowed.
+
+    (theta2, theta5) on an n x n grid of the joint box, kept where the parallelogram angle
+    psi = theta2 - theta5 is within its allowed range.
+    """
     out = []
     for t2 in np.linspace(*limits2, n):
         for t5 in np.linspace(*limits5, n):

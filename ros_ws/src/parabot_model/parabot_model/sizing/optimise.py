@@ -1,5 +1,8 @@
-"""Design optimisation (the thesis's first perspective): minimise the moving tube mass over
-standard tube sizes and the lengths d2, d3, d4, under the constraints of analysis.py.
+"""
+Design optimisation (the thesis's first perspective).
+
+Minimise the moving tube mass over standard tube sizes and the lengths d2, d3, d4, under the
+constraints of analysis.py.
 
 `discrete_search` is a small optimiser of our own for variables that take values from ordered
 lists, kept because it measured better than scipy's on this problem: on the structural problem
@@ -64,8 +67,12 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
                     x0: Dict[str, int], penalty=100.0, max_evaluations=200,
                     progress: Callable[[str], None] = None, pair_steps=(1, 2),
                     progress_every=25) -> SearchResult:
-    """Minimise mass(x) s.t. constraints(x)[k] <= 1, x[name] in range(sizes[name]).
-    mass(x) may return inf for a candidate that is not allowed (never evaluated)."""
+    """
+    Minimise mass(x) s.t.
+
+    constraints(x)[k] <= 1, x[name] in range(sizes[name]). mass(x) may return inf for a candidate
+    that is not allowed (never evaluated).
+    """
     if progress_every is not None and progress_every < 1:
         raise ValueError(f'progress_every: must be >= 1 or None, got {progress_every!r}')
     names = list(sizes)
@@ -160,8 +167,12 @@ def length_values(lo, hi, step):
 
 @dataclass
 class ArmProblem:
-    """The arm's optimisation variables: per tube its outer size and its wall (two ordered
-    lists, so each step changes stiffness and mass monotonically), and d2, d3, d4."""
+    """
+    The arm's optimisation variables: per tube its outer size and wall, and d2, d3, d4.
+
+    The arm's optimisation variables: per tube its outer size and its wall (two ordered
+    lists, so each step changes stiffness and mass monotonically), and d2, d3, d4.
+    """
 
     base: ArmDesign
     outer_values: Dict[str, List[float]]
@@ -202,7 +213,7 @@ class ArmProblem:
         return self.design(x).moving_tube_mass_kg
 
     def nearest(self, design: ArmDesign) -> Dict[str, int]:
-        """The catalogue point nearest to a design (to start from the thesis's)."""
+        """Return the catalogue point nearest to a design (to start from the thesis's)."""
         def closest(values, v):
             return min(range(len(values)), key=lambda i: abs(values[i] - v))
         x = {}
@@ -226,9 +237,13 @@ def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
 
 def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, moves,
                     pose_grid_n=5, deflection_points=101, include_motors=True):
-    """The constraint function x -> {name: utilisation} of the arm problem (<= 1 is
-    feasible): the candidate's robot and dynamics built from the raw config, evaluated by
-    analysis.evaluate. include_motors=False leaves the peak motor torques out."""
+    """
+    Return the constraint function x -> {name: utilisation} of the arm problem.
+
+    A utilisation <= 1 is feasible. The candidate's robot and dynamics are built from the raw
+    config and evaluated by analysis.evaluate. include_motors=False leaves the peak motor
+    torques out.
+    """
     def constraints(x):
         d = problem.design(x)
         robot = Robot(parse_description(candidate_config(raw_config, d)))
@@ -243,9 +258,12 @@ def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, move
 def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
                  max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
                  include_motors=True):
-    """Run the search from the thesis design (snapped to the catalogue). Candidates are
-    evaluated on a coarser pose grid than the final report (re-evaluated there).
-    include_motors=False leaves the peak motor torques out (the structural optimum)."""
+    """
+    Run the search from the thesis design (snapped to the catalogue).
+
+    Candidates are evaluated on a coarser pose grid than the final report (re-evaluated there).
+    include_motors=False leaves the peak motor torques out (the structural optimum).
+    """
     problem = arm_problem(design, cfg)
     progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
     constraints = arm_constraints(raw_config, problem, payload_kg, cfg, moves, pose_grid_n,

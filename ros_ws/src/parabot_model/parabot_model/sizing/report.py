@@ -1,4 +1,5 @@
-"""The sizing report: Markdown tables and PNG plots in one folder.
+"""
+The sizing report: Markdown tables and PNG plots in one folder.
 
 ``python -m parabot_model.sizing --out docs/sizing [--config path] [--budget N]
 [--no-optimise]`` runs: the thesis's §4.5–4.6 figures beside ours; static strength, buckling
@@ -33,8 +34,12 @@ BODY_NAMES = {'body2': 'body 2 (upper arm)', 'body3': 'body 3 (forearm)',
 
 
 def _shown(path) -> str:
-    """A path as the report records it: relative to the working directory when inside it,
-    else its last two parts (a committed report carries no machine's absolute path)."""
+    """
+    Return a path as the report records it.
+
+    Relative to the working directory when inside it, else its last two parts (a committed
+    report carries no machine's absolute path).
+    """
     path = Path(path)
     try:
         return path.resolve().relative_to(Path.cwd().resolve()).as_posix()
@@ -327,7 +332,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
                        for c in cols])
 
         def own(c):
-            """The constraints of the column's own problem (structural: no motors)."""
+            """Return the constraints of the column's own problem (structural: no motors)."""
             if c[0] == 'structural optimum':
                 return {k: v for k, v in c[2].constraints.items()
                         if not k.startswith('peak torque')}
