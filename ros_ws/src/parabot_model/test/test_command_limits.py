@@ -61,9 +61,13 @@ def test_a_wrong_shape_is_a_programmer_error():
 
 
 def test_the_factor_covers_every_acceleration_the_drives_can_give():
-    """The reason for 50: at peak torque the drives accelerate each joint by at most
+    """
+    Check that 50 x the acceleration limit covers every acceleration the drives can give.
+
+    The reason for 50: at peak torque the drives accelerate each joint by at most
     sum_j |inv(A)_ij| peak_j + |inv(A) g|_i; over the limit box that stays below 50 x the
-    configured acceleration limit, so no reference a motor could follow is refused."""
+    configured acceleration limit, so no reference a motor could follow is refused.
+    """
     rng = np.random.default_rng(5)
     lo = np.array([DESC.limits[j].lower for j in ROBOT.motor_joints])
     hi = np.array([DESC.limits[j].upper for j in ROBOT.motor_joints])

@@ -210,8 +210,12 @@ def test_damped_least_squares():
 
 
 def _near_shoulder(rho, t1=0.3, t2=-2.0):
-    """Motor angles with the tool point at signed distance rho from the base axis:
-    rho = d2 cos t2 - L cos t5 (L = d4, no tool offset) solved for t5."""
+    """
+    Return motor angles with the tool point at signed distance rho from the base axis.
+
+    Motor angles with the tool point at signed distance rho from the base axis:
+    rho = d2 cos t2 - L cos t5 (L = d4, no tool offset) solved for t5.
+    """
     t5 = -2 * math.pi + math.acos((D2 * math.cos(t2) - rho) / D4)
     return np.array([t1, t2, t5, 0.0])
 
@@ -264,8 +268,12 @@ def test_ik_velocity_bad_input():
 
 # ----------------------------------------------------------------- thesis 2.56, 2.59, 2.60
 def serial_jacobian(theta, h=1e-6):
-    """Base-frame Jacobian of frame 4 in the serial coordinates (theta1, theta2, theta3,
-    theta4) of the main chain (theta3 free), by central differences of the MDH chain."""
+    """
+    Return the base-frame Jacobian of frame 4 in the serial coordinates, and frame 4.
+
+    Base-frame Jacobian of frame 4 in the serial coordinates (theta1, theta2, theta3,
+    theta4) of the main chain (theta3 free), by central differences of the MDH chain.
+    """
     def T4(th):
         full = np.zeros(7)
         full[:4] = th

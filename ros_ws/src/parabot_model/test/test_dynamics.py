@@ -76,8 +76,12 @@ def test_holding_torques_at_home_by_hand():
 
 
 def test_holding_torques_upper_arm_horizontal_by_hand():
-    """Upper arm horizontal forward (t2 = 0), forearm hanging down (t5 = -pi/2): joint 2 holds
-    everything at its lever arm, joint 5 nothing."""
+    """
+    Check by hand the holding torques with the upper arm horizontal, the forearm hanging down.
+
+    Upper arm horizontal forward (t2 = 0), forearm hanging down (t5 = -pi/2): joint 2 holds
+    everything at its lever arm, joint 5 nothing.
+    """
     q = np.array([0.3, 0.0, -0.5 * math.pi, 1.0])
     tau = ROBOT.motor_torques(q, Z4, Z4, include_friction=False)
     b = ROBOT.inertial_model.bodies
@@ -96,10 +100,10 @@ def test_holding_torques_random_configurations_by_hand():
 
 def test_tool_wrench_is_jacobian_transpose_by_virtual_work():
     """
-    A static wrench w exerted by the tool: tau .
+    Check that the torques of a static tool wrench are J^T w, by virtual work.
 
-    dq = w . (dx, dphi) for any small dq, with the tool displacement taken from fk (finite
-    differences), not from the dynamics.
+    A static wrench w exerted by the tool: tau . dq = w . (dx, dphi) for any small dq, with
+    the tool displacement taken from fk (finite differences), not from the dynamics.
     """
     q, _, _ = random_states(5, seed=4)
     rng = np.random.default_rng(5)
@@ -133,8 +137,12 @@ def test_closure_jacobian_is_constant_and_matches_geometry():
 
 
 def test_projection_by_virtual_work_on_gravity():
-    """Holding torques = dU/dq with U from body poses (geometry frames + centres of mass),
-    finite-differenced in the motor coordinates: independent of both NE and G."""
+    """
+    Check the holding torques against dU/dq by virtual work, independently of NE and G.
+
+    Holding torques = dU/dq with U from body poses (geometry frames + centres of mass),
+    finite-differenced in the motor coordinates: independent of both NE and G.
+    """
     q, _, _ = random_states(10, seed=7)
     h = 1e-6
 
@@ -154,8 +162,12 @@ def test_projection_by_virtual_work_on_gravity():
 
 
 def test_reactions_close_the_loop_consistently_with_projection():
-    """Two routes to the motor torques: G^T tau_tree (projection) and the tree torques at
-    joints 2 and 5 once the constraint force at O7 makes the passive torques vanish."""
+    """
+    Check that the closure reactions and the projection G^T give the same motor torques.
+
+    Two routes to the motor torques: G^T tau_tree (projection) and the tree torques at
+    joints 2 and 5 once the constraint force at O7 makes the passive torques vanish.
+    """
     q, qd, qdd = random_states(20, seed=8)
     r = ROBOT.joint_reactions(q, qd, qdd)
     np.testing.assert_allclose(r.tree_torque[:, [2, 5, 6]], 0.0, atol=1e-10)
@@ -166,10 +178,14 @@ def test_reactions_close_the_loop_consistently_with_projection():
 
 
 def test_static_coupler_force_at_home_by_hand():
-    """Home: the coupler (body 6) is vertical; the forearm moment about the elbow is carried by
+    """
+    Check by hand the static coupler force at home.
+
+    Home: the coupler (body 6) is vertical; the forearm moment about the elbow is carried by
     the vertical coupler force at O7, 0.2 m behind the elbow, pulling that rear end down
     (coupler in tension): F = -6.897 / 0.2 = -34.5 N along z0. Its horizontal part is zero:
-    the coupler has no torque at O6 and its own weight acts along its axis."""
+    the coupler has no torque at O6 and its own weight acts along its axis.
+    """
     r = ROBOT.joint_reactions(ROBOT.home, Z4, Z4)
     b = ROBOT.inertial_model.bodies
     moment = G * (b[3].first_moment_kg_m[1] + b[4].mass_kg * 0.4)
@@ -179,11 +195,15 @@ def test_static_coupler_force_at_home_by_hand():
 
 # ----------------------------------------------------------------------- algebra
 def test_mass_matrix_symmetric_positive_definite_over_the_limits():
-    """Symmetry is checked on a matrix nothing symmetrises: column i is the reference
+    """
+    Check that the mass matrix is symmetric positive definite over the joint limits.
+
+    Symmetry is checked on a matrix nothing symmetrises: column i is the reference
     Newton–Euler's motor torques for qdd = e_i at rest without gravity (the generated A is
     mirrored in codegen and mass_matrix_reference averages A with its transpose, so neither
     could show an asymmetry). The recursion's response is symmetric only if the chains, the
-    closure projection G^T and the rotor inertias are consistent (A = d^2 T / dqd^2)."""
+    closure projection G^T and the rotor inertias are consistent (A = d^2 T / dqd^2).
+    """
     q, _, _ = random_states(300, seed=9)
     n = len(q)
     qs = np.repeat(q, 4, axis=0)
@@ -263,8 +283,12 @@ def test_wrong_wrench_shape_raises():
 
 
 def test_quintic_matches_thesis_4_45_peaks():
-    """Thesis 4.46: peak rate 15 D / (8 t_f) at mid-time; 4.47: peak acceleration
-    10 D / (sqrt(3) t_f^2) at s = 1/2 -/+ sqrt(3)/6."""
+    """
+    Check the quintic's peak rate and peak acceleration against thesis 4.46 and 4.47.
+
+    Thesis 4.46: peak rate 15 D / (8 t_f) at mid-time; 4.47: peak acceleration
+    10 D / (sqrt(3) t_f^2) at s = 1/2 -/+ sqrt(3)/6.
+    """
     tf = 2.0
     t = np.linspace(0.0, tf, 200001)
     r, rd, rdd = quintic(t, tf)
@@ -277,9 +301,13 @@ def test_quintic_matches_thesis_4_45_peaks():
 
 # ----------------------------------------------------------------------- energy balance
 def body_energy(q, qd):
-    """Total energy from the body poses only: frames from geometry.py, body velocities by
+    """
+    Return the total energy of the arm from the body poses only.
+
+    Total energy from the body poses only: frames from geometry.py, body velocities by
     central differences of the frames along qd (dq = h qd), the centre of mass and inertia
-    about it from the inertial table; rotors 0.5 Ia qd^2. No Newton–Euler involved."""
+    about it from the inertial table; rotors 0.5 Ia qd^2. No Newton–Euler involved.
+    """
     h = 1e-6
     fp, fm, f0 = ROBOT.frames(q + h * qd), ROBOT.frames(q - h * qd), ROBOT.frames(q)
     e = 0.0
@@ -311,10 +339,10 @@ def trajectory(t, seed):
 @pytest.mark.parametrize('seed', range(6))
 def test_power_balance_along_random_trajectories(seed):
     """
-    Without friction, sum tau .
+    Check the power balance along random trajectories.
 
-    qd = dE/dt (+ the power the tool gives the environment), E from the body poses and velocities
-    only.
+    Without friction, sum tau . qd = dE/dt (+ the power the tool gives the environment),
+    E from the body poses and velocities only.
     """
     w = np.random.default_rng(100 + seed).normal(size=6) * (5.0 if seed % 2 else 0.0)
     dt = 1e-4
@@ -382,8 +410,12 @@ def test_committed_generated_file_is_what_the_generator_writes():
 
 
 def test_parameters_outside_the_generated_pattern_fall_back_to_reference():
-    """An identified body 3 with a product of inertia (generated as a structural zero): the
-    robot says why it does not use the generated code and the torques include the term."""
+    """
+    Check that parameters outside the generated pattern fall back to the reference.
+
+    An identified body 3 with a product of inertia (generated as a structural zero): the
+    robot says why it does not use the generated code and the torques include the term.
+    """
     import copy
     import yaml
     from parabot_model.description import default_config_path, parse_description
@@ -407,10 +439,14 @@ def test_parameters_outside_the_generated_pattern_fall_back_to_reference():
 
 
 def test_fallback_reason_gives_the_command_that_restores_the_fast_path(tmp_path, monkeypatch):
-    """An identified config (product of inertia XY3) loaded from a file: fast_path_reason
+    """
+    Check that the fallback reason gives the command that restores the fast path.
+
+    An identified config (product of inertia XY3) loaded from a file: fast_path_reason
     ends with the exact command to run; running that command's arguments through the
     generator's CLI (written to a temporary file instead of the package) gives a module that
-    fits the config and equals the reference Newton–Euler."""
+    fits the config and equals the reference Newton–Euler.
+    """
     import importlib.util
     import shlex
     import yaml
@@ -504,8 +540,12 @@ G_T = -9.81
 
 
 def _thesis_robot(pattern, seed, drop=()):
-    """A Dynamics on random standard parameters: pattern[j] = axis of MS_j (None: full MS),
-    diagonal inertia tensors (thesis 3.2); bodies in `drop` are massless."""
+    """
+    Return a Dynamics on random standard parameters, its bodies, a random state, tree torques.
+
+    A Dynamics on random standard parameters: pattern[j] = axis of MS_j (None: full MS),
+    diagonal inertia tensors (thesis 3.2); bodies in `drop` are massless.
+    """
     import dataclasses
     from parabot_model.dynamics import Dynamics
     from parabot_model.inertia import BodyParameters
@@ -534,9 +574,13 @@ def _ms(b, j):
 
 @pytest.mark.parametrize('seed', range(3))
 def test_thesis_bodies_1_and_2_forward_pass(seed):
-    """3.23, 3.25–3.27, 3.29, 3.30, 3.32, 3.34 hold as printed; 3.33 with theta1d theta2d for
+    """
+    Check the thesis's forward-pass equations of bodies 1 and 2, with corrections.
+
+    3.23, 3.25–3.27, 3.29, 3.30, 3.32, 3.34 hold as printed; 3.33 with theta1d theta2d for
     the printed theta1d theta2dd; 3.35 z with (C2 MX2 - S2 MY2) theta1dd for the printed
-    (C2 MX2 - C2 MY2); 3.36 x with -g C2 MZ2 for the printed +g C2 MZ2."""
+    (C2 MX2 - C2 MY2); 3.36 x with -g C2 MZ2 for the printed +g C2 MZ2.
+    """
     _, b, th, thd, thdd, k = _thesis_robot({}, seed)
     g = G_T
     S2, C2 = math.sin(th[1]), math.cos(th[1])
@@ -574,12 +618,16 @@ def test_thesis_bodies_1_and_2_forward_pass(seed):
 
 @pytest.mark.parametrize('seed', range(3))
 def test_thesis_annex_c_tree_torques(seed):
-    """Annex C pattern (MS1 on z, MS2 on x, MS3 on y, MS5, MS6 on x, diagonal J, no wrist
+    """
+    Check the tree torques of thesis Annex C, with corrections.
+
+    Annex C pattern (MS1 on z, MS2 on x, MS3 on y, MS5, MS6 on x, diagonal J, no wrist
     body). A3.19 holds with d2 S3 MY3 (printed S3 MY3) and theta2d^2 (printed theta2d);
     A3.20 corrected (theta1d^2 bracket regrouped, theta2d theta3d term doubled into
     -(theta3d^2 + 2 theta2d theta3d) d2 C3 MY3, missing -g MY3 S23 added); A3.21 corrected
     and, like 3.68–3.71, for the chain 1-2-3 only: the thesis's body-1 balance omits the second
-    child (body 5)."""
+    child (body 5).
+    """
     pattern = {1: 2, 2: 0, 3: 1, 5: 0, 6: 0}
     dyn, b, th, thd, thdd, k = _thesis_robot(pattern, 10 + seed)
     g, L2 = G_T, ROBOT.geometry.d2
@@ -637,9 +685,13 @@ def test_property_round_trip_and_positive_inertia_over_the_limits(q, qd, qdd):
 
 @pytest.mark.parametrize('seed', range(3))
 def test_base_reaction_is_rate_of_momentum(seed):
-    """Newton for the whole arm: the force of the base on body 1 equals
+    """
+    Check that the base reaction force is the rate of change of the arm's momentum.
+
+    Newton for the whole arm: the force of the base on body 1 equals
     sum m_j (a_Gj - gravity) + the tool force on the environment, with the accelerations of
-    the centres of mass from second differences of the body poses along a trajectory."""
+    the centres of mass from second differences of the body poses along a trajectory.
+    """
     w = np.random.default_rng(200 + seed).normal(size=6) * 10.0
     dt = 1e-4
     t = 0.4
@@ -663,9 +715,13 @@ def test_base_reaction_is_rate_of_momentum(seed):
 
 @pytest.mark.parametrize('seed', range(3))
 def test_base_reaction_moment_is_rate_of_angular_momentum(seed):
-    """Euler for the whole arm about the base origin O1: the moment of the base on body 1 is
+    """
+    Check that the base reaction moment is the rate of change of the arm's angular momentum.
+
+    Euler for the whole arm about the base origin O1: the moment of the base on body 1 is
     d/dt sum (r_G x m v_G + I_G w) - sum r_G x m g + (r_tool x f + m) of the tool on the
-    environment; momenta from body poses only (differences along the trajectory)."""
+    environment; momenta from body poses only (differences along the trajectory).
+    """
     w = np.random.default_rng(300 + seed).normal(size=6) * 10.0
     dt, h = 1e-4, 1e-6
     t = 0.9
@@ -700,9 +756,13 @@ def test_base_reaction_moment_is_rate_of_angular_momentum(seed):
 
 @pytest.mark.parametrize('seed', range(3))
 def test_inner_reactions_balance_each_subsystem(seed):
-    """Newton on subsystems cut at the joints, accelerations of the centres of mass from the
+    """
+    Check that the inner joint reactions balance each subsystem cut at the joints.
+
+    Newton on subsystems cut at the joints, accelerations of the centres of mass from the
     body poses: {forearm 3 + wrist 4} receives f3 (from body 2 at O3) and F7 (from body 6 at
-    O7); the coupler 6 receives f6 (from body 5) and -F7; the crank 5 receives f5 and -f6."""
+    O7); the coupler 6 receives f6 (from body 5) and -F7; the crank 5 receives f5 and -f6.
+    """
     w = np.random.default_rng(400 + seed).normal(size=6) * 10.0
     dt = 1e-4
     t = 1.1
@@ -729,11 +789,15 @@ def test_inner_reactions_balance_each_subsystem(seed):
 
 
 def test_zero_rotor_inertia_on_the_roll_axis_is_rejected():
-    """The payload is a point mass on the roll axis z4 (body 4 has no inertia about it), so
+    """
+    Check that a zero rotor inertia on the roll axis (joint 4) is refused.
+
+    The payload is a point mass on the roll axis z4 (body 4 has no inertia about it), so
     the only inertia joint 4 moves is its rotor's: A44 = Ia4 = rotor inertia * 65.5^2. With
     rotor_inertia_kg_m2 = 0, A(q) is singular at every pose and forward dynamics has no
     solution: the config is refused, naming the key and the value. Joint 2's rotor inertia
-    may be 0 (the upper arm, forearm and coupler have inertia about z2)."""
+    may be 0 (the upper arm, forearm and coupler have inertia about z2).
+    """
     import yaml
     from parabot_model import ConfigError
     from parabot_model.description import default_config_path, parse_description

@@ -266,7 +266,11 @@ def test_reason_vocabulary():
 
 # ----------------------------------------------------------------- orientation
 def _brute_force_residual(q, R_target):
-    """min over the roll of the rotation angle, by a dense grid then golden-section search."""
+    """
+    Return the rotation-angle residual minimised over the roll, by brute force.
+
+    min over the roll of the rotation angle, by a dense grid then golden-section search.
+    """
     def err(t4):
         # closed-form fk (checked against the chain product in test_geometry.py) for speed
         return float(rotation_angle(GEO.fk(np.array([q[0], q[1], q[2], t4]))[:3, :3].T
@@ -316,9 +320,13 @@ def test_orientation_tolerance():
 @settings(max_examples=60, deadline=None)
 @given(motor_configs())
 def test_with_a_tolerance_every_solution_reaches_the_pose(q):
-    """With orientation_tolerance, every returned solution reaches the requested pose (checked
+    """
+    Check that with a tolerance every returned solution reaches the requested pose.
+
+    With orientation_tolerance, every returned solution reaches the requested pose (checked
     with the generic MDH chain, not the solver); without one, the other branches stay listed
-    with their residuals, and the first is still exact."""
+    with their residuals, and the first is still exact.
+    """
     T = GEO.fk_generic(q)
     tol = 1e-6
     res = ROBOT.ik(T, orientation_tolerance=tol)
@@ -335,8 +343,12 @@ def test_with_a_tolerance_every_solution_reaches_the_pose(q):
 
 
 def test_tolerance_drops_the_other_tool_orientations_by_hand():
-    """The audit's case: the back shoulder reaches the wrist point with the tool z axis
-    elsewhere (1.77 rad away); with a tolerance it is not a solution."""
+    """
+    Check by hand that a tolerance drops a solution with another tool orientation.
+
+    The audit's case: the back shoulder reaches the wrist point with the tool z axis
+    elsewhere (1.77 rad away); with a tolerance it is not a solution.
+    """
     q = np.array([-2.331, -2.537, -3.905, 0.5])
     T = GEO.fk_generic(q)
     loose = ROBOT.ik(T)
@@ -394,10 +406,14 @@ def test_orientation_tolerance_must_be_a_non_negative_number(bad):
 
 # ----------------------------------------------------------------- passive joints
 def _closure_error(theta):
-    """Mismatch (m + rad) of the loop for tree angles theta1..theta7, from the generic chain
+    """
+    Return the loop-closure mismatch (m + rad) for the tree angles theta1..theta7.
+
+    Mismatch (m + rad) of the loop for tree angles theta1..theta7, from the generic chain
     product alone: frame 7 through the crank chain 1-5-6-7 against frame 7 fixed on body 3
     by the constant 7T3 of the config (thesis 2.6 as corrected), plus the parallelogram's
-    corners (O3 - O2 = O7 - O6: the coupler stays parallel to the upper arm, thesis 2.7)."""
+    corners (O3 - O2 = O7 - O6: the coupler stays parallel to the upper arm, thesis 2.7).
+    """
     f = GEO.frames_from_angles(np.asarray(theta, dtype=float))
     a, b = f[7], f['7c']
     O2, O3, O6, O7 = (f[k][:3, 3] for k in (2, 3, 6, 7))
@@ -522,8 +538,12 @@ def test_limit_violation_messages():
 @settings(max_examples=100, deadline=None)
 @given(motor_configs())
 def test_thesis_paul_method_with_corrected_2_34(q):
-    """The thesis's IGM route (2.30, 2.33–2.37, serial theta3) recovers the configuration
-    once the sign in 2.34 is fixed: S2 = (X Z + eps Y sqrt(X^2 + Y^2 - Z^2)) / (X^2 + Y^2)."""
+    """
+    Check the thesis's Paul-method IGM once the sign in 2.34 is corrected.
+
+    The thesis's IGM route (2.30, 2.33–2.37, serial theta3) recovers the configuration
+    once the sign in 2.34 is fixed: S2 = (X Z + eps Y sqrt(X^2 + Y^2 - Z^2)) / (X^2 + Y^2).
+    """
     d2 = d4 = 0.4
     T = GEO.fk_generic(q)
     px, py, pz = T[:3, 3]

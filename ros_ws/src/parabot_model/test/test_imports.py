@@ -27,7 +27,7 @@ def module_files(package_dir: Path):
 
 
 def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
-    """The absolute name of the module a ``from ... import`` reads from."""
+    """Return the absolute name of the module a ``from ... import`` reads from."""
     if not node.level:
         return node.module or ''
     base = module.split('.') if is_package else module.split('.')[:-1]
@@ -36,7 +36,7 @@ def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
 
 
 def import_graph(package_dir: Path):
-    """{module: {imported module of the same package}} from every import statement."""
+    """Return {module: {imported module of the same package}} from every import statement."""
     files = module_files(package_dir)
     graph = {}
     for name, path in files.items():

@@ -52,9 +52,13 @@ def test_first_moments_by_hand():
 
 
 def test_square_tube_inertia_equals_outer_box_minus_inner_box():
-    """Independent derivation: a square tube is a solid a x a x L bar minus a b x b x L bar;
+    """
+    Check the square tube inertia against an outer box minus an inner box.
+
+    Independent derivation: a square tube is a solid a x a x L bar minus a b x b x L bar;
     solid bar about its own x-end (axis x along the length): Jxx = m (a^2 + a^2)/12,
-    Jyy = Jzz = m (a^2/12 + L^2/3)."""
+    Jyy = Jzz = m (a^2/12 + L^2/3).
+    """
     a, b, L = 0.074, 0.070, 0.4
     mo, mi = RHO * a * a * L, RHO * b * b * L
 
@@ -67,8 +71,12 @@ def test_square_tube_inertia_equals_outer_box_minus_inner_box():
 
 
 def test_hollow_cylinder_inertia_equals_outer_minus_inner_solid_cylinder():
-    """Body 3: solid cylinders along y3 from -0.2 to 0.4 (L = 0.6, centre 0.1), radius R:
-    Jyy = m R^2/2, Jxx = Jzz = m (R^2/4 + L^2/12) + m 0.1^2 about O3; + 0.6 kg at y = 0.4."""
+    """
+    Check the hollow cylinder inertia of body 3 against an outer minus an inner solid cylinder.
+
+    Body 3: solid cylinders along y3 from -0.2 to 0.4 (L = 0.6, centre 0.1), radius R:
+    Jyy = m R^2/2, Jxx = Jzz = m (R^2/4 + L^2/12) + m 0.1^2 about O3; + 0.6 kg at y = 0.4.
+    """
     L, c = 0.6, 0.1
 
     def cyl(R):
@@ -154,8 +162,12 @@ def test_command_reports_bad_file(tmp_path, capsys):
 
 
 def test_urdf_inertials_feed_the_urdf_hook():
-    """link j = body j: mass, centre of mass, inertia about it; back to J about O_j by
-    Huygens-Steiner gives the standard parameters; urdf_string accepts them."""
+    """
+    Check that the URDF inertials give back the standard parameters and feed urdf_string.
+
+    link j = body j: mass, centre of mass, inertia about it; back to J about O_j by
+    Huygens-Steiner gives the standard parameters; urdf_string accepts them.
+    """
     import xml.etree.ElementTree as ET
     from parabot_model.inertia import urdf_inertials
     from parabot_model.urdf import urdf_string

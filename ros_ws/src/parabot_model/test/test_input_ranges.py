@@ -195,7 +195,11 @@ def test_absurd_limit_refused_at_load_and_ik_stays_bounded():
 
 
 def _magnitudes(rng, n):
-    """n values over every scale a double holds, both signs, with NaN and +-inf among them."""
+    """
+    Return n random values of every magnitude and sign, some of them non-finite.
+
+    n values over every scale a double holds, both signs, with NaN and +-inf among them.
+    """
     v = rng.choice([-1.0, 1.0], n) * 10.0 ** rng.uniform(-300, 308, n)
     v[rng.random(n) < 0.05] = math.nan
     v[rng.random(n) < 0.05] = math.inf

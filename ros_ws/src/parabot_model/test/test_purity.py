@@ -1,6 +1,10 @@
-"""parabot_model is pure Python: importing any of its modules pulls in no ROS client library
+"""
+Check that parabot_model is pure Python: no ROS package imported at module level.
+
+parabot_model is pure Python: importing any of its modules pulls in no ROS client library
 (rclpy), no rosidl runtime and no message package. (Imports made inside functions at call
-time are not covered; module-level imports are.)"""
+time are not covered; module-level imports are.)
+"""
 
 from pathlib import Path
 import subprocess

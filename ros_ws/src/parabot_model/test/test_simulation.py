@@ -22,9 +22,13 @@ UNFORCED = SimulationParams(kp_nm_rad=(0.0,) * 4, kd_nm_s_rad=(0.0,) * 4,
 
 
 def body_energy(q, qd):
-    """Kinetic + potential energy (J) from the body poses only: body velocities by central
+    """
+    Return the kinetic + potential energy (J) of the arm from the body poses only.
+
+    Kinetic + potential energy (J) from the body poses only: body velocities by central
     differences of the frames along qd, 0.5 m v.v + 0.5 w.Ic w per body, -m g.c, and the
-    rotors 0.5 Ia qd^2. No Newton-Euler, no mass matrix."""
+    rotors 0.5 Ia qd^2. No Newton-Euler, no mass matrix.
+    """
     h = 1e-6
     fp, fm, f0 = ROBOT.frames(q + h * qd), ROBOT.frames(q - h * qd), ROBOT.frames(q)
     e = 0.0
@@ -56,10 +60,14 @@ class Quintic:
 
 # ----------------------------------------------------------------------- energy
 def test_energy_of_the_unforced_frictionless_arm_over_10_s_at_1_ms(record_property):
-    """No torque, no friction: the arm swings and spins under gravity alone (it falls from
+    """
+    Check that the unforced frictionless arm keeps its energy over 10 s at 1 ms steps.
+
+    No torque, no friction: the arm swings and spins under gravity alone (it falls from
     home with the upper arm and crank tilted, joint1 and the wrist turning), so its energy is
     constant. Bound: Runge-Kutta 4's global error, E_scale (omega dt)^4 (omega T), with the
-    motion's own rate omega = max |qd| and E_scale its largest kinetic energy."""
+    motion's own rate omega = max |qd| and E_scale its largest kinetic energy.
+    """
     sim = Simulator(ROBOT, UNFORCED)
     sim.reset(HOME + np.array([0.0, 0.3, 0.2, 0.0]), np.array([1.0, 0.0, 0.0, 2.0]), t_ns=0)
     energy, kinetic, speed = [], [], []
@@ -84,12 +92,16 @@ def test_energy_of_the_unforced_frictionless_arm_over_10_s_at_1_ms(record_proper
 
 # ----------------------------------------------------------------------- tracking
 def test_tracking_of_a_quintic_move_within_the_bound_from_the_gains():
-    """Error dynamics A e'' + Kd e' + Kp e = d: for the damping ratios of the default gains
+    """
+    Check that a quintic move is tracked within the error bound given by the gains.
+
+    Error dynamics A e'' + Kd e' + Kp e = d: for the damping ratios of the default gains
     (0.6-0.7) a bounded disturbance d gives |e| <= (1 + overshoot) max|d| / Kp per joint;
     a factor 2 covers the overshoot and the coupling through A. With the feedforward d is
     what the 250 Hz feedforward misses while held for one period (its change over 4 ms, the
     Coulomb step at the start included); with the PD alone d is the whole torque the move
-    needs, and the gravity sag of joint5 is at least half its holding torque over Kp."""
+    needs, and the gravity sag of joint5 is at least half its holding torque over Kp.
+    """
     q0 = HOME
     q1 = HOME + np.array([0.6, 0.35, -0.4, 1.2])
     plan = Quintic(q0, q1, 1.5)
@@ -120,10 +132,14 @@ def test_tracking_of_a_quintic_move_within_the_bound_from_the_gains():
 
 # ----------------------------------------------------------------------- saturation
 def test_a_step_the_pd_cannot_follow_gets_exactly_the_peak_from_the_config(tmp_path):
-    """A 0.5 rad step on joint1 asks the PD for 400 x 0.5 = 200 N.m: the drive gives its peak
+    """
+    Check that a step the PD cannot follow gets exactly the peak torque of the config.
+
+    A 0.5 rad step on joint1 asks the PD for 400 x 0.5 = 200 N.m: the drive gives its peak
     torque of the config, exactly, and the joint accelerates as the dynamics say under that
     torque (q1 - q1(0) = a t^2 / 2 over the first 20 ms). Changing the peak in the config
-    file changes the applied torque."""
+    file changes the applied torque.
+    """
     text = Path(ROBOT.description.source).read_text()
     assert text.index('joint1: {gear_ratio') < text.index('peak_torque_nm: 9.0') \
         < text.index('joint2: {gear_ratio')       # the first peak is joint1's

@@ -42,8 +42,12 @@ def test_cantilever_unit_load_gives_pl3_over_3ei():
 
 
 def test_forearm_overhang_alone():
-    """Body 3 flexible only: beam on supports R (rear, via body 6) and O3 (elbow) with an
-    overhang a = d4 carrying P at its end: delta = P a^2 (l + a) / (3 E I), l = d3."""
+    """
+    Check the tool deflection from the forearm overhang alone (body 3 flexible).
+
+    Body 3 flexible only: beam on supports R (rear, via body 6) and O3 (elbow) with an
+    overhang a = d4 carrying P at its end: delta = P a^2 (l + a) / (3 E I), l = d3.
+    """
     sec = RoundTube(0.064, 0.060)
     d = tool_deflection(_design(body3=sec), *HOME, _payload_only())
     expected = P * 0.4 ** 2 * (0.2 + 0.4) / (3 * E * sec.second_moment_m4)
@@ -53,8 +57,12 @@ def test_forearm_overhang_alone():
 
 
 def test_crank_bending_alone_amplified_by_the_lever():
-    """Crank flexible only: the coupler force P d4 / d3 bends the crank as a cantilever,
-    tip deflection F d3^3 / (3 E I); body 3 turns about O3: tool moves by that * d4 / d3."""
+    """
+    Check the tool deflection from the crank bending alone, amplified by the lever d4 / d3.
+
+    Crank flexible only: the coupler force P d4 / d3 bends the crank as a cantilever,
+    tip deflection F d3^3 / (3 E I); body 3 turns about O3: tool moves by that * d4 / d3.
+    """
     sec = SquareTube(0.014, 0.010)
     d = tool_deflection(_design(body5=sec), *HOME, _payload_only())
     F = P * 0.4 / 0.2
@@ -63,8 +71,12 @@ def test_crank_bending_alone_amplified_by_the_lever():
 
 
 def test_upper_arm_and_coupler_axial_strain():
-    """Body 2 shortens by R2 d2 / (E A2), body 6 stretches by R1 d2 / (E A6); body 3 turns
-    about its other pin: tool drop = dl2 (d3 + d4)/d3 + dl6 d4/d3."""
+    """
+    Check the tool drop from the axial strain of the upper arm and the coupler.
+
+    Body 2 shortens by R2 d2 / (E A2), body 6 stretches by R1 d2 / (E A6); body 3 turns
+    about its other pin: tool drop = dl2 (d3 + d4)/d3 + dl6 d4/d3.
+    """
     s2, s6 = SquareTube(0.074, 0.070), SquareTube(0.026, 0.020)
     d = tool_deflection(_design(body2=s2, body6=s6), *HOME, _payload_only())
     R2, R1 = P * 0.6 / 0.2, P * 0.4 / 0.2

@@ -1,5 +1,9 @@
-"""Trajectories and dynamic beam loads: quintic law (thesis 4.45–4.47), region vertices, and
-the dynamic model's joint reactions against the independent loop statics at rest."""
+"""
+Tests of the trajectories and the dynamic beam loads.
+
+Trajectories and dynamic beam loads: quintic law (thesis 4.45–4.47), region vertices, and
+the dynamic model's joint reactions against the independent loop statics at rest.
+"""
 
 import math
 
@@ -20,8 +24,12 @@ def robot():
 
 
 def test_quintic_peaks_are_15_over_8_and_10_over_sqrt3(robot):
-    """Thesis 4.46–4.47: r' max = 15/8 at s = 1/2, r'' max = 10/sqrt(3) at
-    s = (3 - sqrt(3))/6 (by hand from r = 10 s^3 - 15 s^4 + 6 s^5)."""
+    """
+    Check that the quintic's peak rate is 15/8 and its peak acceleration 10/sqrt(3).
+
+    Thesis 4.46–4.47: r' max = 15/8 at s = 1/2, r'' max = 10/sqrt(3) at
+    s = (3 - sqrt(3))/6 (by hand from r = 10 s^3 - 15 s^4 + 6 s^5).
+    """
     desc = robot.description
     mv = quintic_move('m', (0, -1.0, -3.0, 0), (0, -2.0, -3.0, 0), desc, 20001)
     tf = mv.t_s[-1]
@@ -69,8 +77,12 @@ def test_feasible_polygon_inside_limits_and_parallelogram(robot):
 
 
 def test_dynamic_beams_at_rest_match_the_loop_statics(robot):
-    """Newton-Euler + closure force (dynamics.py) and the planar frame statics (loads.py)
-    are independent derivations: at rest they must give the same internal loads."""
+    """
+    Check that the dynamic beam loads at rest match the independent loop statics.
+
+    Newton-Euler + closure force (dynamics.py) and the planar frame statics (loads.py)
+    are independent derivations: at rest they must give the same internal loads.
+    """
     design, payload = arm_design(robot.description)
     loads = LoopLoads(gravity_m_s2=gravity_m_s2(robot.description), payload_kg=payload)
     q = np.array([[0.0, -1.2, -2.9, 0.0], [0.7, -2.6, -4.2, 1.0], [0.0, -0.5, -2.3, 0.0]])
@@ -105,7 +117,10 @@ def test_dynamic_beams_in_motion_are_in_equilibrium(robot):
 
 
 def test_base_spin_forearm_tension_is_the_centripetal_force_of_the_outboard_masses(robot):
-    """Hand case for the dynamic beam loads: the arm at home (upper arm vertical, so the elbow
+    """
+    Check that a base spin tensions the forearm by the outboard masses' centripetal force.
+
+    Hand case for the dynamic beam loads: the arm at home (upper arm vertical, so the elbow
     O3 is on the base axis; forearm horizontal forward, wrist O4 at radius d4) turning about the
     base axis at a constant omega = 3 rad/s (the joint-1 velocity limit), joints 2, 5, 4
     still. Every point moves on a horizontal circle: acceleration omega^2 r towards the axis,
@@ -114,7 +129,8 @@ def test_base_spin_forearm_tension_is_the_centripetal_force_of_the_outboard_mass
     only through the cut, so the forearm is in tension
         N(x) = omega^2 (mu (d4^2 - x^2) / 2 + (m_wrist + m_payload) d4)   (6.52 N at x = 0);
     gravity is vertical and adds no axial force there, and the spin adds no bending: the
-    front-span bending equals that at rest."""
+    front-span bending equals that at rest.
+    """
     design, payload = arm_design(robot.description)
     w, d3, d4 = 3.0, design.d3_m, design.d4_m
     mu = design.material.density_kg_m3 * design.sections['body3'].area_m2

@@ -1,5 +1,9 @@
-"""Motor check: RMS, peaks, verdicts and margins on hand-made torque histories; static
-torques of the loop statics against the dynamic model at rest."""
+"""
+Tests of the motor check and of the static torques.
+
+Motor check: RMS, peaks, verdicts and margins on hand-made torque histories; static
+torques of the loop statics against the dynamic model at rest.
+"""
 
 import math
 

@@ -8,10 +8,10 @@ import pytest
 
 def test_integer_product_constraint_known_optimum():
     """
-    min a + b s.t.
+    Check that the search finds the known optimum of an integer product constraint.
 
-    a b >= 12, a, b in 1..10: optimum 7 at (3, 4) or (4, 3). Pure coordinate search from (10, 10)
-    stalls at 8 (2, 6); the pair moves reach 7.
+    min a + b s.t. a b >= 12, a, b in 1..10: optimum 7 at (3, 4) or (4, 3). Pure
+    coordinate search from (10, 10) stalls at 8 (2, 6); the pair moves reach 7.
     """
     sizes = {'a': 10, 'b': 10}
 
@@ -30,7 +30,11 @@ def test_integer_product_constraint_known_optimum():
 
 
 def test_infeasible_start_and_forbidden_points_and_budget():
-    """min x + y s.t. x >= 5 (c = 5 / x), forbidden x + y > 15 (mass inf)."""
+    """
+    Check an infeasible start, forbidden points and the evaluation budget.
+
+    min x + y s.t. x >= 5 (c = 5 / x), forbidden x + y > 15 (mass inf).
+    """
     sizes = {'x': 10, 'y': 10}
     calls = []
 
@@ -63,9 +67,13 @@ def product_problem():
 
 
 def test_stop_reason_converged_versus_budget_at_the_exact_boundary():
-    """The same deterministic search: with a budget of exactly the evaluations a free run
+    """
+    Check the stop reason, converged or budget, at the exact budget boundary.
+
+    The same deterministic search: with a budget of exactly the evaluations a free run
     needs it converges; with one less it stops on the budget, says so, and does not claim
-    that the sweeps stalled (the last sweep was cut short, not exhausted)."""
+    that the sweeps stalled (the last sweep was cut short, not exhausted).
+    """
     sizes, mass, cons, x0 = product_problem()
     free_msgs = []
     free = discrete_search(sizes, mass, cons, x0, max_evaluations=10 ** 6,

@@ -125,10 +125,14 @@ def test_plane_pose_matches_the_robot_fk():
 
 
 def test_thesis_minimum_sections():
-    """Thesis §4.5: with d = 60 mm, D >= 0.06002 m (we get 60.022 mm); body 6 with b = 20 mm,
+    """
+    Check the minimum sections of bodies 3 and 6 against thesis §4.5.
+
+    Thesis §4.5: with d = 60 mm, D >= 0.06002 m (we get 60.022 mm); body 6 with b = 20 mm,
     a >= 20.005 mm.
     By hand (thin wall, own weight negligible at the minimum): body 3 needs
-    pi/32 (D^4 - d^4)/D >= M / (sigma_e/Fs) with M = P L2 = 3.924 N.m."""
+    pi/32 (D^4 - d^4)/D >= M / (sigma_e/Fs) with M = P L2 = 3.924 N.m.
+    """
     loads = LoopLoads(gravity_m_s2=G, payload_kg=1.0)
     D = minimum_outer_size(THESIS, 'body3', 0.060, *HOME, loads, 2.0, K)
     Z = 3.924 / 125e6
@@ -149,12 +153,16 @@ def thesis_home_r1_r2():
 
 
 def test_thesis_minimum_section_body2_compression_by_hand():
-    """Thesis 4.38, body 2 (square tube, b = 70 mm) at home: the upper arm is vertical and
+    """
+    Check by hand the minimum section of body 2 in pure compression (thesis 4.38).
+
+    Thesis 4.38, body 2 (square tube, b = 70 mm) at home: the upper arm is vertical and
     both forces on it (elbow, and through the two-force coupler) are vertical, so it is in
     pure compression, largest at its base: Fc = R2 + P2 with P2 = rho g (a^2 - b^2) d2.
     Fs Fc / (a^2 - b^2) = sigma_e gives
         a_min^2 = b^2 + (Fs R2 / sigma_e) / (1 - Fs rho g d2 / sigma_e)  -> 70.0022 mm.
-    Without Fs (sigma <= sigma_e): 70.0011 mm, the thesis's printed 0.070001 m."""
+    Without Fs (sigma <= sigma_e): 70.0011 mm, the thesis's printed 0.070001 m.
+    """
     _, R2 = thesis_home_r1_r2()
     b, rho_g_l, sig = 0.070, 2700 * G * 0.4, 250e6
     a_hand = math.sqrt(b ** 2 + (2.0 * R2 / sig) / (1.0 - 2.0 * rho_g_l / sig))
@@ -168,7 +176,10 @@ def test_thesis_minimum_section_body2_compression_by_hand():
 
 
 def test_thesis_minimum_section_body5_bending_by_hand():
-    """Thesis 4.39 corrected, body 5 (square tube, b = 10 mm, length d3 = 0.2 m) at home: a
+    """
+    Check by hand the minimum section of body 5 in bending (thesis 4.39 corrected).
+
+    Thesis 4.39 corrected, body 5 (square tube, b = 10 mm, length d3 = 0.2 m) at home: a
     horizontal cantilever from the motor-5 shaft, its tip lifted by the coupler's tension at
     its lower end, R1 - P6 (P6 the coupler weight), its own weight q = rho g (a^2 - b^2) down.
     At the shaft M = (R1 - P6) d3 - q d3^2 / 2 and V = (R1 - P6) - q d3 (no axial force: the
@@ -176,7 +187,8 @@ def test_thesis_minimum_section_body5_bending_by_hand():
     I5 = (a^4 - b^4) / 12. a_min solves 6 M(a) a / (a^4 - b^4) = sigma_e / Fs (one root:
     the left side falls with a); bisection on this formula alone -> 10.46 mm. The shear at
     a_min, even at 3x its mean V / (a^2 - b^2), is far below sigma_e / (sqrt(3) Fs), so bending
-    governs."""
+    governs.
+    """
     R1, _ = thesis_home_r1_r2()
     P6 = 2700 * G * (0.026 ** 2 - 0.020 ** 2) * 0.4
     b, d3, allow = 0.010, 0.2, 125e6
@@ -207,8 +219,12 @@ def test_checks_pass_for_thesis_design_and_fail_when_overloaded():
 
 
 def test_parallelogram_decouples_gravity_torques():
-    """A parallelogram arm's potential splits U(q2, q5) = f(q2) + g(q5): the static torque of
-    motor 2 does not depend on q5 and that of motor 5 not on q2."""
+    """
+    Check that the parallelogram decouples the gravity torques of motors 2 and 5.
+
+    A parallelogram arm's potential splits U(q2, q5) = f(q2) + g(q5): the static torque of
+    motor 2 does not depend on q5 and that of motor 5 not on q2.
+    """
     d = THESIS.replace(wrist_mass_kg=0.6)
     loads = LoopLoads(gravity_m_s2=G, payload_kg=1.0)
     a = solve_loop(d, -1.0, -2.5, loads)

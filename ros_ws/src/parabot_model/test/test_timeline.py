@@ -107,9 +107,13 @@ def test_install_from_rest_progress_and_time_left_by_hand():
 
 @pytest.mark.parametrize('profiles', [('jerk_limited',), ('jerk_limited', 'quintic')])
 def test_preemption_storm_continuous_and_within_limits(profiles):
-    """300 preemptions at random moments (planning 0-30 ms of clock time, beyond the lead
+    """
+    Check that a storm of preemptions keeps the reference continuous and within the limits.
+
+    300 preemptions at random moments (planning 0-30 ms of clock time, beyond the lead
     sometimes: the retry rule), random targets and speed scales, sampled at 1 kHz by a stream
-    that keeps running while planning (as the node's reference thread does)."""
+    that keeps running while planning (as the node's reference thread does).
+    """
     rng = np.random.default_rng(7)
     clock = Clock()
     timeline = make_timeline(clock)
@@ -251,9 +255,13 @@ def test_cancel_during_a_move_brakes_to_rest_within_the_limits():
 
 
 def test_any_plan_with_evaluate_can_be_installed():
-    """A sampled plan (what time-optimal or Cartesian planners produce) on the timeline: made
+    """
+    Check that any plan with evaluate, here a sampled plan, can be installed on the timeline.
+
+    A sampled plan (what time-optimal or Cartesian planners produce) on the timeline: made
     from samples of a quintic it reproduces the quintic between its samples (a polynomial of
-    degree 5 is its own quintic Hermite interpolant)."""
+    degree 5 is its own quintic Hermite interpolant).
+    """
     clock = Clock()
     timeline = make_timeline(clock)
     quintic = tj.QuinticPlan(HOME, HOME + [0.6, 0.2, -0.2, 1.0], 1.2)
@@ -273,7 +281,10 @@ def test_any_plan_with_evaluate_can_be_installed():
 
 
 def test_readers_never_wait_for_an_installer_and_wait_wakes():
-    """While make_plan runs (the install lock held) another thread still reads states (as the
+    """
+    Check that readers never wait for an installer and that wait() wakes on the install.
+
+    While make_plan runs (the install lock held) another thread still reads states (as the
     reference thread does: no lock on reading); wait() in a third thread wakes on the install.
     """
     timeline = tl.Timeline(DESC, HOME, time.monotonic_ns, start_lead_s=0.05, guard_s=0.002)

@@ -43,7 +43,7 @@ def valid_targets():
 
 
 def finite_difference_check(smp, dt):
-    """qd and qdd agree with central differences of q and qd."""
+    """Check that qd and qdd agree with central differences of q and qd."""
     fd_v = (smp.q[2:] - smp.q[:-2]) / (2 * dt)
     fd_a = (smp.qd[2:] - smp.qd[:-2]) / (2 * dt)
     assert np.max(np.abs(fd_v - smp.qd[1:-1])) < 1e-3
@@ -312,8 +312,12 @@ def test_sample_grid_and_end():
 # --- bounded work (issue 16.3) ----------------------------------------------------------------
 
 def _random_moving_plans(n, seed):
-    """Ruckig plans from random moving states (some above the scaled limits: a braking
-    pre-phase) and stop plans (each joint on its own)."""
+    """
+    Return Ruckig plans and stop plans from random moving states.
+
+    Ruckig plans from random moving states (some above the scaled limits: a braking
+    pre-phase) and stop plans (each joint on its own).
+    """
     rng = np.random.default_rng(seed)
     plans = []
     for k in range(n):
@@ -330,9 +334,13 @@ def _random_moving_plans(n, seed):
 
 
 def test_ruckig_linear_range_is_exact_against_dense_sampling():
-    """The exact range (piecewise cubic between the phase switches) brackets a dense sampling
+    """
+    Check that the exact range of a Ruckig plan matches a dense sampling of it.
+
+    The exact range (piecewise cubic between the phase switches) brackets a dense sampling
     (20 001 samples) of ruckig's own at_time and is attained to the sampling error
-    (|y'| <= |w| . v_max, so a sample lies within that x half a step of the extremum)."""
+    (|y'| <= |w| . v_max, so a sample lies within that x half a step of the extremum).
+    """
     for plan in _random_moving_plans(60, 11):
         t = np.linspace(0.0, plan.duration_s, 20_001)
         q = plan.sample_arrays(t)[0]
@@ -348,9 +356,13 @@ def test_ruckig_linear_range_is_exact_against_dense_sampling():
 
 
 def test_path_check_of_an_hour_long_move_costs_no_memory():
-    """On main the check sampled the plan at 1 kHz: 3.6 M samples for a 3600 s move (and a
+    """
+    Check that the memory of the path check of an hour-long move does not grow with its duration.
+
+    On main the check sampled the plan at 1 kHz: 3.6 M samples for a 3600 s move (and a
     MemoryError for duration.sec = 2**31 - 1). Now its memory does not grow with the
-    duration (tracemalloc peak below 1 MB for either profile)."""
+    duration (tracemalloc peak below 1 MB for either profile).
+    """
     import tracemalloc
     goal = HOME + [0.5, 0.3, -0.2, 1.0]
     for profile in tj.PROFILES:

@@ -1,5 +1,9 @@
-"""URDF of the cut tree: committed file is fresh, an independent parser (yourdfpy) reproduces
-the model's forward kinematics and the closed parallelogram."""
+"""
+Tests of the URDF of the cut tree.
+
+URDF of the cut tree: committed file is fresh, an independent parser (yourdfpy) reproduces
+the model's forward kinematics and the closed parallelogram.
+"""
 
 import io
 import math
@@ -123,9 +127,13 @@ def test_inertials_hook():
 
 
 def test_inertial_blocks_carry_the_dynamic_parameters():
-    """Each link's URDF inertial (mass, centre of mass and inertia tensor in the link frame)
+    """
+    Check that the URDF inertials give back the dynamic model's standard parameters.
+
+    Each link's URDF inertial (mass, centre of mass and inertia tensor in the link frame)
     gives back the body's Khalil standard parameters M_j, MS_j = M_j * c_j and J_j of the
-    dynamic model."""
+    dynamic model.
+    """
     bodies = ROBOT.inertial_model.bodies
     for j in range(1, 7):
         link = URDF.link_map[f'link{j}']
