@@ -541,7 +541,7 @@ G_T = -9.81
 
 def _thesis_robot(pattern, seed, drop=()):
     """
-    Return a Dynamics on random standard parameters, its bodies, a random state, tree torques.
+    Return a random-parameter Dynamics, its bodies, a random tree state and its tree torques.
 
     A Dynamics on random standard parameters: pattern[j] = axis of MS_j (None: full MS),
     diagonal inertia tensors (thesis 3.2); bodies in `drop` are massless.
