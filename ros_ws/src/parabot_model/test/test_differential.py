@@ -269,7 +269,7 @@ def test_ik_velocity_bad_input():
 # ----------------------------------------------------------------- thesis 2.56, 2.59, 2.60
 def serial_jacobian(theta, h=1e-6):
     """
-    Return the base-frame Jacobian of frame 4 in the serial coordinates, and its pose.
+    Return the base-frame Jacobian of frame 4 in the serial coordinates, and frame 4's pose.
 
     Base-frame Jacobian of frame 4 in the serial coordinates (theta1, theta2, theta3,
     theta4) of the main chain (theta3 free), by central differences of the MDH chain.
