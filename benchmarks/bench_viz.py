@@ -1,4 +1,5 @@
-"""viz_node's CPU under a 1 kHz /joint_states stream, against its view rate.
+"""
+viz_node's CPU under a 1 kHz /joint_states stream, against its view rate.
 
 Part 1, in process (load-independent: CPU time of this process, every thread, including the
 SDK's server threads that encode and send): a VizNode with one Foxglove client (in another

@@ -1,4 +1,5 @@
-"""render: GIF and MP4 of a bag, frame counts, the tool drawn where the geometry puts it.
+"""
+render: GIF and MP4 of a bag, frame counts, the tool drawn where the geometry puts it.
 
 Independent expectations: frame counts as fps x (end - start) / speed, counted back by Pillow
 (GIF) and by ffmpeg's own decoder (MP4); the tool's pixel from a hand calculation of two
@@ -99,7 +100,8 @@ def test_a_wrong_extension_is_refused(tmp_path):
 
 
 def test_the_committed_demo_animation_is_fresh(tmp_path):
-    """bags/demo/arm.gif, shown in the README, is what render makes of bags/demo today.
+    """
+    bags/demo/arm.gif, shown in the README, is what render makes of bags/demo today.
 
     It is what `make demo` would write: 12 fps, <= 2 MB, one frame per 1/12 s of the bag.
     """

@@ -1,4 +1,5 @@
-"""viz_node over the Foxglove WebSocket protocol, fed by a running robot_sim_node.
+"""
+viz_node over the Foxglove WebSocket protocol, fed by a running robot_sim_node.
 
 A `websockets` client speaks the Foxglove WebSocket protocol v1 as Foxglove does (spec:
 github.com/foxglove/ws-protocol docs/spec.md): serverInfo and advertise (JSON text), subscribe,
@@ -126,7 +127,8 @@ async def _recv_json(ws, op, timeout_s):
 
 
 async def _session(port, listen_s, stalled_clients=0):
-    """Connect, check serverInfo and the channels, subscribe to all, collect for listen_s.
+    """
+    Connect, check serverInfo and the channels, subscribe to all, collect for listen_s.
 
     Returns the channels and [(receive time, channel, log time, payload)]; `stalled_clients`
     other clients subscribe to everything and never read.
@@ -286,7 +288,8 @@ def test_frames_over_websocket_match_fk_of_the_sims_joint_states(viz):
 
 
 def test_a_client_that_never_reads_does_not_slow_the_stream(viz):
-    """Two stalled clients (one then drops): the reading one still gets >= 50 Hz.
+    """
+    Two stalled clients (one then drops): the reading one still gets >= 50 Hz.
 
     Both subscribe to everything and never read; viz_node keeps running.
     """
@@ -326,7 +329,8 @@ def test_a_view_rate_below_50_hz_is_refused(node_processes, tmp_path):
 
 
 def test_view_launch_file_matches_the_urdf_the_sim_and_the_rviz_config():
-    """The view launch file loads our URDF, our sim and an RViz config that shows it.
+    """
+    The view launch file loads our URDF, our sim and an RViz config that shows it.
 
     launch/view.launch.py is for a full ROS install only (no launch, robot_state_publisher or
     RViz wheels), so it is read without running it: the URDF exists, the RViz config shows

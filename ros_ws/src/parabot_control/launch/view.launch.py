@@ -1,4 +1,5 @@
-"""Full-ROS-install view: `ros2 launch parabot_control view.launch.py`.
+"""
+Full-ROS-install view: `ros2 launch parabot_control view.launch.py`.
 
 robot_state_publisher on the URDF of parabot_model (the tree cut at joint7), fed by the
 /joint_states of our robot_sim_node (all seven joints, the passive ones from the loop

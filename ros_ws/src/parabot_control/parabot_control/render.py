@@ -1,4 +1,5 @@
-"""render: an animation of a bag without any viewer (GIF with Pillow, MP4 with imageio-ffmpeg).
+"""
+render: an animation of a bag without any viewer (GIF with Pillow, MP4 with imageio-ffmpeg).
 
 Usage: python -m parabot_control.render BAG --out FILE.gif|FILE.mp4 [--fps N] [--speed S]
        [--start S] [--end S] [--robot-config PATH]
@@ -206,7 +207,8 @@ class Renderer:
 
 
 def render(track: Track, robot, out, fps=GIF_FPS, speed=1.0, start_s=0.0, end_s=None):
-    """Write the animation to `out` (.gif or .mp4); returns the number of frames.
+    """
+    Write the animation to `out` (.gif or .mp4); returns the number of frames.
 
     Written to a temporary file renamed at the end: a failure leaves no half-written file.
     """

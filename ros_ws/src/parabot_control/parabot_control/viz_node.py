@@ -1,4 +1,5 @@
-"""viz_node: the arm in Foxglove, live or from a replayed bag (a Foxglove WebSocket server).
+"""
+viz_node: the arm in Foxglove, live or from a replayed bag (a Foxglove WebSocket server).
 
 Topics (subscribed):
   /joint_states                 sensor_msgs/JointState (the sim, the real arm or player_node)

@@ -1,4 +1,5 @@
-"""The arm as something to draw: named frames of every body and the design's shapes on them.
+"""
+The arm as something to draw: named frames of every body and the design's shapes on them.
 
 Owns the names of the displayed frames (those of the URDF: base_link, link1..link6, tool0,
 plus the cut joint7 on both of its bodies), their parents in the tree, and the primitives of
@@ -43,7 +44,8 @@ class DisplayFrame:
 
 @dataclass(frozen=True)
 class Primitive:
-    """A shape fixed on a frame.
+    """
+    A shape fixed on a frame.
 
     kind 'cylinder' (size = diameter, diameter, length along z) or 'box' (size = x, y, z
     extents); pose T_frame_primitive (centre, z = the long axis).
@@ -115,7 +117,8 @@ def _driven_joint(desc, body, name):
 
 
 def design_primitives(desc, inertial_model):
-    """The tubes and the motors of design.bodies, as primitives on their bodies' frames.
+    """
+    The tubes and the motors of design.bodies, as primitives on their bodies' frames.
 
     Square tubes are boxes of their outer section, round tubes cylinders of their outer
     diameter, each as long as in the design; motors are boxes of MOTOR_BOX_M at the motor's
@@ -161,7 +164,8 @@ class Scene:
         return {d.name: np.asarray(f[d.key]) for d in self.frames}
 
     def transforms(self, q):
-        """Transforms parent -> child of every frame but base_link, in tree order.
+        """
+        Transforms parent -> child of every frame but base_link, in tree order.
 
         [(parent, child, T_parent_child (4, 4))]: what a FrameTransforms message carries
         (composing them down the tree gives the poses).

@@ -1,4 +1,5 @@
-"""parabot_model.scene: the displayed frames and the design's shapes (no ROS).
+"""
+parabot_model.scene: the displayed frames and the design's shapes (no ROS).
 
 Independent expectations: the relative transforms composed down the tree give back the poses;
 the two frames of the cut joint7 coincide (the parallelogram closes); at home (upper arm
