@@ -23,9 +23,13 @@ from parabot_model import load_robot  # noqa: E402
 
 
 def per_call_us(fn, calls, repeats):
-    """Wall-clock median and p99, and CPU-time (this process) median, over `repeats` blocks
+    """
+    Time `fn` in `repeats` blocks of `calls` calls (us per call).
+
+    Wall-clock median and p99, and CPU-time (this process) median, over `repeats` blocks
     of `calls` calls (us per call). On a shared machine the CPU time shows the intrinsic cost
-    when other jobs steal the cores; the targets are judged on the wall-clock median."""
+    when other jobs steal the cores; the targets are judged on the wall-clock median.
+    """
     samples, cpu = [], []
     for _ in range(repeats):
         c0 = time.process_time()

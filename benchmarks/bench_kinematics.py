@@ -28,9 +28,13 @@ from parabot_model import load_robot  # noqa: E402
 
 
 def per_call_us(fn, args, repeats):
-    """Median wall-clock and median CPU time of this process (us per call) over `repeats`
+    """
+    Time `fn` on every arg in `repeats` blocks (us per call).
+
+    Median wall-clock and median CPU time of this process (us per call) over `repeats`
     blocks, each calling fn on every arg. On a shared machine the CPU time excludes the
-    time the process waits for a core."""
+    time the process waits for a core.
+    """
     wall, cpu = [], []
     for _ in range(repeats):
         t0, c0 = time.perf_counter(), time.process_time()

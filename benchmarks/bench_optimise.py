@@ -46,8 +46,12 @@ PENALTY = 100.0             # the same exact penalty as discrete_search's defaul
 
 
 class CountedObjective:
-    """mass + PENALTY * violation on index vectors, with a cache and a budget of distinct
-    constraint evaluations (a candidate that is not allowed costs nothing: mass inf)."""
+    """
+    Penalised-mass objective with a cache and a budget of constraint evaluations.
+
+    mass + PENALTY * violation on index vectors, with a cache and a budget of distinct
+    constraint evaluations (a candidate that is not allowed costs nothing: mass inf).
+    """
 
     def __init__(self, problem, constraints, budget):
         self.problem, self.constraints, self.budget = problem, constraints, budget

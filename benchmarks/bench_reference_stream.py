@@ -210,7 +210,7 @@ class _MoveSender:
 
 def stats(times_s, period_s):
     """
-    Timing of one series of sample times (s).
+    Compute the timing of one series of sample times (s).
 
     Periods are counted on the publisher's grid (deadline k = t0 + k P; an rcl timer keeps such a
     grid too): a sample is late when it comes more than P/2 after its grid time; a grid period

@@ -50,8 +50,12 @@ def timed(fn):
 
 
 def euler_baseline(robot, seconds, dt=1e-3):
-    """The loop robot_sim_node._integrate_to ran before: numpy vectors, one dynamics call per
-    step (semi-implicit Euler), saturation by np.clip; a held reference."""
+    """
+    Run the loop robot_sim_node used before (the baseline).
+
+    The loop robot_sim_node._integrate_to ran before: numpy vectors, one dynamics call per
+    step (semi-implicit Euler), saturation by np.clip; a held reference.
+    """
     kp = np.array(SimulationParams().kp_nm_rad)
     kd = np.array(SimulationParams().kd_nm_s_rad)
     peak = peak_torques(robot)

@@ -25,7 +25,11 @@ def pytest_configure(config):
 
 @pytest.fixture
 def ros_context():
-    """An rclpy context of its own (initialised with this run's domain id), shut down after."""
+    """
+    Yield an rclpy context of its own, shut down after.
+
+    An rclpy context of its own (initialised with this run's domain id), shut down after.
+    """
     import rclpy
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=int(os.environ['ROS_DOMAIN_ID']))
@@ -35,8 +39,12 @@ def ros_context():
 
 @pytest.fixture
 def node_processes():
-    """Start node processes with `start(node, params_file=None, ros_args=())`; all are stopped
-    by PID (SIGINT, then wait) at the end of the test, whatever happens."""
+    """
+    Start node processes; stop them all by PID at the end of the test.
+
+    Start node processes with `start(node, params_file=None, ros_args=())`; all are stopped
+    by PID (SIGINT, then wait) at the end of the test, whatever happens.
+    """
     from parabot_control.processes import NodeProcess, stop_all
     procs = []
 
@@ -65,7 +73,11 @@ def _realtime_thread(priority=10):
 
 @pytest.fixture
 def realtime_thread():
-    """`with realtime_thread(priority=10):` runs the calling thread at SCHED_FIFO where
+    """
+    Provide a context manager that runs the calling thread at SCHED_FIFO where allowed.
+
+    `with realtime_thread(priority=10):` runs the calling thread at SCHED_FIFO where
     allowed, so that a test's own stimulus (a reference stream, a 1 kHz publisher) keeps its
-    rate on a loaded machine and the test measures the node, not the machine's load."""
+    rate on a loaded machine and the test measures the node, not the machine's load.
+    """
     return _realtime_thread

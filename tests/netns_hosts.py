@@ -141,11 +141,11 @@ class Host:
         self.ns_inode = os.fstat(self.ns_fd).st_ino
 
     def ns_path(self):
-        """A path that opens this host's namespace while this process holds it."""
+        """Return a path that opens this host's namespace while this process holds it."""
         return f'/proc/{os.getpid()}/fd/{self.ns_fd}'
 
     def pids(self):
-        """PIDs of the processes running in this host's namespace."""
+        """Return the PIDs of the processes running in this host's namespace."""
         found = []
         for entry in os.listdir('/proc'):
             if not entry.isdigit():
@@ -210,7 +210,7 @@ class Hosts:
 
 
 def exec_prefix(host):
-    """argv prefix that runs a program inside `host`'s namespace under its own PID."""
+    """Return the argv prefix that runs a program inside `host`'s namespace under its own PID."""
     return [sys.executable, os.path.abspath(__file__), host.ns_path(), '--']
 
 

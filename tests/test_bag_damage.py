@@ -242,7 +242,7 @@ def test_cli_info_reports_the_damage_without_a_traceback(layouts, tmp_path):
 
 
 def _mixed_bag(bag_dir):
-    """A bag whose second topic's schema names a service type (a crafted bag)."""
+    """Write a bag whose second topic's schema names a service type (a crafted bag)."""
     with bag.BagWriter(bag_dir) as w:
         w.add_topic('/chatter', 'std_msgs/msg/String', [QoSProfile(depth=10)])
         w.add_topic('/crafted', 'parabot_interfaces/srv/SolveIK', [QoSProfile(depth=10)],
@@ -274,7 +274,7 @@ def test_service_type_in_a_bag_is_refused_by_name(node_processes, tmp_path):
 
 
 def _bag_dir_with(tmp_path, name, rels):
-    """A bag directory whose metadata.yaml lists `rels` as its files."""
+    """Make a bag directory whose metadata.yaml lists `rels` as its files."""
     path = _write(tmp_path / name, n=8).parent
     meta_path = path / 'metadata.yaml'
     doc = yaml.safe_load(meta_path.read_text())
@@ -322,7 +322,7 @@ def test_mcap_link_leading_out_of_the_bag_is_refused(tmp_path):
 
 
 def _killed_bag(tmp_path, name):
-    """A bag as a SIGKILLed recorder leaves it: no metadata.yaml, the file cut short."""
+    """Make a bag as a SIGKILLed recorder leaves it: no metadata.yaml, the file cut short."""
     mcap = _write(tmp_path / name, n=60)
     (mcap.parent / 'metadata.yaml').unlink()
     mcap.write_bytes(mcap.read_bytes()[:-200])

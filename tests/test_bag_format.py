@@ -68,8 +68,12 @@ def test_schema_of_missing_type_names_it():
 
 
 def test_type_hash_matches_what_rmw_announces(ros_context):
-    """The RIHS01 hash from the installed type description equals the one the middleware
-    reports for a live publisher of the type (rcl computes it from the type support)."""
+    """
+    The RIHS01 hash of the installed type description is the one the middleware reports.
+
+    The RIHS01 hash from the installed type description equals the one the middleware
+    reports for a live publisher of the type (rcl computes it from the type support).
+    """
     node = rclpy.create_node('hash_probe', context=ros_context)
     try:
         node.create_publisher(JointState, '/hash_probe', 1)

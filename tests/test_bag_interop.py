@@ -162,7 +162,7 @@ def test_recorded_bag_reads_back_in_rosbags_and_mcap_ros2(ros_context, node_proc
 
 
 def _rosbags_bag(path, n):
-    """A bag written entirely by rosbags (its typestore serialises the messages)."""
+    """Write a bag entirely with rosbags (its typestore serialises the messages)."""
     typestore = get_typestore(Stores.ROS2_JAZZY)
     JS = typestore.types['sensor_msgs/msg/JointState']
     Header = typestore.types['std_msgs/msg/Header']
@@ -227,9 +227,13 @@ def test_rosbags_written_bag_plays_through_player(ros_context, node_processes, t
 
 
 def test_committed_demo_bag_opens_in_rosbags_and_mcap():
-    """bags/demo, the bag a newcomer replays first (`make replay BAG=bags/demo`): rosbags'
+    """
+    The committed bags/demo opens in rosbags and mcap-ros2-support and is complete.
+
+    bags/demo, the bag a newcomer replays first (`make replay BAG=bags/demo`): rosbags'
     rosbag2 Reader and mcap-ros2-support decode every message; our reader finds no problem;
-    the counts agree with metadata.yaml; the five default topics are there."""
+    the counts agree with metadata.yaml; the five default topics are there.
+    """
     from pathlib import Path
     import yaml
     from parabot_control import bag

@@ -195,7 +195,11 @@ def test_truncated_bare_mcap_plays_what_is_complete(ros_context, node_processes,
 
 
 def _refusal(log):
-    """The one refusal line of a log (node_util.refuse): no traceback, nothing else from us."""
+    """
+    Return the one refusal line of a log.
+
+    The one refusal line of a log (node_util.refuse): no traceback, nothing else from us.
+    """
     assert 'Traceback' not in log, log
     lines = [line for line in log.splitlines() if line.startswith('player_node: parameter ')]
     assert len(lines) == 1, log

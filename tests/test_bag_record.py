@@ -114,8 +114,12 @@ def test_records_what_was_published_with_qos_stamps_and_latched(ros_context, nod
 
 
 def test_best_effort_publisher_is_matched(ros_context, node_processes, tmp_path):
-    """A reliable request does not match a best-effort offer: the recorder must ask for
-    best effort (the rule rosbag2 uses) or it records nothing."""
+    """
+    The recorder asks for best effort, so it matches a best-effort publisher.
+
+    A reliable request does not match a best-effort offer: the recorder must ask for
+    best effort (the rule rosbag2 uses) or it records nothing.
+    """
     node = rclpy.create_node('be_peer', context=ros_context)
     pub = node.create_publisher(JointState, '/joint_states', QoSProfile(
         depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
@@ -184,8 +188,12 @@ def _count_with_mcap_stream_reader(path):
 
 
 def test_sigkill_leaves_a_readable_file(ros_context, node_processes, tmp_path):
-    """Killed without warning, the recorder leaves no metadata.yaml and no summary, but
-    every chunk flushed before the kill (flush_period_s) is readable."""
+    """
+    A SIGKILLed recorder leaves every chunk flushed before the kill readable.
+
+    Killed without warning, the recorder leaves no metadata.yaml and no summary, but
+    every chunk flushed before the kill (flush_period_s) is readable.
+    """
     node = rclpy.create_node('kill_peer', context=ros_context)
     pub = node.create_publisher(JointState, '/joint_states', QoSProfile(depth=100))
     proc = _recorder(node_processes, tmp_path, ['/joint_states'], name='kill',
@@ -224,9 +232,13 @@ def test_sigkill_leaves_a_readable_file(ros_context, node_processes, tmp_path):
 
 def test_sigkill_while_publishing_loses_at_most_the_open_chunk(ros_context, node_processes,
                                                                tmp_path):
-    """Killed in the middle of a 333 Hz stream, the recorder loses only what it had not yet
+    """
+    A recorder killed mid-stream loses at most what it had not yet flushed.
+
+    Killed in the middle of a 333 Hz stream, the recorder loses only what it had not yet
     flushed: the file holds the first m messages in order, with m no less than what was sent
-    up to one flush period (0.2 s) plus one chunk (4 KiB) before the kill."""
+    up to one flush period (0.2 s) plus one chunk (4 KiB) before the kill.
+    """
     node = rclpy.create_node('kill_live_peer', context=ros_context)
     pub = node.create_publisher(JointState, '/joint_states', QoSProfile(depth=100))
     proc = _recorder(node_processes, tmp_path, ['/joint_states'], name='live',
@@ -256,8 +268,12 @@ def test_sigkill_while_publishing_loses_at_most_the_open_chunk(ros_context, node
 
 
 def test_one_kilohertz_without_loss(ros_context, node_processes, tmp_path, realtime_thread):
-    """RATE_TEST_S seconds of JointState at 1 kHz: every message published is in the bag,
-    once, in order; the publisher really kept 1 kHz (absolute deadlines, checked)."""
+    """
+    The recorder keeps every message of a 1 kHz JointState stream.
+
+    RATE_TEST_S seconds of JointState at 1 kHz: every message published is in the bag,
+    once, in order; the publisher really kept 1 kHz (absolute deadlines, checked).
+    """
     node = rclpy.create_node('khz_peer', context=ros_context)
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE)

@@ -31,7 +31,7 @@ HOME = [0.0, -1.5707963267948966, -3.141592653589793, 0.0]
 @contextlib.contextmanager
 def _bringup(tmp_path, *args, timeout_s=30.0):
     """
-    The installed bringup in its own session; yields (process, read_log).
+    Run the installed bringup in its own session; yield (process, read_log).
 
     Stopped by its PID (SIGINT, then wait) whatever the test does.
     """
@@ -89,9 +89,13 @@ def test_bringup_starts_nodes_and_stops_all_on_sigint(ros_context, tmp_path):
 
 
 def test_default_bringup_with_record_starts_every_node_and_leaves_a_bag(ros_context, tmp_path):
-    """`make bringup ARGS=--record`: the four nodes of config/ and the recorder come up (the
+    """
+    `make bringup ARGS=--record` starts every node, stops cleanly and leaves a bag.
+
+    `make bringup ARGS=--record`: the four nodes of config/ and the recorder come up (the
     IK service answers, /joint_states flows), Ctrl-C stops each with code 0, recorder first,
-    and the bag it leaves is complete (metadata.yaml, /joint_states messages)."""
+    and the bag it leaves is complete (metadata.yaml, /joint_states messages).
+    """
     from parabot_control import bag
     from sensor_msgs.msg import JointState
     with _bringup(tmp_path, '--record', '--bag-dir', str(tmp_path / 'bags'),
@@ -134,8 +138,12 @@ def test_default_bringup_with_record_starts_every_node_and_leaves_a_bag(ros_cont
 
 
 def test_launch_file_starts_the_bringup_nodes():
-    """The launch file (only usable on a full ROS install: no `launch` wheel) names the same
-    default nodes as the embedded bring-up and the same options."""
+    """
+    The launch file starts the same default nodes as the embedded bring-up.
+
+    The launch file (only usable on a full ROS install: no `launch` wheel) names the same
+    default nodes as the embedded bring-up and the same options.
+    """
     import ast
     from parabot_control.bringup import DEFAULT_NODES
     from parabot_control.processes import config_dir

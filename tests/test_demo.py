@@ -34,8 +34,12 @@ def _stamp(msg, ns):
 
 
 def _synthetic_bag(path, robot):
-    """2 s at 100 Hz: joint1 sweeps at 0.5 rad/s; torques A_j sin(2 pi t); the reference is
-    the state plus 0.004 rad on joint5; feedforward 0.9 x the applied torque."""
+    """
+    Write a synthetic bag of known signals.
+
+    2 s at 100 Hz: joint1 sweeps at 0.5 rad/s; torques A_j sin(2 pi t); the reference is
+    the state plus 0.004 rad on joint5; feedforward 0.9 x the applied torque.
+    """
     amp = np.array([2.0, 4.0, 6.0, 1.0])
     home = np.asarray(robot.home, dtype=float)
     with bag.BagWriter(path) as w:
@@ -114,8 +118,12 @@ def test_bad_arguments_are_named():
 
 
 def test_make_demo_style_run_exits_0(tmp_path):
-    """The whole job, at 50 Hz to be light on a shared machine: exit 0, every move ok, a bag
-    rosbags reads, the summary and the three plots."""
+    """
+    A `make demo`-style run at 50 Hz exits 0 with its bag, summary and plots.
+
+    The whole job, at 50 Hz to be light on a shared machine: exit 0, every move ok, a bag
+    rosbags reads, the summary and the three plots.
+    """
     env = dict(os.environ)
     r = subprocess.run([sys.executable, '-m', 'parabot_control.demo', '--output-dir',
                         str(tmp_path), '--name', 'run', '--rate-hz', '50'],

@@ -99,7 +99,7 @@ class Peer:
 
 @pytest.fixture
 def dynamics(ros_context, node_processes, tmp_path):
-    """A running dynamics_node (its own process) and a peer that it answers."""
+    """Yield a running dynamics_node (its own process) and a peer that it answers."""
     log = tmp_path / 'dynamics_node.log'
     proc = node_processes('dynamics_node', None, [
         '--params-file', str(config_dir() / 'dynamics_node.yaml'),
@@ -117,7 +117,7 @@ def dynamics(ros_context, node_processes, tmp_path):
 
 
 def absurd_references(rng, n):
-    """n (label, kwargs) of references no drive may follow, in a shuffled mix of kinds."""
+    """Return n (label, kwargs) of references no drive may follow, in a shuffled mix of kinds."""
     huge = [1e6, 1e15, 1e200, 1e308, -1e308, 1.7976931348623157e308, -3.3e250]
     bad_float = [math.nan, math.inf, -math.inf]
     kinds = []
@@ -172,9 +172,13 @@ def absurd_references(rng, n):
 
 
 def send_all(peer, rng, absurd, record):
-    """Send the absurd references paced like the 250 Hz stream (the node's queue is 10 deep),
+    """
+    Send the absurd references paced like the 250 Hz stream, a good one between.
+
+    Send the absurd references paced like the 250 Hz stream (the node's queue is 10 deep),
     a good one after every 50 (each answered within 1 s); record stamps, labels and the good
-    ones' answer times."""
+    ones' answer times.
+    """
     for k, (label, kwargs) in enumerate(absurd):
         stamp = peer.send(**kwargs)
         record['absurd'][stamp] = (label, repr(kwargs))
@@ -236,8 +240,12 @@ def test_fuzzed_absurd_references_get_no_command_and_an_error_each(dynamics, rea
 
 
 def test_issue_reproductions_1e200_velocity_and_1e308_acceleration(dynamics):
-    """The issue's cases: a velocity of 1e200 rad/s published +-inf and an acceleration of
-    1e308 rad/s^2 published 4.4e307 N.m; now no command and an ERROR naming the field."""
+    """
+    The issue's 1e200 rad/s velocity and 1e308 rad/s^2 acceleration give no command.
+
+    The issue's cases: a velocity of 1e200 rad/s published +-inf and an acceleration of
+    1e308 rad/s^2 published 4.4e307 N.m; now no command and an ERROR naming the field.
+    """
     proc, peer = dynamics
     for field, kwargs, needle in (
             ('velocity', {'velocities': [0.0, 1e200, 0.0, 0.0]},
@@ -261,9 +269,13 @@ def test_issue_reproductions_1e200_velocity_and_1e308_acceleration(dynamics):
 
 
 def test_a_reference_the_drives_cannot_follow_is_clamped_with_a_warning(dynamics):
-    """joint1 acceleration 100 rad/s^2 (inside 50 x 6): A11 >= the reflected rotor inertia
+    """
+    A reference the drives cannot follow is clamped at the peak, with a WARN.
+
+    joint1 acceleration 100 rad/s^2 (inside 50 x 6): A11 >= the reflected rotor inertia
     65.5^2 x 7.1e-6 = 0.030 kg m^2 plus the arm (> 0.09 kg m^2) asks more than 9 N.m; the
-    command is the peak, exactly, and the WARN says clamped."""
+    command is the peak, exactly, and the WARN says clamped.
+    """
     proc, peer = dynamics
     peaks = drive_peaks()
     peer.spin_for(0.3)

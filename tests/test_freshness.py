@@ -77,8 +77,12 @@ def test_readme_quotes_the_workspace_figures():
 
 
 def sections(markdown, first, stops):
-    """The lines from the heading `first` up to (not including) the first heading that
-    starts with one of `stops`."""
+    """
+    Return the lines of a section: from heading `first` to one of `stops`.
+
+    The lines from the heading `first` up to (not including) the first heading that
+    starts with one of `stops`.
+    """
     lines = markdown.splitlines()
     start = lines.index(first)
     end = next(i for i in range(start + 1, len(lines)) if lines[i].startswith(stops))
@@ -104,8 +108,12 @@ def test_sizing_tables_without_the_optimisation_are_fresh(tmp_path, monkeypatch)
 
 
 def test_sizing_report_records_no_machine_path(tmp_path, monkeypatch):
-    """Run from the repository with an absolute config path, the report names the config
-    relative to it: the generator, not only the committed file, is clean."""
+    """
+    The sizing report names its config relative to the repository.
+
+    Run from the repository with an absolute config path, the report names the config
+    relative to it: the generator, not only the committed file, is clean.
+    """
     from parabot_model.sizing.report import _shown
     monkeypatch.chdir(REPO)
     assert _shown(CONFIG) == 'config/parabot.yaml'

@@ -61,8 +61,12 @@ BAD_FRAMES = ['world', 'tool0', 'BASE_LINK', 'base_link ', '/base_link', 'base_l
 
 # ------------------------------------------------------------------ independent model
 class UrdfChain:
-    """tool0 in base_link from the URDF's joint origins and axes (yourdfpy parses the file;
-    the product is written here, so no scene-graph rounding enters)."""
+    """
+    Forward kinematics of tool0 from the URDF's joint origins and axes.
+
+    tool0 in base_link from the URDF's joint origins and axes (yourdfpy parses the file;
+    the product is written here, so no scene-graph rounding enters).
+    """
 
     def __init__(self, path):
         urdf = yourdfpy.URDF.load(str(path), load_meshes=False)
@@ -102,8 +106,12 @@ def quaternion_matrix(x, y, z, w):
 
 
 def angle_between(Ra, Rb):
-    """Rotation angle of Ra^T Rb: atan2(sin, cos), precise near 0 (acos loses half the
-    digits there: 2e-8 rad for an exact match)."""
+    """
+    Return the rotation angle of Ra^T Rb, precise near 0.
+
+    Rotation angle of Ra^T Rb: atan2(sin, cos), precise near 0 (acos loses half the
+    digits there: 2e-8 rad for an exact match).
+    """
     E = Ra.T @ Rb
     s = 0.5 * math.sqrt((E[2, 1] - E[1, 2]) ** 2 + (E[0, 2] - E[2, 0]) ** 2
                         + (E[1, 0] - E[0, 1]) ** 2)
@@ -140,6 +148,8 @@ class Judge:
 
     def solve_ik(self, req, js) -> str:
         """
+        Check a SolveIK solution.
+
         '' if the JointState `js` is a correct SolveIK solution of `req`, else what is wrong.
         """
         if list(js.name) != ALL or len(js.position) != 7:
@@ -272,8 +282,12 @@ def good_request():
 
 
 def in_limit_configuration(robot, rng):
-    """Uniform in the limit box, parallelogram angle 1 mrad inside its range, wrist >= 1 mm
-    off the base axis (where theta1 is defined)."""
+    """
+    Draw a random configuration inside the limits, off the base axis.
+
+    Uniform in the limit box, parallelogram angle 1 mrad inside its range, wrist >= 1 mm
+    off the base axis (where theta1 is defined).
+    """
     lim = robot.description.limits
     lo = np.array([lim[j].lower for j in MOTOR_JOINTS])
     hi = np.array([lim[j].upper for j in MOTOR_JOINTS])
@@ -466,7 +480,7 @@ def judge_solve(judge, case, resp) -> str:
 
 
 def probe(server, judge):
-    """The good request: answered correctly within PROBE_LIMIT_S; returns its latency."""
+    """Send the good request: answered correctly within PROBE_LIMIT_S; returns its latency."""
     req = good_request()
     t0 = time.monotonic()
     resp = server.solve(req, PROBE_LIMIT_S)
@@ -477,10 +491,14 @@ def probe(server, judge):
 
 
 def run(server, judge, requests):
-    """Send the requests, (label, client, request, check(resp) -> str), BATCH at a time, each
+    """
+    Send the requests BATCH at a time; return the failures and the worst probe latency.
+
+    Send the requests, (label, client, request, check(resp) -> str), BATCH at a time, each
     with its deadline; returns the failures (hangs, crashes, wrong answers) and the worst
     latency of the good request sent between batches. After a hang or a crash the node is
-    restarted and the rest of its batch sent again."""
+    restarted and the rest of its batch sent again.
+    """
     failures, worst_probe, queue, done, singly, restarts = [], 0.0, list(requests), 0, 0, 0
     while queue:
         size = 1 if singly else BATCH     # after a hang: one at a time, to name the culprit

@@ -80,9 +80,13 @@ def motor_angles(js):
 
 
 def random_in_limit_configurations(robot, n, rng):
-    """Uniform in the joint-limit box, kept when the parallelogram angle is in range and the
+    """
+    Draw n random configurations inside the joint limits, off the base axis.
+
+    Uniform in the joint-limit box, kept when the parallelogram angle is in range and the
     wrist is at least 1 mm off the base axis (theta1 = atan2(py, px) loses digits like
-    eps / rho there)."""
+    eps / rho there).
+    """
     lim = robot.description.limits
     lo = np.array([lim[j].lower for j in MOTORS])
     hi = np.array([lim[j].upper for j in MOTORS])

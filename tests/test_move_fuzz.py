@@ -42,9 +42,13 @@ TERMINAL = (Move.Result.SUCCESS, Move.Result.REJECTED, Move.Result.PREEMPTED,
 
 
 class Spinner:
-    """A single-threaded executor spinning in a thread; `call(fn)` runs fn in that thread
+    """
+    Single-threaded executor spinning in a thread, running calls in that thread.
+
+    A single-threaded executor spinning in a thread; `call(fn)` runs fn in that thread
     between two spin_once (ActionClient calls from another thread can lose responses,
-    ros2/rclpy#1123)."""
+    ros2/rclpy#1123).
+    """
 
     def __init__(self, node, context):
         self.executor = SingleThreadedExecutor(context=context)
@@ -96,9 +100,13 @@ class Sent:
 
 
 class Fuzzer:
-    """The client: its action queues are as deep as the node's (action_queue_depth), since
+    """
+    The fuzzing client, with action queues as deep as the node's.
+
+    The client: its action queues are as deep as the node's (action_queue_depth), since
     a client's own response queue (rclpy's default depth 10) drops the responses to a burst
-    it sends faster than it takes them (30 at once: 20 lost on the client side)."""
+    it sends faster than it takes them (30 at once: 20 lost on the client side).
+    """
 
     def __init__(self, context, depth=100):
         self.node = rclpy.create_node('move_fuzz_client', context=context)
@@ -156,7 +164,7 @@ class Fuzzer:
         return [s.result_future.result().result for s in sent]
 
     def probe(self, q):
-        """A good goal, answered within ANSWER_S (goal response) whatever runs."""
+        """Send a good goal, answered within ANSWER_S (goal response) whatever runs."""
         (s,) = self.send_many([('probe', joint_goal(q, 'jerk_limited'), None)])
         assert not self.answered([s], 10.0), 'probe goal never answered'
         latency = s.answered - s.sent
@@ -180,7 +188,7 @@ def joint_goal(q, profile='', speed_scale=0.0, duration_s=0.0):
 
 
 def valid_targets(n, rng):
-    """n motor targets inside the joint limits and the parallelogram range, near home."""
+    """Draw n motor targets inside the joint limits and the parallelogram range, near home."""
     out = []
     while len(out) < n:
         q = HOME + rng.uniform(-1.0, 1.0, 4) * [1.0, 0.4, 0.4, 2.0]

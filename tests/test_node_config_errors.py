@@ -70,8 +70,12 @@ def test_bad_robot_config_stops_the_node_with_the_key(ros_context, tmp_path, nam
 
 
 def test_identified_parameters_off_the_fast_path_are_logged(node_processes, tmp_path):
-    """Identified parameters the generated dynamics cannot take (a product of inertia it
-    assumes zero): dynamics_node still runs, on the reference recursion, and says so."""
+    """
+    Identified parameters off the fast path: dynamics_node runs and says so.
+
+    Identified parameters the generated dynamics cannot take (a product of inertia it
+    assumes zero): dynamics_node still runs, on the reference recursion, and says so.
+    """
     import time
     import yaml
     raw = yaml.safe_load(Path(installed_robot_config()).read_text())

@@ -38,9 +38,13 @@ ROBOT_NODES = ['ik_node', 'trajectory_node', 'dynamics_node', 'robot_sim_node']
 
 
 def run_node(node, *ros_args):
-    """(exit status, stderr, stdout, '') of the node started with these ROS arguments; a
+    """
+    Run the node with these ROS arguments; return its exit status and output.
+
+    (exit status, stderr, stdout, '') of the node started with these ROS arguments; a
     node still running after START_TIMEOUT_S is stopped by its PID (SIGINT, then wait) and
-    its last item says so."""
+    its last item says so.
+    """
     proc = subprocess.Popen([node_executable(node), '--ros-args', *ros_args],
                             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -76,8 +80,12 @@ def huge_limit_config(directory) -> Path:
 
 @pytest.fixture(scope='module')
 def refusals(tmp_path_factory):
-    """{(node, case): run_node(...)} for every case, started 3 at a time (each start is a
-    second or two of imports; the cases are independent processes)."""
+    """
+    Run every refusal case, 3 at a time: {(node, case): run_node(...)}.
+
+    {(node, case): run_node(...)} for every case, started 3 at a time (each start is a
+    second or two of imports; the cases are independent processes).
+    """
     directory = tmp_path_factory.mktemp('conventions')
     runs = {}
     for node, ((fname, fvalue, _), (iname, ivalue)) in CASES.items():

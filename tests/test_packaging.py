@@ -69,7 +69,11 @@ def imports_of(package, src=SRC):
 
 
 def is_ros_package(name) -> bool:
-    """A package of the ament index (ROS wheels or a system install) or of this workspace."""
+    """
+    Return whether `name` is a ROS package (ament index or this workspace).
+
+    A package of the ament index (ROS wheels or a system install) or of this workspace.
+    """
     from ament_index_python.packages import get_package_share_directory, \
         PackageNotFoundError
     if (SRC / name / 'package.xml').is_file():
@@ -118,8 +122,12 @@ def test_pip_keys_are_defined_locally():
 
 
 def test_the_import_reader_sees_a_late_import(tmp_path):
-    """The reader finds imports inside functions (the late ones a grep of the header
-    misses): a package with one such import must list it."""
+    """
+    The import reader finds the late imports, inside functions.
+
+    The reader finds imports inside functions (the late ones a grep of the header
+    misses): a package with one such import must list it.
+    """
     pkg = tmp_path / 'demo_pkg' / 'demo_pkg'
     pkg.mkdir(parents=True)
     (pkg / '__init__.py').write_text('import os\n\n\ndef f():\n    import ruckig\n'
@@ -128,7 +136,7 @@ def test_the_import_reader_sees_a_late_import(tmp_path):
 
 
 def setup_kwargs(package):
-    """The keyword arguments setup.py passes to setuptools.setup (run in its directory)."""
+    """Return the keyword arguments setup.py passes to setuptools.setup (run in its directory)."""
     captured = {}
     with mock.patch('setuptools.setup', lambda **kw: captured.update(kw)):
         cwd = Path.cwd()
@@ -164,8 +172,12 @@ def test_files_from_outside_the_package_are_explained(package):
 
 
 def test_interfaces_declare_what_they_use():
-    """parabot_interfaces: every package of a field type and of find_package is a <depend>,
-    and the interface files are the package's own."""
+    """
+    The parabot_interfaces package declares what it uses and owns its interface files.
+
+    parabot_interfaces: every package of a field type and of find_package is a <depend>,
+    and the interface files are the package's own.
+    """
     deps = declared('parabot_interfaces', ('depend', 'build_depend'))
     cmake = (SRC / 'parabot_interfaces' / 'CMakeLists.txt').read_text()
     used = set(re.findall(r'find_package\((\w+)', cmake)) - {'ament_cmake'}

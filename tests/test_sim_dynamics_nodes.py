@@ -110,8 +110,12 @@ def peer(ros_context):
 
 
 def start(node_processes, tmp_path, node, *params):
-    """config/<node>.yaml, then the `name:=value` overrides (a -p before --params-file would
-    lose to the file: the last assignment wins)."""
+    """
+    Start `node` with config/<node>.yaml, then the `name:=value` overrides.
+
+    config/<node>.yaml, then the `name:=value` overrides (a -p before --params-file would
+    lose to the file: the last assignment wins).
+    """
     ros_args = ['--params-file', str(config_dir() / f'{node}.yaml')]
     for p in params:
         ros_args += ['-p', p]
@@ -128,10 +132,14 @@ def statuses(peer, name):
 
 # ---------------------------------------------------------------- hand statics
 def home_holding_torque_joint5_nm(robot):
-    """Virtual work at home (upper arm vertical, forearm horizontal forward, crank horizontal
+    """
+    Compute the holding torque of joint5 at home (N.m) by virtual work.
+
+    Virtual work at home (upper arm vertical, forearm horizontal forward, crank horizontal
     backward): turning the crank (joint5) by d turns the forearm (body 3) by d about the
     elbow and translates the coupler (body 6) with the crank tip. Masses from the design data:
-    tube cross-sections times the density; the wrist motor and the payload at the wrist."""
+    tube cross-sections times the density; the wrist motor and the payload at the wrist.
+    """
     design = robot.description.sections['design']
     rho = design['material']['density_kg_m3']
     d2, d3, d4 = (robot.description.lengths_m[k] for k in ('d2', 'd3', 'd4'))
@@ -300,8 +308,12 @@ def test_sim_starts_at_home_and_follows_in_kinematic_mode(peer, node_processes, 
 
 
 def test_sim_drops_a_reference_out_of_range_and_keeps_its_state(peer, node_processes, tmp_path):
-    """The simulator's reference input is range-checked like dynamics_node's: a position
-    beyond joint1's 170 deg limit, or a velocity of 1e200 rad/s, moves nothing."""
+    """
+    The simulator drops an out-of-range reference and keeps its state.
+
+    The simulator's reference input is range-checked like dynamics_node's: a position
+    beyond joint1's 170 deg limit, or a velocity of 1e200 rad/s, moves nothing.
+    """
     log = tmp_path / 'robot_sim_node.log'
     proc = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=kinematic')
     assert peer.wait_for('/joint_states', timeout_s=20.0), log.read_text()
@@ -336,8 +348,12 @@ def quintic(q0, q1, T, t):
 
 
 def run_quintic(peer, q0, q1, T, settle_s=0.5, period_s=0.004):
-    """Stream the quintic reference at 250 Hz (stamp = sample time); returns the start time
-    and the largest lateness (s) of a publish behind its sample time."""
+    """
+    Stream the quintic reference at 250 Hz; return the start time and largest lateness.
+
+    Stream the quintic reference at 250 Hz (stamp = sample time); returns the start time
+    and the largest lateness (s) of a publish behind its sample time.
+    """
     clock = peer.node.get_clock()
     t0_ns = clock.now().nanoseconds
     k = 0
@@ -357,16 +373,24 @@ def run_quintic(peer, q0, q1, T, settle_s=0.5, period_s=0.004):
 
 
 def state_gap_s(peer, t0_ns):
-    """Largest gap (s) between consecutive /joint_states stamps from t0 on: the sim publishes
-    every 4 ms, so a long gap means its process did not run (the machine stalled it)."""
+    """
+    Return the largest gap (s) between consecutive /joint_states stamps from t0 on.
+
+    Largest gap (s) between consecutive /joint_states stamps from t0 on: the sim publishes
+    every 4 ms, so a long gap means its process did not run (the machine stalled it).
+    """
     ns = np.array([stamp_ns(js) for _, js in peer.received['/joint_states']
                    if stamp_ns(js) >= t0_ns], dtype=np.int64)
     return float(np.max(np.diff(ns))) * 1e-9 if ns.size > 1 else float('inf')
 
 
 def tracking_errors(peer, q0, q1, T, t0_ns):
-    """Max |q_ref(t) - q(t)| per motor joint over the move and the settling, with q_ref the
-    analytic quintic at each /joint_states stamp."""
+    """
+    Return the max tracking error per motor joint against the analytic quintic.
+
+    Max |q_ref(t) - q(t)| per motor joint over the move and the settling, with q_ref the
+    analytic quintic at each /joint_states stamp.
+    """
     errs = []
     for _, js in peer.received['/joint_states']:
         t = (stamp_ns(js) - t0_ns) * 1e-9
@@ -446,8 +470,12 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
 
 
 def test_sim_dynamic_mode_saturates_the_motor_torque(peer, node_processes, tmp_path):
-    """A step of 0.5 rad on joint1 asks the PD for 400 N.m/rad x 0.5 rad = 200 N.m: the
-    applied torque (the sim's effort) is clipped at the motor's 9 N.m, never beyond."""
+    """
+    The dynamic sim clips the applied torque at the motor's 9 N.m.
+
+    A step of 0.5 rad on joint1 asks the PD for 400 N.m/rad x 0.5 rad = 200 N.m: the
+    applied torque (the sim's effort) is clipped at the motor's 9 N.m, never beyond.
+    """
     sim = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=dynamic')
     assert peer.wait_for('/joint_states', timeout_s=20.0), \
         (tmp_path / 'robot_sim_node.log').read_text()
@@ -468,10 +496,14 @@ def test_sim_dynamic_mode_saturates_the_motor_torque(peer, node_processes, tmp_p
 
 
 def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_processes, tmp_path):
-    """trajectory_node streams the reference of a quintic Move goal; dynamics_node answers
+    """
+    A quintic Move goal end to end: reference, feedforward, dynamic sim tracking.
+
+    trajectory_node streams the reference of a quintic Move goal; dynamics_node answers
     every reference with the same stamp; robot_sim_node (dynamic) tracks the stream. The
     tracking error is measured against the streamed reference itself, interpolated (with its
-    velocities, Hermite) at each /joint_states stamp."""
+    velocities, Hermite) at each /joint_states stamp.
+    """
     peer = Peer(ros_context, topics=('/joint_states', '/parabot/feedforward'))
     refs = []
     peer.node.create_subscription(JointTrajectory, '/parabot/reference',
@@ -549,8 +581,12 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
     ('dynamics_node', 'singularity_threshold', 2.0, 'allowed [0, 1]'),
 ])
 def test_a_bad_parameter_is_one_line_naming_it(ros_context, node, name, value, allowed):
-    """Built in-process with the real rclpy: the StartupError (exit status 2 from main) is
-    the one line naming node, parameter, value and what is allowed."""
+    """
+    A bad parameter is refused with one line naming it (exit status 2).
+
+    Built in-process with the real rclpy: the StartupError (exit status 2 from main) is
+    the one line naming node, parameter, value and what is allowed.
+    """
     from parabot_control.dynamics_node import DynamicsNode
     from parabot_control.node_util import StartupError
     from parabot_control.robot_sim_node import RobotSimNode

@@ -43,7 +43,11 @@ def _reads_a_clock(node) -> bool:
 
 
 def _leaves_after(block, index) -> bool:
-    """A return/break/raise among the statements after block[index] (same block)."""
+    """
+    Return whether a return/break/raise follows block[index] in the same block.
+
+    A return/break/raise among the statements after block[index] (same block).
+    """
     return any(isinstance(s, (ast.Return, ast.Break, ast.Raise)) for s in block[index + 1:])
 
 

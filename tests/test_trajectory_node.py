@@ -156,7 +156,7 @@ class Harness:
 
 
 def moving_faster_than(harness, speed):
-    """True when some joint of the newest reference sample moves faster than `speed`."""
+    """Return True when some joint of the newest reference sample moves faster than `speed`."""
     qd = harness.ref_arrays()[2]
     return len(qd) > 0 and float(np.max(np.abs(qd[-1]))) > speed
 
@@ -189,8 +189,12 @@ def harness(ros_context):
 
 
 def assert_continuous(t, q, qd, slack=1e-9):
-    """Consecutive reference samples: |dq| <= v_max dt and |dqd| <= a_max dt (dt from the
-    stamps, which are the sample times)."""
+    """
+    Assert that consecutive reference samples respect the velocity and acceleration bounds.
+
+    Consecutive reference samples: |dq| <= v_max dt and |dqd| <= a_max dt (dt from the
+    stamps, which are the sample times).
+    """
     dt = np.diff(t)
     assert np.all(dt > 0.0), 'stamps not increasing'
     dq = np.abs(np.diff(q, axis=0))
@@ -202,10 +206,14 @@ def assert_continuous(t, q, qd, slack=1e-9):
 
 
 def assert_jerk_limited(t, qdd):
-    """A jerk-limited stream (ruckig: piecewise-constant jerk within the limits): consecutive
+    """
+    Assert a jerk-limited stream: accelerations step by at most j_max dt.
+
+    A jerk-limited stream (ruckig: piecewise-constant jerk within the limits): consecutive
     accelerations differ by at most j_max dt. A jump in acceleration (a planner restarted from
     the wrong state) breaks it; the position and velocity bounds above are too loose to see
-    one."""
+    one.
+    """
     dt = np.diff(t)
     dqdd = np.abs(np.diff(qdd, axis=0))
     worst = np.max(dqdd / (J * dt[:, None]))
@@ -371,8 +379,12 @@ def test_cancel_brakes_to_rest_continuously(harness):
 
 
 def test_node_process_at_1khz_moves_and_streams(ros_context, node_processes, tmp_path):
-    """The installed executable (main(), params file, rate_hz 1000) serves a move across
-    processes; the stream received here reaches the target continuously."""
+    """
+    The installed executable at 1 kHz serves a move across processes.
+
+    The installed executable (main(), params file, rate_hz 1000) serves a move across
+    processes; the stream received here reaches the target continuously.
+    """
     from parabot_control.processes import config_dir
     log = tmp_path / 'trajectory_node.log'
     proc = node_processes('trajectory_node', config_dir() / 'trajectory_node.yaml',

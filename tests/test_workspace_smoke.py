@@ -19,8 +19,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_domain_id_is_this_runs_own(tmp_path):
-    """The run's domain is locked against other runs: another process cannot take it, and a
-    second reservation, here or elsewhere, gets another id."""
+    """
+    The run's domain id is locked against other runs.
+
+    The run's domain is locked against other runs: another process cannot take it, and a
+    second reservation, here or elsewhere, gets another id.
+    """
     import subprocess
     import sys
     domain = int(os.environ['ROS_DOMAIN_ID'])
@@ -44,8 +48,12 @@ def test_domain_id_is_this_runs_own(tmp_path):
 
 
 def test_two_processes_exchange_messages(ros_context, node_processes, tmp_path):
-    """This process publishes /parabot/reference; reference_echo_node (another process)
-    republishes each message; we receive them back with the same stamps and positions."""
+    """
+    Messages come back from reference_echo_node (another process) unchanged.
+
+    This process publishes /parabot/reference; reference_echo_node (another process)
+    republishes each message; we receive them back with the same stamps and positions.
+    """
     echo = node_processes('reference_echo_node', log_path=tmp_path / 'echo.log')
     node = rclpy.create_node('smoke_peer', context=ros_context)
     executor = SingleThreadedExecutor(context=ros_context)
@@ -116,7 +124,7 @@ def test_interfaces_service_answers(ros_context, node_processes, tmp_path):
 
 
 def _fake_path(tmp_path, keep):
-    """A PATH holding only the named tools (symlinks), to test the set-up's error messages."""
+    """Make a PATH holding only the named tools (symlinks), to test the set-up's error messages."""
     bin_dir = tmp_path / 'bin'
     bin_dir.mkdir()
     for tool in keep:

@@ -21,7 +21,7 @@ def spin_until(executor, future, timeout_s: float):
 
 
 def call(executor, client, request, timeout_s: float = 5.0):
-    """Synchronous service call from a single-threaded program; None on timeout."""
+    """Call a service synchronously from a single-threaded program; None on timeout."""
     if not client.service_is_ready():
         deadline = time.monotonic() + timeout_s
         while not client.service_is_ready():

@@ -58,7 +58,11 @@ def motor_vector_from_joint_state(msg: JointState, field='joint_state'):
 
 
 def joint_state_all(theta, stamp=None, velocity=None, effort=None) -> JointState:
-    """A JointState with all seven joints joint1..joint7 from the tree angles theta1..theta7."""
+    """
+    Build a JointState of all seven joints from the tree angles.
+
+    A JointState with all seven joints joint1..joint7 from the tree angles theta1..theta7.
+    """
     msg = JointState()
     if stamp is not None:
         msg.header.stamp = stamp
@@ -169,7 +173,10 @@ def pose_to_matrix(pose: Pose):
 
 
 class MotorReferenceReader:
-    """Motor vectors (joint1, joint2, joint5, joint4) from a one-point JointTrajectory that
+    """
+    Reader of the motor vectors in a one-point JointTrajectory (the /parabot/reference stream).
+
+    Motor vectors (joint1, joint2, joint5, joint4) from a one-point JointTrajectory that
     names the motor joints (the /parabot/reference stream).
 
     `read(msg)` returns (q, qd, qdd, '') or (None, None, None, reason naming the field and the
@@ -233,8 +240,12 @@ class MotorReferenceReader:
 
 
 def reference_msg(q, qd, qdd, stamp_ns: int, names=MOTOR_JOINTS) -> JointTrajectory:
-    """The /parabot/reference sample: a JointTrajectory with ONE point (positions, velocities,
-    accelerations of the motor joints, time_from_start 0), header.stamp = the sample time."""
+    """
+    Build the /parabot/reference sample: a JointTrajectory with one point.
+
+    The /parabot/reference sample: a JointTrajectory with ONE point (positions, velocities,
+    accelerations of the motor joints, time_from_start 0), header.stamp = the sample time.
+    """
     msg = JointTrajectory()
     msg.header.stamp = ns_to_time(stamp_ns)
     msg.joint_names = list(names)
@@ -248,9 +259,13 @@ def reference_msg(q, qd, qdd, stamp_ns: int, names=MOTOR_JOINTS) -> JointTraject
 
 def joint_trajectory_msg(t_s, q, qd, qdd, effort=None, stamp_ns=None,
                          names=MOTOR_JOINTS) -> JointTrajectory:
-    """A whole planned trajectory: points at times t_s (K,) from header.stamp with q, qd, qdd
+    """
+    Build the JointTrajectory of a whole planned trajectory.
+
+    A whole planned trajectory: points at times t_s (K,) from header.stamp with q, qd, qdd
     (K, n) and optionally the feedforward effort (K, n), N.m (joint_trajectory_controller
-    format)."""
+    format).
+    """
     msg = JointTrajectory()
     if stamp_ns is not None:
         msg.header.stamp = ns_to_time(stamp_ns)

@@ -236,8 +236,12 @@ class DynamicsNode(Node):
             self.get_logger().error(f'diagnostics failed: {exc!r}', throttle_duration_sec=5.0)
 
     def _worse(self, name, level) -> bool:
-        """Report at once: a first status, a worse level, or a stream back from STALE; a
-        recovery from WARN/ERROR waits for the periodic report (the window's worst case)."""
+        """
+        Return whether the status of `name` at `level` is reported at once.
+
+        Report at once: a first status, a worse level, or a stream back from STALE; a
+        recovery from WARN/ERROR waits for the periodic report (the window's worst case).
+        """
         old = self._levels.get(name)
         return old is None or level > old or (old == STALE and level != STALE)
 

@@ -105,14 +105,22 @@ def error_code_of_invalid(req, reason: str) -> int:
 
 
 def seed_vector(seed, home):
-    """Motor vector (joint1, joint2, joint5, joint4) from a validated seed; missing motor
-    joints take the home value."""
+    """
+    Return the motor vector of a validated seed.
+
+    Motor vector (joint1, joint2, joint5, joint4) from a validated seed; missing motor
+    joints take the home value.
+    """
     values = dict(zip(seed.name, seed.position))
     return [float(values.get(j, h)) for j, h in zip(MOTOR_JOINTS, home)]
 
 
 def request_queue_qos(depth: int) -> QoSProfile:
-    """The services' request queue: reliable, volatile, the last `depth` requests kept."""
+    """
+    Return the QoS profile of the services' request queue.
+
+    The services' request queue: reliable, volatile, the last `depth` requests kept.
+    """
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.VOLATILE)
@@ -236,7 +244,7 @@ class IkNode(Node):
         return response
 
     def _limit_reason(self, q) -> str:
-        """A warning (not an error) when the configuration is outside the limits."""
+        """Return a warning (not an error) when the configuration is outside the limits."""
         found = self.robot.check_limits(q)
         return f'warning: robot_state {found.message}' if found.reason else ''
 

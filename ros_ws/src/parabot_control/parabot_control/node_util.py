@@ -9,9 +9,13 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 
 
 class StartupError(SystemExit):
-    """A node refuses to start: ``str(exc)`` is the one line that says why (node, parameter,
+    """
+    Refusal of a node to start: one line that says why, exit status 2.
+
+    A node refuses to start: ``str(exc)`` is the one line that says why (node, parameter,
     value, what is allowed); the process exits with status 2 and no traceback. Raise it with
-    `refuse`, let `node_main` (or `spin_node`) print it."""
+    `refuse`, let `node_main` (or `spin_node`) print it.
+    """
 
     EXIT_STATUS = 2
 
@@ -25,14 +29,22 @@ class StartupError(SystemExit):
 
 
 def refuse(node_name: str, parameter: str, value, allowed: str):
-    """Raise the one refusal of a bad parameter: ``<node>: parameter <name>=<value>: allowed
-    <allowed>`` (exit status 2). Every node refuses a bad parameter this way."""
+    """
+    Raise the one refusal of a bad parameter (exit status 2).
+
+    Raise the one refusal of a bad parameter: ``<node>: parameter <name>=<value>: allowed
+    <allowed>`` (exit status 2). Every node refuses a bad parameter this way.
+    """
     raise StartupError(f'{node_name}: parameter {parameter}={value!r}: allowed {allowed}')
 
 
 def node_main(main):
-    """Decorator for a node's ``main()``: a `StartupError` raised while starting becomes its
-    one line on stderr and exit status 2 (never a traceback); other exits pass through."""
+    """
+    Decorate a node's ``main()``: a `StartupError` becomes one line and exit status 2.
+
+    Decorator for a node's ``main()``: a `StartupError` raised while starting becomes its
+    one line on stderr and exit status 2 (never a traceback); other exits pass through.
+    """
     @functools.wraps(main)
     def wrapper(*args, **kwargs):
         try:
@@ -70,7 +82,10 @@ def robot_config_parameter(node) -> str:
 
 
 def load_node_robot(node_name: str, path: str, prepare=None):
-    """The robot of a node's `robot_config`, with `prepare(robot)` run on it (build the models
+    """
+    Load the robot of a node's `robot_config` and run `prepare(robot)` on it.
+
+    The robot of a node's `robot_config`, with `prepare(robot)` run on it (build the models
     the node needs now, not on its first message). A bad file ends the node at start-up with
     one line naming the node, the parameter and the problem (ConfigError names key and value).
     """
@@ -85,8 +100,12 @@ def load_node_robot(node_name: str, path: str, prepare=None):
 
 
 def warn_if_slow_dynamics(node, robot):
-    """Log once at start-up when the dynamics run without the generated code (identified
-    parameters outside its pattern, say): every torque then costs the reference recursion."""
+    """
+    Log once at start-up when the dynamics run without the generated code.
+
+    Log once at start-up when the dynamics run without the generated code (identified
+    parameters outside its pattern, say): every torque then costs the reference recursion.
+    """
     reason = robot.dynamics.fast_path_reason
     if reason:
         node.get_logger().warning(
@@ -150,15 +169,23 @@ def _range_text(desc, default) -> str:
 
 
 def joint_angle_map(robot):
-    """(theta0 (7,), G (7, 4)) with robot.joint_angles(q) == theta0 + G @ q: the model's
-    loop-closure map (geometry.Geometry.closure_map), read once by a node."""
+    """
+    Return the model's loop-closure map (theta0, G), read once by a node.
+
+    (theta0 (7,), G (7, 4)) with robot.joint_angles(q) == theta0 + G @ q: the model's
+    loop-closure map (geometry.Geometry.closure_map), read once by a node.
+    """
     return robot.geometry.closure_map()
 
 
 def set_realtime_priority(node, priority) -> str:
-    """SCHED_FIFO at `priority` (1..99) for the calling thread, the one that will spin `node`
+    """
+    Set SCHED_FIFO at `priority` for the calling thread, the one that will spin `node`.
+
+    SCHED_FIFO at `priority` (1..99) for the calling thread, the one that will spin `node`
     (0: leave normal scheduling). Returns '' or why it was refused (no CAP_SYS_NICE, rtprio
-    limit), which is also logged as a warning: the node then runs at normal priority."""
+    limit), which is also logged as a warning: the node then runs at normal priority.
+    """
     from .realtime import set_fifo
     refused = set_fifo(priority)
     if refused:
@@ -169,9 +196,13 @@ def set_realtime_priority(node, priority) -> str:
 
 @node_main
 def spin_node(node_class, args=None):
-    """The `main()` of a node that spins on the default executor: init, spin until Ctrl-C or
+    """
+    Run a node of `node_class` on the default executor (a spinning node's `main()`).
+
+    The `main()` of a node that spins on the default executor: init, spin until Ctrl-C or
     an external shutdown, then destroy the node and shut down (STYLE.md's main pattern). A
-    `StartupError` while building the node is its one line and exit status 2."""
+    `StartupError` while building the node is its one line and exit status 2.
+    """
     import rclpy
     from rclpy.executors import ExternalShutdownException
     rclpy.init(args=args)

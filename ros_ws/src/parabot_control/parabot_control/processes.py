@@ -23,7 +23,7 @@ _held_domain_locks = {}
 
 def reserve_domain_id(start=None, lock_dir=None) -> int:
     """
-    A ROS domain id no other run on this machine holds, held until this process exits.
+    Reserve a ROS domain id no other run on this machine holds, held until this process exits.
 
     Each id has a lock file (`<tmp>/parabot-ros-domain-<id>.lock`); the first id, from `start`
     (default: from the PID) round the range, whose lock this process can take without waiting
@@ -60,7 +60,11 @@ def node_executable(node: str, package: str = 'parabot_control') -> str:
 
 
 def config_dir() -> Path:
-    """The repository's config/ when running from a checkout, else the installed share dir."""
+    """
+    Return the config directory.
+
+    The repository's config/ when running from a checkout, else the installed share dir.
+    """
     root = os.environ.get('PARABOT_ROOT')
     if root and (Path(root) / 'config').is_dir():
         return Path(root) / 'config'

@@ -25,10 +25,14 @@ import numpy as np
 
 
 def set_fifo(priority, tid=0) -> str:
-    """SCHED_FIFO at `priority` (1..99) for thread `tid` (0: the calling thread); a priority
+    """
+    Set SCHED_FIFO at `priority` (1..99) for thread `tid` (0: the calling thread).
+
+    SCHED_FIFO at `priority` (1..99) for thread `tid` (0: the calling thread); a priority
     <= 0 leaves normal scheduling. Returns '' when set (or not asked), else why the system
     refused (no CAP_SYS_NICE, an rtprio limit): the caller says so and runs at normal
-    priority. The one place where parabot asks for real-time scheduling."""
+    priority. The one place where parabot asks for real-time scheduling.
+    """
     priority = int(priority)
     if priority <= 0:
         return ''
@@ -40,10 +44,14 @@ def set_fifo(priority, tid=0) -> str:
 
 
 def set_fifo_all_threads(priority) -> str:
-    """`set_fifo(priority)` for every thread of this process still at normal scheduling
+    """
+    Set SCHED_FIFO at `priority` for every thread of this process still at normal scheduling.
+
+    `set_fifo(priority)` for every thread of this process still at normal scheduling
     (executor, DDS, logging; as if started with `chrt -f`), so that a normal-priority lock
     holder cannot stall a real-time thread (priority inversion). Threads created later inherit
-    the policy of the thread that creates them. Returns '' or the last refusal."""
+    the policy of the thread that creates them. Returns '' or the last refusal.
+    """
     if int(priority) <= 0:
         return ''
     try:

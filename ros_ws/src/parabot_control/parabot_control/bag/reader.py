@@ -74,7 +74,7 @@ class BagReader:
         self.problems.append(BagProblem(str(file), offset, message, topic))
 
     def _summary(self, f):
-        """The file's trusted summary (read once; a damaged one is reported)."""
+        """Return the file's trusted summary (read once; a damaged one is reported)."""
         if f not in self._summaries:
             summary, offset, problem = read_summary(f)
             if problem:

@@ -178,7 +178,11 @@ def frame_reason(buf, off, size) -> str:
 
 
 def _chunk_ok(buf, off, length) -> bool:
-    """True if the chunk body at `off` (record start) parses and its records' CRC matches."""
+    """
+    Check a chunk body and its records' CRC.
+
+    True if the chunk body at `off` (record start) parses and its records' CRC matches.
+    """
     try:
         chunk = Chunk.read(ReadDataStream(io.BytesIO(buf[off + 9:off + 9 + length])))
         if chunk.uncompressed_crc == 0:
@@ -190,7 +194,7 @@ def _chunk_ok(buf, off, length) -> bool:
 
 
 def _confirmed(buf, off, size) -> bool:
-    """True if a framed record starts at `off` and is confirmed (see the module text)."""
+    """Return whether a framed record starts at `off` and is confirmed (see the module text)."""
     if frame_reason(buf, off, size):
         return False
     opcode, length = struct.unpack_from('<BQ', buf, off)
@@ -276,7 +280,11 @@ class McapScan:
                     pass
 
     def _read_by_fields(self, buf, off, size):
-        """A chunk whose length field is damaged: its fields' length if that reads whole."""
+        """
+        Return the length of a chunk whose length field is damaged, read by its fields.
+
+        A chunk whose length field is damaged: its fields' length if that reads whole.
+        """
         if buf[off] != Opcode.CHUNK:
             return None
         expected = _expected_length(buf, Opcode.CHUNK, off + 9)

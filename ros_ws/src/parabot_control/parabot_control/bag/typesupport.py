@@ -36,7 +36,7 @@ def full_type_name(type_name: str) -> str:
 
 
 def _is_message_class(cls) -> bool:
-    """True for a rosidl message class (not a service or action class, not a module)."""
+    """Return True for a rosidl message class (not a service or action class, not a module)."""
     if not isinstance(cls, type) or not hasattr(cls, 'get_fields_and_field_types'):
         return False
     # A service class carries Request/Response, an action class Goal/Result/Feedback.
