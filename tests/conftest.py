@@ -1,4 +1,7 @@
-"""Cross-package test set-up: a ROS domain of our own per test run, node-process helpers, and
+"""
+Cross-package test set-up: own ROS domain, node processes, real-time priority.
+
+Cross-package test set-up: a ROS domain of our own per test run, node-process helpers, and
 real-time priority for a test's own timed loops.
 
 Tests use the real rclpy over Fast DDS (installed from the Jazzy wheels, or a system install).

@@ -1,4 +1,7 @@
-"""player_node in its own process: timing, rate, topic filter, start offset, /clock, loop, and
+"""
+Tests of player_node in its own process, on good and damaged bags.
+
+player_node in its own process: timing, rate, topic filter, start offset, /clock, loop, and
 damaged input (unknown type, corrupt chunk, truncated file, bad parameters).
 
 Bags are written here with bag.BagWriter at chosen log times; a subscriber in this process

@@ -1,4 +1,7 @@
-"""`make demo`: the summary arithmetic (demo_analysis) and the plots (demo_plots) on a synthetic
+"""
+Tests of `make demo`: the summary arithmetic, the plots and one short real run.
+
+`make demo`: the summary arithmetic (demo_analysis) and the plots (demo_plots) on a synthetic
 bag, and one short real run (demo).
 
 The synthetic bag has hand-chosen signals: torque A sin(2 pi f t) (peak A, RMS A / sqrt 2 over

@@ -173,7 +173,7 @@ def absurd_references(rng, n):
 
 def send_all(peer, rng, absurd, record):
     """
-    Send the absurd references paced like the 250 Hz stream, a good one between.
+    Send the absurd references paced like the 250 Hz stream, a good one every 50.
 
     Send the absurd references paced like the 250 Hz stream (the node's queue is 10 deep),
     a good one after every 50 (each answered within 1 s); record stamps, labels and the good

@@ -1,4 +1,7 @@
-"""Generated documents are fresh: each committed document's numbers are regenerated into a
+"""
+Generated documents are fresh, and no committed file records a machine's path.
+
+Generated documents are fresh: each committed document's numbers are regenerated into a
 temporary folder and compared with what is committed (the text of the tables, never PNG
 bytes), and no committed file records a machine's path.
 

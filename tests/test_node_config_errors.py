@@ -1,6 +1,10 @@
-"""A bad `robot_config` stops each node at start-up with one line naming the node, the
+"""
+A bad `robot_config` stops each node at start-up with one line naming it.
+
+A bad `robot_config` stops each node at start-up with one line naming the node, the
 parameter and the offending key and value (or the missing file), instead of a traceback or a
-node that runs on a broken model. The nodes are built in-process with the real rclpy."""
+node that runs on a broken model. The nodes are built in-process with the real rclpy.
+"""
 
 from pathlib import Path
 import re

@@ -1,4 +1,7 @@
-"""Node conventions, for every node executable started as a real process (what `ros2 run`
+"""
+Node conventions for every node executable started as a real process.
+
+Node conventions, for every node executable started as a real process (what `ros2 run`
 execs): a parameter outside its range, a parameter of the wrong type, an integer parameter
 outside its integer range and, for the nodes that load the robot, a bad `robot_config` each
 give exactly one line on stderr naming the node, the parameter, the value and what is

@@ -1,4 +1,7 @@
-"""Packaging: every import of each package is declared in its package.xml, and a package
+"""
+Packaging: imports declared in package.xml, files from outside installed only with a reason.
+
+Packaging: every import of each package is declared in its package.xml, and a package
 installs nothing from outside its own directory without saying why in its setup.py.
 
 Imports are read with ast from every module of the package (test/ apart), including imports

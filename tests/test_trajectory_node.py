@@ -1,4 +1,7 @@
-"""trajectory_node with the real rclpy: the Move action, the reference stream, the planned
+"""
+Tests of trajectory_node with the real rclpy.
+
+trajectory_node with the real rclpy: the Move action, the reference stream, the planned
 trajectory, rejections with their reasons, feedback, preemption and cancel continuity.
 
 The node runs in-process on a multi-threaded executor (its reference stream on its own

@@ -1,4 +1,7 @@
-"""bringup: start every parabot node with its parameter file (config/<node>.yaml) and stop them
+"""
+Start every parabot node with its parameter file; stop them all cleanly on Ctrl-C.
+
+bringup: start every parabot node with its parameter file (config/<node>.yaml) and stop them
 all cleanly on Ctrl-C (SIGINT to each PID, then wait). The embedded stand-in for
 `ros2 launch parabot_control parabot.launch.py` (launch/ has that file for full ROS installs).
 

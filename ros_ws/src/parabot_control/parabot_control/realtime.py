@@ -1,4 +1,7 @@
-"""Real-time helpers in one place: SCHED_FIFO for a thread (`set_fifo`, `set_fifo_all_threads`)
+"""
+Real-time helpers: SCHED_FIFO for a thread and a periodic loop with absolute deadlines.
+
+Real-time helpers in one place: SCHED_FIFO for a thread (`set_fifo`, `set_fifo_all_threads`)
 and a periodic loop on its own thread with absolute deadlines (`DeadlineLoop`, no drift), for
 1 kHz streams.
 

@@ -1,5 +1,9 @@
-"""MotorReferenceReader (conversions.py): the /parabot/reference message -> motor vectors, and
-the SolveIK request validator, without a ROS graph (messages only)."""
+"""
+Tests of MotorReferenceReader and the SolveIK request validator, without a ROS graph.
+
+MotorReferenceReader (conversions.py): the /parabot/reference message -> motor vectors, and
+the SolveIK request validator, without a ROS graph (messages only).
+"""
 
 import math
 
