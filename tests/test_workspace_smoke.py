@@ -49,7 +49,7 @@ def test_domain_id_is_this_runs_own(tmp_path):
 
 def test_two_processes_exchange_messages(ros_context, node_processes, tmp_path):
     """
-    Messages come back from reference_echo_node (another process) unchanged.
+    Messages come back from reference_echo_node (another process) with their stamps and positions.
 
     This process publishes /parabot/reference; reference_echo_node (another process)
     republishes each message; we receive them back with the same stamps and positions.
