@@ -1,4 +1,7 @@
-"""player_node in its own process: timing, rate, topic filter, start offset, /clock, loop, and
+"""
+Tests of player_node in its own process, on good and damaged bags.
+
+player_node in its own process: timing, rate, topic filter, start offset, /clock, loop, and
 damaged input (unknown type, corrupt chunk, truncated file, bad parameters).
 
 Bags are written here with bag.BagWriter at chosen log times; a subscriber in this process
@@ -195,7 +198,11 @@ def test_truncated_bare_mcap_plays_what_is_complete(ros_context, node_processes,
 
 
 def _refusal(log):
-    """The one refusal line of a log (node_util.refuse): no traceback, nothing else from us."""
+    """
+    Return the one refusal line of a log.
+
+    The one refusal line of a log (node_util.refuse): no traceback, nothing else from us.
+    """
     assert 'Traceback' not in log, log
     lines = [line for line in log.splitlines() if line.startswith('player_node: parameter ')]
     assert len(lines) == 1, log
