@@ -56,7 +56,7 @@ def quaternion_matrix(x, y, z, w):
 
 
 def message_class(channel):
-    """The protobuf class of an advertised channel, built from its FileDescriptorSet."""
+    """Return the protobuf class of an advertised channel, built from its FileDescriptorSet."""
     assert channel['encoding'] == 'protobuf', channel
     assert channel['schemaEncoding'] == 'protobuf', channel
     fds = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel['schema']))
@@ -90,7 +90,7 @@ class Peer:
         self.states[ns] = np.array([pos['joint1'], pos['joint2'], pos['joint5'], pos['joint4']])
 
     def reference(self, t):
-        """A slow motion inside the joint limits (rad): every motor moves."""
+        """Return a slow motion inside the joint limits (rad): every motor moves."""
         return np.array([0.6 * math.sin(0.7 * t), -1.4 + 0.3 * math.sin(0.5 * t),
                          -3.0 + 0.3 * math.cos(0.6 * t), 1.0 * math.sin(0.9 * t)])
 
@@ -389,9 +389,13 @@ def test_a_bad_robot_config_stops_viz_node_with_its_name(ros_context, tmp_path):
 
 
 def test_replay_with_the_view_draws_the_bag(tmp_path):
-    """`make replay BAG=bags/demo ARGS='--viz'` (= bringup --replay BAG --viz): player_node
+    """
+    Check that a replayed bag is drawn with the recorded stamps and poses.
+
+    `make replay BAG=bags/demo ARGS='--viz'` (= bringup --replay BAG --viz): player_node
     publishes the bag and viz_node draws it; each FrameTransforms carries the stamp of a
-    recorded /joint_states and its tool0 is robot.fk of that recorded state."""
+    recorded /joint_states and its tool0 is robot.fk of that recorded state.
+    """
     from parabot_control.bag import read_messages
     from parabot_control.processes import ManagedProcess, node_executable
     from rclpy.serialization import deserialize_message
@@ -437,9 +441,13 @@ def test_replay_with_the_view_draws_the_bag(tmp_path):
 
 
 def test_the_foxglove_layout_plots_fields_viz_node_serves():
-    """config/foxglove/parabot_layout.json: every plotted path is a field of a channel viz_node
+    """
+    Check that the Foxglove layout plots only what viz_node serves.
+
+    config/foxglove/parabot_layout.json: every plotted path is a field of a channel viz_node
     serves (the channels' JSON fields as its module docstring lists them), the 3D panel shows
-    the scene, and the torque plot has the three arm motors and both peak-torque lines."""
+    the scene, and the torque plot has the three arm motors and both peak-torque lines.
+    """
     motors = ('joint1', 'joint2', 'joint5', 'joint4')
     fields = {'/parabot/viz/motor_torques': {f'{j}_{k}' for j in motors
                                              for k in ('nm', 'limit_nm', 'limit_low_nm')},

@@ -73,7 +73,7 @@ class Layout:
 
 
 def layout_for(robot, width=640, height=352) -> Layout:
-    """Views sized so that the whole reach d2 + L (upper arm + forearm to the tool) fits."""
+    """Size the views so that the whole reach d2 + L (upper arm + forearm to the tool) fits."""
     g = robot.geometry
     reach = g.d2 + abs(g.L) + 0.05
     pane = min(width // 2, height - 40)

@@ -71,7 +71,7 @@ class VizParams:
 
 
 def foxglove_pose(T) -> Pose:
-    """foxglove Pose of a 4x4 matrix (conversions.quaternion_from_matrix)."""
+    """Return the foxglove Pose of a 4x4 matrix (conversions.quaternion_from_matrix)."""
     x, y, z, w = quaternion_from_matrix(T)
     px, py, pz = np.asarray(T, dtype=float)[:3, 3].tolist()
     return Pose(position=Vector3(x=px, y=py, z=pz), orientation=Quaternion(x=x, y=y, z=z, w=w))

@@ -1,5 +1,8 @@
-"""The conversions viz_node adds (messages only, no ROS graph): the motor positions of every
-point of a planned JointTrajectory, and the quaternion of a rotation matrix.
+"""
+Tests of the conversions viz_node adds (messages only, no ROS graph).
+
+The motor positions of every point of a planned JointTrajectory, and the quaternion of a
+rotation matrix.
 
 Expected quaternions by hand: a rotation by angle a about a unit axis u is
 (u sin(a/2), cos(a/2)); w >= 0 is the chosen sign.

@@ -58,14 +58,14 @@ class Primitive:
     T_frame_primitive: np.ndarray
 
     def axis_ends(self, T_base_frame):
-        """The two end points (2, 3) of the long axis in the base frame."""
+        """Return the two end points (2, 3) of the long axis in the base frame."""
         T = np.asarray(T_base_frame) @ self.T_frame_primitive
         half = 0.5 * self.size_m[2] * T[:3, 2]
         return np.stack([T[:3, 3] - half, T[:3, 3] + half])
 
 
 def display_frames(desc):
-    """The displayed frames in tree order (each parent before its children)."""
+    """Return the displayed frames in tree order (each parent before its children)."""
     out = [DisplayFrame(BASE_FRAME, '', 0)]
     names = {0: BASE_FRAME}
     for row in desc.mdh:
@@ -106,7 +106,7 @@ def _along_axis(axis, start, end):
 
 
 def _driven_joint(desc, body, name):
-    """The MDH row of the joint a motor part drives (None: the part is not a motor)."""
+    """Return the MDH row of the joint a motor part drives (None: the part is not a motor)."""
     rows = {r.joint: r for r in desc.mdh}
     if name.startswith(MOTOR_PART_PREFIX) and name[len(MOTOR_PART_PREFIX):] in rows:
         return rows[name[len(MOTOR_PART_PREFIX):]]
@@ -118,7 +118,7 @@ def _driven_joint(desc, body, name):
 
 def design_primitives(desc, inertial_model):
     """
-    The tubes and the motors of design.bodies, as primitives on their bodies' frames.
+    Return the tubes and the motors of design.bodies, as primitives on their bodies' frames.
 
     Square tubes are boxes of their outer section, round tubes cylinders of their outer
     diameter, each as long as in the design; motors are boxes of MOTOR_BOX_M at the motor's
@@ -165,7 +165,7 @@ class Scene:
 
     def transforms(self, q):
         """
-        Transforms parent -> child of every frame but base_link, in tree order.
+        Return the transforms parent -> child of every frame but base_link, in tree order.
 
         [(parent, child, T_parent_child (4, 4))]: what a FrameTransforms message carries
         (composing them down the tree gives the poses).

@@ -41,7 +41,7 @@ def _random_q(robot, n, seed=5):
 
 
 def _length(value, lengths):
-    """A design length: a number, or a name of lengths_m, optionally negated ('-d3')."""
+    """Return a design length: a number, or a name of lengths_m, optionally negated ('-d3')."""
     if isinstance(value, str):
         return -lengths[value[1:]] if value.startswith('-') else lengths[value]
     return float(value)
