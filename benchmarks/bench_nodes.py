@@ -189,7 +189,7 @@ def bench_feedforward(node, executor, messages, period_s=0.004):
 
 # --------------------------------------------------------------- main
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     parser.add_argument('--calls', type=int, default=2000, help='IK / Trigger calls (each)')
     parser.add_argument('--messages', type=int, default=2000,
                         help='references to each of dynamics_node and the echo node')

@@ -118,7 +118,7 @@ def report(problem, row):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     parser.add_argument('--quick', action='store_true', help='coarse problem, budget 120')
     parser.add_argument('--budget', type=int, default=None, help='distinct evaluations each')
     parser.add_argument('--seed', type=int, default=1, help="scipy's random seed")

@@ -198,7 +198,7 @@ def per_tick(ticks=3000):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     p.add_argument('--window-s', type=float, default=6.0)
     p.add_argument('--rates', default='50,100,200,400')
     args = p.parse_args(argv)

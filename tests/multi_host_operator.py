@@ -74,7 +74,7 @@ def graph(args):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     sub = p.add_subparsers(dest='cmd', required=True)
     c = sub.add_parser('cycle')
     c.add_argument('--ready-timeout', type=float, default=40.0)

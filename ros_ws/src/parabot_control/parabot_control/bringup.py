@@ -47,7 +47,7 @@ def start_nodes(nodes, extra_args=None, env=None, log_dir=None):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     parser.add_argument('--nodes', default=','.join(DEFAULT_NODES),
                         help='comma-separated node executables (default: %(default)s)')
     parser.add_argument('--sim-mode', choices=('dynamic', 'kinematic'), default=None,

@@ -207,7 +207,7 @@ def run_cycles(client, robot, cycles, speed_scale) -> Tuple[Run, str]:
 
 def parse_args(argv):
     root = Path(os.environ.get('PARABOT_ROOT', Path.cwd()))
-    p = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
+    p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     p.add_argument('--name', default=time.strftime('demo_%Y%m%d_%H%M%S'),
                    help='bag directory name (default: demo_<date>_<time>)')
     p.add_argument('--output-dir', default=str(root / 'bags'),

@@ -257,7 +257,7 @@ def _write_mp4(frames, path, fps, layout):
 
 def parse_args(argv):
     p = argparse.ArgumentParser(prog='python -m parabot_control.render',
-                                description=__doc__.split('\n\n')[0])
+                                description=__doc__.strip().split('\n')[0])
     p.add_argument('bag', help='bag directory (metadata.yaml + .mcap) or a bare .mcap')
     p.add_argument('--out', required=True, help='output file, .gif or .mp4')
     p.add_argument('--fps', type=float, default=GIF_FPS, help='frames per second (1..60)')

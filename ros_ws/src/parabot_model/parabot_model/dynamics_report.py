@@ -134,7 +134,7 @@ def markdown(res, robot, extra=()):
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     parser.add_argument('--out', default='docs/dynamics_report', help='output directory')
     parser.add_argument('--config', default=None, help='robot YAML (default config)')
     parser.add_argument('--tf', type=float, default=None,
