@@ -19,7 +19,7 @@ loaded machine loses messages and sees late arrivals whatever the publisher does
 --goal-duration S makes the node case send goals of that duration (600, 3600: issue 16.3),
 one every --goal-interval s, each preempting the last (the stream must keep its deadlines
 while such goals are planned). --install DIR runs the trajectory_node of another tree's
-ros_ws/install (e.g. /work/main/ros_ws/install, run from that tree's environment), with
+ros_ws/install (e.g. <main checkout>/ros_ws/install, run from that tree's environment), with
 that tree's config/trajectory_node.yaml: a baseline in the same run.
 
 Each publisher evaluates a quintic plan at the sample time and publishes the one-point

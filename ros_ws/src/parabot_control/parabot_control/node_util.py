@@ -197,22 +197,36 @@ def set_realtime_priority(node, priority) -> str:
 @node_main
 def spin_node(node_class, args=None):
     """
-    Run a node of `node_class` on the default executor (a spinning node's `main()`).
+    Run a node of `node_class` until SIGINT or SIGTERM (a spinning node's `main()`).
 
-    The `main()` of a node that spins on the default executor: init, spin until Ctrl-C or
-    an external shutdown, then destroy the node and shut down (STYLE.md's main pattern). A
-    `StartupError` while building the node is its one line and exit status 2.
+    init, build the node, spin it on a single-threaded executor until a signal, then destroy
+    the node and shut down (STYLE.md's main pattern), in that order: the signal only sets a
+    flag (rclpy's own handler would shut the context down while the executor is taking a
+    message, a RuntimeError at exit, and the node's last log lines would find rosout's
+    publisher gone). A `StartupError` while building the node is its one line and exit
+    status 2.
     """
+    import signal
+    import threading
+
     import rclpy
-    from rclpy.executors import ExternalShutdownException
-    rclpy.init(args=args)
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
     node = None
+    executor = SingleThreadedExecutor()
     try:
         node = node_class()
-        rclpy.spin(node)
+        executor.add_node(node)
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
