@@ -47,9 +47,12 @@ def _trig(q):
 
 
 def jacobian(geometry, q, frame='base'):
-    """6x4 Jacobian [v; w] of the tool point, motor coordinates, projected on `frame`
-    ('base' = base_link, 'frame2' = frame 2 of the upper arm, thesis 2.57–2.59).
-    q (4,) -> (6, 4); q (N, 4) -> (N, 6, 4)."""
+    """
+    Return the 6x4 Jacobian [v; w] of the tool point, motor coordinates, projected on `frame`.
+
+    `frame`: 'base' = base_link, 'frame2' = frame 2 of the upper arm (thesis 2.57–2.59).
+    q (4,) -> (6, 4); q (N, 4) -> (N, 6, 4).
+    """
     if frame not in FRAMES:
         raise ValueError(f'frame: expected one of {FRAMES}, got {frame!r}')
     q = as_motor_array(q)
@@ -97,7 +100,7 @@ def jacobian(geometry, q, frame='base'):
 
 
 def rotation_0_2(t1, t2):
-    """R_0_2 = Rz(t1) Rx(-pi/2) Rz(t2) (scalar floats -> (3, 3); arrays -> (N, 3, 3))."""
+    """Return R_0_2 = Rz(t1) Rx(-pi/2) Rz(t2) (scalar floats -> (3, 3); arrays -> (N, 3, 3))."""
     if np.ndim(t1) == 0:
         c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
         return np.array([[c1 * c2, -c1 * s2, -s1],
@@ -112,7 +115,7 @@ def rotation_0_2(t1, t2):
 
 
 def position_jacobian_det(geometry, q):
-    """det of the 3x3 position block (columns joint1, joint2, joint5): d2 L rho sin(psi)."""
+    """Return det of the 3x3 position block (columns joint1, joint2, joint5): d2 L rho sin(psi)."""
     q = as_motor_array(q)
     t2, t5 = q[..., 1], q[..., 2]
     rho = geometry.d2 * np.cos(t2) - geometry.L * np.cos(t5)
@@ -131,9 +134,12 @@ def singularity_measure(geometry, q):
 
 
 def singularity_conditions(geometry, q):
-    """The quantities whose zeros are the singularities, for motor angles q (4,):
+    """
+    Return the quantities whose zeros are the singularities, for motor angles q (4,).
+
     ``shoulder_rho_m`` (tool point distance to z0, signed), ``elbow_sin_psi`` (flat loop),
-    ``wrist_cos_theta5`` (roll axis z4 vertical, parallel to z0)."""
+    ``wrist_cos_theta5`` (roll axis z4 vertical, parallel to z0).
+    """
     q = as_motor_array(q)
     t2, t5 = q[..., 1], q[..., 2]
     return {'shoulder_rho_m': geometry.d2 * np.cos(t2) - geometry.L * np.cos(t5),
@@ -148,8 +154,11 @@ def manipulability(geometry, q):
 
 
 def ik_velocity(geometry, q, twist, damping=None, frame='base'):
-    """Motor velocities qd (4,) for a tool twist [v (m/s); w (rad/s)] (6,) or a linear
-    velocity v (3,) (position only), expressed in `frame`.
+    """
+    Return the motor velocities qd (4,) for a tool twist or a linear velocity.
+
+    The tool twist is [v (m/s); w (rad/s)] (6,), the linear velocity v (3,) (position only),
+    expressed in `frame`.
 
     damping None: Moore–Penrose pseudo-inverse (thesis 2.62, Annex B), the least-squares qd of
     minimum norm. damping = lambda > 0: damped least squares
@@ -157,7 +166,8 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
     pseudo-inverse while the smallest singular value sigma of J is >= AUTO_DAMPING_SIGMA, else
     damped least squares with lambda = auto_damping(sigma) (see AUTO_DAMPING_SIGMA).
     A 4-DOF arm cannot follow a general 6-D twist: the result is the least-squares fit (m/s and
-    rad/s weighted equally)."""
+    rad/s weighted equally).
+    """
     q = as_motor_array(q)
     if q.ndim != 1:
         raise ValueError(f'q: expected shape (4,), got {q.shape}')
@@ -188,8 +198,12 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
 
 
 def auto_damping(sigma):
-    """lambda of damping='auto' for the smallest singular value sigma (see AUTO_DAMPING_SIGMA):
-    0 for sigma >= AUTO_DAMPING_SIGMA, rising smoothly to AUTO_DAMPING_MAX at sigma = 0."""
+    """
+    Return lambda of damping='auto' for the smallest singular value sigma.
+
+    See AUTO_DAMPING_SIGMA: 0 for sigma >= AUTO_DAMPING_SIGMA, rising smoothly to
+    AUTO_DAMPING_MAX at sigma = 0.
+    """
     if sigma >= AUTO_DAMPING_SIGMA:
         return 0.0
     x = sigma / AUTO_DAMPING_SIGMA

@@ -93,8 +93,11 @@ def parameter_values(desc, model):
 
 
 def structure_key(desc):
-    """What the generated code hard-codes besides the zero pattern: the MDH alphas, theta
-    offsets and tree, the closure (G and its constant)."""
+    """
+    Return what the generated code hard-codes besides the zero pattern.
+
+    That is: the MDH alphas, theta offsets and tree, the closure (G and its constant).
+    """
     geo = Geometry(desc)
     zero = geo.joint_angles(np.zeros(4))
     G = np.stack([geo.joint_angles(np.eye(4)[i]) - zero for i in range(4)], axis=1)
@@ -117,8 +120,11 @@ def pattern_matches(desc, model, module):
 
 
 def _solve_spd4(A, b):
-    """Solve A x = b for a symmetric positive definite 4x4 A (16 floats, row-major) by an
-    unrolled Cholesky factorisation on floats (no numpy small-array overhead)."""
+    """
+    Solve A x = b for a symmetric positive definite 4x4 A (16 floats, row-major).
+
+    By an unrolled Cholesky factorisation on floats (no numpy small-array overhead).
+    """
     a00, a01, a02, a03 = A[0], A[1], A[2], A[3]
     a11, a12, a13 = A[5], A[6], A[7]
     a22, a23, a33 = A[10], A[11], A[15]
@@ -199,7 +205,10 @@ def as_wrench_array(wrench, n):
 
 @dataclass(frozen=True)
 class JointReactions:
-    """Per joint j (keys 1..7): force and moment exerted ON body j BY its antecedent (for
+    """
+    Joint reactions: per joint, the force and moment ON body j BY its antecedent.
+
+    Per joint j (keys 1..7): force and moment exerted ON body j BY its antecedent (for
     joint 7: by body 6 on body 3), at O_j, in frame j (frame 7 for joint 7). Shapes (N, 3) or
     (3,). ``tree_torque`` (N, 7) is m_j . z_j, ~0 at the passive joints 3, 6, 7 by construction.
     """
@@ -269,17 +278,24 @@ class Dynamics:
     # ------------------------------------------------------------------ generated code
     @property
     def regenerate_command(self):
-        """The shell command that writes generated code fitting this description (to log
-        with ``fast_path_reason``)."""
+        """
+        Return the shell command that writes generated code fitting this description.
+
+        To log with ``fast_path_reason``.
+        """
         src = self.desc.source
         cfg = shlex.quote(str(Path(src).resolve())) if src and not src.startswith('<') \
             else '<robot YAML>'
         return f'python -m parabot_model.codegen_dynamics {cfg}'
 
     def _setup_fast(self):
-        """Bind the generated closed form (if it applies to this description and agrees with
+        """
+        Bind the generated closed form, if it applies and agrees with the numeric Newton–Euler.
+
+        Bind the generated closed form (if it applies to this description and agrees with
         the numeric Newton–Euler); returns '' or why the reference is used instead, with the
-        command that regenerates the closed form for this description."""
+        command that regenerates the closed form for this description.
+        """
         reason = self._bind_fast()
         if not reason:
             return ''
@@ -352,8 +368,12 @@ class Dynamics:
         return out
 
     def _batch_inputs(self, names, arrays):
-        """The arrays as (N, 4) (a wrench (N, 6)), broadcast to one N: shapes and finiteness
-        checked once each (as_motor_array for the motor vectors), errors naming the entry."""
+        """
+        Return the arrays as (N, 4) (a wrench (N, 6)), broadcast to one N.
+
+        Shapes and finiteness checked once each (as_motor_array for the motor vectors), errors
+        naming the entry.
+        """
         checked = []
         for name, a in zip(names, arrays):
             if name == 'wrench':
@@ -366,9 +386,12 @@ class Dynamics:
 
     # ------------------------------------------------------------------ public model
     def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
-        """Motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N, 4):
+        """
+        Return the motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N, 4).
+
         G^T tau_tree + Ia qdd (+ Coulomb and viscous friction). Uses the generated closed form
-        when it applies, else the numeric Newton–Euler (identical to ~1e-12)."""
+        when it applies, else the numeric Newton–Euler (identical to ~1e-12).
+        """
         fast = self._fast
         if fast is None:
             return self.motor_torques_reference(q, qd, qdd, wrench, include_friction)
@@ -439,8 +462,11 @@ class Dynamics:
         return tau
 
     def mass_matrix(self, q):
-        """Closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4), including
-        the reflected rotor inertias."""
+        """
+        Return the closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4).
+
+        Including the reflected rotor inertias.
+        """
         fast = self._fast
         if fast is None:
             return self.mass_matrix_reference(q)
@@ -521,8 +547,12 @@ class Dynamics:
         return f, m
 
     def _tool_load(self, A_frames, wrench):
-        """Tool wrench (base frame, about the tool point, exerted by the tool) -> (fe4, me4) in
-        frame 4 about O4."""
+        """
+        Convert the tool wrench to (fe4, me4) in frame 4 about O4.
+
+        Tool wrench (base frame, about the tool point, exerted by the tool) -> (fe4, me4) in
+        frame 4 about O4.
+        """
         R04 = A_frames[:, :3, :3]
         p4 = A_frames[:, :3, 3]
         p_tool = p4 + _mv(R04, np.broadcast_to(self.T_4_tool[:3, 3], p4.shape))
@@ -531,7 +561,11 @@ class Dynamics:
         return _mtv(R04, f), _mtv(R04, m_o4)
 
     def _frame4(self, A, P):
-        """Base pose of frame 4 from the per-joint transforms (avoids recomputing frames)."""
+        """
+        Return the base pose of frame 4 from the per-joint transforms.
+
+        Avoids recomputing frames.
+        """
         R = A[1] @ A[2] @ A[3]
         p = P[1] + _mv(A[1], P[2]) + _mv(A[1] @ A[2], P[3])
         T = np.zeros(R.shape[:-2] + (4, 4))
@@ -576,10 +610,14 @@ class Dynamics:
         return tau[0] if single else tau
 
     def tree_newton_euler(self, theta, thd, thdd, gravity=None):
-        """The open tree alone, on independent tree coordinates theta, thd, thdd (N, 7)
+        """
+        Run Newton–Euler on the open tree alone, on independent tree coordinates.
+
+        The open tree alone, on independent tree coordinates theta, thd, thdd (N, 7)
         (theta7 unused): every body's w, wd, vd, F, N (forward pass, thesis 3.5–3.14) and f, m
         (backward pass, 3.17–3.19), each a dict body -> (N, 3) in the body frame; for
-        cross-checks of the thesis's expanded expressions."""
+        cross-checks of the thesis's expanded expressions.
+        """
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         A, P = {}, {}
         for j in TREE_JOINTS:
@@ -625,7 +663,7 @@ class Dynamics:
                                             wrench, include_friction=False)
 
     def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
-        """qdd = A(q)^-1 (tau - h(q, qd) - friction(qd)), (4,) or (N, 4)."""
+        """Return qdd = A(q)^-1 (tau - h(q, qd) - friction(qd)), (4,) or (N, 4)."""
         fast = self._fast
         if (fast is not None and wrench is None and type(q) is _NDARRAY
                 and type(qd) is _NDARRAY and type(tau) is _NDARRAY and q.shape == _SHAPE4

@@ -63,13 +63,16 @@ def rpy_matrix(roll, pitch, yaw):
 
 
 def rpy_from_matrix(R, yaw_if_singular=0.0):
-    """(roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll) (thesis 2.17: phi = yaw,
-    beta = pitch, psi = roll; columns s, n, a). Thesis 2.19a–2.21:
+    """
+    Return (roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll).
+
+    Thesis 2.17: phi = yaw, beta = pitch, psi = roll; columns s, n, a. Thesis 2.19a–2.21:
     yaw = atan2(sy, sx), pitch = atan2(-sz, cos(yaw) sx + sin(yaw) sy),
     roll = atan2(sin(yaw) ax - cos(yaw) ay, -sin(yaw) nx + cos(yaw) ny).
     Singular case sx = sy = 0 (pitch = +-pi/2): only yaw - roll (pitch > 0) or yaw + roll
     (pitch < 0) is defined; yaw is then set to `yaw_if_singular` and roll follows from the same
-    formula. The other solution of 2.19b is (roll + pi, pi - pitch, yaw + pi)."""
+    formula. The other solution of 2.19b is (roll + pi, pi - pitch, yaw + pi).
+    """
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3):
         raise ValueError(f'R: expected shape (3, 3), got {R.shape}')
@@ -173,19 +176,26 @@ def bad_value_message(name, x, bound=None, unit=None) -> str:
 
 
 def passive_angles(t2, t5):
-    """(theta3, theta6, theta7) from theta2 and theta5 (floats or arrays; thesis 2.8a–c, no
-    checks: see Geometry.passive for the checked entry point)."""
+    """
+    Return (theta3, theta6, theta7) from theta2 and theta5.
+
+    Floats or arrays; thesis 2.8a–c, no checks: see Geometry.passive for the checked entry
+    point.
+    """
     return (HALF_PI - t2 + t5, t2 - t5, math.pi - t2 + t5)
 
 
 def _wrap(a):
-    """An angle difference in (-pi, pi]."""
+    """Wrap an angle difference into (-pi, pi]."""
     return math.pi - (math.pi - a) % (2.0 * math.pi)
 
 
 def _mdh_parameters(T):
-    """(alpha, d, theta, r) with mdh_matrix(alpha, d, theta, r) == T (4x4), or None when T is
-    not of that form (R = Rx(alpha) Rz(theta) has R[0, 2] = 0)."""
+    """
+    Return (alpha, d, theta, r) with mdh_matrix(alpha, d, theta, r) == T (4x4), or None.
+
+    None when T is not of that form (R = Rx(alpha) Rz(theta) has R[0, 2] = 0).
+    """
     R, p = T[:3, :3], T[:3, 3]
     if abs(R[0, 2]) > 1e-9:
         return None
@@ -222,9 +232,13 @@ class Geometry:
 
     # ----------------------------------------------------------------- load-time checks
     def _check_loop(self):
-        """ConfigError unless frame 7 reached through the crank chain 1-5-6-7 (with the closure
+        """
+        Raise ConfigError unless the two chains to frame 7 coincide.
+
+        ConfigError unless frame 7 reached through the crank chain 1-5-6-7 (with the closure
         relations of :meth:`passive`) coincides with frame 7 fixed on body 3 by loop.T_7_3, to
-        CLOSURE_TOL, on CHECK_Q. The message names the keys at fault."""
+        CLOSURE_TOL, on CHECK_Q. The message names the keys at fault.
+        """
         dp, dr = self.closure_residual(CHECK_Q)
         if max(dp.max(), dr.max()) <= CLOSURE_TOL:
             return
@@ -281,9 +295,13 @@ class Geometry:
                           + '; '.join(faults))
 
     def _check_closed_form(self):
-        """ConfigError unless the closed-form fk (which the analytic ik inverts) matches the
+        """
+        Raise ConfigError unless the closed-form fk matches the generic MDH chain product.
+
+        ConfigError unless the closed-form fk (which the analytic ik inverts) matches the
         generic MDH chain product; the message names the rows that differ from
-        CLOSED_FORM_TABLE. After it the closed form is the only fk path."""
+        CLOSED_FORM_TABLE. After it the closed form is the only fk path.
+        """
         if self._closed_form_matches():
             return
         err = np.abs(self._fk_batch(CHECK_Q) - self.fk_generic(CHECK_Q)).max()
@@ -335,7 +353,10 @@ class Geometry:
 
     # ----------------------------------------------------------------- frames
     def frames_from_angles(self, theta):
-        """Poses in the base frame of frames 1..7 of the tree, and of:
+        """
+        Return the poses in the base frame of frames 1..7 of the tree, '7c' and 'tool'.
+
+        Poses in the base frame of frames 1..7 of the tree, and of:
         ``'7c'`` frame 7 reached through the main chain (body 3 and the constant 3T7),
         ``'tool'`` the tool frame. Keys are ints 0..7 and those strings; each (..., 4, 4).
         """
@@ -353,8 +374,12 @@ class Geometry:
         return self.frames_from_angles(self.joint_angles(q))
 
     def closure_residual(self, q):
-        """Position (m) and orientation (rad) mismatch between frame 7 reached through the
-        secondary chain 1-5-6-7 and through the main chain 1-2-3 (+ constant 3T7)."""
+        """
+        Return the position (m) and orientation (rad) mismatch of the two chains at frame 7.
+
+        Position (m) and orientation (rad) mismatch between frame 7 reached through the
+        secondary chain 1-5-6-7 and through the main chain 1-2-3 (+ constant 3T7).
+        """
         f = self.frames(q)
         a, b = f[7], f['7c']
         dp = np.linalg.norm(a[..., :3, 3] - b[..., :3, 3], axis=-1)
@@ -418,8 +443,12 @@ class Geometry:
         return T
 
     def _closed_form_matches(self):
-        """The closed-form fk assumes this arm's table structure: does it agree with the generic
-        chain product on a few configurations?"""
+        """
+        Return whether the closed-form fk agrees with the generic chain product.
+
+        The closed-form fk assumes this arm's table structure: does it agree with the generic
+        chain product on a few configurations?
+        """
         rng = np.random.default_rng(0)
         q = rng.uniform(-math.pi, math.pi, size=(8, 4))
         ok = np.allclose(self._fk_batch(q), self.fk_generic(q), atol=1e-12, rtol=0.0)

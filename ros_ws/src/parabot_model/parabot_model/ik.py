@@ -94,8 +94,11 @@ class IkBranch:
 
     @property
     def passive(self) -> Tuple[float, float, float]:
-        """(theta3, theta6, theta7) of the passive joints for this branch's q (loop closure,
-        thesis 2.8; computed on access)."""
+        """
+        Return (theta3, theta6, theta7) of the passive joints for this branch's q.
+
+        Loop closure, thesis 2.8; computed on access.
+        """
         return passive_angles(self.q[1], self.q[2])
 
     def __repr__(self):
@@ -165,13 +168,16 @@ class IkResult:
 
     @property
     def q(self) -> Optional[np.ndarray]:
-        """The best solution, or None."""
+        """Return the best solution, or None."""
         return self.solutions[0] if self._q else None
 
     @property
     def passive(self) -> Tuple[Tuple[float, float, float], ...]:
-        """(theta3, theta6, theta7) of the passive joints for each of `solutions`, same order
-        (loop closure, thesis 2.8; computed on access, not on the solve path)."""
+        """
+        Return (theta3, theta6, theta7) of the passive joints for each of `solutions`.
+
+        Same order (loop closure, thesis 2.8; computed on access, not on the solve path).
+        """
         return tuple(passive_angles(float(q[1]), float(q[2])) for q in self._q)
 
     def __repr__(self):
@@ -195,8 +201,11 @@ class BatchIkResult:
 
     @property
     def passive(self) -> np.ndarray:
-        """(N, 3): (theta3, theta6, theta7) of the passive joints for q (NaN where q is NaN;
-        loop closure, thesis 2.8; computed on access)."""
+        """
+        Return (N, 3): (theta3, theta6, theta7) of the passive joints for q.
+
+        NaN where q is NaN; loop closure, thesis 2.8; computed on access.
+        """
         return np.stack(passive_angles(self.q[:, 1], self.q[:, 2]), axis=-1)
 
 
@@ -218,8 +227,11 @@ def _windows(a, lo, hi):
 
 
 def _roll(R, c1, s1, c5, s5, seed_t4):
-    """Closest roll t4 and the residual angle (rad) for the target rotation R (R_0_4 as 9
-    floats, row-major), given cos/sin of t1 and t5 (see the module doc)."""
+    """
+    Return the closest roll t4 and the residual angle (rad) for the target rotation R.
+
+    R is R_0_4 as 9 floats, row-major; given cos/sin of t1 and t5 (see the module doc).
+    """
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = R
     # the entries of N = (Rz(t1) B(t5))^T R that are needed: rows 0, 1 of columns 0, 1, 2
     # and N22 (x1 = (c1, s1, 0) and y1 = (-s1, c1, 0) of frame 1 against the target rows)
@@ -238,7 +250,7 @@ def _roll(R, c1, s1, c5, s5, seed_t4):
 
 
 def _times_transpose(A, B):
-    """A B^T for 3x3 matrices given as 9 floats row-major (both), as 9 floats."""
+    """Return A B^T for 3x3 matrices given as 9 floats row-major (both), as 9 floats."""
     a00, a01, a02, a10, a11, a12, a20, a21, a22 = A
     b00, b01, b02, b10, b11, b12, b20, b21, b22 = B
     return (a00 * b00 + a01 * b01 + a02 * b02, a00 * b10 + a01 * b11 + a02 * b12,
@@ -292,16 +304,24 @@ class IkSolver:
 
     # ----------------------------------------------------------------- scalar solve
     def solve(self, T, seed=None, position_only=False, orientation_tolerance=None):
-        """All solutions for one tool pose T (4x4, base_link; or a (3,) position with
-        position_only), best first. See the module doc and :meth:`ik`."""
+        """
+        Return all solutions for one tool pose T, best first.
+
+        T is 4x4, base_link; or a (3,) position with position_only. See the module doc and
+        :meth:`ik`.
+        """
         if np.ndim(T) > 2 or (position_only and np.ndim(T) == 2 and np.shape(T)[-1] == 3):
             raise ValueError(f'T: expected a (4, 4) homogeneous transform (or a (3,) position '
                              f'with position_only), got {np.shape(T)}; use ik() for a batch')
         return self.ik(T, seed, position_only, orientation_tolerance)
 
     def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
-        """T (4, 4) (or (3,) with position_only) -> IkResult, all solutions best first;
-        (N, 4, 4) or (N, 3) -> :meth:`solve_batch`. See the module doc."""
+        """
+        Solve the IK of one pose (IkResult) or of a batch of poses (:meth:`solve_batch`).
+
+        T (4, 4) (or (3,) with position_only) -> IkResult, all solutions best first;
+        (N, 4, 4) or (N, 3) -> :meth:`solve_batch`. See the module doc.
+        """
         if type(T) is not np.ndarray or T.dtype is not _F64:
             T = np.asarray(T, dtype=float)
         nd = T.ndim
@@ -529,7 +549,11 @@ class IkSolver:
                 f'(orthonormality error {e:.3g}, det {det + 1.0:.6g})')
 
     def _make_branches(self, raw):
-        """The four IkBranch records (front open, front crossed, back open, back crossed)."""
+        """
+        Return the four IkBranch records.
+
+        Front open, front crossed, back open, back crossed.
+        """
         base, psi, s_psi, c_psi, per = raw
         # the crossed elbow has t2x = t2 + 2 atan2(L sin psi, d2 - L cos psi)
         offset2 = 2.0 * math.atan2(self.L * s_psi, self.d2 - self.L * c_psi)
@@ -544,9 +568,13 @@ class IkSolver:
         return tuple(out)
 
     def _expand(self, t1, t2, t5, psi, R, seed, found):
-        """General windowing (joint1, joint2 or joint5 window wider than 2 pi): append every
+        """
+        Append every windowed solution of one open branch to `found`.
+
+        General windowing (joint1, joint2 or joint5 window wider than 2 pi): append every
         windowed solution of one open branch to `found`; return (number of solutions, roll t4)
-        (t4 NaN when joints 1, 2, 5 already fail)."""
+        (t4 NaN when joints 1, 2, 5 already fail).
+        """
         lo0, lo1, lo2, lo3 = self.lo
         hi0, hi1, hi2, hi3 = self.hi
         tol = LIMIT_TOL_RAD
@@ -600,7 +628,7 @@ class IkSolver:
         return math.remainder(seed_t1, TWO_PI)      # [-pi, pi]: the windows stay exact
 
     def _explain(self, branch):
-        """The message of a failed branch (built on demand)."""
+        """Return the message of a failed branch (built on demand)."""
         q = branch.q
         psi = q[1] - q[2]
         lo, hi = self.lo, self.hi
@@ -624,11 +652,15 @@ class IkSolver:
 
     # ----------------------------------------------------------------- batch solve
     def solve_batch(self, T, seed=None, position_only=False, orientation_tolerance=None):
-        """Vectorized IK over T (N, 4, 4) (or (N, 3) positions with position_only): the best
+        """
+        Solve the IK of a batch of poses, the best solution per pose.
+
+        Vectorized IK over T (N, 4, 4) (or (N, 3) positions with position_only): the best
         solution per pose (same rules as :meth:`solve`). seed: (4,) or (N, 4).
         orientation_tolerance (rad) as in :meth:`solve`: a pose whose closest reachable
         orientation is farther fails with REASON_ORIENTATION and, like the scalar result, keeps
-        that closest solution (q, position_error, orientation_error, singularity_measure)."""
+        that closest solution (q, position_error, orientation_error, singularity_measure).
+        """
         if orientation_tolerance is not None:
             orientation_tolerance = _check_tolerance(orientation_tolerance)
         T = np.asarray(T, dtype=float)
@@ -666,8 +698,12 @@ class IkSolver:
                              measure)
 
     def _solve_batch_by_scalar(self, T, P, position_only, seed, orientation_tolerance=None):
-        """Batch through the scalar solver (limit windows wider than 2 pi for joint1, joint2
-        or joint5, which the vectorized path does not enumerate)."""
+        """
+        Solve a batch through the scalar solver.
+
+        For limit windows wider than 2 pi for joint1, joint2 or joint5, which the vectorized
+        path does not enumerate.
+        """
         N = P.shape[0]
         out = BatchIkResult(np.zeros(N, dtype=bool), np.full(N, REASON_OK, dtype=object),
                             np.full((N, 4), np.nan), np.full(N, np.nan), np.full(N, np.nan),
@@ -684,9 +720,13 @@ class IkSolver:
         return out
 
     def _solve_block(self, T, position_only, seed, out):
-        """One block of solve_batch: T (n, 4, 4) or (n, 3) positions, seed (4,) or (n, 4);
-        writes success, reason code (index into REASONS), q, position error, orientation
-        residual and singularity measure into the arrays of `out`."""
+        """
+        Solve one block of solve_batch.
+
+        T (n, 4, 4) or (n, 3) positions, seed (4,) or (n, 4); writes success, reason code
+        (index into REASONS), q, position error, orientation residual and singularity measure
+        into the arrays of `out`.
+        """
         n = T.shape[0]
         (d2, L, d2d2_LL, two_d2_L, d2_L, r_hi, r_lo, psi_lo, psi_hi, windows, weights, _,
          R_tool) = self._consts
@@ -918,8 +958,12 @@ class IkSolver:
 
 
 def _atan2(y, x):
-    """np.arctan2(y, x) within 1 ulp (same signed-zero conventions; NaN for x = y = 0),
-    from np.arctan, which is about 3 times faster here."""
+    """
+    Compute np.arctan2(y, x) within 1 ulp from np.arctan.
+
+    Same signed-zero conventions; NaN for x = y = 0. From np.arctan, which is about 3 times
+    faster here.
+    """
     t = y / x
     np.arctan(t, out=t)
     c = np.copysign(np.pi, y)
@@ -929,7 +973,7 @@ def _atan2(y, x):
 
 
 def _window(t, lo):
-    """t + 2 pi k with the smallest k that puts it at or above lo (arrays)."""
+    """Return t + 2 pi k with the smallest k that puts it at or above lo (arrays)."""
     w = lo - t
     w /= TWO_PI
     np.ceil(w, out=w)
@@ -939,7 +983,7 @@ def _window(t, lo):
 
 
 def _sq(x, weight):
-    """weight * x**2, in place on the temporary x."""
+    """Return weight * x**2, in place on the temporary x."""
     x *= x
     if weight != 1.0:
         x *= weight

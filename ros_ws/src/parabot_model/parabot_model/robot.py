@@ -40,7 +40,7 @@ class Robot:
     # --- kinematics: ik.py, differential.py (inverse model, Jacobian, singularities) ---
     @property
     def ik_solver(self):
-        """The analytic inverse geometric model (ik.IkSolver), built on first use."""
+        """Return the analytic inverse geometric model (ik.IkSolver), built on first use."""
         solver = self.__dict__.get('_ik_solver')
         if solver is None:
             solver = IkSolver(self.geometry, self.description)
@@ -61,15 +61,21 @@ class Robot:
         return self.ik_solver.ik(T, seed, position_only, orientation_tolerance)
 
     def jacobian(self, q, frame='base'):
-        """6x4 Jacobian [v; w] of the tool point in motor coordinates, projected on 'base'
-        (base_link) or 'frame2'; (N, 4) -> (N, 6, 4)."""
+        """
+        Return the 6x4 Jacobian [v; w] of the tool point in motor coordinates.
+
+        Projected on 'base' (base_link) or 'frame2'; (N, 4) -> (N, 6, 4).
+        """
         return differential.jacobian(self.geometry, q, frame)
 
     def ik_velocity(self, q, twist, damping=None, frame='base'):
-        """Motor velocities for a tool twist [v; w] (6,) or a linear velocity (3,):
-        pseudo-inverse, or damped least squares with `damping` (lambda), or damping='auto':
+        """
+        Return the motor velocities for a tool twist [v; w] (6,) or a linear velocity (3,).
+
+        Pseudo-inverse, or damped least squares with `damping` (lambda), or damping='auto':
         the pseudo-inverse away from singularities, damped near them (differential.py,
-        AUTO_DAMPING_SIGMA for the rule)."""
+        AUTO_DAMPING_SIGMA for the rule).
+        """
         return differential.ik_velocity(self.geometry, q, twist, damping, frame)
 
     def singularity_measure(self, q):
@@ -93,7 +99,7 @@ class Robot:
     # --- dynamics: dynamics.py (inverse/forward dynamics, mass matrix, reactions) ---
     @property
     def dynamics(self):
-        """The dynamic model (built on first use from the ``design:`` section)."""
+        """Return the dynamic model (built on first use from the ``design:`` section)."""
         dyn = self.__dict__.get('_dynamics')
         if dyn is None:
             dyn = Dynamics(self.description, self.geometry, parse_design(self.description))
@@ -105,13 +111,20 @@ class Robot:
 
     @property
     def inertial_model(self):
-        """Standard parameters per body, drives and material (inertia.InertialModel)."""
+        """
+        Return the standard parameters per body, drives and material.
+
+        An inertia.InertialModel.
+        """
         return self.dynamics.model
 
     def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
-        """Motor torques (N.m) in `motor_joints` order for (4,) or (N, 4) states, including
-        rotor inertia and friction. `wrench` (6,) or (N, 6): [fx, fy, fz, mx, my, mz] the tool
-        exerts on the environment, base frame, moment about the tool point."""
+        """
+        Return the motor torques (N.m) in `motor_joints` order for (4,) or (N, 4) states.
+
+        Including rotor inertia and friction. `wrench` (6,) or (N, 6): [fx, fy, fz, mx, my, mz]
+        the tool exerts on the environment, base frame, moment about the tool point.
+        """
         return self.dynamics.motor_torques(q, qd, qdd, wrench=wrench,
                                            include_friction=include_friction)
 

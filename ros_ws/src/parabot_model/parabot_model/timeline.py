@@ -50,8 +50,11 @@ class Segment:
 
 @dataclass(frozen=True)
 class Installed:
-    """What install() or brake() did: the planner's result and, on success, the segment's
-    start and end times (clock ns)."""
+    """
+    What install() or brake() did.
+
+    The planner's result and, on success, the segment's start and end times (clock ns).
+    """
 
     result: PlanResult
     start_ns: int = 0
@@ -104,7 +107,7 @@ class Timeline:
         return seg.plan.evaluate((t_ns - seg.start_ns) / NS)
 
     def state_at(self, t_ns: int) -> MotionState:
-        """The reference state at clock time t_ns (on the current snapshot)."""
+        """Return the reference state at clock time t_ns (on the current snapshot)."""
         return self._state_in(self._segments, t_ns)
 
     def state(self) -> MotionState:
@@ -116,13 +119,16 @@ class Timeline:
         return self._segments[-1].end_ns
 
     def is_active(self, owner) -> bool:
-        """True while owner's plan is the last on the timeline."""
+        """Return True while owner's plan is the last on the timeline."""
         return owner is not None and self._owner is owner
 
     # --- waiting ----------------------------------------------------------------------------
     def wait(self, timeout_s: float, version: Optional[int] = None) -> int:
-        """Block until the timeline changes (or notify()) after `version`, at most timeout_s;
-        returns the current version (pass it to the next call)."""
+        """
+        Block until the timeline changes (or notify()) after `version`, at most timeout_s.
+
+        Returns the current version (pass it to the next call).
+        """
         with self._changed:
             if version is None or version == self._version:
                 self._changed.wait(max(0.0, timeout_s))
@@ -180,9 +186,12 @@ class Timeline:
                                     'planning kept overrunning its start time'))
 
     def brake(self, owner) -> Optional[Installed]:
-        """Replace owner's plan by a stop as fast as the limits allow, if it is still the
-        active one (else None). A stop that would leave the joint limits or the parallelogram
-        range is not installed (the result says why; the plan goes on)."""
+        """
+        Replace owner's plan by a stop as fast as the limits allow.
+
+        Only if it is still the active one (else None). A stop that would leave the joint limits
+        or the parallelogram range is not installed (the result says why; the plan goes on).
+        """
         def make_stop(state):
             if state.is_at_rest():
                 return PlanResult(True, '', '', HoldPlan(state.q))

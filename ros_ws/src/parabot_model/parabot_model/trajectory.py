@@ -254,9 +254,13 @@ class RuckigPlan:
         return np.array([b.min for b in ext]), np.array([b.max for b in ext])
 
     def breakpoints(self) -> np.ndarray:
-        """Sorted times (s) where some joint switches its jerk: ruckig's phases (a braking
-        pre-phase of two segments, then seven phases) per joint, merged; 0 and the duration
-        included. Between two of them every joint moves with constant jerk."""
+        """
+        Return the sorted times (s) where some joint switches its jerk.
+
+        Ruckig's phases (a braking pre-phase of two segments, then seven phases) per joint,
+        merged; 0 and the duration included. Between two of them every joint moves with
+        constant jerk.
+        """
         times = [0.0, self.duration_s]
         for prof in self._trajectory.profiles[0]:
             edges = np.cumsum(list(prof.brake.t) + list(prof.t))
@@ -383,14 +387,18 @@ def _fail(reason, message) -> PlanResult:
 
 
 def evaluate(plan, t) -> MotionState:
-    """The state of `plan` at time t (s from its start; clamped to [0, duration])."""
+    """Return the state of `plan` at time t (s from its start; clamped to [0, duration])."""
     return plan.evaluate(t)
 
 
 def sample(plan, rate_hz, max_points=None) -> Samples:
-    """Sample `plan` at `rate_hz` from 0 to its duration; the last sample is exactly at the end
-    (the target, velocity and acceleration zero). With `max_points` a long plan is sampled at
-    the lower rate that gives at most that many samples (bounded memory)."""
+    """
+    Sample `plan` at `rate_hz` from 0 to its duration.
+
+    The last sample is exactly at the end (the target, velocity and acceleration zero). With
+    `max_points` a long plan is sampled at the lower rate that gives at most that many samples
+    (bounded memory).
+    """
     rate_hz = float(rate_hz)
     if not math.isfinite(rate_hz) or rate_hz <= 0.0:
         raise ValueError(f'rate_hz: must be finite and > 0, got {rate_hz!r}')
@@ -413,8 +421,11 @@ def sample(plan, rate_hz, max_points=None) -> Samples:
 
 
 def validate_speed_scale(speed_scale, lowest=0.0) -> str:
-    """'' if speed_scale is in (0, 1] and >= lowest (see min_speed_scale), else the reason
-    naming the value."""
+    """
+    Return '' if speed_scale is in (0, 1] and >= lowest, else the reason naming the value.
+
+    See min_speed_scale for `lowest`.
+    """
     try:
         s = float(speed_scale)
     except (TypeError, ValueError):
@@ -428,8 +439,11 @@ def validate_speed_scale(speed_scale, lowest=0.0) -> str:
 
 
 def validate_duration(duration_s, max_duration_s=MAX_DURATION_S) -> str:
-    """'' if duration_s (None = unset) is finite, >= 0 and <= max_duration_s, else the reason
-    naming the value."""
+    """
+    Return '' if duration_s is finite, >= 0 and <= max_duration_s, else the reason.
+
+    duration_s None = unset; the reason names the value.
+    """
     if duration_s is None:
         return ''
     d = float(duration_s)
@@ -441,9 +455,12 @@ def validate_duration(duration_s, max_duration_s=MAX_DURATION_S) -> str:
 
 
 def validate_target(desc: RobotDescription, q_goal) -> Tuple[str, str]:
-    """(reason, message) for a motor-joint target: ('', '') when it is finite, within the joint
-    limits and the parallelogram range (joint2 - joint5), else the reason and a message naming
-    the joint and the value."""
+    """
+    Return (reason, message) for a motor-joint target.
+
+    ('', '') when it is finite, within the joint limits and the parallelogram range
+    (joint2 - joint5), else the reason and a message naming the joint and the value.
+    """
     reason, message = check_limits(desc, _vec(q_goal, 'q_goal'))
     if reason:
         return reason, f'target: {message}'
@@ -487,9 +504,12 @@ def _check_times(plan, dt_s):
 
 
 def check_path(desc: RobotDescription, plan, dt_s=PATH_CHECK_DT_S) -> Tuple[str, str]:
-    """(reason, message) if the plan leaves the joint limits or the parallelogram range
-    anywhere on its way: each joint's and psi's range over the plan (:func:`linear_range`:
-    exact for quintic and ruckig plans, in O(1) memory whatever the duration)."""
+    """
+    Return (reason, message) if the plan leaves the joint limits or the parallelogram range.
+
+    Anywhere on its way: each joint's and psi's range over the plan (:func:`linear_range`:
+    exact for quintic and ruckig plans, in O(1) memory whatever the duration).
+    """
     lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS])
     hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
     for i, joint in enumerate(MOTOR_JOINTS):
@@ -509,8 +529,11 @@ def check_path(desc: RobotDescription, plan, dt_s=PATH_CHECK_DT_S) -> Tuple[str,
 
 
 def longest_move_s(desc: RobotDescription) -> float:
-    """Duration at speed scale 1 of the longest rest-to-rest move inside the joint box: each
-    joint over its whole range, the slower of the quintic and the jerk-limited profile."""
+    """
+    Return the duration at speed scale 1 of the longest rest-to-rest move inside the joint box.
+
+    Each joint over its whole range, the slower of the quintic and the jerk-limited profile.
+    """
     limits = KinematicLimits.from_description(desc)
     lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS])
     hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
@@ -520,9 +543,12 @@ def longest_move_s(desc: RobotDescription) -> float:
 
 
 def min_speed_scale(desc: RobotDescription, max_duration_s=MAX_DURATION_S) -> float:
-    """The smallest speed scale a move may ask: the one at which the longest move inside the
-    joint box (:func:`longest_move_s`) takes max_duration_s (a move at scale s lasts 1/s as
-    long as at scale 1)."""
+    """
+    Return the smallest speed scale a move may ask.
+
+    The one at which the longest move inside the joint box (:func:`longest_move_s`) takes
+    max_duration_s (a move at scale s lasts 1/s as long as at scale 1).
+    """
     return min(1.0, longest_move_s(desc) / float(max_duration_s))
 
 
@@ -565,7 +591,7 @@ def plan_quintic(q_start, q_goal, limits: KinematicLimits, duration_s=None) -> P
 def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
                       minimum_duration_s=None) -> PlanResult:
     """
-    ruckig from `start` (any q, qd, qdd) to rest at q_goal, time-synchronized.
+    Plan with ruckig from `start` (any q, qd, qdd) to rest at q_goal, time-synchronized.
 
     With minimum_duration_s the move is stretched to at least that long. ruckig's errors (its
     RuntimeError / RuckigError on invalid input, or an error Result) come back as REASON_PLANNER
@@ -676,8 +702,11 @@ def _ruckig_calculate(otg, inp):
 
 
 def stop_plan(start: MotionState, limits: KinematicLimits) -> Optional[PlanResult]:
-    """Bring a moving state to rest as fast as the limits allow (each joint on its own):
-    ruckig's velocity interface with target velocity 0. The plan's q_goal is where it stops."""
+    """
+    Bring a moving state to rest as fast as the limits allow (each joint on its own).
+
+    Ruckig's velocity interface with target velocity 0. The plan's q_goal is where it stops.
+    """
     otg = ruckig.Ruckig(N)
     inp = ruckig.InputParameter(N)
     inp.control_interface = ruckig.ControlInterface.Velocity
