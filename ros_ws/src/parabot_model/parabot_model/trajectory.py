@@ -199,10 +199,10 @@ class QuinticPlan:
 
     def linear_range(self, w):
         """
-        (min, max, t_min, t_max) of w .
+        Return (min, max, t_min, t_max) of w . q(t), exact.
 
-        q(t), exact: q(t) = q_start + delta r(t / T) with r rising monotonically from 0 to 1, so w
-        . q(t) runs monotonically between its ends.
+        q(t) = q_start + delta r(t / T) with r rising monotonically from 0 to 1, so w . q(t) runs
+        monotonically between its ends.
         """
         y0, y1 = float(np.dot(w, self.q_start)), float(np.dot(w, self.q_goal))
         T = self.duration_s
@@ -270,11 +270,10 @@ class RuckigPlan:
 
     def linear_range(self, w):
         """
-        (min, max, t_min, t_max) of y(t) = w .
+        Return (min, max, t_min, t_max) of y(t) = w . q(t) over the plan, exact to rounding.
 
-        q(t) over the plan, exact to rounding: between breakpoints y is a cubic (constant jerk
-        (y''(end) - y''(start)) / h), so its extrema are at the breakpoints or where y' = y'(0) +
-        y''(0) tau + jerk tau^2 / 2 vanishes.
+        Between breakpoints y is a cubic (constant jerk (y''(end) - y''(start)) / h), so its
+        extrema are at the breakpoints or where y' = y'(0) + y''(0) tau + jerk tau^2 / 2 vanishes.
         """
         w = np.asarray(w, dtype=float)
         if self._knots is None:
@@ -472,11 +471,10 @@ PSI_WEIGHTS = np.array([0.0, 1.0, -1.0, 0.0])   # psi = joint2 - joint5 = PSI_WE
 
 def linear_range(plan, w, dt_s=PATH_CHECK_DT_S):
     """
-    (min, max, t_min, t_max) of w .
+    Return (min, max, t_min, t_max) of w . q(t) over the plan.
 
-    q(t) over the plan: the plan's own (exact) range when it has one, else its values at its knots
-    (a SampledPlan's t) and every dt_s, evaluated PATH_CHECK_CHUNK samples at a time (bounded
-    memory).
+    The plan's own (exact) range when it has one, else its values at its knots (a SampledPlan's
+    t) and every dt_s, evaluated PATH_CHECK_CHUNK samples at a time (bounded memory).
     """
     if hasattr(plan, 'linear_range'):
         return plan.linear_range(w)
