@@ -22,11 +22,13 @@ The full 6x4 J has rank 4 except when rho = 0 and cos(t5) = 0 together (roll axi
 """
 
 import math
+from typing import Dict, Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .description import MAGNITUDE_BOUND
-from .geometry import as_motor_array, check_values
+from .geometry import as_motor_array, check_values, FloatOrArray, Geometry
 
 FRAMES = ('base', 'frame2')
 # damping='auto' of ik_velocity (variable damping, Maciejewski & Klein / Chiaverini): with
@@ -46,7 +48,7 @@ def _trig(q):
             np.cos(q[..., 2]), np.sin(q[..., 2]))
 
 
-def jacobian(geometry, q, frame='base'):
+def jacobian(geometry: Geometry, q: ArrayLike, frame: str = 'base') -> np.ndarray:
     """
     Return the 6x4 Jacobian [v; w] of the tool point, motor coordinates, projected on `frame`.
 
@@ -99,7 +101,7 @@ def jacobian(geometry, q, frame='base'):
     return J
 
 
-def rotation_0_2(t1, t2):
+def rotation_0_2(t1: FloatOrArray, t2: FloatOrArray) -> np.ndarray:
     """Return R_0_2 = Rz(t1) Rx(-pi/2) Rz(t2) (scalar floats -> (3, 3); arrays -> (N, 3, 3))."""
     if np.ndim(t1) == 0:
         c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
@@ -114,7 +116,7 @@ def rotation_0_2(t1, t2):
     return R
 
 
-def position_jacobian_det(geometry, q):
+def position_jacobian_det(geometry: Geometry, q: ArrayLike) -> FloatOrArray:
     """Return det of the 3x3 position block (columns joint1, joint2, joint5): d2 L rho sin(psi)."""
     q = as_motor_array(q)
     t2, t5 = q[..., 1], q[..., 2]
@@ -122,7 +124,7 @@ def position_jacobian_det(geometry, q):
     return geometry.d2 * geometry.L * rho * np.sin(t2 - t5)
 
 
-def singularity_measure(geometry, q):
+def singularity_measure(geometry: Geometry, q: ArrayLike) -> FloatOrArray:
     """
     Distance to singularity in [0, 1): |det J_p| / (d2 L (d2 + L)) = |rho sin psi| / reach.
 
@@ -133,7 +135,7 @@ def singularity_measure(geometry, q):
     return float(m) if np.ndim(m) == 0 else m
 
 
-def singularity_conditions(geometry, q):
+def singularity_conditions(geometry: Geometry, q: ArrayLike) -> Dict[str, FloatOrArray]:
     """
     Return the quantities whose zeros are the singularities, for motor angles q (4,).
 
@@ -147,13 +149,14 @@ def singularity_conditions(geometry, q):
             'wrist_cos_theta5': np.cos(t5)}
 
 
-def manipulability(geometry, q):
+def manipulability(geometry: Geometry, q: ArrayLike) -> FloatOrArray:
     """Yoshikawa manipulability sqrt(det(J^T J)) of the full 6x4 Jacobian (mixed units)."""
     J = jacobian(geometry, q)
     return np.sqrt(np.maximum(np.linalg.det(np.swapaxes(J, -1, -2) @ J), 0.0))
 
 
-def ik_velocity(geometry, q, twist, damping=None, frame='base'):
+def ik_velocity(geometry: Geometry, q: ArrayLike, twist: ArrayLike,
+                damping: Optional[Union[float, str]] = None, frame: str = 'base') -> np.ndarray:
     """
     Return the motor velocities qd (4,) for a tool twist or a linear velocity.
 
@@ -197,7 +200,7 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
     return np.linalg.solve(J.T @ J + damping * damping * np.eye(4), J.T @ twist)
 
 
-def auto_damping(sigma):
+def auto_damping(sigma: float) -> float:
     """
     Return lambda of damping='auto' for the smallest singular value sigma.
 

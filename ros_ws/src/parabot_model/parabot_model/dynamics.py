@@ -48,11 +48,15 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 import shlex
+from types import ModuleType
+from typing import Dict, Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .description import ANGLE_BOUND_RAD, ConfigError, MAGNITUDE_BOUND, MOTOR_JOINTS
-from .geometry import as_motor_array, check_values, Geometry, mdh_matrix
+from .description import ANGLE_BOUND_RAD, ConfigError, MAGNITUDE_BOUND, MOTOR_JOINTS, \
+    RobotDescription
+from .geometry import as_motor_array, check_values, FloatOrArray, Geometry, mdh_matrix
 from .inertia import BODIES, InertialModel
 
 TREE_JOINTS = (1, 2, 3, 4, 5, 6)        # joint j moves body j; joint 7 is the cut
@@ -67,7 +71,7 @@ GENERATED_PATH = Path(__file__).with_name('_dynamics_generated.py')
 
 
 # ---------------------------------------------------------------------------- generated code
-def parameter_values(desc, model):
+def parameter_values(desc: RobotDescription, model: InertialModel) -> Dict[str, float]:
     """All numeric parameters of the generated code (_dynamics_generated.py), by name."""
     p = {}
     for j in BODIES:
@@ -92,7 +96,7 @@ def parameter_values(desc, model):
     return p
 
 
-def structure_key(desc):
+def structure_key(desc: RobotDescription) -> Tuple[tuple, tuple, tuple]:
     """
     Return what the generated code hard-codes besides the zero pattern.
 
@@ -107,7 +111,7 @@ def structure_key(desc):
             tuple(float(x) for x in np.round(zero, 12)))
 
 
-def pattern_matches(desc, model, module):
+def pattern_matches(desc: RobotDescription, model: InertialModel, module: ModuleType) -> str:
     """'' if the generated module applies to this description, else the reason."""
     values = parameter_values(desc, model)
     nonzero = [n for n in module.ZERO_PARAMETERS if values.get(n, 0.0) != 0.0]
@@ -181,7 +185,7 @@ def _mtv(R, v):
     return np.einsum('nji,nj->ni', R, v)
 
 
-def check_wrench(wrench):
+def check_wrench(wrench: ArrayLike) -> np.ndarray:
     """
     Return the wrench as a float array (6,) or (N, 6).
 
@@ -197,7 +201,7 @@ def check_wrench(wrench):
     return w
 
 
-def as_wrench_array(wrench, n):
+def as_wrench_array(wrench: Optional[ArrayLike], n: int) -> Optional[np.ndarray]:
     if wrench is None:
         return None
     return np.broadcast_to(check_wrench(wrench).reshape(-1, 6), (n, 6))
@@ -213,15 +217,15 @@ class JointReactions:
     (3,). ``tree_torque`` (N, 7) is m_j . z_j, ~0 at the passive joints 3, 6, 7 by construction.
     """
 
-    force: dict
-    moment: dict
+    force: Dict[int, np.ndarray]
+    moment: Dict[int, np.ndarray]
     tree_torque: np.ndarray
 
 
 class Dynamics:
     """Fixed dynamic model: geometry + standard parameters + drives (no per-call state)."""
 
-    def __init__(self, desc, geometry, model: InertialModel):
+    def __init__(self, desc: RobotDescription, geometry: Geometry, model: InertialModel) -> None:
         self.desc = desc
         self.geometry = geometry
         self.model = model
@@ -277,7 +281,7 @@ class Dynamics:
 
     # ------------------------------------------------------------------ generated code
     @property
-    def regenerate_command(self):
+    def regenerate_command(self) -> str:
         """
         Return the shell command that writes generated code fitting this description.
 
@@ -337,7 +341,7 @@ class Dynamics:
         return ''
 
     @property
-    def uses_generated_code(self):
+    def uses_generated_code(self) -> bool:
         return self._fast is not None
 
     def _scalar_args(self, x, name):
@@ -385,7 +389,9 @@ class Dynamics:
         return [np.broadcast_to(a, (n, a.shape[1])) for a in checked]
 
     # ------------------------------------------------------------------ public model
-    def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
+    def motor_torques(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                      wrench: Optional[ArrayLike] = None,
+                      include_friction: bool = True) -> np.ndarray:
         """
         Return the motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N, 4).
 
@@ -461,7 +467,7 @@ class Dynamics:
             tau += self.Fs * np.sign(qd2) + self.Fv * qd2
         return tau
 
-    def mass_matrix(self, q):
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """
         Return the closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4).
 
@@ -475,7 +481,8 @@ class Dynamics:
         (q2,) = self._batch_inputs(('q',), (q,))
         return self._batch(fast['mass_batch'], 16, q2).reshape(-1, 4, 4)
 
-    def bias_torques(self, q, qd, wrench=None):
+    def bias_torques(self, q: ArrayLike, qd: ArrayLike,
+                     wrench: Optional[ArrayLike] = None) -> np.ndarray:
         """h(q, qd): Coriolis, centrifugal, gravity (and tool wrench) torques, no friction."""
         fast = self._fast
         if fast is None or wrench is not None:
@@ -598,7 +605,9 @@ class Dynamics:
             ext[4] = self._tool_load(self._frame4(A, P), w)
         return single, q2, A, P, qd2 @ self.G.T, qdd2 @ self.G.T, ext
 
-    def tree_torques(self, q, qd, qdd, wrench=None, gravity=None):
+    def tree_torques(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                     wrench: Optional[ArrayLike] = None,
+                     gravity: Optional[ArrayLike] = None) -> np.ndarray:
         """Torques of the cut tree at joints 1..7 (N,7) (joint 7 is the cut: 0)."""
         single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
         n = q2.shape[0]
@@ -609,7 +618,8 @@ class Dynamics:
             tau[:, j - 1] = m[j][:, 2]
         return tau[0] if single else tau
 
-    def tree_newton_euler(self, theta, thd, thdd, gravity=None):
+    def tree_newton_euler(self, theta: ArrayLike, thd: ArrayLike, thdd: ArrayLike,
+                          gravity: Optional[ArrayLike] = None) -> Dict[str, dict]:
         """
         Run Newton–Euler on the open tree alone, on independent tree coordinates.
 
@@ -630,13 +640,14 @@ class Dynamics:
         keep.update(f=f, m=m)
         return keep
 
-    def friction(self, qd):
+    def friction(self, qd: ArrayLike) -> np.ndarray:
         """Coulomb + viscous friction torques at the motor joints, motor order."""
         qd = as_motor_array(qd, 'qd')
         return self.Fs * np.sign(qd) + self.Fv * qd
 
-    def motor_torques_reference(self, q, qd, qdd, wrench=None, include_friction=True,
-                                gravity=None):
+    def motor_torques_reference(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                                wrench: Optional[ArrayLike] = None, include_friction: bool = True,
+                                gravity: Optional[ArrayLike] = None) -> np.ndarray:
         """Numeric Newton–Euler: G^T tau_tree + Ia qdd (+ friction), (4,) or (N,4)."""
         single, q2, qd2, qdd2 = self._states(q, qd, qdd)
         tau = self.tree_torques(q2, qd2, qdd2, wrench, gravity) @ self.G + self.Ia * qdd2
@@ -644,7 +655,7 @@ class Dynamics:
             tau = tau + self.friction(qd2)
         return tau[0] if single else tau
 
-    def mass_matrix_reference(self, q):
+    def mass_matrix_reference(self, q: ArrayLike) -> np.ndarray:
         """A(q) from the numeric Newton–Euler (columns = torques for qdd = e_i, no gravity)."""
         q = as_motor_array(q, 'q')
         single = q.ndim == 1
@@ -658,11 +669,14 @@ class Dynamics:
         M = 0.5 * (M + M.transpose(0, 2, 1))
         return M[0] if single else M
 
-    def bias_torques_reference(self, q, qd, wrench=None):
+    def bias_torques_reference(self, q: ArrayLike, qd: ArrayLike,
+                               wrench: Optional[ArrayLike] = None) -> np.ndarray:
         return self.motor_torques_reference(q, qd, np.zeros_like(np.asarray(q, dtype=float)),
                                             wrench, include_friction=False)
 
-    def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+                         wrench: Optional[ArrayLike] = None,
+                         include_friction: bool = True) -> np.ndarray:
         """Return qdd = A(q)^-1 (tau - h(q, qd) - friction(qd)), (4,) or (N, 4)."""
         fast = self._fast
         if (fast is not None and wrench is None and type(q) is _NDARRAY
@@ -709,7 +723,8 @@ class Dynamics:
         return _array(list(_solve_spd4(A, b)))
 
     # ------------------------------------------------------------------ reactions
-    def joint_reactions(self, q, qd, qdd, wrench=None):
+    def joint_reactions(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                        wrench: Optional[ArrayLike] = None) -> JointReactions:
         """Joint reaction forces and moments of the closed loop (see module doc)."""
         single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
         n = q2.shape[0]
@@ -757,7 +772,7 @@ class Dynamics:
         return JointReactions(force=force, moment=moment, tree_torque=tree)
 
     # ------------------------------------------------------------------ energies
-    def potential_energy(self, q):
+    def potential_energy(self, q: ArrayLike) -> FloatOrArray:
         """Gravity potential energy (J), zero at the base origin (from body frames)."""
         frames = self.geometry.frames(as_motor_array(q).reshape(-1, 4))
         e = 0.0
@@ -769,7 +784,7 @@ class Dynamics:
         q = np.asarray(q)
         return e[0] if q.ndim == 1 else e
 
-    def kinetic_energy(self, q, qd):
+    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> FloatOrArray:
         """0.5 qd^T A(q) qd (includes the rotors)."""
         qd = as_motor_array(qd, 'qd')
         M = self.mass_matrix(q)

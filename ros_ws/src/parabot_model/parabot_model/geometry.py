@@ -11,13 +11,19 @@ theta1..theta7 (index 0..6). Loop closure (thesis 2.8, checked in test_geometry.
 """
 
 import math
+from typing import Dict, Optional, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .description import ANGLE_BOUND_RAD, ConfigError, MAGNITUDE_BOUND, MOTOR_JOINTS, \
     RobotDescription
 
 HALF_PI = 0.5 * math.pi
+# type hints: a scalar (float, numpy scalar) for one configuration, an array for a batch
+FloatOrArray = Union[float, np.ndarray]
+# poses by frame: ints 0..7 and the strings '7c', 'tool' (see Geometry.frames_from_angles)
+Frames = Dict[Union[int, str], np.ndarray]
 # Load-time checks (Geometry.__init__): configurations spread over every joint's range (none
 # special: no zero angle, no aligned bodies), and the tolerance on the loop closure (m, rad).
 CHECK_Q = np.array([[0.3, -1.2, -3.0, 0.5], [-2.0, -0.4, -2.2, -3.0],
@@ -30,7 +36,7 @@ CLOSED_FORM_TABLE = {'joint1': (0.0, 0.0, 0.0, 0.0), 'joint2': (-HALF_PI, 0.0, 0
 MDH_FIELDS = ('alpha', 'd', 'theta_offset', 'r')
 
 
-def mdh_matrix(alpha, d, theta, r):
+def mdh_matrix(alpha: float, d: float, theta: ArrayLike, r: float) -> np.ndarray:
     """Homogeneous transform of one MDH row; `theta` may be an array (batch on leading axes)."""
     theta = np.asarray(theta, dtype=float)
     ct, st = np.cos(theta), np.sin(theta)
@@ -51,7 +57,7 @@ def mdh_matrix(alpha, d, theta, r):
     return T
 
 
-def rpy_matrix(roll, pitch, yaw):
+def rpy_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll) (URDF / REP-103 fixed-axis roll-pitch-yaw)."""
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
@@ -62,7 +68,8 @@ def rpy_matrix(roll, pitch, yaw):
         [-sp, cp * sr, cp * cr]])
 
 
-def rpy_from_matrix(R, yaw_if_singular=0.0):
+def rpy_from_matrix(R: ArrayLike,
+                    yaw_if_singular: float = 0.0) -> Tuple[float, float, float]:
     """
     Return (roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll).
 
@@ -89,7 +96,7 @@ def rpy_from_matrix(R, yaw_if_singular=0.0):
     return roll, pitch, yaw
 
 
-def rotation_angle(R):
+def rotation_angle(R: ArrayLike) -> FloatOrArray:
     """Angle (rad) of rotation matrices R (..., 3, 3), accurate near 0 and near pi."""
     R = np.asarray(R, dtype=float)
     sin_part = 0.5 * np.linalg.norm(np.stack([R[..., 2, 1] - R[..., 1, 2],
@@ -109,7 +116,7 @@ INPUT_RANGES = {'q': (ANGLE_BOUND_RAD, 'rad'), 'seed': (ANGLE_BOUND_RAD, 'rad'),
 _BOUND_OF = {k: v[0] for k, v in INPUT_RANGES.items()}
 
 
-def as_motor_array(q, name='q', bound=None):
+def as_motor_array(q: ArrayLike, name: str = 'q', bound: Optional[float] = None) -> np.ndarray:
     """
     Return motor-order values as a float array of shape (4,) or (N, 4), range-checked.
 
@@ -136,7 +143,8 @@ def as_motor_array(q, name='q', bound=None):
     return q
 
 
-def check_values(name, x, bound=None, unit=None):
+def check_values(name: str, x: ArrayLike, bound: Optional[float] = None,
+                 unit: Optional[str] = None) -> None:
     """
     Raise the ValueError of :func:`bad_value_message` if x has a bad entry.
 
@@ -148,7 +156,8 @@ def check_values(name, x, bound=None, unit=None):
         raise ValueError(message)
 
 
-def bad_value_message(name, x, bound=None, unit=None) -> str:
+def bad_value_message(name: str, x: ArrayLike, bound: Optional[float] = None,
+                      unit: Optional[str] = None) -> str:
     """
     Return '' if every entry of x is finite and within [-bound, bound], else the reason.
 
@@ -175,7 +184,8 @@ def bad_value_message(name, x, bound=None, unit=None) -> str:
             + (f' {unit}' if unit else ''))
 
 
-def passive_angles(t2, t5):
+def passive_angles(t2: FloatOrArray,
+                   t5: FloatOrArray) -> Tuple[FloatOrArray, FloatOrArray, FloatOrArray]:
     """
     Return (theta3, theta6, theta7) from theta2 and theta5.
 
@@ -210,7 +220,7 @@ def _mdh_parameters(T):
 class Geometry:
     """The fixed geometric model (built once from a description; no per-call state)."""
 
-    def __init__(self, desc: RobotDescription):
+    def __init__(self, desc: RobotDescription) -> None:
         self.desc = desc
         self.rows = desc.mdh
         self.d2 = desc.row('joint3').d
@@ -324,18 +334,18 @@ class Geometry:
 
     # ----------------------------------------------------------------- loop closure
     @staticmethod
-    def passive(q):
+    def passive(q: ArrayLike) -> Tuple[FloatOrArray, FloatOrArray, FloatOrArray]:
         """(theta3, theta6, theta7) from motor angles (thesis 2.8a–c)."""
         q = as_motor_array(q)
         return passive_angles(q[..., 1], q[..., 2])
 
-    def joint_angles(self, q):
+    def joint_angles(self, q: ArrayLike) -> np.ndarray:
         """theta1..theta7 (shape (..., 7)) from motor angles (..., 4)."""
         q = as_motor_array(q)
         t3, t6, t7 = self.passive(q)
         return np.stack([q[..., 0], q[..., 1], t3, q[..., 3], q[..., 2], t6, t7], axis=-1)
 
-    def closure_map(self):
+    def closure_map(self) -> Tuple[np.ndarray, np.ndarray]:
         """
         Return (theta0 (7,), G (7, 4)) with joint_angles(q) == theta0 + G @ q.
 
@@ -352,7 +362,7 @@ class Geometry:
         return theta0, G
 
     # ----------------------------------------------------------------- frames
-    def frames_from_angles(self, theta):
+    def frames_from_angles(self, theta: ArrayLike) -> Frames:
         """
         Return the poses in the base frame of frames 1..7 of the tree, '7c' and 'tool'.
 
@@ -370,10 +380,10 @@ class Geometry:
         frames['tool'] = frames[4] @ self.T_4_tool
         return frames
 
-    def frames(self, q):
+    def frames(self, q: ArrayLike) -> Frames:
         return self.frames_from_angles(self.joint_angles(q))
 
-    def closure_residual(self, q):
+    def closure_residual(self, q: ArrayLike) -> Tuple[FloatOrArray, FloatOrArray]:
         """
         Return the position (m) and orientation (rad) mismatch of the two chains at frame 7.
 
@@ -387,10 +397,10 @@ class Geometry:
         return dp, rotation_angle(R)
 
     # ----------------------------------------------------------------- direct model
-    def fk_generic(self, q):
+    def fk_generic(self, q: ArrayLike) -> np.ndarray:
         return self.frames(q)['tool']
 
-    def fk(self, q):
+    def fk(self, q: ArrayLike) -> np.ndarray:
         """Tool pose in the base frame, (4, 4) or (N, 4, 4)."""
         q = as_motor_array(q)
         if q.ndim == 1:

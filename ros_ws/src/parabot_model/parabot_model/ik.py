@@ -37,12 +37,13 @@ from dataclasses import dataclass
 import math
 from operator import itemgetter
 import struct
-from typing import Optional, Tuple
+from typing import Callable, Optional, Sequence, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .description import ANGLE_BOUND_RAD, MOTOR_JOINTS, RobotDescription
-from .geometry import bad_value_message, passive_angles
+from .geometry import bad_value_message, Geometry, passive_angles
 from .limits import (LIMIT_TOL_RAD, REASON_INVALID_INPUT, REASON_JOINT_LIMITS, REASON_OK,
                      REASON_PARALLELOGRAM)
 
@@ -76,7 +77,9 @@ class IkBranch:
 
     __slots__ = ('shoulder', 'elbow', 'status', 'q', 'n_solutions', '_explain')
 
-    def __init__(self, shoulder, elbow, status, q, n_solutions, explain=None):
+    def __init__(self, shoulder: str, elbow: str, status: str, q: Tuple[float, ...],
+                 n_solutions: int,
+                 explain: Optional[Callable[['IkBranch'], str]] = None) -> None:
         self.shoulder = shoulder      # 'front' (theta1 = atan2(py, px)) or 'back' (+ pi)
         self.elbow = elbow            # 'open' (psi > 0) or 'crossed' (psi < 0: never valid)
         self.status = status          # REASON_OK if it gave at least one solution, else reason
@@ -125,8 +128,10 @@ class IkResult:
                  'singularity_measure', 'orientation_errors', '_q', '_solutions',
                  '_branch_src', '_branches')
 
-    def __init__(self, success, reason, message, solutions, position_error, orientation_error,
-                 singularity_measure, orientation_errors=(), branch_src=None):
+    def __init__(self, success: bool, reason: str, message: str,
+                 solutions: Sequence[Sequence[float]], position_error: float,
+                 orientation_error: float, singularity_measure: float,
+                 orientation_errors: Sequence[float] = (), branch_src=None) -> None:
         self.success = success
         self.reason = reason
         self.message = message
@@ -154,7 +159,7 @@ class IkResult:
         return s
 
     @solutions.setter
-    def solutions(self, value):
+    def solutions(self, value: Sequence[ArrayLike]) -> None:
         self._solutions = tuple(np.array(v, dtype=float) for v in value)
         self._q = self._solutions
 
@@ -278,7 +283,8 @@ def _fail(reason, message):
 class IkSolver:
     """The analytic IGM for one robot description (fixed model; no per-call state)."""
 
-    def __init__(self, geometry, desc: RobotDescription, weights=DEFAULT_WEIGHTS):
+    def __init__(self, geometry: Geometry, desc: RobotDescription,
+                 weights: Sequence[float] = DEFAULT_WEIGHTS) -> None:
         self.d2 = float(geometry.d2)
         self.L = float(geometry.L)
         self.r_max = self.d2 + self.L
@@ -303,7 +309,8 @@ class IkSolver:
                         None if self.R_tool is None else tuple(self.R_tool.ravel().tolist()))
 
     # ----------------------------------------------------------------- scalar solve
-    def solve(self, T, seed=None, position_only=False, orientation_tolerance=None):
+    def solve(self, T: ArrayLike, seed: Optional[ArrayLike] = None, position_only: bool = False,
+              orientation_tolerance: Optional[float] = None) -> IkResult:
         """
         Return all solutions for one tool pose T, best first.
 
@@ -315,7 +322,8 @@ class IkSolver:
                              f'with position_only), got {np.shape(T)}; use ik() for a batch')
         return self.ik(T, seed, position_only, orientation_tolerance)
 
-    def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
+    def ik(self, T: ArrayLike, seed: Optional[ArrayLike] = None, position_only: bool = False,
+           orientation_tolerance: Optional[float] = None) -> Union[IkResult, BatchIkResult]:
         """
         Solve the IK of one pose (IkResult) or of a batch of poses (:meth:`solve_batch`).
 
@@ -651,7 +659,9 @@ class IkSolver:
                 f'limits with the parallelogram angle {psi!r}')
 
     # ----------------------------------------------------------------- batch solve
-    def solve_batch(self, T, seed=None, position_only=False, orientation_tolerance=None):
+    def solve_batch(self, T: ArrayLike, seed: Optional[ArrayLike] = None,
+                    position_only: bool = False,
+                    orientation_tolerance: Optional[float] = None) -> BatchIkResult:
         """
         Solve the IK of a batch of poses, the best solution per pose.
 

@@ -1,12 +1,18 @@
 """The facade: ``load_robot(path) -> Robot`` with fk / ik / jacobian / motor_torques / ..."""
 
+from os import PathLike
+from typing import Optional, Tuple, Union
+
+import numpy as np
+from numpy.typing import ArrayLike
+
 from . import differential, limits
 from .description import default_config_path, load_description, MOTOR_JOINTS, \
     RobotDescription
-from .dynamics import Dynamics
-from .geometry import Geometry
-from .ik import IkSolver
-from .inertia import parse_design
+from .dynamics import Dynamics, JointReactions
+from .geometry import FloatOrArray, Frames, Geometry
+from .ik import BatchIkResult, IkResult, IkSolver
+from .inertia import InertialModel, parse_design
 
 
 class Robot:
@@ -14,32 +20,32 @@ class Robot:
 
     motor_joints = MOTOR_JOINTS
 
-    def __init__(self, desc: RobotDescription):
+    def __init__(self, desc: RobotDescription) -> None:
         self.description = desc
         self.geometry = Geometry(desc)
 
     @property
-    def home(self):
+    def home(self) -> Tuple[float, ...]:
         return self.description.home
 
-    def passive(self, q):
+    def passive(self, q: ArrayLike) -> Tuple[FloatOrArray, FloatOrArray, FloatOrArray]:
         """(theta3, theta6, theta7) of the passive joints from the motor angles."""
         return self.geometry.passive(q)
 
-    def joint_angles(self, q):
+    def joint_angles(self, q: ArrayLike) -> np.ndarray:
         """theta1..theta7 from the motor angles."""
         return self.geometry.joint_angles(q)
 
-    def fk(self, q):
+    def fk(self, q: ArrayLike) -> np.ndarray:
         """4x4 tool pose in base_link for motor angles q (joint1, joint2, joint5, joint4)."""
         return self.geometry.fk(q)
 
-    def frames(self, q):
+    def frames(self, q: ArrayLike) -> Frames:
         return self.geometry.frames(q)
 
     # --- kinematics: ik.py, differential.py (inverse model, Jacobian, singularities) ---
     @property
-    def ik_solver(self):
+    def ik_solver(self) -> IkSolver:
         """Return the analytic inverse geometric model (ik.IkSolver), built on first use."""
         solver = self.__dict__.get('_ik_solver')
         if solver is None:
@@ -47,7 +53,8 @@ class Robot:
             self.__dict__['_ik_solver'] = solver
         return solver
 
-    def ik(self, T, seed=None, position_only=False, orientation_tolerance=None):
+    def ik(self, T: ArrayLike, seed: Optional[ArrayLike] = None, position_only: bool = False,
+           orientation_tolerance: Optional[float] = None) -> Union[IkResult, BatchIkResult]:
         """
         Inverse geometric model, all branches.
 
@@ -60,7 +67,7 @@ class Robot:
         """
         return self.ik_solver.ik(T, seed, position_only, orientation_tolerance)
 
-    def jacobian(self, q, frame='base'):
+    def jacobian(self, q: ArrayLike, frame: str = 'base') -> np.ndarray:
         """
         Return the 6x4 Jacobian [v; w] of the tool point in motor coordinates.
 
@@ -68,7 +75,9 @@ class Robot:
         """
         return differential.jacobian(self.geometry, q, frame)
 
-    def ik_velocity(self, q, twist, damping=None, frame='base'):
+    def ik_velocity(self, q: ArrayLike, twist: ArrayLike,
+                    damping: Optional[Union[float, str]] = None,
+                    frame: str = 'base') -> np.ndarray:
         """
         Return the motor velocities for a tool twist [v; w] (6,) or a linear velocity (3,).
 
@@ -78,11 +87,11 @@ class Robot:
         """
         return differential.ik_velocity(self.geometry, q, twist, damping, frame)
 
-    def singularity_measure(self, q):
+    def singularity_measure(self, q: ArrayLike) -> FloatOrArray:
         """|det J_position| / (d2 L (d2 + L)) in [0, 1): 0 on a singularity."""
         return differential.singularity_measure(self.geometry, q)
 
-    def check_limits(self, q):
+    def check_limits(self, q: ArrayLike) -> limits.LimitCheck:
         """
         limits.LimitCheck (reason, message) for motor angles q (4,).
 
@@ -92,13 +101,13 @@ class Robot:
         """
         return limits.check_limits(self.description, q)
 
-    def within_limits(self, q):
+    def within_limits(self, q: ArrayLike) -> Union[bool, np.ndarray]:
         """Return True when q (4,) is within limits; (N, 4) -> (N,) bool array."""
         return limits.within_limits(self.description, q)
 
     # --- dynamics: dynamics.py (inverse/forward dynamics, mass matrix, reactions) ---
     @property
-    def dynamics(self):
+    def dynamics(self) -> Dynamics:
         """Return the dynamic model (built on first use from the ``design:`` section)."""
         dyn = self.__dict__.get('_dynamics')
         if dyn is None:
@@ -110,7 +119,7 @@ class Robot:
         return dyn
 
     @property
-    def inertial_model(self):
+    def inertial_model(self) -> InertialModel:
         """
         Return the standard parameters per body, drives and material.
 
@@ -118,7 +127,9 @@ class Robot:
         """
         return self.dynamics.model
 
-    def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
+    def motor_torques(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                      wrench: Optional[ArrayLike] = None,
+                      include_friction: bool = True) -> np.ndarray:
         """
         Return the motor torques (N.m) in `motor_joints` order for (4,) or (N, 4) states.
 
@@ -128,30 +139,34 @@ class Robot:
         return self.dynamics.motor_torques(q, qd, qdd, wrench=wrench,
                                            include_friction=include_friction)
 
-    def mass_matrix(self, q):
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Closed-loop inertia matrix A(q) (4x4 or Nx4x4) in motor coordinates."""
         return self.dynamics.mass_matrix(q)
 
-    def bias_torques(self, q, qd, wrench=None):
+    def bias_torques(self, q: ArrayLike, qd: ArrayLike,
+                     wrench: Optional[ArrayLike] = None) -> np.ndarray:
         """h(q, qd): Coriolis, centrifugal, gravity (+ wrench) motor torques, no friction."""
         return self.dynamics.bias_torques(q, qd, wrench)
 
-    def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+                         wrench: Optional[ArrayLike] = None,
+                         include_friction: bool = True) -> np.ndarray:
         """Motor accelerations qdd = A^-1 (tau - h - friction), (4,) or (N, 4)."""
         return self.dynamics.forward_dynamics(q, qd, tau, wrench, include_friction)
 
-    def joint_reactions(self, q, qd, qdd, wrench=None):
+    def joint_reactions(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                        wrench: Optional[ArrayLike] = None) -> JointReactions:
         """Reaction force/moment on each body at each joint (dynamics.JointReactions)."""
         return self.dynamics.joint_reactions(q, qd, qdd, wrench)
 
-    def potential_energy(self, q):
+    def potential_energy(self, q: ArrayLike) -> FloatOrArray:
         return self.dynamics.potential_energy(q)
 
-    def kinetic_energy(self, q, qd):
+    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> FloatOrArray:
         return self.dynamics.kinetic_energy(q, qd)
 
 
-def load_robot(path=None) -> Robot:
+def load_robot(path: Optional[Union[str, PathLike]] = None) -> Robot:
     """Load config/parabot.yaml (or `path`) and build the robot."""
     if path is None:
         path = default_config_path()

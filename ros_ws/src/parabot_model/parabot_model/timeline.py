@@ -24,7 +24,9 @@ untouched. :meth:`Timeline.brake` replaces an owner's plan by a stop within the 
 
 from dataclasses import dataclass
 import threading
-from typing import Callable, Optional, Tuple
+from typing import Any, Callable, Optional, Tuple
+
+from numpy.typing import ArrayLike
 
 from .description import RobotDescription
 from .trajectory import check_path, HoldPlan, KinematicLimits, MotionState, PlanResult, \
@@ -75,8 +77,9 @@ def progress(start_ns: int, end_ns: int, t_ns: int) -> Tuple[float, float]:
 class Timeline:
     """The reference timeline (module docstring); thread-safe as described there."""
 
-    def __init__(self, desc: RobotDescription, q_rest, clock_ns: Callable[[], int],
-                 start_lead_s=0.02, guard_s=0.008, max_attempts=MAX_ATTEMPTS):
+    def __init__(self, desc: RobotDescription, q_rest: ArrayLike, clock_ns: Callable[[], int],
+                 start_lead_s: float = 0.02, guard_s: float = 0.008,
+                 max_attempts: int = MAX_ATTEMPTS) -> None:
         self._desc = desc
         self._stop_limits = KinematicLimits.from_description(desc)
         self._clock_ns = clock_ns
@@ -118,7 +121,7 @@ class Timeline:
         """When the last plan ends (the timeline is at rest from then on)."""
         return self._segments[-1].end_ns
 
-    def is_active(self, owner) -> bool:
+    def is_active(self, owner: Any) -> bool:
         """Return True while owner's plan is the last on the timeline."""
         return owner is not None and self._owner is owner
 
@@ -134,15 +137,15 @@ class Timeline:
                 self._changed.wait(max(0.0, timeout_s))
             return self._version
 
-    def notify(self):
+    def notify(self) -> None:
         """Wake every wait() (something else a waiter watches changed, e.g. a cancel)."""
         with self._changed:
             self._version += 1
             self._changed.notify_all()
 
     # --- changing (serialised) --------------------------------------------------------------
-    def install(self, make_plan: Callable[[MotionState], PlanResult], owner=None,
-                order=None) -> Installed:
+    def install(self, make_plan: Callable[[MotionState], PlanResult], owner: Any = None,
+                order: Any = None) -> Installed:
         """
         Plan from the state at the start time and put the plan on the timeline.
 
@@ -185,7 +188,7 @@ class Timeline:
         return Installed(PlanResult(False, REASON_PLANNER,
                                     'planning kept overrunning its start time'))
 
-    def brake(self, owner) -> Optional[Installed]:
+    def brake(self, owner: Any) -> Optional[Installed]:
         """
         Replace owner's plan by a stop as fast as the limits allow.
 

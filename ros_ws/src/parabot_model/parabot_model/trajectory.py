@@ -35,9 +35,10 @@ raise (programmer errors).
 
 from dataclasses import dataclass
 import math
-from typing import Optional, Tuple
+from typing import Optional, Tuple, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 import ruckig
 
 from .description import ANGLE_BOUND_RAD, MAGNITUDE_BOUND, MOTOR_JOINTS, RobotDescription
@@ -87,11 +88,11 @@ class MotionState:
     qdd: np.ndarray
 
     @classmethod
-    def at_rest(cls, q) -> 'MotionState':
+    def at_rest(cls, q: ArrayLike) -> 'MotionState':
         q = _vec(q, 'q').copy()
         return cls(q, np.zeros(N), np.zeros(N))
 
-    def is_at_rest(self, tol=REST_TOL) -> bool:
+    def is_at_rest(self, tol: float = REST_TOL) -> bool:
         return bool(np.all(np.abs(self.qd) <= tol) and np.all(np.abs(self.qdd) <= tol))
 
 
@@ -104,20 +105,21 @@ class KinematicLimits:
     jerk: np.ndarray
 
     @classmethod
-    def from_description(cls, desc: RobotDescription, speed_scale=1.0) -> 'KinematicLimits':
+    def from_description(cls, desc: RobotDescription,
+                         speed_scale: float = 1.0) -> 'KinematicLimits':
         lim = [desc.limits[j] for j in MOTOR_JOINTS]
         base = cls(np.array([x.velocity for x in lim]), np.array([x.acceleration for x in lim]),
                    np.array([x.jerk for x in lim]))
         return base.scaled(speed_scale)
 
-    def scaled(self, s) -> 'KinematicLimits':
+    def scaled(self, s: float) -> 'KinematicLimits':
         """Time scaling by s: velocity * s, acceleration * s^2, jerk * s^3."""
         s = float(s)
         return KinematicLimits(self.velocity * s, self.acceleration * s * s,
                                self.jerk * s ** 3)
 
 
-def quintic_profile(s):
+def quintic_profile(s: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Thesis eq. 4.45 and its derivatives with respect to s = t / T: r, r', r'', r'''."""
     s = np.asarray(s, dtype=float)
     r = s ** 3 * (10.0 - 15.0 * s + 6.0 * s * s)
@@ -127,19 +129,20 @@ def quintic_profile(s):
     return r, rd, rdd, rddd
 
 
-def quintic_time_law(t, t_f):
+def quintic_time_law(t: ArrayLike, t_f: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Thesis eq. 4.45 in time, s = t / t_f clipped to [0, 1]: r(t), dr/dt, d2r/dt2."""
     s = np.clip(np.asarray(t, dtype=float) / t_f, 0.0, 1.0)
     r, rd, rdd, _ = quintic_profile(s)
     return r, rd / t_f, rdd / (t_f * t_f)
 
 
-def quintic_min_duration(delta, limits: KinematicLimits) -> float:
+def quintic_min_duration(delta: ArrayLike, limits: KinematicLimits) -> float:
     """Shortest T with 15/8 |D_j| / T <= v_j and 10/sqrt(3) |D_j| / T^2 <= a_j for all j."""
     return quintic_duration_for(_vec(delta, 'delta'), limits.velocity, limits.acceleration)
 
 
-def quintic_duration_for(delta, velocity, acceleration) -> float:
+def quintic_duration_for(delta: ArrayLike, velocity: ArrayLike,
+                         acceleration: ArrayLike) -> float:
     """quintic_min_duration for any number of joints (arrays of one shape, no checks)."""
     d = np.abs(np.asarray(delta, dtype=float))
     t_v = QUINTIC_PEAK_VELOCITY * d / np.asarray(velocity, dtype=float)
@@ -153,18 +156,18 @@ class HoldPlan:
     profile = 'hold'
     duration_s = 0.0
 
-    def __init__(self, q):
+    def __init__(self, q: ArrayLike) -> None:
         self.q_start = self.q_goal = _vec(q, 'q').copy()
 
-    def evaluate(self, t) -> MotionState:
+    def evaluate(self, t: float) -> MotionState:
         return MotionState.at_rest(self.q_goal)
 
-    def sample_arrays(self, t):
+    def sample_arrays(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
         q = np.broadcast_to(self.q_goal, t.shape + (N,)).copy()
         return q, np.zeros_like(q), np.zeros_like(q)
 
-    def linear_range(self, w):
+    def linear_range(self, w: ArrayLike) -> Tuple[float, float, float, float]:
         """(min, max, t_min, t_max) of w . q(t): constant."""
         y = float(np.dot(w, self.q_goal))
         return y, y, 0.0, 0.0
@@ -175,13 +178,13 @@ class QuinticPlan:
 
     profile = PROFILE_QUINTIC
 
-    def __init__(self, q_start, q_goal, duration_s):
+    def __init__(self, q_start: ArrayLike, q_goal: ArrayLike, duration_s: float) -> None:
         self.q_start = _vec(q_start, 'q_start').copy()
         self.q_goal = _vec(q_goal, 'q_goal').copy()
         self.duration_s = float(duration_s)
         self.delta = self.q_goal - self.q_start
 
-    def sample_arrays(self, t):
+    def sample_arrays(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, qd, qdd of shape t.shape + (4,); t is clamped to [0, duration_s]."""
         t = np.asarray(t, dtype=float)
         T = self.duration_s
@@ -191,13 +194,13 @@ class QuinticPlan:
         r, rd, rdd, _ = quintic_profile(s)
         return (self.q_start + self.delta * r, self.delta * rd / T, self.delta * rdd / T ** 2)
 
-    def evaluate(self, t) -> MotionState:
+    def evaluate(self, t: float) -> MotionState:
         if t >= self.duration_s:
             return MotionState.at_rest(self.q_goal)
         q, qd, qdd = self.sample_arrays(float(t))
         return MotionState(q, qd, qdd)
 
-    def linear_range(self, w):
+    def linear_range(self, w: ArrayLike) -> Tuple[float, float, float, float]:
         """
         Return (min, max, t_min, t_max) of w . q(t), exact.
 
@@ -208,7 +211,7 @@ class QuinticPlan:
         T = self.duration_s
         return (y0, y1, 0.0, T) if y0 <= y1 else (y1, y0, T, 0.0)
 
-    def peaks(self):
+    def peaks(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(|qd|max, |qdd|max, |qddd|max) per joint, closed form (eqs. 4.46, 4.47)."""
         T = self.duration_s
         d = np.abs(self.delta)
@@ -221,7 +224,8 @@ class RuckigPlan:
 
     profile = PROFILE_JERK_LIMITED
 
-    def __init__(self, start: MotionState, q_goal, trajectory: 'ruckig.Trajectory'):
+    def __init__(self, start: MotionState, q_goal: ArrayLike,
+                 trajectory: 'ruckig.Trajectory') -> None:
         self.start = start
         self.q_start = start.q.copy()
         self.q_goal = _vec(q_goal, 'q_goal').copy()
@@ -229,14 +233,14 @@ class RuckigPlan:
         self.duration_s = float(trajectory.duration)
         self._knots = None      # (breakpoints, q, qd, qdd there), computed on first use
 
-    def evaluate(self, t) -> MotionState:
+    def evaluate(self, t: float) -> MotionState:
         t = float(t)
         if t >= self.duration_s:
             return MotionState.at_rest(self.q_goal)
         q, qd, qdd = self._trajectory.at_time(max(t, 0.0))
         return MotionState(np.array(q), np.array(qd), np.array(qdd))
 
-    def sample_arrays(self, t):
+    def sample_arrays(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
         flat = t.reshape(-1)
         q = np.empty((flat.size, N))
@@ -248,7 +252,7 @@ class RuckigPlan:
         shape = t.shape + (N,)
         return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
 
-    def position_extrema(self):
+    def position_extrema(self) -> Tuple[np.ndarray, np.ndarray]:
         """(min, max) of each joint over the whole trajectory (ruckig, exact)."""
         ext = self._trajectory.position_extrema
         return np.array([b.min for b in ext]), np.array([b.max for b in ext])
@@ -268,7 +272,7 @@ class RuckigPlan:
         t = np.unique(np.clip(np.array(times), 0.0, self.duration_s))
         return t[np.concatenate(([True], np.diff(t) > 1e-12))]
 
-    def linear_range(self, w):
+    def linear_range(self, w: ArrayLike) -> Tuple[float, float, float, float]:
         """
         Return (min, max, t_min, t_max) of y(t) = w . q(t) over the plan, exact to rounding.
 
@@ -316,7 +320,8 @@ class SampledPlan:
     is itself a polynomial of degree <= 5 between its samples is reproduced exactly).
     """
 
-    def __init__(self, t, q, qd, qdd, profile='sampled'):
+    def __init__(self, t: ArrayLike, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                 profile: str = 'sampled') -> None:
         t = np.asarray(t, dtype=float)
         arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd)]
         if t.ndim != 1 or t.size < 2 or any(a.shape != (t.size, N) for a in arrays):
@@ -344,7 +349,7 @@ class SampledPlan:
         self._c = np.stack([c0, c1, c2, 10.0 * P - 4.0 * V + A / 2.0,
                             -15.0 * P + 7.0 * V - A, 6.0 * P - 3.0 * V + A / 2.0])
 
-    def sample_arrays(self, t):
+    def sample_arrays(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, qd, qdd of shape t.shape + (4,); t is clamped to [0, duration_s]."""
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration_s)
         i = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, self._h.size - 1)
@@ -356,11 +361,15 @@ class SampledPlan:
         qdd = (2 * c[2] + u * (6 * c[3] + u * (12 * c[4] + u * 20 * c[5]))) / (h * h)
         return q, qd, qdd
 
-    def evaluate(self, t) -> MotionState:
+    def evaluate(self, t: float) -> MotionState:
         if t >= self.duration_s:
             return MotionState.at_rest(self.q_goal)
         q, qd, qdd = self.sample_arrays(float(t))
         return MotionState(q, qd, qdd)
+
+
+# type hint of a plan (PlanResult.plan; any object with the same attributes also works)
+Plan = Union[HoldPlan, QuinticPlan, RuckigPlan, SampledPlan]
 
 
 @dataclass(frozen=True)
@@ -368,7 +377,7 @@ class PlanResult:
     success: bool
     reason: str             # REASONS
     message: str            # failure: what is wrong, naming joint/field and value; else a note
-    plan: object = None     # QuinticPlan | RuckigPlan | SampledPlan | None
+    plan: Optional[Plan] = None  # QuinticPlan | RuckigPlan | SampledPlan | HoldPlan | None
 
 
 @dataclass(frozen=True)
@@ -385,12 +394,12 @@ def _fail(reason, message) -> PlanResult:
     return PlanResult(False, reason, message, None)
 
 
-def evaluate(plan, t) -> MotionState:
+def evaluate(plan: Plan, t: float) -> MotionState:
     """Return the state of `plan` at time t (s from its start; clamped to [0, duration])."""
     return plan.evaluate(t)
 
 
-def sample(plan, rate_hz, max_points=None) -> Samples:
+def sample(plan: Plan, rate_hz: float, max_points: Optional[int] = None) -> Samples:
     """
     Sample `plan` at `rate_hz` from 0 to its duration.
 
@@ -419,7 +428,7 @@ def sample(plan, rate_hz, max_points=None) -> Samples:
     return Samples(t, q, qd, qdd)
 
 
-def validate_speed_scale(speed_scale, lowest=0.0) -> str:
+def validate_speed_scale(speed_scale: float, lowest: float = 0.0) -> str:
     """
     Return '' if speed_scale is in (0, 1] and >= lowest, else the reason naming the value.
 
@@ -437,7 +446,8 @@ def validate_speed_scale(speed_scale, lowest=0.0) -> str:
     return ''
 
 
-def validate_duration(duration_s, max_duration_s=MAX_DURATION_S) -> str:
+def validate_duration(duration_s: Optional[float],
+                      max_duration_s: float = MAX_DURATION_S) -> str:
     """
     Return '' if duration_s is finite, >= 0 and <= max_duration_s, else the reason.
 
@@ -453,7 +463,7 @@ def validate_duration(duration_s, max_duration_s=MAX_DURATION_S) -> str:
     return ''
 
 
-def validate_target(desc: RobotDescription, q_goal) -> Tuple[str, str]:
+def validate_target(desc: RobotDescription, q_goal: ArrayLike) -> Tuple[str, str]:
     """
     Return (reason, message) for a motor-joint target.
 
@@ -469,7 +479,8 @@ def validate_target(desc: RobotDescription, q_goal) -> Tuple[str, str]:
 PSI_WEIGHTS = np.array([0.0, 1.0, -1.0, 0.0])   # psi = joint2 - joint5 = PSI_WEIGHTS . q
 
 
-def linear_range(plan, w, dt_s=PATH_CHECK_DT_S):
+def linear_range(plan: Plan, w: ArrayLike,
+                 dt_s: float = PATH_CHECK_DT_S) -> Tuple[float, float, float, float]:
     """
     Return (min, max, t_min, t_max) of w . q(t) over the plan.
 
@@ -501,7 +512,8 @@ def _check_times(plan, dt_s):
     yield np.array([plan.duration_s])
 
 
-def check_path(desc: RobotDescription, plan, dt_s=PATH_CHECK_DT_S) -> Tuple[str, str]:
+def check_path(desc: RobotDescription, plan: Plan,
+               dt_s: float = PATH_CHECK_DT_S) -> Tuple[str, str]:
     """
     Return (reason, message) if the plan leaves the joint limits or the parallelogram range.
 
@@ -540,7 +552,7 @@ def longest_move_s(desc: RobotDescription) -> float:
     return max(t_q, res.plan.duration_s if res.success else 0.0)
 
 
-def min_speed_scale(desc: RobotDescription, max_duration_s=MAX_DURATION_S) -> float:
+def min_speed_scale(desc: RobotDescription, max_duration_s: float = MAX_DURATION_S) -> float:
     """
     Return the smallest speed scale a move may ask.
 
@@ -550,7 +562,8 @@ def min_speed_scale(desc: RobotDescription, max_duration_s=MAX_DURATION_S) -> fl
     return min(1.0, longest_move_s(desc) / float(max_duration_s))
 
 
-def plan_quintic(q_start, q_goal, limits: KinematicLimits, duration_s=None) -> PlanResult:
+def plan_quintic(q_start: ArrayLike, q_goal: ArrayLike, limits: KinematicLimits,
+                 duration_s: Optional[float] = None) -> PlanResult:
     """
     Rest-to-rest quintic.
 
@@ -586,8 +599,8 @@ def plan_quintic(q_start, q_goal, limits: KinematicLimits, duration_s=None) -> P
     return PlanResult(True, REASON_OK, '', plan)
 
 
-def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
-                      minimum_duration_s=None) -> PlanResult:
+def plan_jerk_limited(start: MotionState, q_goal: ArrayLike, limits: KinematicLimits,
+                      minimum_duration_s: Optional[float] = None) -> PlanResult:
     """
     Plan with ruckig from `start` (any q, qd, qdd) to rest at q_goal, time-synchronized.
 
@@ -628,9 +641,10 @@ def plan_jerk_limited(start: MotionState, q_goal, limits: KinematicLimits,
     return PlanResult(True, REASON_OK, '', plan)
 
 
-def plan_move(desc: RobotDescription, start: MotionState, q_goal, profile=PROFILE_QUINTIC,
-              speed_scale=1.0, duration_s=None, max_duration_s=MAX_DURATION_S,
-              lowest_speed_scale=0.0) -> PlanResult:
+def plan_move(desc: RobotDescription, start: MotionState, q_goal: ArrayLike,
+              profile: str = PROFILE_QUINTIC, speed_scale: float = 1.0,
+              duration_s: Optional[float] = None, max_duration_s: float = MAX_DURATION_S,
+              lowest_speed_scale: float = 0.0) -> PlanResult:
     """
     Validate and plan a move of the motor joints from `start` to rest at q_goal.
 
