@@ -22,11 +22,13 @@ The full 6x4 J has rank 4 except when rho = 0 and cos(t5) = 0 together (roll axi
 """
 
 import math
+from typing import Dict, Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .description import MAGNITUDE_BOUND
-from .geometry import as_motor_array, check_values
+from .geometry import as_motor_array, check_values, FloatOrArray, Geometry
 
 FRAMES = ('base', 'frame2')
 # damping='auto' of ik_velocity (variable damping, Maciejewski & Klein / Chiaverini): with
@@ -46,10 +48,13 @@ def _trig(q):
             np.cos(q[..., 2]), np.sin(q[..., 2]))
 
 
-def jacobian(geometry, q, frame='base'):
-    """6x4 Jacobian [v; w] of the tool point, motor coordinates, projected on `frame`
-    ('base' = base_link, 'frame2' = frame 2 of the upper arm, thesis 2.57–2.59).
-    q (4,) -> (6, 4); q (N, 4) -> (N, 6, 4)."""
+def jacobian(geometry: Geometry, q: ArrayLike, frame: str = 'base') -> np.ndarray:
+    """
+    Return the 6x4 Jacobian [v; w] of the tool point, motor coordinates, projected on `frame`.
+
+    `frame`: 'base' = base_link, 'frame2' = frame 2 of the upper arm (thesis 2.57–2.59).
+    q (4,) -> (6, 4); q (N, 4) -> (N, 6, 4).
+    """
     if frame not in FRAMES:
         raise ValueError(f'frame: expected one of {FRAMES}, got {frame!r}')
     q = as_motor_array(q)
@@ -96,8 +101,8 @@ def jacobian(geometry, q, frame='base'):
     return J
 
 
-def rotation_0_2(t1, t2):
-    """R_0_2 = Rz(t1) Rx(-pi/2) Rz(t2) (scalar floats -> (3, 3); arrays -> (N, 3, 3))."""
+def rotation_0_2(t1: FloatOrArray, t2: FloatOrArray) -> np.ndarray:
+    """Return R_0_2 = Rz(t1) Rx(-pi/2) Rz(t2) (scalar floats -> (3, 3); arrays -> (N, 3, 3))."""
     if np.ndim(t1) == 0:
         c1, s1, c2, s2 = math.cos(t1), math.sin(t1), math.cos(t2), math.sin(t2)
         return np.array([[c1 * c2, -c1 * s2, -s1],
@@ -111,15 +116,15 @@ def rotation_0_2(t1, t2):
     return R
 
 
-def position_jacobian_det(geometry, q):
-    """det of the 3x3 position block (columns joint1, joint2, joint5): d2 L rho sin(psi)."""
+def position_jacobian_det(geometry: Geometry, q: ArrayLike) -> FloatOrArray:
+    """Return det of the 3x3 position block (columns joint1, joint2, joint5): d2 L rho sin(psi)."""
     q = as_motor_array(q)
     t2, t5 = q[..., 1], q[..., 2]
     rho = geometry.d2 * np.cos(t2) - geometry.L * np.cos(t5)
     return geometry.d2 * geometry.L * rho * np.sin(t2 - t5)
 
 
-def singularity_measure(geometry, q):
+def singularity_measure(geometry: Geometry, q: ArrayLike) -> FloatOrArray:
     """
     Distance to singularity in [0, 1): |det J_p| / (d2 L (d2 + L)) = |rho sin psi| / reach.
 
@@ -130,10 +135,13 @@ def singularity_measure(geometry, q):
     return float(m) if np.ndim(m) == 0 else m
 
 
-def singularity_conditions(geometry, q):
-    """The quantities whose zeros are the singularities, for motor angles q (4,):
+def singularity_conditions(geometry: Geometry, q: ArrayLike) -> Dict[str, FloatOrArray]:
+    """
+    Return the quantities whose zeros are the singularities, for motor angles q (4,).
+
     ``shoulder_rho_m`` (tool point distance to z0, signed), ``elbow_sin_psi`` (flat loop),
-    ``wrist_cos_theta5`` (roll axis z4 vertical, parallel to z0)."""
+    ``wrist_cos_theta5`` (roll axis z4 vertical, parallel to z0).
+    """
     q = as_motor_array(q)
     t2, t5 = q[..., 1], q[..., 2]
     return {'shoulder_rho_m': geometry.d2 * np.cos(t2) - geometry.L * np.cos(t5),
@@ -141,15 +149,19 @@ def singularity_conditions(geometry, q):
             'wrist_cos_theta5': np.cos(t5)}
 
 
-def manipulability(geometry, q):
+def manipulability(geometry: Geometry, q: ArrayLike) -> FloatOrArray:
     """Yoshikawa manipulability sqrt(det(J^T J)) of the full 6x4 Jacobian (mixed units)."""
     J = jacobian(geometry, q)
     return np.sqrt(np.maximum(np.linalg.det(np.swapaxes(J, -1, -2) @ J), 0.0))
 
 
-def ik_velocity(geometry, q, twist, damping=None, frame='base'):
-    """Motor velocities qd (4,) for a tool twist [v (m/s); w (rad/s)] (6,) or a linear
-    velocity v (3,) (position only), expressed in `frame`.
+def ik_velocity(geometry: Geometry, q: ArrayLike, twist: ArrayLike,
+                damping: Optional[Union[float, str]] = None, frame: str = 'base') -> np.ndarray:
+    """
+    Return the motor velocities qd (4,) for a tool twist or a linear velocity.
+
+    The tool twist is [v (m/s); w (rad/s)] (6,), the linear velocity v (3,) (position only),
+    expressed in `frame`.
 
     damping None: Moore–Penrose pseudo-inverse (thesis 2.62, Annex B), the least-squares qd of
     minimum norm. damping = lambda > 0: damped least squares
@@ -157,7 +169,8 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
     pseudo-inverse while the smallest singular value sigma of J is >= AUTO_DAMPING_SIGMA, else
     damped least squares with lambda = auto_damping(sigma) (see AUTO_DAMPING_SIGMA).
     A 4-DOF arm cannot follow a general 6-D twist: the result is the least-squares fit (m/s and
-    rad/s weighted equally)."""
+    rad/s weighted equally).
+    """
     q = as_motor_array(q)
     if q.ndim != 1:
         raise ValueError(f'q: expected shape (4,), got {q.shape}')
@@ -187,9 +200,13 @@ def ik_velocity(geometry, q, twist, damping=None, frame='base'):
     return np.linalg.solve(J.T @ J + damping * damping * np.eye(4), J.T @ twist)
 
 
-def auto_damping(sigma):
-    """lambda of damping='auto' for the smallest singular value sigma (see AUTO_DAMPING_SIGMA):
-    0 for sigma >= AUTO_DAMPING_SIGMA, rising smoothly to AUTO_DAMPING_MAX at sigma = 0."""
+def auto_damping(sigma: float) -> float:
+    """
+    Return lambda of damping='auto' for the smallest singular value sigma.
+
+    See AUTO_DAMPING_SIGMA: 0 for sigma >= AUTO_DAMPING_SIGMA, rising smoothly to
+    AUTO_DAMPING_MAX at sigma = 0.
+    """
     if sigma >= AUTO_DAMPING_SIGMA:
         return 0.0
     x = sigma / AUTO_DAMPING_SIGMA

@@ -48,11 +48,15 @@ from dataclasses import dataclass
 import math
 from pathlib import Path
 import shlex
+from types import ModuleType
+from typing import Dict, Optional, Tuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from .description import ANGLE_BOUND_RAD, ConfigError, MAGNITUDE_BOUND, MOTOR_JOINTS
-from .geometry import as_motor_array, check_values, Geometry, mdh_matrix
+from .description import ANGLE_BOUND_RAD, ConfigError, MAGNITUDE_BOUND, MOTOR_JOINTS, \
+    RobotDescription
+from .geometry import as_motor_array, check_values, FloatOrArray, Geometry, mdh_matrix
 from .inertia import BODIES, InertialModel
 
 TREE_JOINTS = (1, 2, 3, 4, 5, 6)        # joint j moves body j; joint 7 is the cut
@@ -67,7 +71,7 @@ GENERATED_PATH = Path(__file__).with_name('_dynamics_generated.py')
 
 
 # ---------------------------------------------------------------------------- generated code
-def parameter_values(desc, model):
+def parameter_values(desc: RobotDescription, model: InertialModel) -> Dict[str, float]:
     """All numeric parameters of the generated code (_dynamics_generated.py), by name."""
     p = {}
     for j in BODIES:
@@ -92,9 +96,12 @@ def parameter_values(desc, model):
     return p
 
 
-def structure_key(desc):
-    """What the generated code hard-codes besides the zero pattern: the MDH alphas, theta
-    offsets and tree, the closure (G and its constant)."""
+def structure_key(desc: RobotDescription) -> Tuple[tuple, tuple, tuple]:
+    """
+    Return what the generated code hard-codes besides the zero pattern.
+
+    That is: the MDH alphas, theta offsets and tree, the closure (G and its constant).
+    """
     geo = Geometry(desc)
     zero = geo.joint_angles(np.zeros(4))
     G = np.stack([geo.joint_angles(np.eye(4)[i]) - zero for i in range(4)], axis=1)
@@ -104,7 +111,7 @@ def structure_key(desc):
             tuple(float(x) for x in np.round(zero, 12)))
 
 
-def pattern_matches(desc, model, module):
+def pattern_matches(desc: RobotDescription, model: InertialModel, module: ModuleType) -> str:
     """'' if the generated module applies to this description, else the reason."""
     values = parameter_values(desc, model)
     nonzero = [n for n in module.ZERO_PARAMETERS if values.get(n, 0.0) != 0.0]
@@ -117,8 +124,11 @@ def pattern_matches(desc, model, module):
 
 
 def _solve_spd4(A, b):
-    """Solve A x = b for a symmetric positive definite 4x4 A (16 floats, row-major) by an
-    unrolled Cholesky factorisation on floats (no numpy small-array overhead)."""
+    """
+    Solve A x = b for a symmetric positive definite 4x4 A (16 floats, row-major).
+
+    By an unrolled Cholesky factorisation on floats (no numpy small-array overhead).
+    """
     a00, a01, a02, a03 = A[0], A[1], A[2], A[3]
     a11, a12, a13 = A[5], A[6], A[7]
     a22, a23, a33 = A[10], A[11], A[15]
@@ -175,7 +185,7 @@ def _mtv(R, v):
     return np.einsum('nji,nj->ni', R, v)
 
 
-def check_wrench(wrench):
+def check_wrench(wrench: ArrayLike) -> np.ndarray:
     """
     Return the wrench as a float array (6,) or (N, 6).
 
@@ -191,7 +201,7 @@ def check_wrench(wrench):
     return w
 
 
-def as_wrench_array(wrench, n):
+def as_wrench_array(wrench: Optional[ArrayLike], n: int) -> Optional[np.ndarray]:
     if wrench is None:
         return None
     return np.broadcast_to(check_wrench(wrench).reshape(-1, 6), (n, 6))
@@ -199,20 +209,23 @@ def as_wrench_array(wrench, n):
 
 @dataclass(frozen=True)
 class JointReactions:
-    """Per joint j (keys 1..7): force and moment exerted ON body j BY its antecedent (for
+    """
+    Joint reactions: per joint, the force and moment ON body j BY its antecedent.
+
+    Per joint j (keys 1..7): force and moment exerted ON body j BY its antecedent (for
     joint 7: by body 6 on body 3), at O_j, in frame j (frame 7 for joint 7). Shapes (N, 3) or
     (3,). ``tree_torque`` (N, 7) is m_j . z_j, ~0 at the passive joints 3, 6, 7 by construction.
     """
 
-    force: dict
-    moment: dict
+    force: Dict[int, np.ndarray]
+    moment: Dict[int, np.ndarray]
     tree_torque: np.ndarray
 
 
 class Dynamics:
     """Fixed dynamic model: geometry + standard parameters + drives (no per-call state)."""
 
-    def __init__(self, desc, geometry, model: InertialModel):
+    def __init__(self, desc: RobotDescription, geometry: Geometry, model: InertialModel) -> None:
         self.desc = desc
         self.geometry = geometry
         self.model = model
@@ -268,18 +281,25 @@ class Dynamics:
 
     # ------------------------------------------------------------------ generated code
     @property
-    def regenerate_command(self):
-        """The shell command that writes generated code fitting this description (to log
-        with ``fast_path_reason``)."""
+    def regenerate_command(self) -> str:
+        """
+        Return the shell command that writes generated code fitting this description.
+
+        To log with ``fast_path_reason``.
+        """
         src = self.desc.source
         cfg = shlex.quote(str(Path(src).resolve())) if src and not src.startswith('<') \
             else '<robot YAML>'
         return f'python -m parabot_model.codegen_dynamics {cfg}'
 
     def _setup_fast(self):
-        """Bind the generated closed form (if it applies to this description and agrees with
+        """
+        Bind the generated closed form, if it applies and agrees with the numeric Newton–Euler.
+
+        Bind the generated closed form (if it applies to this description and agrees with
         the numeric Newton–Euler); returns '' or why the reference is used instead, with the
-        command that regenerates the closed form for this description."""
+        command that regenerates the closed form for this description.
+        """
         reason = self._bind_fast()
         if not reason:
             return ''
@@ -321,7 +341,7 @@ class Dynamics:
         return ''
 
     @property
-    def uses_generated_code(self):
+    def uses_generated_code(self) -> bool:
         return self._fast is not None
 
     def _scalar_args(self, x, name):
@@ -352,8 +372,12 @@ class Dynamics:
         return out
 
     def _batch_inputs(self, names, arrays):
-        """The arrays as (N, 4) (a wrench (N, 6)), broadcast to one N: shapes and finiteness
-        checked once each (as_motor_array for the motor vectors), errors naming the entry."""
+        """
+        Return the arrays as (N, 4) (a wrench (N, 6)), broadcast to one N.
+
+        Shapes and finiteness checked once each (as_motor_array for the motor vectors), errors
+        naming the entry.
+        """
         checked = []
         for name, a in zip(names, arrays):
             if name == 'wrench':
@@ -365,10 +389,15 @@ class Dynamics:
         return [np.broadcast_to(a, (n, a.shape[1])) for a in checked]
 
     # ------------------------------------------------------------------ public model
-    def motor_torques(self, q, qd, qdd, wrench=None, include_friction=True):
-        """Motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N, 4):
+    def motor_torques(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                      wrench: Optional[ArrayLike] = None,
+                      include_friction: bool = True) -> np.ndarray:
+        """
+        Return the motor torques (motor order joint1, joint2, joint5, joint4), (4,) or (N, 4).
+
         G^T tau_tree + Ia qdd (+ Coulomb and viscous friction). Uses the generated closed form
-        when it applies, else the numeric Newton–Euler (identical to ~1e-12)."""
+        when it applies, else the numeric Newton–Euler (identical to ~1e-12).
+        """
         fast = self._fast
         if fast is None:
             return self.motor_torques_reference(q, qd, qdd, wrench, include_friction)
@@ -438,9 +467,12 @@ class Dynamics:
             tau += self.Fs * np.sign(qd2) + self.Fv * qd2
         return tau
 
-    def mass_matrix(self, q):
-        """Closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4), including
-        the reflected rotor inertias."""
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
+        """
+        Return the closed-loop inertia matrix A(q) in motor coordinates, (4,4) or (N,4,4).
+
+        Including the reflected rotor inertias.
+        """
         fast = self._fast
         if fast is None:
             return self.mass_matrix_reference(q)
@@ -449,7 +481,8 @@ class Dynamics:
         (q2,) = self._batch_inputs(('q',), (q,))
         return self._batch(fast['mass_batch'], 16, q2).reshape(-1, 4, 4)
 
-    def bias_torques(self, q, qd, wrench=None):
+    def bias_torques(self, q: ArrayLike, qd: ArrayLike,
+                     wrench: Optional[ArrayLike] = None) -> np.ndarray:
         """h(q, qd): Coriolis, centrifugal, gravity (and tool wrench) torques, no friction."""
         fast = self._fast
         if fast is None or wrench is not None:
@@ -521,8 +554,12 @@ class Dynamics:
         return f, m
 
     def _tool_load(self, A_frames, wrench):
-        """Tool wrench (base frame, about the tool point, exerted by the tool) -> (fe4, me4) in
-        frame 4 about O4."""
+        """
+        Convert the tool wrench to (fe4, me4) in frame 4 about O4.
+
+        Tool wrench (base frame, about the tool point, exerted by the tool) -> (fe4, me4) in
+        frame 4 about O4.
+        """
         R04 = A_frames[:, :3, :3]
         p4 = A_frames[:, :3, 3]
         p_tool = p4 + _mv(R04, np.broadcast_to(self.T_4_tool[:3, 3], p4.shape))
@@ -531,7 +568,11 @@ class Dynamics:
         return _mtv(R04, f), _mtv(R04, m_o4)
 
     def _frame4(self, A, P):
-        """Base pose of frame 4 from the per-joint transforms (avoids recomputing frames)."""
+        """
+        Return the base pose of frame 4 from the per-joint transforms.
+
+        Avoids recomputing frames.
+        """
         R = A[1] @ A[2] @ A[3]
         p = P[1] + _mv(A[1], P[2]) + _mv(A[1] @ A[2], P[3])
         T = np.zeros(R.shape[:-2] + (4, 4))
@@ -564,7 +605,9 @@ class Dynamics:
             ext[4] = self._tool_load(self._frame4(A, P), w)
         return single, q2, A, P, qd2 @ self.G.T, qdd2 @ self.G.T, ext
 
-    def tree_torques(self, q, qd, qdd, wrench=None, gravity=None):
+    def tree_torques(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                     wrench: Optional[ArrayLike] = None,
+                     gravity: Optional[ArrayLike] = None) -> np.ndarray:
         """Torques of the cut tree at joints 1..7 (N,7) (joint 7 is the cut: 0)."""
         single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
         n = q2.shape[0]
@@ -575,11 +618,16 @@ class Dynamics:
             tau[:, j - 1] = m[j][:, 2]
         return tau[0] if single else tau
 
-    def tree_newton_euler(self, theta, thd, thdd, gravity=None):
-        """The open tree alone, on independent tree coordinates theta, thd, thdd (N, 7)
+    def tree_newton_euler(self, theta: ArrayLike, thd: ArrayLike, thdd: ArrayLike,
+                          gravity: Optional[ArrayLike] = None) -> Dict[str, dict]:
+        """
+        Run Newton–Euler on the open tree alone, on independent tree coordinates.
+
+        The open tree alone, on independent tree coordinates theta, thd, thdd (N, 7)
         (theta7 unused): every body's w, wd, vd, F, N (forward pass, thesis 3.5–3.14) and f, m
         (backward pass, 3.17–3.19), each a dict body -> (N, 3) in the body frame; for
-        cross-checks of the thesis's expanded expressions."""
+        cross-checks of the thesis's expanded expressions.
+        """
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
         A, P = {}, {}
         for j in TREE_JOINTS:
@@ -592,13 +640,14 @@ class Dynamics:
         keep.update(f=f, m=m)
         return keep
 
-    def friction(self, qd):
+    def friction(self, qd: ArrayLike) -> np.ndarray:
         """Coulomb + viscous friction torques at the motor joints, motor order."""
         qd = as_motor_array(qd, 'qd')
         return self.Fs * np.sign(qd) + self.Fv * qd
 
-    def motor_torques_reference(self, q, qd, qdd, wrench=None, include_friction=True,
-                                gravity=None):
+    def motor_torques_reference(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                                wrench: Optional[ArrayLike] = None, include_friction: bool = True,
+                                gravity: Optional[ArrayLike] = None) -> np.ndarray:
         """Numeric Newton–Euler: G^T tau_tree + Ia qdd (+ friction), (4,) or (N,4)."""
         single, q2, qd2, qdd2 = self._states(q, qd, qdd)
         tau = self.tree_torques(q2, qd2, qdd2, wrench, gravity) @ self.G + self.Ia * qdd2
@@ -606,7 +655,7 @@ class Dynamics:
             tau = tau + self.friction(qd2)
         return tau[0] if single else tau
 
-    def mass_matrix_reference(self, q):
+    def mass_matrix_reference(self, q: ArrayLike) -> np.ndarray:
         """A(q) from the numeric Newton–Euler (columns = torques for qdd = e_i, no gravity)."""
         q = as_motor_array(q, 'q')
         single = q.ndim == 1
@@ -620,12 +669,15 @@ class Dynamics:
         M = 0.5 * (M + M.transpose(0, 2, 1))
         return M[0] if single else M
 
-    def bias_torques_reference(self, q, qd, wrench=None):
+    def bias_torques_reference(self, q: ArrayLike, qd: ArrayLike,
+                               wrench: Optional[ArrayLike] = None) -> np.ndarray:
         return self.motor_torques_reference(q, qd, np.zeros_like(np.asarray(q, dtype=float)),
                                             wrench, include_friction=False)
 
-    def forward_dynamics(self, q, qd, tau, wrench=None, include_friction=True):
-        """qdd = A(q)^-1 (tau - h(q, qd) - friction(qd)), (4,) or (N, 4)."""
+    def forward_dynamics(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike,
+                         wrench: Optional[ArrayLike] = None,
+                         include_friction: bool = True) -> np.ndarray:
+        """Return qdd = A(q)^-1 (tau - h(q, qd) - friction(qd)), (4,) or (N, 4)."""
         fast = self._fast
         if (fast is not None and wrench is None and type(q) is _NDARRAY
                 and type(qd) is _NDARRAY and type(tau) is _NDARRAY and q.shape == _SHAPE4
@@ -671,7 +723,8 @@ class Dynamics:
         return _array(list(_solve_spd4(A, b)))
 
     # ------------------------------------------------------------------ reactions
-    def joint_reactions(self, q, qd, qdd, wrench=None):
+    def joint_reactions(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+                        wrench: Optional[ArrayLike] = None) -> JointReactions:
         """Joint reaction forces and moments of the closed loop (see module doc)."""
         single, q2, A, P, thd, thdd, ext = self._tree_inputs(q, qd, qdd, wrench)
         n = q2.shape[0]
@@ -719,7 +772,7 @@ class Dynamics:
         return JointReactions(force=force, moment=moment, tree_torque=tree)
 
     # ------------------------------------------------------------------ energies
-    def potential_energy(self, q):
+    def potential_energy(self, q: ArrayLike) -> FloatOrArray:
         """Gravity potential energy (J), zero at the base origin (from body frames)."""
         frames = self.geometry.frames(as_motor_array(q).reshape(-1, 4))
         e = 0.0
@@ -731,7 +784,7 @@ class Dynamics:
         q = np.asarray(q)
         return e[0] if q.ndim == 1 else e
 
-    def kinetic_energy(self, q, qd):
+    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> FloatOrArray:
         """0.5 qd^T A(q) qd (includes the rotors)."""
         qd = as_motor_array(qd, 'qd')
         M = self.mass_matrix(q)

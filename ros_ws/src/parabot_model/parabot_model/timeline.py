@@ -24,7 +24,9 @@ untouched. :meth:`Timeline.brake` replaces an owner's plan by a stop within the 
 
 from dataclasses import dataclass
 import threading
-from typing import Callable, Optional, Tuple
+from typing import Any, Callable, Optional, Tuple
+
+from numpy.typing import ArrayLike
 
 from .description import RobotDescription
 from .trajectory import check_path, HoldPlan, KinematicLimits, MotionState, PlanResult, \
@@ -50,8 +52,11 @@ class Segment:
 
 @dataclass(frozen=True)
 class Installed:
-    """What install() or brake() did: the planner's result and, on success, the segment's
-    start and end times (clock ns)."""
+    """
+    What install() or brake() did.
+
+    The planner's result and, on success, the segment's start and end times (clock ns).
+    """
 
     result: PlanResult
     start_ns: int = 0
@@ -72,8 +77,9 @@ def progress(start_ns: int, end_ns: int, t_ns: int) -> Tuple[float, float]:
 class Timeline:
     """The reference timeline (module docstring); thread-safe as described there."""
 
-    def __init__(self, desc: RobotDescription, q_rest, clock_ns: Callable[[], int],
-                 start_lead_s=0.02, guard_s=0.008, max_attempts=MAX_ATTEMPTS):
+    def __init__(self, desc: RobotDescription, q_rest: ArrayLike, clock_ns: Callable[[], int],
+                 start_lead_s: float = 0.02, guard_s: float = 0.008,
+                 max_attempts: int = MAX_ATTEMPTS) -> None:
         self._desc = desc
         self._stop_limits = KinematicLimits.from_description(desc)
         self._clock_ns = clock_ns
@@ -104,7 +110,7 @@ class Timeline:
         return seg.plan.evaluate((t_ns - seg.start_ns) / NS)
 
     def state_at(self, t_ns: int) -> MotionState:
-        """The reference state at clock time t_ns (on the current snapshot)."""
+        """Return the reference state at clock time t_ns (on the current snapshot)."""
         return self._state_in(self._segments, t_ns)
 
     def state(self) -> MotionState:
@@ -115,28 +121,31 @@ class Timeline:
         """When the last plan ends (the timeline is at rest from then on)."""
         return self._segments[-1].end_ns
 
-    def is_active(self, owner) -> bool:
-        """True while owner's plan is the last on the timeline."""
+    def is_active(self, owner: Any) -> bool:
+        """Return True while owner's plan is the last on the timeline."""
         return owner is not None and self._owner is owner
 
     # --- waiting ----------------------------------------------------------------------------
     def wait(self, timeout_s: float, version: Optional[int] = None) -> int:
-        """Block until the timeline changes (or notify()) after `version`, at most timeout_s;
-        returns the current version (pass it to the next call)."""
+        """
+        Block until the timeline changes (or notify()) after `version`, at most timeout_s.
+
+        Returns the current version (pass it to the next call).
+        """
         with self._changed:
             if version is None or version == self._version:
                 self._changed.wait(max(0.0, timeout_s))
             return self._version
 
-    def notify(self):
+    def notify(self) -> None:
         """Wake every wait() (something else a waiter watches changed, e.g. a cancel)."""
         with self._changed:
             self._version += 1
             self._changed.notify_all()
 
     # --- changing (serialised) --------------------------------------------------------------
-    def install(self, make_plan: Callable[[MotionState], PlanResult], owner=None,
-                order=None) -> Installed:
+    def install(self, make_plan: Callable[[MotionState], PlanResult], owner: Any = None,
+                order: Any = None) -> Installed:
         """
         Plan from the state at the start time and put the plan on the timeline.
 
@@ -179,10 +188,13 @@ class Timeline:
         return Installed(PlanResult(False, REASON_PLANNER,
                                     'planning kept overrunning its start time'))
 
-    def brake(self, owner) -> Optional[Installed]:
-        """Replace owner's plan by a stop as fast as the limits allow, if it is still the
-        active one (else None). A stop that would leave the joint limits or the parallelogram
-        range is not installed (the result says why; the plan goes on)."""
+    def brake(self, owner: Any) -> Optional[Installed]:
+        """
+        Replace owner's plan by a stop as fast as the limits allow.
+
+        Only if it is still the active one (else None). A stop that would leave the joint limits
+        or the parallelogram range is not installed (the result says why; the plan goes on).
+        """
         def make_stop(state):
             if state.is_at_rest():
                 return PlanResult(True, '', '', HoldPlan(state.q))
