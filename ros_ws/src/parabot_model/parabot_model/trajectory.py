@@ -584,18 +584,14 @@ def plan_quintic(q_start: ArrayLike, q_goal: ArrayLike, limits: KinematicLimits,
     plan = QuinticPlan(q_start, q_goal, T)
     if T < t_min * (1.0 - 1e-12):
         v, a, _ = plan.peaks()
-        for i, joint in enumerate(MOTOR_JOINTS):
-            if v[i] > limits.velocity[i] * (1.0 + 1e-12):
-                return _fail(REASON_DURATION, (
-                    f'duration: {T:.6g} s too short: {joint} would peak at {v[i]:.6g} rad/s '
-                    f'> velocity limit {limits.velocity[i]:.6g} rad/s (shortest quintic '
-                    f'{t_min:.6g} s)'))
-        for i, joint in enumerate(MOTOR_JOINTS):
-            if a[i] > limits.acceleration[i] * (1.0 + 1e-12):
-                return _fail(REASON_DURATION, (
-                    f'duration: {T:.6g} s too short: {joint} would peak at {a[i]:.6g} rad/s^2 '
-                    f'> acceleration limit {limits.acceleration[i]:.6g} rad/s^2 (shortest '
-                    f'quintic {t_min:.6g} s)'))
+        for peak, limit, what, unit in ((v, limits.velocity, 'velocity', 'rad/s'),
+                                        (a, limits.acceleration, 'acceleration', 'rad/s^2')):
+            for i, joint in enumerate(MOTOR_JOINTS):
+                if peak[i] > limit[i] * (1.0 + 1e-12):
+                    return _fail(REASON_DURATION, (
+                        f'duration: {T:.6g} s too short: {joint} would peak at {peak[i]:.6g} '
+                        f'{unit} > {what} limit {limit[i]:.6g} {unit} (shortest quintic '
+                        f'{t_min:.6g} s)'))
     return PlanResult(True, REASON_OK, '', plan)
 
 
