@@ -41,20 +41,34 @@ def motor_vector_from_joint_state(msg: JointState, field='joint_state'):
     if len(names) != len(positions):
         return None, (f'{field}: name has {len(names)} entries but position has '
                       f'{len(positions)}')
-    values = {}
+    index, reason = index_joint_names(names, f'{field}.name')
+    if reason:
+        return None, reason
     for i, (name, value) in enumerate(zip(names, positions)):
-        if name not in ALL_JOINTS:
-            return None, (f'{field}.name[{i}]: unknown joint {name!r} '
-                          f'(expected joint1..joint7)')
-        if name in values:
-            return None, f'{field}.name[{i}]: duplicate joint {name!r}'
         if not math.isfinite(value):
             return None, f'{field}.position[{i}] ({name}): not finite ({value!r})'
-        values[name] = float(value)
-    missing = [j for j in MOTOR_JOINTS if j not in values]
+    return np.array([float(positions[index[j]]) for j in MOTOR_JOINTS]), ''
+
+
+def index_joint_names(names, field: str, require_motors: bool = True):
+    """
+    Check the joint names of a message and map each to its index, in one place.
+
+    Returns ({name: index}, '') or (None, reason naming `field`[i] and the name): every name
+    one of joint1..joint7, none twice and, with `require_motors`, every motor joint present.
+    Used for JointState names, reference joint_names and SolveIK seeds alike.
+    """
+    seen = {}
+    for i, name in enumerate(names):
+        if name not in ALL_JOINTS:
+            return None, f'{field}[{i}]: unknown joint {name!r} (expected joint1..joint7)'
+        if name in seen:
+            return None, f'{field}[{i}]: duplicate joint {name!r}'
+        seen[name] = i
+    missing = [j for j in MOTOR_JOINTS if j not in seen] if require_motors else []
     if missing:
-        return None, f'{field}.name: missing motor joint(s) {", ".join(missing)}'
-    return np.array([values[j] for j in MOTOR_JOINTS]), ''
+        return None, f'{field}: missing motor joint(s) {", ".join(missing)}'
+    return seen, ''
 
 
 def joint_state_all(theta, stamp=None, velocity=None, effort=None) -> JointState:
@@ -200,18 +214,9 @@ class MotorReferenceReader:
         self._index = None
 
     def _index_of(self, names):
-        f = self.field
-        seen = {}
-        for i, name in enumerate(names):
-            if name not in ALL_JOINTS:
-                return None, (f'{f}.joint_names[{i}]: unknown joint {name!r} '
-                              f'(expected joint1..joint7)')
-            if name in seen:
-                return None, f'{f}.joint_names[{i}]: duplicate joint {name!r}'
-            seen[name] = i
-        missing = [j for j in MOTOR_JOINTS if j not in seen]
-        if missing:
-            return None, f'{f}.joint_names: missing motor joint(s) {", ".join(missing)}'
+        seen, reason = index_joint_names(names, f'{self.field}.joint_names')
+        if reason:
+            return None, reason
         return np.array([seen[j] for j in MOTOR_JOINTS]), ''
 
     def read(self, msg):
@@ -246,9 +251,13 @@ class MotorReferenceReader:
 
 
 def motor_positions_from_trajectory(msg: JointTrajectory, field='trajectory'):
-    """Motor positions (K, 4) of every point of a JointTrajectory that names the motor joints
-    (the /parabot/planned_trajectory plan). Returns (Q, '') or (None, reason naming the field
-    and the value), with the joint-name rules of MotorReferenceReader."""
+    """
+    Return the motor positions (K, 4) of every point of a JointTrajectory.
+
+    The trajectory names the motor joints (the /parabot/planned_trajectory plan). Returns
+    (Q, '') or (None, reason naming the field and the value), with the joint-name rules of
+    index_joint_names.
+    """
     index, reason = MotorReferenceReader(field)._index_of(msg.joint_names)
     if reason:
         return None, reason

@@ -44,7 +44,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from .conversions import BASE_FRAME, duration_to_ns, joint_state_all, \
+from .conversions import BASE_FRAME, duration_to_ns, index_joint_names, joint_state_all, \
     motor_vector_from_joint_state, pose_stamped, pose_to_matrix, validate_pose_stamped
 from .node_util import declare, joint_angle_map, load_node_robot, node_main, \
     robot_config_parameter, spin_node
@@ -80,13 +80,10 @@ def validate_solve_ik_request(req) -> str:
     names, positions = list(req.seed.name), list(req.seed.position)
     if len(names) != len(positions):
         return f'seed: name has {len(names)} entries but position has {len(positions)}'
-    seen = set()
+    _, reason = index_joint_names(names, 'seed.name', require_motors=False)
+    if reason:
+        return reason
     for i, (name, value) in enumerate(zip(names, positions)):
-        if name not in ALL_JOINTS:
-            return f'seed.name[{i}]: unknown joint {name!r} (expected joint1..joint7)'
-        if name in seen:
-            return f'seed.name[{i}]: duplicate joint {name!r}'
-        seen.add(name)
         if not math.isfinite(value):
             return f'seed.position[{i}] ({name}): not finite ({value!r})'
     sec, nanosec = int(req.timeout.sec), int(req.timeout.nanosec)
