@@ -158,7 +158,8 @@ def relay(args):
     print(f'link_relay: running (delay {args.delay_ms} ms +- {args.jitter_ms} ms, loss '
           f'{args.loss}, multicast {"blocked" if args.block_multicast else "passed"}, seed '
           f'{args.seed})', flush=True)
-    timeout = None
+    timeout = 0.1      # never None: select() resumes after a signal (PEP 475), so a
+    #                    relay that sees no frame at all must still wake to see `stop`
     while not stop:
         try:
             readable, _, _ = select.select([fa, fb], [], [], timeout)
