@@ -12,11 +12,11 @@ the joint limits, the parallelogram range and the velocity and acceleration limi
 bounded by v_max dt and a_max dt (bounds from the limits, not from the planner).
 """
 
-import queue
 import threading
 import time
 
 import numpy as np
+from parabot_control.client_util import ExecutorThread
 from parabot_control.conversions import joint_state_motors, pose_stamped
 from parabot_interfaces.action import Move
 from parabot_model import load_robot
@@ -39,53 +39,6 @@ ANSWER_S = 1.0          # a good goal is answered within this, at any point of t
 RESULT_TIMEOUT_S = 20.0
 TERMINAL = (Move.Result.SUCCESS, Move.Result.REJECTED, Move.Result.PREEMPTED,
             Move.Result.CANCELED)
-
-
-class Spinner:
-    """
-    Single-threaded executor spinning in a thread, running calls in that thread.
-
-    A single-threaded executor spinning in a thread; `call(fn)` runs fn in that thread
-    between two spin_once (ActionClient calls from another thread can lose responses,
-    ros2/rclpy#1123).
-    """
-
-    def __init__(self, node, context):
-        self.executor = SingleThreadedExecutor(context=context)
-        self.executor.add_node(node)
-        self._calls = queue.SimpleQueue()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-
-    def _run(self):
-        while not self._stop.is_set():
-            while True:
-                try:
-                    fn, box, done = self._calls.get_nowait()
-                except queue.Empty:
-                    break
-                try:
-                    box.append(fn())
-                except Exception as exc:   # handed to the caller
-                    box.append(exc)
-                done.set()
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def call(self, fn, timeout_s=10.0):
-        box, done = [], threading.Event()
-        self._calls.put((fn, box, done))
-        self.executor.wake()
-        assert done.wait(timeout_s), 'the spin thread did not run the call'
-        if isinstance(box[0], Exception):
-            raise box[0]
-        return box[0]
-
-    def stop(self):
-        self._stop.set()
-        self._thread.join(5.0)
-        assert not self._thread.is_alive()
-        self.executor.shutdown()
 
 
 class Sent:
@@ -119,7 +72,9 @@ class Fuzzer:
         self.ref = []
         self.node.create_subscription(JointTrajectory, '/parabot/reference', self._on_ref,
                                       QoSProfile(depth=1000))
-        self.spinner = Spinner(self.node, context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(self.node)
+        self.spinner = ExecutorThread(executor, period_s=0.005)
         self.goals = []
 
     def _on_ref(self, msg):

@@ -6,6 +6,8 @@ rebuilt with a guard timer each call); a `spin_once` loop on the caller's execut
 well under a millisecond. Examples and tests use these helpers.
 """
 
+import queue
+import threading
 import time
 
 
@@ -33,3 +35,57 @@ def call(executor, client, request, timeout_s: float = 5.0):
         client.remove_pending_request(future)
         return None
     return future.result()
+
+
+class ExecutorThread:
+    """
+    Spins an executor in a thread with `spin_once` until stopped, then shuts it down.
+
+    Two rclpy 7.1.6 races are kept out of a client (tests, examples) here:
+    - `Thread(target=executor.spin)` + `executor.shutdown()` from another thread destroys the
+      executor's guard condition while `spin()` may be building its wait set (AttributeError:
+      'NoneType' object has no attribute 'handle' in the spin thread). The loop stops first;
+      `shutdown()` comes after the join.
+    - ActionClient.send_goal_async / get_result_async / cancel_goal_async called from one
+      thread while another spins the client can lose the response (ros2/rclpy#1123: "Ignoring
+      unexpected goal response", the future never completes). `call()` runs them in the spin
+      thread, between two `spin_once`, so the request is registered before its response can
+      be taken. Use it with a single-threaded executor for the client.
+    """
+
+    def __init__(self, executor, period_s: float = 0.01):
+        self.executor = executor
+        self._period_s = period_s
+        self._stop = threading.Event()
+        self._calls = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop.is_set():
+            while True:
+                try:
+                    fn, box, done = self._calls.get_nowait()
+                except queue.Empty:
+                    break
+                try:
+                    box.append(fn())
+                except Exception as exc:   # handed to the caller
+                    box.append(exc)
+                done.set()
+            self.executor.spin_once(timeout_sec=self._period_s)
+
+    def call(self, fn, timeout_s=5.0):
+        box, done = [], threading.Event()
+        self._calls.put((fn, box, done))
+        self.executor.wake()
+        assert done.wait(timeout_s), 'the spin thread did not run the call'
+        if isinstance(box[0], Exception):
+            raise box[0]
+        return box[0]
+
+    def stop(self):
+        self._stop.set()
+        self._thread.join(5.0)
+        assert not self._thread.is_alive(), 'executor thread did not stop'
+        self.executor.shutdown()
