@@ -149,12 +149,13 @@ def bench_feedforward(node, executor, messages, period_s=0.004):
         if time.monotonic() > deadline:
             raise SystemExit('bench: dynamics_node / reference_echo_node did not subscribe')
         executor.spin_once(timeout_sec=0.05)
+    from parabot_model.description import MOTOR_JOINTS
     rng = np.random.default_rng(2)
     home = np.array([0.0, -math.pi / 2, -math.pi, 0.0])
 
     def reference():
         msg = JointTrajectory()
-        msg.joint_names = ['joint1', 'joint2', 'joint5', 'joint4']
+        msg.joint_names = list(MOTOR_JOINTS)
         msg.points = [JointTrajectoryPoint(
             positions=(home + rng.uniform(-0.3, 0.3, 4)).tolist(),
             velocities=rng.uniform(-1, 1, 4).tolist(),
