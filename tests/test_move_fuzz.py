@@ -16,8 +16,8 @@ import threading
 import time
 
 import numpy as np
-from parabot_control.client_util import ExecutorThread
-from parabot_control.conversions import joint_state_motors, pose_stamped
+from parabot_control.client_util import ExecutorThread, joint_goal
+from parabot_control.conversions import pose_stamped
 from parabot_interfaces.action import Move
 from parabot_model import load_robot
 import rclpy
@@ -129,17 +129,6 @@ class Fuzzer:
     def close(self):
         self.spinner.stop()
         self.node.destroy_node()
-
-
-def joint_goal(q, profile='', speed_scale=0.0, duration_s=0.0):
-    goal = Move.Goal()
-    goal.target_type = Move.Goal.TARGET_JOINTS
-    goal.joint_target = joint_state_motors(q)
-    goal.profile = profile
-    goal.speed_scale = float(speed_scale)
-    goal.duration.sec = int(duration_s)
-    goal.duration.nanosec = int(round((duration_s - int(duration_s)) * 1e9))
-    return goal
 
 
 def valid_targets(n, rng):

@@ -16,8 +16,8 @@ import threading
 import time
 
 import numpy as np
-from parabot_control.client_util import ExecutorThread
-from parabot_control.conversions import joint_state_motors, pose_stamped
+from parabot_control.client_util import ExecutorThread, joint_goal
+from parabot_control.conversions import pose_stamped
 from parabot_control.trajectory_node import TrajectoryNode
 from parabot_interfaces.action import Move
 from parabot_model import load_robot
@@ -118,17 +118,6 @@ def wait_for(predicate, timeout_s):
             return True
         time.sleep(0.01)
     return bool(predicate())
-
-
-def joint_goal(q, profile='', speed_scale=0.0, duration_s=0.0):
-    goal = Move.Goal()
-    goal.target_type = Move.Goal.TARGET_JOINTS
-    goal.joint_target = joint_state_motors(q)
-    goal.profile = profile
-    goal.speed_scale = float(speed_scale)
-    goal.duration.sec = int(duration_s)
-    goal.duration.nanosec = int(round((duration_s - int(duration_s)) * 1e9))
-    return goal
 
 
 @pytest.fixture

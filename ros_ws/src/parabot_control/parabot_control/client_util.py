@@ -89,3 +89,22 @@ class ExecutorThread:
         self._thread.join(5.0)
         assert not self._thread.is_alive(), 'executor thread did not stop'
         self.executor.shutdown()
+
+
+def joint_goal(q, profile: str = '', speed_scale: float = 0.0, duration_s: float = 0.0):
+    """
+    Return a Move goal to the motor angles q (joint1, joint2, joint5, joint4), in rad.
+
+    profile '' / speed_scale 0 / duration 0 take trajectory_node's defaults (see Move.action).
+    """
+    from parabot_interfaces.action import Move
+
+    from .conversions import joint_state_motors
+    goal = Move.Goal()
+    goal.target_type = Move.Goal.TARGET_JOINTS
+    goal.joint_target = joint_state_motors(q)
+    goal.profile = profile
+    goal.speed_scale = float(speed_scale)
+    goal.duration.sec = int(duration_s)
+    goal.duration.nanosec = int(round((duration_s - int(duration_s)) * 1e9))
+    return goal
