@@ -76,6 +76,16 @@ tool:
 # Gravity in the base frame (z0 up), m/s^2.
 gravity: [0.0, 0.0, -9.81]
 
+# Torque margin, in (0, 1]: a plan may ask each motor for at most design.drives.<joint>.
+# peak_torque_nm x torque_margin (checked along every plan, parabot_model/torque_check.py). The
+# rest of the peak is the feedback's: the drives' PD corrects the tracking error on top of the
+# feedforward, and the model is not the arm (friction and rotor inertia are ASSUMED below, the
+# payload may be off). 0.9 leaves 0.9 N.m of the 9 N.m: at the simulated drives' gains (Kp 400
+# N.m/rad, Kd 16 N.m.s/rad) that is 2.2 mrad or 56 mrad/s of tracking error, and 6 times the
+# Coulomb friction, the least certain term; the closed-loop benchmark (benchmarks/RESULTS.md)
+# measures the feedback torque actually used.
+torque_margin: 0.9
+
 # Design data (owned by parabot_model.inertia; read by the dynamics and the sizing).
 # Thesis §1.4 (material, motors), §4.5–4.6 (tube sections, masses), §4.7.3 (motor peak torque).
 # Each body is a list of parts in its own MDH frame j (Khalil standard parameters are taken about

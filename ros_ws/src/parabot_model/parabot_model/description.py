@@ -60,6 +60,10 @@ POSITION_SPAN_MAX_RAD = 4.0 * math.pi
 # stiffest material's Young's modulus (diamond, 1.2e12 Pa), and a product of 20 such numbers
 # stays finite.
 CONFIG_NUMBER_BOUND = 1e15
+# torque_margin: the share of each drive's peak torque a plan may ask (torque_check.py); the
+# rest is the feedback's (PD on the tracking error) and the model's error. Used when a config
+# has no torque_margin key; config/parabot.yaml states it and says why 0.9.
+DEFAULT_TORQUE_MARGIN = 0.9
 
 
 class ConfigError(ValueError):
@@ -103,6 +107,7 @@ class RobotDescription:
     gravity: Tuple[float, float, float]
     source: str = ''
     sections: Dict[str, Any] = field(default_factory=dict)  # raw dynamics/sizing/... sections
+    torque_margin: float = DEFAULT_TORQUE_MARGIN   # plans may ask peak_torque_nm x this, (0, 1]
 
     @property
     def motor_joints(self) -> Tuple[str, ...]:
@@ -344,14 +349,19 @@ def parse_description(data: Any, source: str = '<dict>') -> RobotDescription:
     gravity = _vector(require(data, 'gravity', ''), 3, 'gravity', bound=MAGNITUDE_BOUND,
                       unit='m/s^2')
 
+    torque_margin = DEFAULT_TORQUE_MARGIN
+    if 'torque_margin' in data:
+        torque_margin = config_number(data['torque_margin'], 'torque_margin', positive=True,
+                                      bound=1.0)
+
     known = {'name', 'lengths_m', 'mdh', 'loop', 'limits', 'parallelogram', 'configurations',
-             'tool', 'gravity'}
+             'tool', 'gravity', 'torque_margin'}
     sections = {k: v for k, v in data.items() if k not in known}
     desc = RobotDescription(
         name=name, lengths_m=lengths, mdh=mdh, loop_T_7_3=loop_t73, limits=limits,
         parallelogram_range=(pmin, pmax), configurations=configurations,
         tool_xyz=tool_xyz, tool_rpy=tool_rpy, gravity=gravity, source=source,
-        sections=sections)
+        sections=sections, torque_margin=torque_margin)
     for key, q in configurations.items():
         found = check_limits(desc, q)
         if not found.ok:

@@ -6,7 +6,7 @@ from typing import Optional, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
-from . import differential, limits
+from . import differential, limits, motion
 from .description import default_config_path, load_description, MOTOR_JOINTS, \
     RobotDescription
 from .dynamics import Dynamics, JointReactions
@@ -158,6 +158,23 @@ class Robot:
                         wrench: Optional[ArrayLike] = None) -> JointReactions:
         """Reaction force/moment on each body at each joint (dynamics.JointReactions)."""
         return self.dynamics.joint_reactions(q, qd, qdd, wrench)
+
+    # --- motion: motion.py (kinematic profiles + the torque check, torque_check.py) ---
+    def plan_move(self, start_state, target_q: ArrayLike, profile: str = 'jerk_limited',
+                  speed_scale: float = 1.0, duration: float = 0.0,
+                  torque_policy: str = 'slow_down', **options) -> motion.MoveResult:
+        """
+        Plan a move of the motor joints that the motors can follow.
+
+        start_state: trajectory.MotionState (or motor angles at rest); target_q (4,) motor
+        order; profile 'quintic', 'jerk_limited' or 'time_optimal'; duration 0 = shortest;
+        torque_policy 'slow_down', 'reject' or 'ignore' (motion.py). Returns motion.MoveResult
+        (.plan: sample it with trajectory.sample(plan, rate_hz); .reason, .message,
+        .peak_motor_torques_nm, .slowed_by). options: max_duration_s, lowest_speed_scale,
+        torque_margin, dt_s (motion.plan_move).
+        """
+        return motion.plan_move(self, start_state, target_q, profile, speed_scale, duration,
+                                torque_policy, **options)
 
     def potential_energy(self, q: ArrayLike) -> FloatOrArray:
         return self.dynamics.potential_energy(q)

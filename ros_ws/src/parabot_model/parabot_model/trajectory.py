@@ -241,16 +241,40 @@ class RuckigPlan:
         return MotionState(np.array(q), np.array(qd), np.array(qdd))
 
     def sample_arrays(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        Return q, qd, qdd of shape t.shape + (4,), vectorised; rest at q_goal from the end on.
+
+        Between two breakpoints every joint moves with constant jerk, so the state there is
+        the cubic from the breakpoint's state (ruckig's own, at_time) with jerk (qdd(end) -
+        qdd(start)) / h: the same polynomial ruckig evaluates, without a Python call per
+        sample (ruckig's at_time costs ~5 us a sample through the binding).
+        """
         t = np.asarray(t, dtype=float)
-        flat = t.reshape(-1)
-        q = np.empty((flat.size, N))
-        qd = np.empty_like(q)
-        qdd = np.empty_like(q)
-        for i, ti in enumerate(flat):
-            st = self.evaluate(ti)
-            q[i], qd[i], qdd[i] = st.q, st.qd, st.qdd
+        tb, q0, v0, a0 = self.knots()
         shape = t.shape + (N,)
+        if tb.size < 2:
+            return HoldPlan(self.q_goal).sample_arrays(t)
+        tc = np.clip(t, 0.0, self.duration_s).reshape(-1)
+        i = np.clip(np.searchsorted(tb, tc, side='right') - 1, 0, tb.size - 2)
+        h = np.diff(tb)
+        jerk = (a0[1:] - a0[:-1]) / h[:, None]
+        u = (tc - tb[i])[:, None]
+        a, v, j = a0[i], v0[i], jerk[i]
+        q = q0[i] + u * (v + u * (a / 2.0 + u * j / 6.0))
+        qd = v + u * (a + u * j / 2.0)
+        qdd = a + u * j
+        end = (t.reshape(-1) >= self.duration_s)
+        q[end], qd[end], qdd[end] = self.q_goal, 0.0, 0.0
         return q.reshape(shape), qd.reshape(shape), qdd.reshape(shape)
+
+    def knots(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return (breakpoints, q, qd, qdd there) from ruckig's at_time, computed once."""
+        if self._knots is None:
+            tb = self.breakpoints()
+            states = [self._trajectory.at_time(float(x)) for x in tb]
+            self._knots = (tb,) + tuple(np.array([s[k] for s in states], dtype=float)
+                                        for k in range(3))
+        return self._knots
 
     def position_extrema(self) -> Tuple[np.ndarray, np.ndarray]:
         """(min, max) of each joint over the whole trajectory (ruckig, exact)."""
@@ -279,15 +303,18 @@ class RuckigPlan:
         Between breakpoints y is a cubic (constant jerk (y''(end) - y''(start)) / h), so its
         extrema are at the breakpoints or where y' = y'(0) + y''(0) tau + jerk tau^2 / 2 vanishes.
         """
-        w = np.asarray(w, dtype=float)
-        if self._knots is None:
-            tb = self.breakpoints()
-            self._knots = (tb,) + self.sample_arrays(tb)
-        tb, q, qd, qdd = self._knots
-        y, yd, ydd = q @ w, qd @ w, qdd @ w
-        cand_t, cand_y = [tb], [y]
+        lo, hi, t_lo, t_hi = self.linear_ranges(np.atleast_2d(np.asarray(w, dtype=float)))
+        return float(lo[0]), float(hi[0]), float(t_lo[0]), float(t_hi[0])
+
+    def linear_ranges(self, W: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+        """linear_range for each row w of W (m, 4) at once: (min, max, t_min, t_max), each (m,)."""
+        W = np.asarray(W, dtype=float)
+        tb, q, qd, qdd = self.knots()
+        y, yd, ydd = q @ W.T, qd @ W.T, qdd @ W.T          # (K, m)
+        cand_t, cand_y = [np.broadcast_to(tb[:, None], y.shape)], [y]
         if tb.size > 1:
-            h = np.diff(tb)
+            h = np.diff(tb)[:, None]
             y0, v0, a0 = y[:-1], yd[:-1], ydd[:-1]
             jerk = (ydd[1:] - a0) / h
             # roots of jerk/2 tau^2 + a0 tau + v0 on (0, h)
@@ -303,11 +330,12 @@ class RuckigPlan:
                 ok = np.isfinite(tau) & (tau > 0.0) & (tau < h)
                 tau = np.where(ok, tau, 0.0)
                 val = y0 + v0 * tau + a0 * tau ** 2 / 2.0 + jerk * tau ** 3 / 6.0
-                cand_t.append((tb[:-1] + tau)[ok])
-                cand_y.append(val[ok])
+                cand_t.append(np.where(ok, tb[:-1, None] + tau, 0.0))
+                cand_y.append(np.where(ok, val, np.nan))
         t_all, y_all = np.concatenate(cand_t), np.concatenate(cand_y)
-        i, k = int(np.argmin(y_all)), int(np.argmax(y_all))
-        return float(y_all[i]), float(y_all[k]), float(t_all[i]), float(t_all[k])
+        cols = np.arange(W.shape[0])
+        i, k = np.nanargmin(y_all, axis=0), np.nanargmax(y_all, axis=0)
+        return y_all[i, cols], y_all[k, cols], t_all[i, cols], t_all[k, cols]
 
 
 class SampledPlan:
@@ -522,14 +550,19 @@ def check_path(desc: RobotDescription, plan: Plan,
     """
     lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS])
     hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
+    if hasattr(plan, 'linear_ranges'):       # all five ranges in one pass
+        ranges = plan.linear_ranges(np.vstack((np.eye(N), PSI_WEIGHTS)))
+        ranges = [tuple(float(r[k]) for r in ranges) for k in range(N + 1)]
+    else:
+        ranges = [linear_range(plan, w, dt_s) for w in np.vstack((np.eye(N), PSI_WEIGHTS))]
     for i, joint in enumerate(MOTOR_JOINTS):
-        qmin, qmax, _, _ = linear_range(plan, np.eye(N)[i], dt_s)
+        qmin, qmax, _, _ = ranges[i]
         if qmin < lo[i] - LIMIT_TOL_RAD or qmax > hi[i] + LIMIT_TOL_RAD:
             value = float(qmin if qmin < lo[i] - LIMIT_TOL_RAD else qmax)
             return REASON_JOINT_LIMITS, (f'path: {joint} reaches {value!r} outside its limits '
                                          f'[{float(lo[i])!r}, {float(hi[i])!r}]')
     pmin, pmax = desc.parallelogram_range
-    psi_lo, psi_hi, t_lo, t_hi = linear_range(plan, PSI_WEIGHTS, dt_s)
+    psi_lo, psi_hi, t_lo, t_hi = ranges[N]
     if psi_lo < pmin - LIMIT_TOL_RAD or psi_hi > pmax + LIMIT_TOL_RAD:
         value, t = (psi_lo, t_lo) if psi_lo < pmin - LIMIT_TOL_RAD else (psi_hi, t_hi)
         return REASON_PARALLELOGRAM, (f'path: parallelogram angle joint2 - joint5 reaches '
