@@ -166,7 +166,7 @@ def _done(res, plan, check, limits) -> MoveResult:
 
 
 def _scaled_plan(plan, lam):
-    """The plan played lam times slower (t -> lam t): quintic or sampled."""
+    """Return the plan played lam times slower (t -> lam t): quintic or sampled."""
     if isinstance(plan, tj.QuinticPlan):
         return tj.QuinticPlan(plan.q_start, plan.q_goal, plan.duration_s * lam)
     return tj.SampledPlan(plan.t * lam, plan.q, plan.qd / lam, plan.qdd / (lam * lam),
