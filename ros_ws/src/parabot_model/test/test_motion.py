@@ -35,7 +35,7 @@ def holdable_pose(rng):
 
 
 def dense_max(plan, dt=2e-4):
-    """max |tau| per motor along the plan (brute force; Coulomb either way at the rest ends)."""
+    """Return max |tau| per motor along the plan (brute force; Coulomb either way at rest)."""
     # plus the knots, where the torque has kinks (a jerk switch) a fixed grid would cut off
     t = np.unique(np.concatenate((np.arange(0.0, plan.duration_s, dt), [plan.duration_s],
                                   tc.plan_knots(plan))))

@@ -24,7 +24,7 @@ ALLOWED = tc.torque_limits(ROBOT)
 
 
 def holdable_pose(rng):
-    """A random pose inside the limits the motors can hold (static torque within the limit)."""
+    """Return a random pose inside the limits that the motors can hold."""
     while True:
         q = rng.uniform(LO, HI)
         if ROBOT.within_limits(q) and np.all(tc.static_torques(ROBOT, q) < ALLOWED):
@@ -32,7 +32,7 @@ def holdable_pose(rng):
 
 
 def dense_peaks(plan, dt=2e-4):
-    """max |tau| per motor and where, from robot.motor_torques every dt (brute force)."""
+    """Return max |tau| per motor from robot.motor_torques every dt (brute force)."""
     # plus the knots, where the torque has kinks (a jerk switch) a fixed grid would cut off
     t = np.unique(np.concatenate((np.arange(0.0, plan.duration_s, dt), [plan.duration_s],
                                   tc.plan_knots(plan))))
