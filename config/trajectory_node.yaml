@@ -6,7 +6,8 @@ trajectory_node:
     planned_trajectory_rate_hz: 50.0  # points of /parabot/planned_trajectory, Hz (pos/vel/acc/effort each)
     planned_trajectory_max_points: 150  # most points per plan message (~6 us of GIL each: fits a 1 ms period; longer plans at a lower rate)
     feedback_rate_hz: 10.0            # Move action feedback, Hz
-    default_profile: quintic          # profile of a goal whose profile is '' (quintic | jerk_limited)
+    default_profile: quintic          # profile of a goal whose profile is '' (quintic | jerk_limited | time_optimal)
+    torque_policy: slow_down          # a plan asking a motor for more than peak_torque_nm x torque_margin: slow_down (re-timed to fit) | reject | ignore
     start_lead_s: 0.02                # a new plan starts this long after it is planned, s
     max_duration_s: 3600.0            # longest move a goal may ask or produce, s (ruckig computes <= 7600 s)
     max_pending_goals: 8              # goals waiting to be planned; one more is REJECTED 'busy: 8 goals pending'

@@ -362,7 +362,8 @@ def test_node_process_at_1khz_moves_and_streams(ros_context, node_processes, tmp
 
 @pytest.mark.parametrize('name,value,needle', [
     ('default_profile', 'trapezoid', "default_profile='trapezoid': allowed quintic or "
-                                     'jerk_limited'),
+                                     'jerk_limited or time_optimal'),
+    ('torque_policy', 'hope', "torque_policy='hope': allowed slow_down or reject or ignore"),
     ('max_pending_goals', 0, 'max_pending_goals=0: allowed [1, 64]'),
     ('max_duration_s', 8000.0, 'max_duration_s=8000.0: allowed [1, 7600]'),
     ('realtime_priority', 100, 'realtime_priority=100: allowed [0, 99]'),

@@ -5,10 +5,14 @@ Action (default name, remappable):
   /parabot/move  parabot_interfaces/action/Move
       goal: a motor-joint target (JointState naming joint1, joint2, joint5, joint4) or a tool
       pose (PoseStamped in base_link, solved with the IK model seeded by the current
-      reference); profile 'quintic' (thesis eq. 4.45) or 'jerk_limited' (ruckig);
+      reference); profile 'quintic' (thesis eq. 4.45), 'jerk_limited' (ruckig) or
+      'time_optimal' (under the motor torque limits);
       speed_scale in (0, 1] (0 = unset = 1.0) and >= the lowest scale at which every move
       fits in max_duration_s; duration (0 = shortest within the limits; at most
       max_duration_s).
+      Every plan is torque-checked (robot.plan_move, parabot_model.motion) with the
+      torque_policy parameter: slow_down (re-timed to fit the motors), reject, ignore;
+      result and feedback say how much it was slowed (slowed_by) and its peak torques.
       feedback: progress (0..1) and time left. A new goal preempts the running one from the
       current reference state (jerk-limited: position, velocity, acceleration continuous);
       the preempted goal ends ABORTED with error_code PREEMPTED (so does a goal overtaken by
@@ -29,7 +33,8 @@ Topics:
                                absolute deadlines (also when idle: holding the last position)
   /parabot/planned_trajectory  trajectory_msgs/JointTrajectory, the whole plan of each accepted
                                goal (transient local): positions, velocities, accelerations and
-                               the feedforward effort (robot.motor_torques), final velocity 0,
+                               the feedforward effort (robot.motor_torques: the torque the
+                               plan was checked with, torque_check.py), final velocity 0,
                                header.stamp = the plan's start time; at most
                                planned_trajectory_max_points points (a long plan at a lower
                                rate: converting the message holds the GIL ~6 us per point)
@@ -45,6 +50,7 @@ import threading
 
 import numpy as np
 from parabot_interfaces.action import Move
+from parabot_model import motion
 from parabot_model import timeline as tl
 from parabot_model import trajectory as tj
 import rclpy
@@ -74,6 +80,7 @@ class TrajectoryNodeParams:
     planned_trajectory_max_points: int
     feedback_rate_hz: float
     default_profile: str
+    torque_policy: str                  # slow_down | reject | ignore (motion.TORQUE_POLICIES)
     start_lead_s: float                 # a new plan starts this far ahead of now
     max_duration_s: float               # longest move a goal may ask or produce
     max_pending_goals: int              # goals waiting to be planned; more: REJECTED busy
@@ -117,7 +124,12 @@ class TrajectoryNode(Node):
                                      high=1000.0),
             default_profile=declare(self, 'default_profile', tj.PROFILE_QUINTIC,
                                     "Profile of a goal whose profile is '' "
-                                    '(quintic or jerk_limited)'),
+                                    '(quintic, jerk_limited or time_optimal)'),
+            torque_policy=declare(self, 'torque_policy', motion.POLICY_SLOW_DOWN,
+                                  'What a plan that asks a motor for more than peak_torque_nm '
+                                  'x torque_margin becomes: slow_down (re-timed until it fits), '
+                                  'reject (the goal is REJECTED naming motor, torque, time) or '
+                                  'ignore (planned as it is)'),
             start_lead_s=declare(self, 'start_lead_s', 0.02,
                                  'A new plan starts this long after the goal is planned, s '
                                  '(time to plan; grows automatically if planning is slower)',
@@ -155,9 +167,12 @@ class TrajectoryNode(Node):
                 'normal priority a loaded machine preempts them while they hold it, and the '
                 'reference thread waits (priority inversion)', read_only=True,
                 low=0, high=99))
-        if self.params.default_profile not in tj.PROFILES:
+        if self.params.default_profile not in motion.PROFILES:
             refuse('trajectory_node', 'default_profile', self.params.default_profile,
-                   ' or '.join(tj.PROFILES))
+                   ' or '.join(motion.PROFILES))
+        if self.params.torque_policy not in motion.TORQUE_POLICIES:
+            refuse('trajectory_node', 'torque_policy', self.params.torque_policy,
+                   ' or '.join(motion.TORQUE_POLICIES))
         # the dynamics built inside the guarded load: a bad design section is one line too
         self.robot = load_node_robot('trajectory_node', self.params.robot_config,
                                      lambda robot: robot.dynamics)
@@ -271,8 +286,10 @@ class TrajectoryNode(Node):
             return None, f'pose_target: no IK solution ({res.reason}): {res.message}'
         return np.asarray(res.q, dtype=float), ''
 
-    def _result(self, goal_handle, error_code, message, q, status):
+    def _result(self, goal_handle, error_code, message, q, status, torques=None):
         result = Move.Result()
+        for name, value in (torques or {}).items():
+            setattr(result, name, value)
         result.success = error_code == Move.Result.SUCCESS
         result.error_code = error_code
         result.message = message
@@ -331,9 +348,10 @@ class TrajectoryNode(Node):
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
-            return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s,
-                                max_duration_s=self.params.max_duration_s,
-                                lowest_speed_scale=self._lowest_speed_scale)
+            return self.robot.plan_move(state, q_goal, profile, speed_scale, duration_s,
+                                        self.params.torque_policy,
+                                        max_duration_s=self.params.max_duration_s,
+                                        lowest_speed_scale=self._lowest_speed_scale)
 
         done = self.timeline.install(make_plan, key, ticket.order)
         self._done_planning(ticket)
@@ -347,12 +365,17 @@ class TrajectoryNode(Node):
         if res.message:
             self.get_logger().info(res.message)
         self._publish_plan(plan, done.start_ns)
-        return self._follow(goal_handle, key, plan, done)
+        return self._follow(goal_handle, key, plan, done, res)
 
-    def _follow(self, goal_handle, key, plan, done):
+    def _follow(self, goal_handle, key, plan, done, res):
         """Feedback until the goal's plan ends, is preempted or the goal is canceled."""
         period_s = 1.0 / self.params.feedback_rate_hz
         feedback = Move.Feedback()
+        torques = _torque_fields(res)
+        for name, value in torques.items():
+            setattr(feedback, name, value)
+        slowed = f', slowed down {res.slowed_by:.3f}x to fit the motors' \
+            if res.slowed_by > 1.0 else ''
         version = None
         while True:
             now = self._now_ns()
@@ -367,7 +390,8 @@ class TrajectoryNode(Node):
             if now >= done.end_ns:
                 return self._result(goal_handle, Move.Result.SUCCESS,
                                     f'reached the target ({plan.profile}, '
-                                    f'{plan.duration_s:.3f} s)', plan.q_goal, 'succeed')
+                                    f'{plan.duration_s:.3f} s{slowed})', plan.q_goal, 'succeed',
+                                    torques)
             feedback.progress, left_s = tl.progress(done.start_ns, done.end_ns, now)
             feedback.time_left = ns_to_duration(int(left_s * NS))
             goal_handle.publish_feedback(feedback)
@@ -427,6 +451,16 @@ class TrajectoryNode(Node):
             f'than half a period (max {stats["max_callback_s"] * 1e3:.3f} ms)')
         self._action.destroy()
         return super().destroy_node()
+
+
+def _torque_fields(res):
+    """Return the Move result/feedback torque fields of a motion.MoveResult."""
+    fields = {'slowed_by': float(getattr(res, 'slowed_by', 1.0))}
+    for name in ('peak_motor_torques_nm', 'torque_limits_nm'):
+        value = getattr(res, 'limits_nm' if name == 'torque_limits_nm' else name, None)
+        if value is not None:
+            fields[name] = [float(x) for x in value]
+    return fields
 
 
 @node_main

@@ -21,9 +21,10 @@ The torque-checked move planner behind ``robot.plan_move``, pure.
   (typically 3 to 5).
 * ``reject``: an infeasible plan fails (REASON_TORQUE) with the check's message, e.g.
   ``joint2 needs 13.0 N.m at t = 0.420 s, limit 8.10 N.m``.
-* ``ignore``: the kinematic plan as it is; the peaks are still reported.
+* ``ignore``: the kinematic plan as it is (no static check either); the peaks are still
+  reported.
 
-Whatever the policy, a quintic goal with a fixed duration too short for the motors fails
+With slow_down and reject, a quintic goal with a fixed duration too short for the motors fails
 (REASON_DURATION), and a pose the motors cannot hold (at the target or on the way: the static
 torque of gravity and payload + Coulomb friction beyond the limit) fails (REASON_STATIC) naming
 the motor and the static torque. The result (:class:`MoveResult`, a trajectory.PlanResult)
@@ -41,6 +42,8 @@ from numpy.typing import ArrayLike
 from . import torque_check as tc
 from . import trajectory as tj
 
+PROFILE_TIME_OPTIMAL = 'time_optimal'
+PROFILES = tj.PROFILES + (PROFILE_TIME_OPTIMAL,)
 POLICY_SLOW_DOWN = 'slow_down'
 POLICY_REJECT = 'reject'
 POLICY_IGNORE = 'ignore'
@@ -118,7 +121,7 @@ def plan_move(robot, start_state, target_q: ArrayLike, profile: str = tj.PROFILE
     plan = res.plan
     t, is_knot = tc.check_times(plan, dt_s)
     q, qd, qdd = plan.sample_arrays(t)     # the last sample is the target
-    message = tc.check_static(robot, q, limits)
+    message = '' if torque_policy == POLICY_IGNORE else tc.check_static(robot, q, limits)
     if message:
         return _fail(REASON_STATIC, message, limits=limits)
     tau = tc.smooth_torques(robot, q, qd, qdd)
