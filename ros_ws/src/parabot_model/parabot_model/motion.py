@@ -121,18 +121,22 @@ def plan_move(robot, start_state, target_q: ArrayLike, profile: str = tj.PROFILE
     plan = res.plan
     t, is_knot = tc.check_times(plan, dt_s)
     q, qd, qdd = plan.sample_arrays(t)     # the last sample is the target
-    message = '' if torque_policy == POLICY_IGNORE else tc.check_static(robot, q, limits)
-    if message:
-        return _fail(REASON_STATIC, message, limits=limits)
     tau = tc.smooth_torques(robot, q, qd, qdd)
     check = tc.verdict(t, tau, qd, is_knot, limits, robot)
     if check.ok or torque_policy == POLICY_IGNORE:
         return _done(res, plan, check, limits)
+    # infeasible: first whether the motors can hold the arm at all on this path (a plan that
+    # passed needs no such check: it holds the arm wherever it goes, at rest at the target)
+    gravity = tc.gravity_torques(robot, q)
+    message = tc.check_static(robot, q, limits, gravity)
+    if message:
+        return _fail(REASON_STATIC, message, limits=limits)
     if torque_policy == POLICY_REJECT:
         return _fail(REASON_TORQUE, check.message, check, limits)
     fixed_quintic = isinstance(plan, tj.QuinticPlan) and duration_s is not None
     if isinstance(plan, (tj.QuinticPlan, tj.SampledPlan)):
-        slow, slow_check = _time_scaled(robot, plan, (t, is_knot, q, qd, qdd), limits)
+        slow, slow_check = _time_scaled(robot, plan, (t, is_knot, q, qd, qdd, tau, gravity),
+                                        limits)
         if fixed_quintic:
             shortest = f' (the shortest quintic within the torque limits takes ' \
                        f'{slow.duration_s:.3f} s)' if slow is not None else ''
@@ -184,12 +188,13 @@ def _time_scaled(robot, plan, samples, limits):
     scaled samples (exact: tau at lambda is the closed form of the same samples) confirms it.
     (None, check) when even the static torque does not fit.
     """
-    t, is_knot, q, qd, qdd = samples
-    a, b, c, _ = tc.scaled_torque_coefficients(robot, q, qd, qdd)
+    t, is_knot, q, qd, qdd, tau, gravity = samples
+    coefficients = tc.scaled_torque_coefficients(robot, q, qd, qdd, gravity, tau)
+    a, b, c, _ = coefficients
     allowance = 0.0
     check = None
     for _ in range(TIME_SCALE_ROUNDS):
-        lam = tc.shortest_time_scale(robot, q, qd, qdd, limits, allowance)
+        lam = tc.shortest_time_scale(robot, q, qd, qdd, limits, allowance, coefficients)
         if not math.isfinite(lam):
             break
         lam = max(lam, 1.0)

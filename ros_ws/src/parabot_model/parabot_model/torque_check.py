@@ -75,7 +75,7 @@ class TorqueCheck:
 
 def fmt3(x: float) -> str:
     """Return x with 3 significant digits, trailing zeros kept (13.0, 8.10, 0.420)."""
-    return f'{x:#.3g}'.rstrip('.')
+    return f'{float(x):#.3g}'.rstrip('.')
 
 
 def torque_limits(robot, torque_margin: Optional[float] = None) -> np.ndarray:
@@ -86,11 +86,18 @@ def torque_limits(robot, torque_margin: Optional[float] = None) -> np.ndarray:
     return peak_torques(robot) * margin
 
 
+_FRICTION = {}       # id(robot) -> (robot, (Fs, Fv)): read once per robot
+
+
 def friction_coefficients(robot) -> Tuple[np.ndarray, np.ndarray]:
     """Return (Coulomb Fs, viscous Fv) of each drive, motor order (design.drives)."""
-    model = robot.inertial_model
-    return (np.asarray(model.drive_vector('coulomb_friction_nm'), dtype=float),
-            np.asarray(model.drive_vector('viscous_friction_nm_s_rad'), dtype=float))
+    entry = _FRICTION.get(id(robot))
+    if entry is None or entry[0] is not robot:
+        model = robot.inertial_model
+        entry = _FRICTION[id(robot)] = (robot, (
+            np.asarray(model.drive_vector('coulomb_friction_nm'), dtype=float),
+            np.asarray(model.drive_vector('viscous_friction_nm_s_rad'), dtype=float)))
+    return entry[1]
 
 
 def plan_knots(plan) -> np.ndarray:
@@ -111,20 +118,19 @@ def check_times(plan, dt_s: float = CHECK_DT_S) -> Tuple[np.ndarray, np.ndarray]
     """
     Return (t, is_knot): the sample times of the check and which of them are knots.
 
-    The knots, each knot interval's midpoint and a uniform grid with steps <= dt_s (at least
-    MIN_INTERVALS), sorted, duplicates (within 1e-9 s) merged.
+    Every knot interval is cut into n >= 2 equal steps of at most dt_s (so each holds a
+    sample that is not a knot); a plan's whole span into at least MIN_INTERVALS steps.
     """
     knots = plan_knots(plan)
     T = float(plan.duration_s)
-    n = max(MIN_INTERVALS, int(math.ceil(T / float(dt_s) - 1e-9)))
-    grid = np.linspace(0.0, T, n + 1)
-    mids = 0.5 * (knots[:-1] + knots[1:])
-    t = np.concatenate((knots, mids, grid))
-    flag = np.concatenate((np.ones(knots.size, bool), np.zeros(mids.size + grid.size, bool)))
-    order = np.argsort(t, kind='stable')
-    t, flag = t[order], flag[order]
-    starts = np.flatnonzero(np.concatenate(([True], np.diff(t) > 1e-9)))
-    return t[starts], np.logical_or.reduceat(flag, starts)
+    h = np.diff(knots)
+    step = min(float(dt_s), T / MIN_INTERVALS) if T > 0.0 else float(dt_s)
+    n = np.maximum(2, np.ceil(h / step - 1e-9).astype(int))
+    n[h <= 1e-9] = 1
+    index = np.repeat(np.arange(h.size), n)
+    offset = np.arange(index.size) - np.repeat(np.cumsum(n) - n, n)
+    t = np.append(knots[index] + h[index] * offset / np.repeat(n, n), knots[-1])
+    return t, np.append(offset == 0, True)
 
 
 def smooth_torques(robot, q, qd, qdd) -> np.ndarray:
@@ -214,15 +220,21 @@ def check_with_limits(robot, plan, limits_nm, dt_s: float = CHECK_DT_S) -> Torqu
     return verdict(t, smooth_torques(robot, q, qd, qdd), qd, is_knot, limits_nm, robot)
 
 
-def static_torques(robot, q) -> np.ndarray:
-    """Return |g(q)| + Fs: the most a motor may need to hold (or start moving) at q, (K, 4)."""
-    fs, _ = friction_coefficients(robot)
+def gravity_torques(robot, q) -> np.ndarray:
+    """Return g(q): the motor torques that hold the arm (and payload) at rest at q, (K, 4)."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     zero = np.zeros_like(q)
-    return np.abs(robot.motor_torques(q, zero, zero, include_friction=False)) + fs
+    return robot.motor_torques(q, zero, zero, include_friction=False)
 
 
-def check_static(robot, q, limits_nm) -> str:
+def static_torques(robot, q, gravity=None) -> np.ndarray:
+    """Return |g(q)| + Fs: the most a motor may need to hold (or start moving) at q, (K, 4)."""
+    fs, _ = friction_coefficients(robot)
+    g = gravity_torques(robot, q) if gravity is None else gravity
+    return np.abs(g) + fs
+
+
+def check_static(robot, q, limits_nm, gravity=None) -> str:
     """
     Return '' when every motor can hold the arm at each pose q (K, 4), else the reason.
 
@@ -230,9 +242,10 @@ def check_static(robot, q, limits_nm) -> str:
     torque (gravity with the payload + Coulomb friction, static_torques), the limit and where
     (the target first), e.g. ``joint2 cannot hold the arm at the target: static torque
     9.46 N.m (gravity and payload 9.31 + Coulomb friction 0.150), limit 8.10 N.m``.
+    gravity: g(q) if already computed (gravity_torques).
     """
     fs, _ = friction_coefficients(robot)
-    static = static_torques(robot, q)
+    static = static_torques(robot, q, gravity)
     over = static / limits_nm
     if over[-1].max() > 1.0:
         k, i, where = over.shape[0] - 1, int(np.argmax(over[-1])), 'at the target'
@@ -249,7 +262,7 @@ def check_static(robot, q, limits_nm) -> str:
 
 # --- the torque under a time scaling --------------------------------------------------------
 
-def scaled_torque_coefficients(robot, q, qd, qdd):
+def scaled_torque_coefficients(robot, q, qd, qdd, gravity=None, smooth=None):
     """
     Return (a, b, c, worst) with tau(x) = a x^2 + b x + c at each sample (K, 4).
 
@@ -257,13 +270,14 @@ def scaled_torque_coefficients(robot, q, qd, qdd):
     qdd -> x^2 qdd): a = A(q) qdd + c(q, qd) (inertial, centrifugal and Coriolis, quadratic in
     the velocity), b = Fv qd, c = g(q) + Fs sign(qd) (the Coulomb term does not scale). worst:
     samples where the Coulomb sign may flip (coulomb_terms): there |a x^2 + b x + g| + Fs counts.
+    gravity, smooth: g(q) and smooth_torques(q, qd, qdd) if already computed.
     """
-    zero = np.zeros_like(q)
-    g = robot.motor_torques(q, zero, zero, include_friction=False)
-    a = robot.motor_torques(q, qd, qdd, include_friction=False) - g
+    g = gravity_torques(robot, q) if gravity is None else gravity
     _, fv = friction_coefficients(robot)
+    b = fv * qd
+    tau = smooth_torques(robot, q, qd, qdd) if smooth is None else smooth
     coulomb, worst = coulomb_terms(robot, qd)
-    return a, fv * qd, g + coulomb, worst
+    return tau - b - g, b, g + coulomb, worst
 
 
 def _first_positive_root(a, b, c):
@@ -294,7 +308,8 @@ def largest_speed_factor(a, b, c, bound) -> float:
     return float(min(np.min(x_hi), np.min(x_lo)))
 
 
-def shortest_time_scale(robot, q, qd, qdd, limits_nm, allowance_nm=0.0) -> float:
+def shortest_time_scale(robot, q, qd, qdd, limits_nm, allowance_nm=0.0,
+                        coefficients=None) -> float:
     """
     Return the smallest lambda such that the samples, played lambda times slower, fit.
 
@@ -303,8 +318,9 @@ def shortest_time_scale(robot, q, qd, qdd, limits_nm, allowance_nm=0.0) -> float
     smallest lambda from which on every slower play stays within limits_nm - allowance_nm at
     every sample (closed form, largest_speed_factor), or inf when the static torque alone
     (the arm held at a sample's pose) exceeds it. lambda < 1 means the plan could be faster.
+    coefficients: scaled_torque_coefficients of the samples if already computed.
     """
-    a, b, c, worst = scaled_torque_coefficients(robot, q, qd, qdd)
+    a, b, c, worst = coefficients or scaled_torque_coefficients(robot, q, qd, qdd)
     fs, _ = friction_coefficients(robot)
     coulomb, _ = coulomb_terms(robot, qd)
     bound = np.broadcast_to(np.asarray(limits_nm, float) - allowance_nm, a.shape)

@@ -505,6 +505,7 @@ def validate_target(desc: RobotDescription, q_goal: ArrayLike) -> Tuple[str, str
 
 
 PSI_WEIGHTS = np.array([0.0, 1.0, -1.0, 0.0])   # psi = joint2 - joint5 = PSI_WEIGHTS . q
+PATH_WEIGHTS = np.vstack((np.eye(N), PSI_WEIGHTS))   # what check_path bounds: q_i and psi
 
 
 def linear_range(plan: Plan, w: ArrayLike,
@@ -551,10 +552,9 @@ def check_path(desc: RobotDescription, plan: Plan,
     lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS])
     hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
     if hasattr(plan, 'linear_ranges'):       # all five ranges in one pass
-        ranges = plan.linear_ranges(np.vstack((np.eye(N), PSI_WEIGHTS)))
-        ranges = [tuple(float(r[k]) for r in ranges) for k in range(N + 1)]
+        ranges = [tuple(r) for r in np.array(plan.linear_ranges(PATH_WEIGHTS)).T.tolist()]
     else:
-        ranges = [linear_range(plan, w, dt_s) for w in np.vstack((np.eye(N), PSI_WEIGHTS))]
+        ranges = [linear_range(plan, w, dt_s) for w in PATH_WEIGHTS]
     for i, joint in enumerate(MOTOR_JOINTS):
         qmin, qmax, _, _ = ranges[i]
         if qmin < lo[i] - LIMIT_TOL_RAD or qmax > hi[i] + LIMIT_TOL_RAD:
