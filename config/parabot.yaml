@@ -127,15 +127,20 @@ design:
   #  coulomb_friction_nm 0.15, viscous_friction_nm_s_rad 0.05: ASSUMED (spur gearbox losses at
   #    the output, a few % of the 9 N.m peak; to be identified on the real arm).
   #  peak_torque_nm 9.0: thesis §4.7.3 ("valeur maximum que donne notre moteur, 9 N.m").
+  #  torque_rate_limit_nm_s 500: ASSUMED from the drive's current loop (no data sheet at
+  #    hand): a first-order loop of 500 Hz bandwidth (time constant 1 / (2 pi 500) = 0.32 ms)
+  #    follows a torque ramp of rate R with a lag of R x 0.32 ms; R = 500 N.m/s keeps that lag
+  #    at 0.16 N.m (1.8 % of the peak, the Coulomb friction's size) and asks at most 0.5 N.m
+  #    per 1 ms control period. Bounds the jerk of the time-optimal profile (time_optimal.py).
   drives:
     joint1: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
     joint2: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
     joint5: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
     joint4: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
 
 # Sizing (owned by parabot_model.sizing; thesis chapter 4). Material, tube sections, motors and
 # payload are read from `design:` above; only the sizing's own choices live here.

@@ -19,7 +19,7 @@ the peak output torque of each motor joint.
 from dataclasses import dataclass
 import math
 import sys
-from typing import Dict, Mapping, Tuple
+from typing import Dict, Mapping, Optional, Tuple
 
 import numpy as np
 
@@ -99,6 +99,8 @@ class DriveParameters:
     coulomb_friction_nm: float
     viscous_friction_nm_s_rad: float
     peak_torque_nm: float
+    # None when the config gives none (no torque-rate bound); time_optimal.py uses it
+    torque_rate_limit_nm_s: Optional[float] = None
 
     @property
     def reflected_inertia_kg_m2(self):
@@ -246,7 +248,7 @@ def _parse_explicit(raw, body, path):
 def _parse_drives(raw, path):
     check_motor_joint_keys(raw, path)
     fields = ('gear_ratio', 'rotor_inertia_kg_m2', 'coulomb_friction_nm',
-              'viscous_friction_nm_s_rad', 'peak_torque_nm')
+              'viscous_friction_nm_s_rad', 'peak_torque_nm', 'torque_rate_limit_nm_s')
     drives = {}
     for joint in MOTOR_JOINTS:
         jpath = f'{path}.{joint}'
@@ -264,7 +266,10 @@ def _parse_drives(raw, path):
                                                     f'{jpath}.viscous_friction_nm_s_rad',
                                                     non_negative=True),
             peak_torque_nm=config_number(require(d, 'peak_torque_nm', jpath),
-                                         f'{jpath}.peak_torque_nm', positive=True))
+                                         f'{jpath}.peak_torque_nm', positive=True),
+            torque_rate_limit_nm_s=None if d.get('torque_rate_limit_nm_s') is None else
+            config_number(d['torque_rate_limit_nm_s'], f'{jpath}.torque_rate_limit_nm_s',
+                          positive=True))
     return drives
 
 

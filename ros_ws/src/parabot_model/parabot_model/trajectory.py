@@ -310,6 +310,39 @@ class RuckigPlan:
         return float(y_all[i]), float(y_all[k]), float(t_all[i]), float(t_all[k])
 
 
+class QuinticHermite:
+    """
+    The piecewise quintic through knots x (K,) matching y, y' and y'' (K, n) at each knot.
+
+    One polynomial per interval, q(u) = sum c_k u^k with u = (x - x_i) / h in [0, 1]; a
+    function that is itself a polynomial of degree <= 5 between the knots is reproduced
+    exactly. Used for a SampledPlan in time and a sampled geometric path in s.
+    """
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, dy: np.ndarray, ddy: np.ndarray) -> None:
+        self.x = x
+        h = np.diff(x)[:, None]
+        c0, c1, c2 = y[:-1], h * dy[:-1], h * h * ddy[:-1] / 2.0
+        P = y[1:] - (c0 + c1 + c2)
+        V = h * dy[1:] - (c1 + 2.0 * c2)
+        A = h * h * ddy[1:] - 2.0 * c2
+        self._h = h[:, 0]
+        self._c = np.stack([c0, c1, c2, 10.0 * P - 4.0 * V + A / 2.0,
+                            -15.0 * P + 7.0 * V - A, 6.0 * P - 3.0 * V + A / 2.0])
+
+    def __call__(self, x: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """y, y', y'' of shape x.shape + (n,); x is clamped to [x[0], x[-1]]."""
+        x = np.clip(np.asarray(x, dtype=float), self.x[0], self.x[-1])
+        i = np.clip(np.searchsorted(self.x, x, side='right') - 1, 0, self._h.size - 1)
+        h = self._h[i][..., None]
+        u = ((x - self.x[i])[..., None]) / h
+        c = self._c[:, i]
+        y = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
+        dy = (c[1] + u * (2 * c[2] + u * (3 * c[3] + u * (4 * c[4] + u * 5 * c[5])))) / h
+        ddy = (2 * c[2] + u * (6 * c[3] + u * (12 * c[4] + u * 20 * c[5]))) / (h * h)
+        return y, dy, ddy
+
+
 class SampledPlan:
     """
     A plan given by samples (any planner that produces them: time-optimal, Cartesian).
@@ -339,27 +372,11 @@ class SampledPlan:
         self.q_start = self.q[0].copy()
         self.q_goal = self.q[-1].copy()
         self.duration_s = float(t[-1])
-        # per interval: q(u) = sum c_k u^k, u = (t - t_i) / h in [0, 1]
-        h = np.diff(t)[:, None]
-        c0, c1, c2 = self.q[:-1], h * self.qd[:-1], h * h * self.qdd[:-1] / 2.0
-        P = self.q[1:] - (c0 + c1 + c2)
-        V = h * self.qd[1:] - (c1 + 2.0 * c2)
-        A = h * h * self.qdd[1:] - 2.0 * c2
-        self._h = h[:, 0]
-        self._c = np.stack([c0, c1, c2, 10.0 * P - 4.0 * V + A / 2.0,
-                            -15.0 * P + 7.0 * V - A, 6.0 * P - 3.0 * V + A / 2.0])
+        self._spline = QuinticHermite(t, self.q, self.qd, self.qdd)
 
     def sample_arrays(self, t: ArrayLike) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """q, qd, qdd of shape t.shape + (4,); t is clamped to [0, duration_s]."""
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration_s)
-        i = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, self._h.size - 1)
-        h = self._h[i][..., None]
-        u = ((t - self.t[i])[..., None]) / h
-        c = self._c[:, i]
-        q = c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
-        qd = (c[1] + u * (2 * c[2] + u * (3 * c[3] + u * (4 * c[4] + u * 5 * c[5])))) / h
-        qdd = (2 * c[2] + u * (6 * c[3] + u * (12 * c[4] + u * 20 * c[5]))) / (h * h)
-        return q, qd, qdd
+        return self._spline(t)
 
     def evaluate(self, t: float) -> MotionState:
         if t >= self.duration_s:
