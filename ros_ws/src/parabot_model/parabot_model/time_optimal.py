@@ -55,7 +55,8 @@ DEFAULT_TORQUE_MARGIN = 0.9
 VISCOUS_PASSES = 2             # passes of the viscous-friction iteration
 SD_FLOOR_FRACTION = 0.05       # tangent points of the viscous bound >= this x the speed bound
 X_CAP = 1e12                   # (rad/s)^2 cap of x where nothing bounds the path speed
-PLAN_DT_S = 2e-3               # knots of the returned SampledPlan
+PLAN_DT_S = 2e-3               # knots of the returned SampledPlan (at most this far apart)
+MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound (2 knots)
 PLAN_CHECK_RATE_HZ = 1000.0    # dense torque check of the final plan (>= 1 kHz)
 MAX_REPLANS = 6                # tightening rounds after a dense-check violation
 TIGHTEN = 1.0 - 2e-3           # ... each sets the bound to limit^2 / peak x this
@@ -236,9 +237,10 @@ def torque_rate_limits(robot) -> np.ndarray:
 # ------------------------------------------------------------------------------ TOPP-RA
 def _gridpoint_rows(a, b, c, f, limit, sd0, sd_ub, extra):
     """
-    One-sided rows A u + B x <= H per gridpoint (K, R) with the viscous term linearised.
+    One-sided rows A u + B x <= H per gridpoint (K, 2G) with the viscous term linearised.
 
-    Torque rows (upper and lower per motor) and `extra` rows (A, B, lo, hi).
+    Columns k < G are upper bounds (torque of each motor, then the `extra` rows (A, B, lo,
+    hi)), column G + k the lower bound of the same constraint (A negated).
     """
     A = [a, -a]
     B = [b.copy(), -b]
@@ -254,35 +256,61 @@ def _gridpoint_rows(a, b, c, f, limit, sd0, sd_ub, extra):
     if extra is not None:
         ea, eb, lo, hi = extra
         up, dn = np.isfinite(hi), np.isfinite(lo)
-        A += [np.where(up, ea, 0.0), np.where(dn, -ea, 0.0)]
-        B += [np.where(up, eb, 0.0), np.where(dn, -eb, 0.0)]
-        H += [np.where(up, hi, 1.0), np.where(dn, -lo, 1.0)]
+        A = [np.hstack([A[0], np.where(up, ea, 0.0)]), np.hstack([A[1], np.where(dn, -ea, 0.0)])]
+        B = [np.hstack([B[0], np.where(up, eb, 0.0)]), np.hstack([B[1], np.where(dn, -eb, 0.0)])]
+        H = [np.hstack([H[0], np.where(up, hi, 1.0)]), np.hstack([H[1], np.where(dn, -lo, 1.0)])]
     return np.hstack(A), np.hstack(B), np.hstack(H)
 
 
 def _interval_rows(A, B, H, ds):
     """
-    Rows alpha x_i + beta x_{i+1} <= h per interval (N, 2R): both ends, u = (y - x) / (2 ds).
+    Rows alpha x_i + beta x_{i+1} <= h per interval (N, 4G): both ends, u = (y - x) / (2 ds).
 
     Row at i:   A_i u + B_i x <= H_i  ->  alpha = B_i - A_i / (2 ds), beta = A_i / (2 ds)
     row at i+1: A_j u + B_j y <= H_j  ->  alpha = -A_j / (2 ds), beta = A_j / (2 ds) + B_j
+    Columns: the upper rows of both ends, then the lower rows in the same order (pairs k and
+    k + 2G bound the same quantity from both sides).
     """
+    g = A.shape[1] // 2
     w = 1.0 / (2.0 * ds)[:, None]
     a0, a1 = A[:-1] * w, A[1:] * w
-    alpha = np.hstack([B[:-1] - a0, -a1])
-    beta = np.hstack([a0, a1 + B[1:]])
-    return alpha, beta, np.hstack([H[:-1], H[1:]])
+    alpha = B[:-1] - a0, -a1
+    beta = a0, a1 + B[1:]
+    h = H[:-1], H[1:]
+    order = [(end, half) for half in (slice(0, g), slice(g, 2 * g)) for end in (0, 1)]
+    return (np.hstack([alpha[e][:, k] for e, k in order]),
+            np.hstack([beta[e][:, k] for e, k in order]),
+            np.hstack([h[e][:, k] for e, k in order]))
 
 
 def _pair_bounds(alpha, beta, h):
     """
     Return (lo, hi) (N,) on x_i from every pair of rows with x_{i+1} eliminated.
 
-    A row with beta <= 0 (a lower bound on y) times beta_q >= 0 plus a row with beta >= 0
-    times -beta_p >= 0: (beta_q alpha_p - beta_p alpha_q) x <= beta_q h_p - beta_p h_q.
+    A row p with beta_p <= 0 (a lower bound on y) times beta_q >= 0 plus a row q with
+    beta_q >= 0 times -beta_p >= 0: (beta_q alpha_p - beta_p alpha_q) x <= beta_q h_p -
+    beta_p h_q (Fourier-Motzkin). The two rows bounding one quantity from both sides have
+    opposite betas (exactly for the rows at x_i; up to the viscous linearisation at x_{i+1}):
+    the one with the smaller beta goes to the lower side, the other to the upper side, and
+    only lower x upper pairs are formed. An interval where that split is not clean (both
+    betas of one pair of one sign) takes every pair.
     """
-    ap, bp, hp = alpha[:, :, None], beta[:, :, None], h[:, :, None]
-    aq, bq, hq = alpha[:, None, :], beta[:, None, :], h[:, None, :]
+    m = alpha.shape[1] // 2
+    b1, b2 = beta[:, :m], beta[:, m:]
+    swap = b1 > b2
+    P = [np.where(swap, x[:, m:], x[:, :m]) for x in (alpha, beta, h)]
+    Q = [np.where(swap, x[:, :m], x[:, m:]) for x in (alpha, beta, h)]
+    lo, hi = _pairs(P, Q)
+    messy = np.any(P[1] > 0.0, axis=1) | np.any(Q[1] < 0.0, axis=1)
+    if messy.any():
+        rows = [x[messy] for x in (alpha, beta, h)]
+        lo[messy], hi[messy] = _pairs(rows, rows)
+    return lo, hi
+
+
+def _pairs(P, Q):
+    ap, bp, hp = (x[:, :, None] for x in P)
+    aq, bq, hq = (x[:, None, :] for x in Q)
     valid = (bp <= 0.0) & (bq >= 0.0)
     gam = np.where(valid, bq * ap - bp * aq, 0.0)
     dlt = np.where(valid, bq * hp - bp * hq, 0.0)
@@ -309,57 +337,107 @@ class _Profile:
 
 
 def _topp_ra(alpha, beta, h, x_ub, x_start):
-    """Backward pass (controllable sets), then the greedy forward pass."""
+    """
+    Backward pass (controllable sets K_i = [kmin_i, kmax_i]), then the greedy forward pass.
+
+    Backward, given K_{i+1} = [y_lo, y_hi]: a row alpha x + beta y <= h holds for some y in
+    K_{i+1} iff alpha x <= h - min(beta y_lo, beta y_hi); with the row pairs (_pair_bounds)
+    and 0 <= x <= x_ub this is K_i exactly. Forward: the largest y in K_{i+1} that every row
+    allows at x_i.
+    """
     n = alpha.shape[0]
     pair_lo, pair_hi = _pair_bounds(alpha, beta, h)
     lo = np.maximum(pair_lo, 0.0)
     hi = np.minimum(pair_hi, x_ub[:-1])
-    kmin = np.zeros(n + 1)
-    kmax = np.zeros(n + 1)
-    al, be, hh = alpha.tolist(), beta.tolist(), h.tolist()
+    with np.errstate(divide='ignore', invalid='ignore'):
+        c1 = h / alpha           # x <= c1 - c2 y (alpha > 0) or x >= c1 - c2 y (alpha < 0)
+        c2 = beta / alpha
+        d1 = h / beta            # y <= d1 - d2 x (beta > 0) or y >= d1 - d2 x (beta < 0)
+        d2 = alpha / beta
+    # alpha = 0: a bound on y alone (and beta = 0 too: 0 <= h, the pair bounds check it)
+    y_cap_hi = np.min(np.where((alpha == 0.0) & (beta > 0.0), d1, np.inf), axis=1)
+    y_cap_lo = np.max(np.where((alpha == 0.0) & (beta < 0.0), d1, -np.inf), axis=1)
+    apos, aneg = alpha > 0.0, alpha < 0.0
+    bneg, bpos = beta < 0.0, beta > 0.0
+    # backward: four groups by the signs of alpha and beta (flat lists, slices per interval)
+    g_hi_lo = _ragged(apos & ~bneg, c1, c2)
+    g_hi_hi = _ragged(apos & bneg, c1, c2)
+    g_lo_lo = _ragged(aneg & ~bneg, c1, c2)
+    g_lo_hi = _ragged(aneg & bneg, c1, c2)
+    kmin = [0.0] * (n + 1)
+    kmax = [0.0] * (n + 1)
     lo_l, hi_l = lo.tolist(), hi.tolist()
+    cap_lo, cap_hi = y_cap_lo.tolist(), y_cap_hi.tolist()
     y_lo = y_hi = 0.0
     for i in range(n - 1, -1, -1):
+        if cap_lo[i] > y_lo:
+            y_lo = cap_lo[i]
+        if cap_hi[i] < y_hi:
+            y_hi = cap_hi[i]
         x_lo, x_hi = lo_l[i], hi_l[i]
-        for ar, br, hr in zip(al[i], be[i], hh[i]):
-            r = hr - (br * y_lo if br >= 0.0 else br * y_hi)
-            if ar > 0.0:
-                v = r / ar
-                if v < x_hi:
-                    x_hi = v
-            elif ar < 0.0:
-                v = r / ar
-                if v > x_lo:
-                    x_lo = v
-            elif r < 0.0:
-                x_hi = -1.0
+        if y_lo > y_hi:
+            x_hi = -1.0
+        cs, ds, ks = g_hi_lo
+        for k in range(ks[i], ks[i + 1]):
+            v = cs[k] - ds[k] * y_lo
+            if v < x_hi:
+                x_hi = v
+        cs, ds, ks = g_hi_hi
+        for k in range(ks[i], ks[i + 1]):
+            v = cs[k] - ds[k] * y_hi
+            if v < x_hi:
+                x_hi = v
+        cs, ds, ks = g_lo_lo
+        for k in range(ks[i], ks[i + 1]):
+            v = cs[k] - ds[k] * y_lo
+            if v > x_lo:
+                x_lo = v
+        cs, ds, ks = g_lo_hi
+        for k in range(ks[i], ks[i + 1]):
+            v = cs[k] - ds[k] * y_hi
+            if v > x_lo:
+                x_lo = v
         if x_lo > x_hi * (1.0 + 1e-12) + 1e-12:
-            return _Profile(False, kmin, np.zeros(n), fail_index=i)
-        x_lo = min(x_lo, x_hi)
+            return _Profile(False, np.zeros(n + 1), np.zeros(n), fail_index=i)
+        if x_lo > x_hi:
+            x_lo = x_hi
         kmin[i], kmax[i] = x_lo, x_hi
         y_lo, y_hi = x_lo, x_hi
     if x_start > kmax[0] * (1.0 + 1e-9) + 1e-12:
-        return _Profile(False, kmin, np.zeros(n), fail_index=-1, k0_max=float(kmax[0]))
-    x = np.empty(n + 1)
+        return _Profile(False, np.zeros(n + 1), np.zeros(n), fail_index=-1, k0_max=kmax[0])
+    if x_start < kmin[0] * (1.0 - 1e-9) - 1e-12:
+        return _Profile(False, np.zeros(n + 1), np.zeros(n), fail_index=-2, k0_max=kmin[0])
+    # forward: the largest x_{i+1}
+    fc, fd, fk = _ragged(bpos, d1, d2)
+    lc, ld, lk = _ragged(bneg, d1, d2)
+    x = [0.0] * (n + 1)
     xi = max(min(x_start, kmax[0]), kmin[0])
     x[0] = xi
-    kmin_l, kmax_l = kmin.tolist(), kmax.tolist()
     for i in range(n):
-        y_hi, y_lo = kmax_l[i + 1], kmin_l[i + 1]
-        for ar, br, hr in zip(al[i], be[i], hh[i]):
-            if br > 0.0:
-                v = (hr - ar * xi) / br
-                if v < y_hi:
-                    y_hi = v
-            elif br < 0.0:
-                v = (hr - ar * xi) / br
-                if v > y_lo:
-                    y_lo = v
-        # the largest admissible x_{i+1}; y_hi < y_lo only by rounding (x_i is controllable)
-        xi = max(y_hi, y_lo)
+        y_hi, y_lo = kmax[i + 1], kmin[i + 1]
+        if cap_hi[i] < y_hi:
+            y_hi = cap_hi[i]
+        if cap_lo[i] > y_lo:
+            y_lo = cap_lo[i]
+        for k in range(fk[i], fk[i + 1]):
+            v = fc[k] - fd[k] * xi
+            if v < y_hi:
+                y_hi = v
+        for k in range(lk[i], lk[i + 1]):
+            v = lc[k] - ld[k] * xi
+            if v > y_lo:
+                y_lo = v
+        # y_hi < y_lo only by rounding (x_i is controllable)
+        xi = y_hi if y_hi > y_lo else y_lo
         x[i + 1] = xi
     x[-1] = 0.0
-    return _Profile(True, x, np.zeros(n), k0_max=float(kmax[0]))
+    return _Profile(True, np.array(x), np.zeros(n), k0_max=kmax[0])
+
+
+def _ragged(mask, c, d):
+    """(c[mask], d[mask]) as flat lists and the start of each row's entries (n + 1)."""
+    starts = np.concatenate([[0], np.cumsum(np.count_nonzero(mask, axis=1))]).tolist()
+    return c[mask].tolist(), d[mask].tolist(), starts
 
 
 def _velocity_bound(path, velocity, sd_max):
@@ -409,53 +487,70 @@ class _TimeLaw:
 
 
 def _filtered(law, width, t):
-    """s, sd, sdd at t of the law averaged over [t - width, t] (width 0: the law itself)."""
+    """s, sd, sdd at t of the law averaged over [t - width, t] (width > 0)."""
     S1, s, v = law(t)
-    if width <= 0.0:
-        i = np.clip(np.searchsorted(law.t, t, side='right') - 1, 0, law.u.size - 1)
-        a = np.where((t < 0.0) | (t > law.duration), 0.0, law.u[i])
-        return s, v, a
     S1d, sdl, vd = law(t - width)
     return (S1 - S1d) / width, (s - sdl) / width, (v - vd) / width
 
 
-def _samples(law, width, spline, dt_s):
-    """Knots (t, q, qd, qdd) of the plan: every dt_s and the end (at rest)."""
-    T = law.duration + width
-    k = int(math.ceil(T / dt_s - 1e-9))
-    t = np.linspace(0.0, T, max(k, 1) + 1)
-    s, sd, sdd = _filtered(law, width, t)
-    q, dq, ddq = spline(s)
-    qd = dq * sd[:, None]
-    qdd = dq * sdd[:, None] + ddq * (sd * sd)[:, None]
-    qd[-1] = 0.0
-    qdd[-1] = 0.0
-    return t, q, qd, qdd
+class _PathEval:
+    """q, q', q'' at any s of a GeometricPath: exact for a straight one, else QuinticHermite."""
+
+    def __init__(self, path):
+        self.path = path
+        d = path.dq[0]
+        self.linear = bool(np.all(path.ddq == 0.0) and np.all(path.dq == d))
+        if not self.linear:
+            self.spline = QuinticHermite(path.s, path.q, path.dq, path.ddq)
+
+    def __call__(self, s):
+        if self.linear:
+            p = self.path
+            s = np.clip(s, p.s[0], p.s[-1])
+            q = p.q[0] + (s - p.s[0])[..., None] * p.dq[0]
+            return q, np.broadcast_to(p.dq[0], q.shape), np.zeros_like(q)
+        return self.spline(s)
+
+    def subpath(self, s0, n):
+        """Return the path from s = s0 to its end on n points, s shifted to start at 0."""
+        s = np.linspace(s0, self.path.s[-1], n)
+        q, dq, ddq = self(s)
+        return GeometricPath(s - s0, q, np.array(dq), ddq)
 
 
 # ------------------------------------------------------------------------------ the planner
 @dataclass(frozen=True)
 class DenseCheck:
-    """Peaks of the final plan at PLAN_CHECK_RATE_HZ: |tau| and |dtau/dt| per motor."""
+    """Peaks along a plan's samples: |tau| and |dtau/dt| per motor, and where |tau| peaks."""
 
     peak_torque_nm: np.ndarray      # (4,)
     peak_rate_nm_s: np.ndarray      # (4,) finite differences between samples, Coulomb removed
     t_peak_s: np.ndarray            # (4,) where |tau| peaks
+    peak_velocity: np.ndarray       # (4,) |qd| rad/s
+    peak_acceleration: np.ndarray   # (4,) |qdd| rad/s^2
+    peak_jerk: np.ndarray           # (4,) |dqdd/dt| rad/s^3 (finite differences)
+
+
+def check_samples(robot, t, q, qd, qdd) -> DenseCheck:
+    """Evaluate motor_torques (batch) on samples (t (n,), q, qd, qdd (n, 4)) and their peaks."""
+    tau = robot.motor_torques(q, qd, qdd)
+    mag = np.abs(tau)
+    dt = np.diff(t)[:, None]
+    # the rate of the commanded torque without the Coulomb step when a joint starts or stops
+    smooth = tau - robot.dynamics.Fs * np.sign(qd)
+    return DenseCheck(np.max(mag, axis=0), np.max(np.abs(np.diff(smooth, axis=0)) / dt, axis=0),
+                      t[np.argmax(mag, axis=0)], np.max(np.abs(qd), axis=0),
+                      np.max(np.abs(qdd), axis=0),
+                      np.max(np.abs(np.diff(qdd, axis=0)) / dt, axis=0))
 
 
 def dense_check(robot, plan, rate_hz: float = PLAN_CHECK_RATE_HZ) -> DenseCheck:
-    """Evaluate motor_torques along the sampled plan (batch) at rate_hz and at its knots."""
+    """Sample the plan (its own interpolation) at rate_hz and at its knots and check it."""
     T = plan.duration_s
     n = int(math.ceil(T * rate_hz))
     t = np.union1d(np.linspace(0.0, T, n + 1), plan.t)
     q, qd, qdd = plan.sample_arrays(t)
-    tau = robot.motor_torques(q, qd, qdd)
-    peak = np.max(np.abs(tau), axis=0)
-    t_peak = t[np.argmax(np.abs(tau), axis=0)]
-    # the rate of the commanded torque without the Coulomb step at a joint's start / stop
-    smooth = tau - robot.dynamics.Fs * np.sign(qd)
-    rate = np.max(np.abs(np.diff(smooth, axis=0)) / np.diff(t)[:, None], axis=0)
-    return DenseCheck(peak, rate, t_peak)
+    return check_samples(robot, t, q, qd, qdd)
 
 
 def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
@@ -544,51 +639,112 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_li
     failure = _static_failure(robot, path, limit)
     if failure is not None:
         return failure
-    desc = robot.description
-    klim = KinematicLimits.from_description(desc)
-    rate_limit = torque_rate_limits(robot) if rate_limited else np.full(N, math.inf)
-    s_pre, sd_pre = 0.0, sd_start
-    spline = QuinticHermite(path.s, path.q, path.dq, path.ddq)
     if not np.any(path.dq):
         q = path.q[[0, -1]]
         return PlanResult(True, REASON_OK, 'path does not move: a hold of one knot interval',
                           SampledPlan([0.0, PLAN_DT_S], q, np.zeros((2, N)), np.zeros((2, N)),
                                       profile=PROFILE_TIME_OPTIMAL))
-    a, b, c, f = path_dynamics(robot, path)
-    x_ub = _velocity_bound(path, klim.velocity, sd_max)
-    rows = extra
-    if kinematic:
-        acc = klim.acceleration
-        lo, hi = np.broadcast_to(-acc, path.q.shape), np.broadcast_to(acc, path.q.shape)
-        kin = (path.dq, path.ddq, lo, hi)
-        rows = kin if rows is None else tuple(np.hstack([r, kr]) for r, kr in zip(rows, kin))
+    klim = KinematicLimits.from_description(robot.description)
+    rate_limit = torque_rate_limits(robot) if rate_limited else np.full(N, math.inf)
+    evaluator = _PathEval(path)
+    # what TOPP-RA is given, shrunk from the true limits where the dense check finds excess
     bound = limit.copy()
-    width = 0.0
-    note = ''
-    for attempt in range(MAX_REPLANS + 1):
-        prof = _solve(path, a, b, c, f, bound, x_ub, rows, sd_start)
+    vel_scale = np.ones(N)
+    acc_scale = np.ones(N)
+    width = MIN_FILTER_WIDTH_S
+    shift = -1.0
+    for _ in range(MAX_REPLANS + 1):
+        # a path started while moving: TOPP-RA from s = shift = sd_start T_f / 2 on, the
+        # constant speed before it averaged in by the filter, so the filtered start is s = 0
+        if sd_start * width / 2.0 != shift:
+            shift = sd_start * width / 2.0
+            if shift >= path.s[-1]:
+                return _fail(REASON_INFEASIBLE, (
+                    f'sd_start: {sd_start * scale!r} (ds/dt) is too fast to stop on this path '
+                    f'(length {float(path.s[-1]):.6g})'))
+            sub, sub_extra, sub_sd_max = _restricted(path, evaluator, shift, extra, sd_max)
+            coeffs = path_dynamics(robot, sub)
+        rows = _kinematic_rows(sub, sub_extra, klim.acceleration * acc_scale) if kinematic \
+            else sub_extra
+        x_ub = _velocity_bound(sub, klim.velocity * vel_scale, sub_sd_max)
+        prof = _solve(sub, *coeffs, bound, x_ub, rows, sd_start)
         if not prof.ok:
-            return _infeasible(robot, path, prof, sd_start, limit, c)
-        law = _TimeLaw(path.s, prof.x, prof.u, s_pre, sd_pre)
-        width = max(width, _filter_width(path, prof, a, rate_limit, klim if kinematic else None))
-        t, q, qd, qdd = _samples(law, width, spline, PLAN_DT_S)
-        plan = SampledPlan(t / scale, q, qd * scale, qdd * scale * scale,
-                           profile=PROFILE_TIME_OPTIMAL) if scale != 1.0 else \
-            SampledPlan(t, q, qd, qdd, profile=PROFILE_TIME_OPTIMAL)
-        check = dense_check(robot, plan)
+            return _infeasible(sub, prof, sd_start * scale, limit, coeffs[2], shift)
+        needed = _filter_width(sub, prof, coeffs[0], rate_limit, klim if kinematic else None)
+        if needed > width:
+            width = needed
+            if sd_start > 0.0:
+                continue            # the shift depends on the width
+        law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start)
+        t, q, qd, qdd = _law_samples(law, width, evaluator)
+        check = check_samples(robot, t, q, qd, qdd)
         over = check.peak_torque_nm > limit
         rate_over = check.peak_rate_nm_s > rate_limit
-        if not over.any() and not rate_over.any():
-            return PlanResult(True, REASON_OK, note, plan)
-        if over.any():
-            bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
-        if rate_over.any():
-            width *= max(FILTER_WIDTH_GROWTH, float(np.max(check.peak_rate_nm_s / rate_limit)))
+        vel_over = check.peak_velocity > klim.velocity * (1.0 + 1e-9)
+        acc_over = kinematic & (check.peak_acceleration > klim.acceleration * (1.0 + 1e-9))
+        jerk_over = kinematic & (check.peak_jerk > klim.jerk * (1.0 + 1e-9))
+        if not (over.any() or rate_over.any() or vel_over.any() or acc_over.any()
+                or jerk_over.any()):
+            knots = slice(None, None, 2)
+            plan = SampledPlan(t[knots] / scale, q[knots], qd[knots] * scale,
+                               qdd[knots] * scale * scale, profile=PROFILE_TIME_OPTIMAL)
+            return PlanResult(True, REASON_OK, '', plan)
+        bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
+        vel_scale = np.where(vel_over, vel_scale * klim.velocity / check.peak_velocity * TIGHTEN,
+                             vel_scale)
+        acc_scale = np.where(acc_over, acc_scale * klim.acceleration / check.peak_acceleration
+                             * TIGHTEN, acc_scale)
+        if rate_over.any() or jerk_over.any():
+            growth = max(float(np.max(check.peak_rate_nm_s / rate_limit)),
+                         float(np.max(np.where(jerk_over, check.peak_jerk / klim.jerk, 0.0))))
+            width *= max(FILTER_WIDTH_GROWTH, growth)
     worst = int(np.argmax(check.peak_torque_nm / limit))
     return _fail(REASON_INFEASIBLE, (
         f'time-optimal: no plan within the limits after {MAX_REPLANS} tightening rounds: '
-        f'{MOTOR_JOINTS[worst]} peaks at {float(check.peak_torque_nm[worst]):.4g} N.m, limit '
-        f'{float(limit[worst]):.4g} N.m'))
+        f'{MOTOR_JOINTS[worst]} peaks at {float(check.peak_torque_nm[worst]):.4g} N.m '
+        f'(limit {float(limit[worst]):.4g} N.m), torque rate '
+        f'{float(check.peak_rate_nm_s[worst]):.4g} N.m/s (limit '
+        f'{float(rate_limit[worst]):.4g} N.m/s)'))
+
+
+def _restricted(path, evaluator, shift, extra, sd_max):
+    """Return the path from s = shift (itself when shift = 0) and its per-gridpoint bounds."""
+    if shift == 0.0:
+        return path, extra, sd_max
+    sub = evaluator.subpath(shift, path.s.size)
+    s_abs = sub.s + shift
+
+    def resample(v):
+        return np.stack([np.interp(s_abs, path.s, v[:, j]) for j in range(v.shape[1])], axis=1)
+
+    sub_extra = None if extra is None else tuple(resample(v) for v in extra)
+    sub_sd_max = None if sd_max is None else np.interp(s_abs, path.s, sd_max)
+    return sub, sub_extra, sub_sd_max
+
+
+def _kinematic_rows(path, extra, acceleration):
+    """Return extra (or None) with lo <= q' sdd + q'' sd^2 <= hi for each joint acceleration."""
+    lo = np.broadcast_to(-acceleration, path.q.shape)
+    kin = (path.dq, path.ddq, lo, -lo)
+    return kin if extra is None else tuple(np.hstack([r, kr]) for r, kr in zip(extra, kin))
+
+
+def _law_samples(law, width, evaluator):
+    """
+    Sample the filtered law every <= 1 / PLAN_CHECK_RATE_HZ: t, q, qd, qdd (odd count).
+
+    The plan's knots are every other sample (<= PLAN_DT_S apart); the last is at rest.
+    """
+    T = law.duration + width
+    m = max(1, int(math.ceil(T * PLAN_CHECK_RATE_HZ / 2.0 - 1e-9)))
+    t = np.linspace(0.0, T, 2 * m + 1)
+    s, sd, sdd = _filtered(law, width, t)
+    q, dq, ddq = evaluator(s)
+    qd = dq * sd[:, None]
+    qdd = dq * sdd[:, None] + ddq * (sd * sd)[:, None]
+    qd[-1] = 0.0
+    qdd[-1] = 0.0
+    return t, q, qd, qdd
 
 
 def _solve(path, a, b, c, f, bound, x_ub, rows, sd_start):
@@ -610,20 +766,26 @@ def _solve(path, a, b, c, f, bound, x_ub, rows, sd_start):
 
 def _filter_width(path, prof, a, rate_limit, klim):
     """
-    Moving-average width T_f bounding each motor's torque rate (and the jerk if klim).
+    Return the moving-average width T_f bounding each motor's torque rate (and jerk if klim).
 
-    The dominant term of dtau/dt is a (sdd(t) - sdd(t - T_f)) / T_f: T_f = max over motors
-    of max|a| (max sdd - min sdd) / rate limit.
+    The dominant term of dtau/dt is a (sdd(t) - sdd(t - T_f)) / T_f, and |sdd(t) -
+    sdd(t - T_f)| <= max sdd - min(sdd, 0): T_f = max over motors of that times max|a| over
+    the rate limit (the dense check widens it if the other terms push the rate over).
     """
-    du = float(np.max(prof.u) - min(0.0, float(np.min(prof.u)))) if prof.u.size else 0.0
-    du = max(du, float(np.max(prof.u)) - float(np.min(prof.u)))
+    if not prof.u.size:
+        return 0.0
+    du = float(np.max(prof.u)) - min(0.0, float(np.min(prof.u)))
     width = float(np.max(np.max(np.abs(a), axis=0) * du / rate_limit))
     if klim is not None:
         width = max(width, float(np.max(np.max(np.abs(path.dq), axis=0) * du / klim.jerk)))
     return width if math.isfinite(width) else 0.0
 
 
-def _infeasible(robot, path, prof, sd_start, limit, c):
+def _infeasible(path, prof, sd_start, limit, c, shift):
+    if prof.fail_index == -2:
+        return _fail(REASON_INFEASIBLE, (
+            f'sd_start: {sd_start!r} (ds/dt) is below {math.sqrt(prof.k0_max):.6g}, the '
+            f'slowest speed at which the path start is within the limits'))
     if prof.fail_index < 0:
         return _fail(REASON_INFEASIBLE, (
             f'sd_start: {sd_start!r} (ds/dt) is above {math.sqrt(prof.k0_max):.6g}, the '
@@ -631,7 +793,7 @@ def _infeasible(robot, path, prof, sd_start, limit, c):
     i = prof.fail_index
     j = int(np.argmax(np.abs(c[i]) / limit))
     return _fail(REASON_INFEASIBLE, (
-        f'path: no speed within the limits near s = {float(path.s[i]):.6g} (q = '
+        f'path: no speed within the limits near s = {float(path.s[i] + shift):.6g} (q = '
         f'{np.round(path.q[i], 4).tolist()} rad); {MOTOR_JOINTS[j]} needs '
         f'{float(c[i, j]):.4g} N.m there at creeping speed, limit {float(limit[j]):.4g} N.m'))
 
