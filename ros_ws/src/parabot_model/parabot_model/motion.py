@@ -1,6 +1,14 @@
 """
 The torque-checked move planner behind ``robot.plan_move``, pure.
 
+Profiles: ``quintic`` and ``jerk_limited`` (:mod:`trajectory`), ``time_optimal``
+(:func:`time_optimal.parameterize_path` of the straight joint-space path from the start to the
+target, under the motor torque, torque-rate and velocity limits). A time-optimal goal that
+arrives while the arm moves (a preemption) is planned jerk-limited from the current state, as
+a quintic one is: position, velocity and acceleration stay continuous (a time-optimal path
+started at sd_start would need the current velocity to point along the new straight path,
+which a preemption does not give), and the torque check below slows it if needed.
+
 :func:`plan_move` plans a move of the motor joints with the kinematic profiles of
 :mod:`trajectory` (and the time-optimal one), then checks the motor torques along the plan
 (:func:`torque_check.check_torques`) and applies a ``torque_policy``:
@@ -39,10 +47,11 @@ from typing import Optional
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import time_optimal
 from . import torque_check as tc
 from . import trajectory as tj
 
-PROFILE_TIME_OPTIMAL = 'time_optimal'
+PROFILE_TIME_OPTIMAL = time_optimal.PROFILE_TIME_OPTIMAL
 PROFILES = tj.PROFILES + (PROFILE_TIME_OPTIMAL,)
 POLICY_SLOW_DOWN = 'slow_down'
 POLICY_REJECT = 'reject'
@@ -112,11 +121,22 @@ def plan_move(robot, start_state, target_q: ArrayLike, profile: str = tj.PROFILE
         return _fail(tj.REASON_INVALID_INPUT, message)
     start = _as_state(start_state)
     duration_s = None if duration is None or duration == 0.0 else duration
-    res = tj.plan_move(robot.description, start, target_q, profile, speed_scale, duration_s,
-                       max_duration_s=max_duration_s, lowest_speed_scale=lowest_speed_scale)
+    limits = tc.torque_limits(robot, torque_margin)
+    if profile == PROFILE_TIME_OPTIMAL and start.is_at_rest():
+        res = _plan_time_optimal(robot, start, target_q, speed_scale, duration_s,
+                                 max_duration_s, lowest_speed_scale, torque_margin)
+    else:
+        kinematic = tj.PROFILE_JERK_LIMITED if profile == PROFILE_TIME_OPTIMAL else profile
+        res = tj.plan_move(robot.description, start, target_q, kinematic, speed_scale,
+                           duration_s, max_duration_s=max_duration_s,
+                           lowest_speed_scale=lowest_speed_scale)
+        if res.success and profile == PROFILE_TIME_OPTIMAL:
+            res = tj.PlanResult(True, tj.REASON_OK, (
+                'time_optimal requested while moving: planned jerk-limited (ruckig) from the '
+                'current state so that position, velocity and acceleration stay continuous'),
+                res.plan)
     if not res.success:
         return _fail(res.reason, res.message)
-    limits = tc.torque_limits(robot, torque_margin)
     target = np.asarray(target_q, dtype=float)
     plan = res.plan
     t, is_knot = tc.check_times(plan, dt_s)
@@ -167,6 +187,44 @@ def plan_move(robot, start_state, target_q: ArrayLike, profile: str = tj.PROFILE
                       slow_check.peaks_nm, limits, slowed_by, scale, slow_check)
 
 
+def _plan_time_optimal(robot, start, target_q, speed_scale, duration_s, max_duration_s,
+                       lowest_speed_scale, torque_margin) -> tj.PlanResult:
+    """
+    Return the time-optimal plan of the straight path from start (at rest) to target_q.
+
+    Validated like the kinematic profiles (speed scale, duration, target); a duration longer
+    than the time-optimal one stretches the plan by a time scaling (duration is a minimum, as
+    for jerk_limited); the path is checked against the limits like any plan.
+    """
+    desc = robot.description
+    max_duration_s = min(float(max_duration_s), tj.RUCKIG_MAX_DURATION_S)
+    message = tj.validate_speed_scale(speed_scale, lowest_speed_scale) or \
+        tj.validate_duration(duration_s, max_duration_s)
+    if message:
+        return tj.PlanResult(False, tj.REASON_INVALID_INPUT, message)
+    reason, message = tj.validate_target(desc, target_q)
+    if reason:
+        return tj.PlanResult(False, reason, message)
+    target = np.asarray(target_q, dtype=float)
+    if np.array_equal(target, start.q):
+        return tj.PlanResult(True, tj.REASON_OK, '', tj.HoldPlan(target))
+    res = time_optimal.parameterize_path(robot, time_optimal.straight_path(start.q, target),
+                                         speed_scale=speed_scale, torque_margin=torque_margin)
+    if not res.success:
+        return res
+    plan = res.plan
+    if duration_s is not None and plan.duration_s < float(duration_s):
+        plan = _scaled_plan(plan, float(duration_s) / plan.duration_s)
+    if plan.duration_s > max_duration_s:
+        return tj.PlanResult(False, tj.REASON_TOO_LONG, (
+            f'speed_scale: {float(speed_scale)!r} makes this move last {plan.duration_s:.6g} '
+            f's, longer than the longest allowed, {max_duration_s:g} s'))
+    reason, message = tj.check_path(desc, plan)
+    if reason:
+        return tj.PlanResult(False, reason, message)
+    return tj.PlanResult(True, tj.REASON_OK, res.message, plan)
+
+
 def _done(res, plan, check, limits) -> MoveResult:
     return MoveResult(True, tj.REASON_OK, res.message, plan, check.peaks_nm, limits, 1.0, 1.0,
                       check)
@@ -203,7 +261,7 @@ def _time_scaled(robot, plan, samples, limits):
         check = tc.verdict(t * lam, tau_smooth, qd / lam, is_knot, limits, robot)
         if check.ok:
             return _scaled_plan(plan, lam), check
-        allowance = max(allowance, float(np.max(check.between_nm))) * 1.01 + 1e-9
+        allowance = np.maximum(allowance, check.between_nm) * 1.01 + 1e-9
     return None, check
 
 

@@ -15,9 +15,10 @@ the torque (everything but the Coulomb term) is smooth there, and between two sa
 exceeds the larger of its two sampled values by at most max|tau''| h^2 / 8 (the error bound of
 linear interpolation). tau'' is estimated by the second divided differences of the sampled
 torque on triples of samples inside one knot interval (every knot interval holds one, its
-midpoint), taken twice over for safety; the verdict compares the sampled peak PLUS that bound
-(:attr:`TorqueCheck.between_nm`, typically 1e-3 N.m at 5 ms) with the limit, so a plan is only
-passed when the bound says no peak between samples reaches the limit. The Coulomb term
+midpoint), taken twice over for safety, per interval (the triples at its two ends); the
+verdict compares the largest of these interval bounds with the limit, so a plan is only passed
+when the bound says no peak between samples reaches it (:attr:`TorqueCheck.between_nm`: the
+bound above the sampled peak, typically 1e-3 N.m at 5 ms). The Coulomb term
 Fs sign(qd) jumps where a velocity changes sign: at a sample where qd is 0, or next to a sign
 change, the check takes the worse side, |tau_smooth| + Fs.
 
@@ -39,6 +40,7 @@ from .description import MOTOR_JOINTS
 
 CHECK_DT_S = 0.005          # the longest step between two check samples, s
 MIN_INTERVALS = 16          # a short plan is still sampled at least this finely
+SAMPLED_SPLIT = 4           # a sampled plan's knot intervals: at least this many steps each
 BETWEEN_SAFETY = 2.0        # the curvature estimate taken this many times over
 N = len(MOTOR_JOINTS)
 
@@ -119,13 +121,16 @@ def check_times(plan, dt_s: float = CHECK_DT_S) -> Tuple[np.ndarray, np.ndarray]
     Return (t, is_knot): the sample times of the check and which of them are knots.
 
     Every knot interval is cut into n >= 2 equal steps of at most dt_s (so each holds a
-    sample that is not a knot); a plan's whole span into at least MIN_INTERVALS steps.
+    sample that is not a knot; a sampled plan's, whose knots are close and whose torque bends
+    fast between them, into at least SAMPLED_SPLIT); a plan's whole span into at least
+    MIN_INTERVALS steps.
     """
     knots = plan_knots(plan)
     T = float(plan.duration_s)
     h = np.diff(knots)
     step = min(float(dt_s), T / MIN_INTERVALS) if T > 0.0 else float(dt_s)
-    n = np.maximum(2, np.ceil(h / step - 1e-9).astype(int))
+    split = SAMPLED_SPLIT if getattr(plan, 't', None) is not None else 2
+    n = np.maximum(split, np.ceil(h / step - 1e-9).astype(int))
     n[h <= 1e-9] = 1
     index = np.repeat(np.arange(h.size), n)
     offset = np.arange(index.size) - np.repeat(np.cumsum(n) - n, n)
@@ -155,26 +160,25 @@ def coulomb_terms(robot, qd) -> Tuple[np.ndarray, np.ndarray]:
     return fs * sign, worst
 
 
-def between_bound(t, tau_smooth, is_knot) -> np.ndarray:
+def interval_bounds(t, tau_smooth, magnitude, is_knot) -> np.ndarray:
     """
-    Return how much the smooth torque may exceed its sampled values between samples (4,).
+    Return an upper bound of each motor's |tau| on each sample interval, (K - 1, 4).
 
-    BETWEEN_SAFETY x max|tau''| h^2 / 8, tau'' from the second divided differences on triples
-    whose middle sample is not a knot (so each lies inside one polynomial piece).
+    The larger of the interval's two sampled magnitudes + BETWEEN_SAFETY x |tau''| h^2 / 8,
+    with tau'' the second divided difference of the smooth torque on the triple of samples
+    centred on either end of the interval whose middle sample is not a knot (such a triple
+    lies inside one polynomial piece; every interval has one, see check_times).
     """
-    if t.size < 3:
-        return np.zeros(tau_smooth.shape[1])
-    h0 = np.diff(t)[:-1]
-    h1 = np.diff(t)[1:]
-    d0 = (tau_smooth[1:-1] - tau_smooth[:-2]) / h0[:, None]
-    d1 = (tau_smooth[2:] - tau_smooth[1:-1]) / h1[:, None]
-    curvature = 2.0 * np.abs(d1 - d0) / (h0 + h1)[:, None]      # |tau''| at some point
-    h = np.maximum(h0, h1)[:, None]
-    bound = BETWEEN_SAFETY * curvature * h * h / 8.0
-    inside = ~is_knot[1:-1]
-    if not inside.any():
-        return np.zeros(tau_smooth.shape[1])
-    return np.max(bound[inside], axis=0)
+    h = np.diff(t)
+    curvature = np.zeros_like(tau_smooth)
+    if t.size >= 3:
+        d = np.diff(tau_smooth, axis=0) / h[:, None]
+        c = 2.0 * np.abs(d[1:] - d[:-1]) / (h[:-1] + h[1:])[:, None]    # |tau''| somewhere
+        c[is_knot[1:-1]] = 0.0
+        curvature[1:-1] = c
+    local = np.maximum(curvature[:-1], curvature[1:])
+    return np.maximum(magnitude[:-1], magnitude[1:]) + \
+        BETWEEN_SAFETY * local * (h * h / 8.0)[:, None]
 
 
 def verdict(t, tau_smooth, qd, is_knot, limits_nm, robot) -> TorqueCheck:
@@ -184,10 +188,18 @@ def verdict(t, tau_smooth, qd, is_knot, limits_nm, robot) -> TorqueCheck:
     tau = tau_smooth + coulomb
     magnitude = np.where(worst, np.abs(tau_smooth) + fs, np.abs(tau))
     shown = np.where(worst, tau_smooth + np.copysign(fs, tau_smooth), tau)
-    between = between_bound(t, tau_smooth, is_knot)
-    k = np.argmax(magnitude, axis=0)
-    peaks = magnitude[k, np.arange(N)]
-    ratio = (peaks + between) / limits_nm
+    cols = np.arange(N)
+    peaks = magnitude[np.argmax(magnitude, axis=0), cols]
+    if t.size >= 2:
+        upper = interval_bounds(t, tau_smooth, magnitude, is_knot)
+        w = np.argmax(upper, axis=0)
+        bound = upper[w, cols]
+        # the worst interval's sample with the larger torque
+        k = np.where(magnitude[w, cols] >= magnitude[w + 1, cols], w, w + 1)
+    else:
+        bound, k = peaks, np.argmax(magnitude, axis=0)
+    between = np.maximum(bound - peaks, 0.0)
+    ratio = bound / limits_nm
     i = int(np.argmax(ratio))
     ok = bool(ratio[i] <= 1.0)
     joint, ti, torque, limit = MOTOR_JOINTS[i], float(t[k[i]]), float(shown[k[i], i]), \
@@ -196,8 +208,9 @@ def verdict(t, tau_smooth, qd, is_knot, limits_nm, robot) -> TorqueCheck:
     if not ok:
         message = (f'{joint} needs {fmt3(abs(torque))} N.m at t = {ti:.3f} s, limit '
                    f'{fmt3(limit)} N.m')
-        if peaks[i] <= limit:
-            message += f' (with {fmt3(between[i])} N.m allowed for peaks between samples)'
+        if abs(torque) <= limit:
+            message += (f' (with {fmt3(bound[i] - abs(torque))} N.m allowed for a peak '
+                        f'between samples)')
     return TorqueCheck(ok, joint, torque, limit, ti, peaks, np.asarray(limits_nm, float),
                        between, message, int(t.size))
 
