@@ -197,3 +197,23 @@ def test_preemption_slows_down_continuously():
         np.testing.assert_allclose(s0.qd, state.qd, atol=1e-9)
         np.testing.assert_allclose(s0.qdd, state.qdd, atol=1e-8)
         assert np.all(dense_max(res.plan) <= ALLOWED * (1 + 1e-9))
+
+
+def test_time_optimal_fits_beats_jerk_limited_and_is_preempted_continuously():
+    rng = np.random.default_rng(14)
+    a, b = holdable_pose(rng), holdable_pose(rng)
+    res = ROBOT.plan_move(a, b, 'time_optimal')
+    assert res.success, res.message
+    assert res.plan.profile == 'time_optimal' and res.slowed_by < 1.01
+    np.testing.assert_allclose(res.plan.evaluate(res.plan.duration_s).q, b, atol=1e-12)
+    assert np.all(dense_max(res.plan) <= ALLOWED * (1 + 1e-9))
+    assert res.plan.duration_s < ROBOT.plan_move(a, b, 'jerk_limited').plan.duration_s
+    state = res.plan.evaluate(0.5 * res.plan.duration_s)
+    assert not state.is_at_rest()
+    again = ROBOT.plan_move(state, a, 'time_optimal')
+    assert again.success and 'planned jerk-limited' in again.message, again.message
+    s0 = again.plan.evaluate(0.0)
+    np.testing.assert_allclose(s0.q, state.q, atol=1e-9)
+    np.testing.assert_allclose(s0.qd, state.qd, atol=1e-9)
+    np.testing.assert_allclose(s0.qdd, state.qdd, atol=1e-8)
+    assert np.all(dense_max(again.plan) <= ALLOWED * (1 + 1e-9))
