@@ -133,7 +133,9 @@ def test_make_demo_style_run_exits_0(tmp_path):
                        capture_output=True, text=True, timeout=240, env=env, cwd=ROOT)
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
-    assert out.count(' ok\n') == 2 * len(demo.CYCLE), out
+    assert out.count(' ok\n') == len(demo.PROFILES) * len(demo.CYCLE), out
+    for profile in demo.PROFILES:
+        assert f'\n  {profile:12s} moves ' in out and ' N.m): ' in out
     for joint in MOTOR_JOINTS:
         assert f'\n  {joint} ' in out
     assert 'smallest singularity margin' in out
@@ -143,4 +145,5 @@ def test_make_demo_style_run_exits_0(tmp_path):
     with Reader(tmp_path / 'run') as reader:
         topics = {c.topic: c.msgcount for c in reader.connections}
     assert set(topics) == set(demo.RECORDED)
-    assert topics['/joint_states'] > 50 * 10 and topics['/parabot/planned_trajectory'] == 14
+    assert topics['/joint_states'] > 50 * 10 and topics['/parabot/planned_trajectory'] == \
+        len(demo.PROFILES) * len(demo.CYCLE)

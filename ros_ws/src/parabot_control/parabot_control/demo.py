@@ -8,11 +8,14 @@
 2. Runs a pick-and-place cycle between tool positions: each pose is solved by the IK service
    (/parabot/solve_ik, seeded with the previous solution) and reached with the Move action
    (/parabot/move) on the motor-joint solution; the wrist turns the part by 90 degrees between
-   pick and place. The cycle runs once with the quintic profile and once jerk-limited.
+   pick and place. The cycle runs once with the quintic profile, once jerk-limited and once
+   time-optimal (each torque-checked by trajectory_node: slowed down where a motor would
+   exceed peak x torque_margin).
 3. Stops everything (SIGINT to each PID, recorder first so the bag is finished).
 4. Reads the bag back and prints, per motor: peak and RMS torque against the motor's peak
    torque, peak velocity against its limit, maximum tracking error (reference - simulated
-   state); and the smallest singularity margin on the way (demo_analysis.py); writes
+   state); per profile its cycle time and peak torques against the limit (peak x
+   torque_margin); and the smallest singularity margin on the way (demo_analysis.py); writes
    torques.png, velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8)
    beside the bag, in the bag directory (demo_plots.py), and the animation arm.gif
    (render.py). --viz also starts viz_node, to watch the run live in Foxglove.
@@ -39,6 +42,7 @@ from parabot_interfaces.action import Move as MoveAction
 from parabot_interfaces.srv import SolveIK
 from parabot_model import load_robot
 from parabot_model.description import MOTOR_JOINTS
+from parabot_model.torque_check import torque_limits
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -53,7 +57,7 @@ from .node_util import installed_robot_config
 from .processes import config_dir, NodeProcess, stop_all
 
 NODES = ('robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node')
-PROFILES = ('quintic', 'jerk_limited')
+PROFILES = ('quintic', 'jerk_limited', 'time_optimal')
 # Tool positions in base_link (m) and the wrist roll (rad) held at each; 'home' is the robot
 # config's home configuration (joint target, no IK).
 POSES = {
@@ -321,7 +325,8 @@ def main(argv=None):
         say('the bag holds no /joint_states: nothing to summarise')
         return 1
     motors, margin, per_profile = summarise(series, robot, run)
-    print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run))
+    print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run),
+                  torque_limits(robot))
     for path in plot(series, motors, run, bag_dir):
         say(f'wrote {path}')
     gif = bag_dir / 'arm.gif'

@@ -185,8 +185,8 @@ def summarise(series: Series, robot, run: Run):
     return motors, min(margins) if margins else (float('nan'), 0.0), per_profile
 
 
-def print_summary(motors, margin, per_profile, series, bag_dir, window):
-    """Print the summary table of a run."""
+def print_summary(motors, margin, per_profile, series, bag_dir, window, allowed_nm=None):
+    """Print the summary table of a run (allowed_nm: peak x torque_margin per motor)."""
     say(f'summary per motor over the cycle (t = {window[0]:.1f} .. {window[1]:.1f} s; applied '
         f'torque = /joint_states effort of the dynamic simulation, feedforward = '
         f'/parabot/feedforward, error = reference - state):')
@@ -206,8 +206,13 @@ def print_summary(motors, margin, per_profile, series, bag_dir, window):
                   f'or the reference stream missed ticks (CPU load?); try a lower --rate-hz')
             break
     for profile, (peaks, dur) in per_profile.items():
-        print(f'  {profile:12s} moves {dur:5.2f} s, peak |tau| '
-              + ', '.join(f'{j} {p:.3f}' for j, p in zip(MOTOR_JOINTS, peaks)) + ' N.m')
+        line = (f'  {profile:12s} moves {dur:5.2f} s, peak |tau| '
+                + ', '.join(f'{j} {p:.3f}' for j, p in zip(MOTOR_JOINTS, peaks)) + ' N.m')
+        if allowed_nm is not None:
+            line += ('; of the limit (peak x torque_margin, ' + ', '.join(
+                f'{a:.2f}' for a in allowed_nm) + ' N.m): ' + ', '.join(
+                f'{100 * p / a:.0f} %' for p, a in zip(peaks, allowed_nm)))
+        print(line)
     print(f'  smallest singularity margin {margin[0]:.3f} (0 = singular) at t = {margin[1]:.2f} s')
     d = series.diagnostics
     print(f'  /diagnostics statuses: {d["OK"]} OK, {d["WARN"]} WARN, {d["ERROR"]} ERROR, '

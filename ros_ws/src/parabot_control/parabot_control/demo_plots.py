@@ -16,7 +16,7 @@ def plot(series: Series, motors, run: Run, out_dir):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     colors = ('tab:blue', 'tab:orange', 'tab:green', 'tab:red')
-    shade = {'quintic': '#f2f2f2', 'jerk_limited': '#e3ecf7'}
+    shade = {'quintic': '#f2f2f2', 'jerk_limited': '#e3ecf7', 'time_optimal': '#f7ece3'}
     err = (series.q_ref - series.q) * 1e3
     panels = [
         ('torques.png', series.tau, 'motor torque (N.m)', 'torque_limit_nm',
