@@ -14,7 +14,10 @@ profile and policy. Per run: the /joint_states samples during the moves whose ap
 (effort) is at a drive's peak (|tau| >= peak - 1e-9: the sim clipped it), and the maximum
 tracking error |q_ref - q| per motor, q_ref the /parabot/reference sample before each state
 extrapolated to its stamp (q + qd h + qdd h^2 / 2), plus the largest feedback torque
-|tau - tau_ff| (the share torque_margin leaves to the PD). Each bring-up is fresh. Not a test.
+|tau - tau_ff| (the share torque_margin leaves to the PD). Each bring-up is fresh.
+--offline runs the same chain through simulation.simulate_plan (the sim's own closed loop,
+faster than real time): on a loaded machine the processes miss ticks and measure the load.
+Not a test.
 """
 
 import argparse
@@ -189,17 +192,53 @@ def run(policy, profiles, chain, rate_hz, log_dir, robot):
     return results
 
 
+def offline(policy, profiles, chain, robot, rate_hz):
+    """
+    The same chain through simulation.simulate_plan: the sim's closed loop without ROS.
+
+    The reference sampled at rate_hz as trajectory_node streams it, the feedforward of joints
+    1, 2, 5 from each reference as dynamics_node computes it, joint4's in the sim, PD +
+    saturation, RK4 at 1 ms: what robot_sim_node runs, faster than real time and untouched by
+    the machine's load. Each move starts where the previous one's simulation ended (at rest
+    after 0.3 s of settling).
+    """
+    from parabot_model.simulation import simulate_plan
+    peak = peak_torques(robot)
+    for profile in profiles:
+        t0 = time.monotonic()
+        q = np.array(robot.home, dtype=float)
+        sat, n, err, fb, slowed, cycle = 0, 0, np.zeros(4), np.zeros(4), 0, 0.0
+        for target in chain:
+            res = robot.plan_move(q, target, profile, torque_policy=policy)
+            slowed += res.slowed_by > 1.0
+            sim = simulate_plan(robot, res.plan, reference_rate_hz=rate_hz, settle_s=0.3)
+            sat += int(np.any(sim.saturated(peak), axis=1).sum())
+            n += len(sim.t)
+            err = np.maximum(err, sim.max_tracking_error_rad)
+            fb = np.maximum(fb, np.max(np.abs(sim.tau - sim.tau_ff), axis=0))
+            cycle += res.plan.duration_s
+            q = target
+        print(f'  {policy:9s} {profile:12s}: {sat} of {n} states at a drive peak; max tracking '
+              'error (mrad) ' + ', '.join(f'{1e3 * e:.2f}' for e in err)
+              + '; max feedback torque (N.m) ' + ', '.join(f'{x:.2f}' for x in fb)
+              + f'; {slowed} slowed; planned durations {cycle:.1f} s '
+              f'({time.monotonic() - t0:.0f} s)', flush=True)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__.strip().split('\n')[0])
     p.add_argument('--moves', type=int, default=50)
     p.add_argument('--profiles', default='quintic,jerk_limited,time_optimal')
     p.add_argument('--policies', default='slow_down,ignore')
     p.add_argument('--rate-hz', type=float, default=250.0)
+    p.add_argument('--offline', action='store_true',
+                   help='simulate_plan instead of the ROS processes (no load dependence)')
     p.add_argument('--log-dir', default=os.path.join(os.environ.get('TMPDIR', '/tmp'),
                                                      'bench_closed_loop'))
     args = p.parse_args(argv)
-    from parabot_control.processes import reserve_domain_id
-    os.environ['ROS_DOMAIN_ID'] = str(reserve_domain_id())
+    if not args.offline:
+        from parabot_control.processes import reserve_domain_id
+        os.environ['ROS_DOMAIN_ID'] = str(reserve_domain_id())
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     robot = load_robot()
     log_dir = Path(args.log_dir)
@@ -211,7 +250,9 @@ def main(argv=None):
         profiles = args.profiles.split(',')
         if policy == 'ignore':      # time_optimal plans within the torque limits whatever
             profiles = [x for x in profiles if x != 'time_optimal']
-        if profiles:
+        if profiles and args.offline:
+            offline(policy, profiles, chain, robot, args.rate_hz)
+        elif profiles:
             run(policy, profiles, chain, args.rate_hz, log_dir, robot)
     return 0
 
