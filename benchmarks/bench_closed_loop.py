@@ -215,7 +215,8 @@ def offline(policy, profiles, chain, robot, rate_hz):
             sat += int(np.any(sim.saturated(peak), axis=1).sum())
             n += len(sim.t)
             err = np.maximum(err, sim.max_tracking_error_rad)
-            fb = np.maximum(fb, np.max(np.abs(sim.tau - sim.tau_ff), axis=0))
+            # tau[k] was applied over the step before sample k, under tau_ff[k - 1]
+            fb = np.maximum(fb, np.max(np.abs(sim.tau[1:] - sim.tau_ff[:-1]), axis=0))
             cycle += res.plan.duration_s
             q = target
         print(f'  {policy:9s} {profile:12s}: {sat} of {n} states at a drive peak; max tracking '
