@@ -194,7 +194,7 @@ def run(policy, profiles, chain, rate_hz, log_dir, robot):
 
 def offline(policy, profiles, chain, robot, rate_hz):
     """
-    The same chain through simulation.simulate_plan: the sim's closed loop without ROS.
+    Run the same chain through simulation.simulate_plan: the sim's closed loop without ROS.
 
     The reference sampled at rate_hz as trajectory_node streams it, the feedforward of joints
     1, 2, 5 from each reference as dynamics_node computes it, joint4's in the sim, PD +
