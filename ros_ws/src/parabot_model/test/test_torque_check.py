@@ -195,3 +195,18 @@ def test_torque_limits_and_bad_margin():
 def test_fmt3_keeps_three_significant_digits():
     assert [tc.fmt3(x) for x in (13.0, 8.1, 0.42, 9.4567, 123.4)] == \
         ['13.0', '8.10', '0.420', '9.46', '123']
+
+
+def test_torque_margin_is_read_from_the_config_and_range_checked():
+    from parabot_model.description import ConfigError, default_config_path, load_yaml, \
+        parse_description
+    raw = load_yaml(default_config_path().read_text())
+    assert raw['torque_margin'] == DESC.torque_margin == 0.9
+    for bad, needle in ((1.5, 'torque_margin: 1.5 outside the range (0, 1]'),
+                        (0.0, 'torque_margin: must be > 0, got 0.0'),
+                        ('a lot', "torque_margin: expected a number, got 'a lot'")):
+        raw['torque_margin'] = bad
+        with pytest.raises(ConfigError, match=re.escape(needle)):
+            parse_description(raw)
+    raw['torque_margin'] = 0.5
+    assert parse_description(raw).torque_margin == 0.5
