@@ -11,10 +11,14 @@ path speed x = sd^2 at the gridpoints and a constant path acceleration u = sdd o
 with a = M q', b = M q'' + C(q, q') q', c = g(q) + Fs sign(q'), f = Fv q': read off
 ``robot.motor_torques`` at (qd, qdd) = (0, q') and (q', q'') (no friction) minus the static
 torque at (0, 0); Coulomb friction through sign(dq/ds), since sd > 0 on the way. Viscous
-friction (linear in sd, not in x) is handled exactly by iteration: each pass replaces f sd by a
-linear bound in x that holds for every x (the tangent of sqrt at the previous pass's speed
-where the term can only hurt, the chord from 0 to the velocity bound where it helps), so each
-pass is feasible and the last is exact at its own solution (a convex-concave procedure).
+friction (linear in sd, not in x) is replaced by a linear bound in x that holds for every x:
+the tangent of sd = sqrt(x) at a chosen speed where the term can only hurt, the chord from 0 to
+the velocity bound where it helps. The first pass takes the tangent at the velocity bound, so
+the bound is exact at top speed and conservative by at most Fv |q'| sd_max / 2 when slow (0.075
+N.m here, 0.9 % of the bound); more passes (VISCOUS_PASSES, by iteration: each takes the
+tangent at the previous pass's speed, a convex-concave procedure) converge to the exact
+optimum, and each pass is feasible. One pass is the default: a second shortens moves by
+about 0.1 % for twice the work (docs/time-optimal.md).
 
 Constraints are written at both ends of every interval with that interval's u (TOPP-RA's
 "interpolation" discretisation): each is a half-plane in (x_i, x_{i+1}), and the per-gridpoint
@@ -52,14 +56,21 @@ DEFAULT_GRID_POINTS = 101      # straight_path / path_through grid (docs/time-op
 # torque_margin until the config carries it (issue 11, the torque-check helper adds
 # `torque_margin` to the description): the feedback's share of the peak torque
 DEFAULT_TORQUE_MARGIN = 0.9
-VISCOUS_PASSES = 2             # passes of the viscous-friction iteration
+VISCOUS_PASSES = 1             # passes of the viscous-friction iteration (module docstring)
 SD_FLOOR_FRACTION = 0.05       # tangent points of the viscous bound >= this x the speed bound
 X_CAP = 1e12                   # (rad/s)^2 cap of x where nothing bounds the path speed
-PLAN_DT_S = 2e-3               # knots of the returned SampledPlan (at most this far apart)
-MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound (2 knots)
-PLAN_CHECK_RATE_HZ = 1000.0    # dense torque check of the final plan (>= 1 kHz)
+PLAN_DT_S = 1e-3               # knots of the returned SampledPlan (at most this far apart)
+KNOT_MIN_GAP_S = 1e-6         # kinks of the filtered sdd closer than this are merged
+KNOT_GRID_GAP_S = 1e-4        # and a grid knot closer than this to a kink left out
+MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound (4 knots)
+# what TOPP-RA is given first, below the true limits: room for the plan's interpolation
+# between its knots and for a check sampled at other instants (measured: < 2e-4 of the torque
+# limit at 5 kHz, ~1e-6 of the velocity limit)
+TORQUE_RESERVE = 1e-3
+KINEMATIC_RESERVE = 1e-5
+PLAN_CHECK_RATE_HZ = 1000.0    # dense check of the final plan (its knots): >= 1 kHz
 MAX_REPLANS = 6                # tightening rounds after a dense-check violation
-TIGHTEN = 1.0 - 2e-3           # ... each sets the bound to limit^2 / peak x this
+TIGHTEN = 1.0 - 1e-4           # ... each sets the bound to bound x limit / peak x this
 FILTER_WIDTH_GROWTH = 1.25     # torque-rate over the bound: widen the filter by at least this
 
 
@@ -618,6 +629,48 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
                  bool(torque_rate_limit))
 
 
+@dataclass(frozen=True)
+class TimeOptimalProfile:
+    """TOPP-RA's own output, before smoothing: path speed at the gridpoints, sdd per interval."""
+
+    success: bool
+    message: str
+    s: np.ndarray              # (K,) the path's grid
+    sd: np.ndarray             # (K,) ds/dt at the gridpoints
+    sdd: np.ndarray            # (K-1,) d2s/dt2 on each interval (constant)
+    duration_s: float          # sum of 2 ds / (sd_i + sd_{i+1})
+
+
+def topp_ra_profile(robot, path: GeometricPath, *, torque_margin: Optional[float] = None,
+                    viscous: bool = True) -> TimeOptimalProfile:
+    """
+    Return the bare TOPP-RA profile of `path` under the torque and joint velocity limits.
+
+    The time-optimal profile of the discretised problem, without the torque-rate smoothing or
+    the dense check of :func:`parameterize_path` (for comparisons with other solvers and the
+    benchmark); viscous False leaves the viscous friction out (a solver that cannot model
+    it gets the same problem).
+    """
+    message = validate_path(path)
+    if message:
+        return TimeOptimalProfile(False, message, path.s, path.s * 0.0, path.s[1:] * 0.0, 0.0)
+    limit = torque_limits(robot, torque_margin)
+    a, b, c, f = path_dynamics(robot, path)
+    if not viscous:
+        f = np.zeros_like(f)
+    klim = KinematicLimits.from_description(robot.description)
+    x_ub = _velocity_bound(path, klim.velocity, None)
+    prof = _solve(path, a, b, c, f, limit, x_ub, None, 0.0)
+    if not prof.ok:
+        res = _infeasible(path, prof, 0.0, limit, c, 0.0)
+        return TimeOptimalProfile(False, res.message, path.s, path.s * 0.0, path.s[1:] * 0.0,
+                                  0.0)
+    sd = np.sqrt(prof.x)
+    with np.errstate(divide='ignore'):
+        duration = float(np.sum(2.0 * np.diff(path.s) / (sd[:-1] + sd[1:])))
+    return TimeOptimalProfile(True, '', path.s, sd, prof.u, duration)
+
+
 def _static_failure(robot, path, limit):
     """Return the failure at the first gridpoint where a motor cannot hold the arm, or None."""
     zero = np.zeros_like(path.q)
@@ -648,9 +701,9 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_li
     rate_limit = torque_rate_limits(robot) if rate_limited else np.full(N, math.inf)
     evaluator = _PathEval(path)
     # what TOPP-RA is given, shrunk from the true limits where the dense check finds excess
-    bound = limit.copy()
-    vel_scale = np.ones(N)
-    acc_scale = np.ones(N)
+    bound = limit * (1.0 - TORQUE_RESERVE)
+    vel_scale = np.full(N, 1.0 - KINEMATIC_RESERVE)
+    acc_scale = np.full(N, 1.0 - KINEMATIC_RESERVE)
     width = MIN_FILTER_WIDTH_S
     shift = -1.0
     for _ in range(MAX_REPLANS + 1):
@@ -680,20 +733,20 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_li
         check = check_samples(robot, t, q, qd, qdd)
         over = check.peak_torque_nm > limit
         rate_over = check.peak_rate_nm_s > rate_limit
-        vel_over = check.peak_velocity > klim.velocity * (1.0 + 1e-9)
-        acc_over = kinematic & (check.peak_acceleration > klim.acceleration * (1.0 + 1e-9))
-        jerk_over = kinematic & (check.peak_jerk > klim.jerk * (1.0 + 1e-9))
+        vel_over = check.peak_velocity > klim.velocity
+        acc_over = kinematic & (check.peak_acceleration > klim.acceleration)
+        jerk_over = kinematic & (check.peak_jerk > klim.jerk)
         if not (over.any() or rate_over.any() or vel_over.any() or acc_over.any()
                 or jerk_over.any()):
-            knots = slice(None, None, 2)
-            plan = SampledPlan(t[knots] / scale, q[knots], qd[knots] * scale,
-                               qdd[knots] * scale * scale, profile=PROFILE_TIME_OPTIMAL)
+            plan = SampledPlan(t / scale, q, qd * scale, qdd * scale * scale,
+                               profile=PROFILE_TIME_OPTIMAL)
             return PlanResult(True, REASON_OK, '', plan)
-        bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
-        vel_scale = np.where(vel_over, vel_scale * klim.velocity / check.peak_velocity * TIGHTEN,
-                             vel_scale)
-        acc_scale = np.where(acc_over, acc_scale * klim.acceleration / check.peak_acceleration
-                             * TIGHTEN, acc_scale)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
+            vel_scale = np.where(vel_over, vel_scale * klim.velocity / check.peak_velocity
+                                 * TIGHTEN, vel_scale)
+            acc_scale = np.where(acc_over, acc_scale * klim.acceleration
+                                 / check.peak_acceleration * TIGHTEN, acc_scale)
         if rate_over.any() or jerk_over.any():
             growth = max(float(np.max(check.peak_rate_nm_s / rate_limit)),
                          float(np.max(np.where(jerk_over, check.peak_jerk / klim.jerk, 0.0))))
@@ -731,13 +784,22 @@ def _kinematic_rows(path, extra, acceleration):
 
 def _law_samples(law, width, evaluator):
     """
-    Sample the filtered law every <= 1 / PLAN_CHECK_RATE_HZ: t, q, qd, qdd (odd count).
+    Sample the filtered law: the plan's knots t, q, qd, qdd.
 
-    The plan's knots are every other sample (<= PLAN_DT_S apart); the last is at rest.
+    Every <= PLAN_DT_S, and where the filtered sdd has a kink (a TOPP-RA gridpoint's time, and
+    that time + width): between kinks a straight path's q(t) is a cubic, which the plan's
+    quintic Hermite interpolation reproduces exactly.
     """
     T = law.duration + width
-    m = max(1, int(math.ceil(T * PLAN_CHECK_RATE_HZ / 2.0 - 1e-9)))
-    t = np.linspace(0.0, T, 2 * m + 1)
+    m = max(1, int(math.ceil(T / PLAN_DT_S - 1e-9)))
+    kinks = np.sort(np.concatenate([law.t[1:-1], law.t[1:-1] + width, [law.duration]]))
+    kinks = kinks[np.concatenate([[True], np.diff(kinks) > KNOT_MIN_GAP_S])]
+    grid = np.linspace(0.0, T, m + 1)
+    # a grid point close to a kink gives way to it (a tiny interval amplifies rounding)
+    i = np.clip(np.searchsorted(kinks, grid), 1, kinks.size - 1)
+    near = np.minimum(np.abs(grid - kinks[i - 1]), np.abs(grid - kinks[i]))
+    keep = (near > KNOT_GRID_GAP_S) | (grid == 0.0) | (grid == T)
+    t = np.sort(np.concatenate([grid[keep], kinks[(kinks > 0.0) & (kinks < T)]]))
     s, sd, sdd = _filtered(law, width, t)
     q, dq, ddq = evaluator(s)
     qd = dq * sd[:, None]
@@ -753,7 +815,7 @@ def _solve(path, a, b, c, f, bound, x_ub, rows, sd_start):
     sd0 = sd_ub.copy()
     ds = np.diff(path.s)
     prof = None
-    for _ in range(VISCOUS_PASSES):
+    for _ in range(VISCOUS_PASSES if np.any(f) else 1):
         A, B, H = _gridpoint_rows(a, b, c, f, bound, sd0, sd_ub, rows)
         alpha, beta, h = _interval_rows(A, B, H, ds)
         prof = _topp_ra(alpha, beta, h, x_ub, sd_start * sd_start)
