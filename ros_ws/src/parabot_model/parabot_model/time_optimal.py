@@ -464,7 +464,7 @@ def _velocity_bound(path, velocity, sd_max):
 class _TimeLaw:
     """s(t) of the TOPP-RA profile (piecewise quadratic) with its integral, extended in time."""
 
-    def __init__(self, s, x, u, s_pre, sd_pre):
+    def __init__(self, s, x, u, s_pre, sd_pre, sdd_pre=0.0):
         sd = np.sqrt(np.maximum(x, 0.0))
         ds = np.diff(s)
         with np.errstate(divide='ignore'):
@@ -475,25 +475,31 @@ class _TimeLaw:
         self.S1 = np.concatenate([[0.0], np.cumsum(s[:-1] * dt + sd[:-1] * dt ** 2 / 2.0
                                                    + u * dt ** 3 / 6.0)])
         self.duration = float(self.t[-1])
-        self.s_pre, self.sd_pre = s_pre, sd_pre   # t < 0: s = s_pre + sd_pre t
+        # t < 0: s = s_pre + sd_pre t + sdd_pre t^2 / 2
+        self.s_pre, self.sd_pre, self.sdd_pre = s_pre, sd_pre, sdd_pre
 
     def __call__(self, t):
-        """(S1, s, sd) at times t (any real): S1 = integral of s from 0."""
+        """(S1, s, sd) at sorted times t (any real): S1 = integral of s from 0."""
         t = np.asarray(t, dtype=float)
         i = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, self.u.size - 1)
         tau = t - self.t[i]
         s0, v0, a = self.s[i], self.sd[i], self.u[i]
-        s = s0 + v0 * tau + a * tau * tau / 2.0
         v = v0 + a * tau
-        S1 = self.S1[i] + s0 * tau + v0 * tau * tau / 2.0 + a * tau ** 3 / 6.0
-        before, after = t < 0.0, t > self.duration
-        s = np.where(before, self.s_pre + self.sd_pre * t, s)
-        v = np.where(before, self.sd_pre, v)
-        S1 = np.where(before, self.s_pre * t + self.sd_pre * t * t / 2.0, S1)
-        T, S = self.duration, self.s[-1]
-        s = np.where(after, S, s)
-        v = np.where(after, 0.0, v)
-        S1 = np.where(after, self.S1[-1] + S * (t - T), S1)
+        s = s0 + (v0 + v) * (tau / 2.0)
+        S1 = self.S1[i] + tau * (s0 + tau * (v0 / 2.0 + a * tau / 6.0))
+        # t is sorted: the times before the start and after the end are a prefix and a suffix
+        nb = int(np.searchsorted(t, 0.0, side='left'))
+        na = int(np.searchsorted(t, self.duration, side='right'))
+        if nb:
+            tb = t[:nb]
+            a0 = self.sdd_pre
+            s[:nb] = self.s_pre + tb * (self.sd_pre + a0 * tb / 2.0)
+            v[:nb] = self.sd_pre + a0 * tb
+            S1[:nb] = tb * (self.s_pre + tb * (self.sd_pre / 2.0 + a0 * tb / 6.0))
+        if na < t.size:
+            s[na:] = self.s[-1]
+            v[na:] = 0.0
+            S1[na:] = self.S1[-1] + self.s[-1] * (t[na:] - self.duration)
         return S1, s, v
 
 
@@ -570,6 +576,7 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
                       sd_max: Optional[ArrayLike] = None,
                       accel_rows: Optional[Sequence[ArrayLike]] = None,
                       sd_start: float = 0.0,
+                      sdd_start: float = 0.0,
                       torque_rate_limit: bool = True) -> PlanResult:
     """
     Time-optimal timing of `path` under the motor torque and joint velocity limits.
@@ -579,7 +586,9 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
     description's torque_margin, else DEFAULT_TORQUE_MARGIN). respect_kinematic_limits adds
     the configured acceleration and jerk limits. sd_max (K,): an extra bound on ds/dt per
     gridpoint; accel_rows (A, B, lo, hi), each (K, m): lo <= A sdd + B sd^2 <= hi per
-    gridpoint. sd_start: the path speed at s = 0 (a path started while moving, > 0). A speed
+    gridpoint. sd_start, sdd_start: the path speed and acceleration at s = 0 (a path started
+    while moving: the plan starts with exactly these, so a preemption keeps q, qd and qdd
+    continuous). A speed
     scale s < 1 stretches the time-optimal plan by 1/s (velocities x s, accelerations x s^2).
     """
     message = validate_path(path)
@@ -596,6 +605,16 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
     if not (0.0 <= sd_start <= MAGNITUDE_BOUND):
         return _fail(REASON_INVALID_INPUT, f'sd_start: {sd_start!r} is not in [0, '
                                            f'{MAGNITUDE_BOUND:g}]')
+    try:
+        sdd_start = float(sdd_start)
+    except (TypeError, ValueError):
+        return _fail(REASON_INVALID_INPUT, f'sdd_start: expected a number, got {sdd_start!r}')
+    if not abs(sdd_start) <= MAGNITUDE_BOUND:
+        return _fail(REASON_INVALID_INPUT, f'sdd_start: {sdd_start!r} is not in '
+                                           f'[-{MAGNITUDE_BOUND:g}, {MAGNITUDE_BOUND:g}]')
+    if sd_start == 0.0 and sdd_start < 0.0:
+        return _fail(REASON_INVALID_INPUT, f'sdd_start: {sdd_start!r} < 0 at rest would leave '
+                                           f'the path backwards')
     if torque_margin is not None:
         try:
             torque_margin = float(torque_margin)
@@ -625,7 +644,8 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
         return _fail(reason, f'path.q[{i}] (s = {float(path.s[i]):.6g}): {message}')
     scale = float(speed_scale)
     return _plan(robot, path, scale, torque_limits(robot, torque_margin),
-                 bool(respect_kinematic_limits), sd_max, extra, sd_start / scale,
+                 bool(respect_kinematic_limits), sd_max, extra,
+                 (sd_start / scale, sdd_start / (scale * scale)),
                  bool(torque_rate_limit))
 
 
@@ -688,7 +708,7 @@ def _static_failure(robot, path, limit):
     return None
 
 
-def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_limited):
+def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limited):
     failure = _static_failure(robot, path, limit)
     if failure is not None:
         return failure
@@ -706,14 +726,21 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_li
     acc_scale = np.full(N, 1.0 - KINEMATIC_RESERVE)
     width = MIN_FILTER_WIDTH_S
     shift = -1.0
+    sd0, sdd0 = start
     for _ in range(MAX_REPLANS + 1):
-        # a path started while moving: TOPP-RA from s = shift = sd_start T_f / 2 on, the
-        # constant speed before it averaged in by the filter, so the filtered start is s = 0
-        if sd_start * width / 2.0 != shift:
-            shift = sd_start * width / 2.0
+        # a path started while moving (docs/time-optimal.md): the filter's history is the
+        # motion at constant acceleration sdd0, TOPP-RA starts at s = shift with speed
+        # sd_start, chosen so that the filtered start is s = 0 at speed sd0 and acceleration sdd0
+        sd_start = sd0 + sdd0 * width / 2.0
+        if sd_start < 0.0:
+            return _fail(REASON_INFEASIBLE, (
+                f'sdd_start: {sdd0 * scale * scale!r} brakes too hard for the smoothing (the '
+                f'path speed {sd0 * scale!r} would reverse within {width:.3g} s)'))
+        if sd0 * width / 2.0 + sdd0 * width * width / 12.0 != shift:
+            shift = sd0 * width / 2.0 + sdd0 * width * width / 12.0
             if shift >= path.s[-1]:
                 return _fail(REASON_INFEASIBLE, (
-                    f'sd_start: {sd_start * scale!r} (ds/dt) is too fast to stop on this path '
+                    f'sd_start: {sd0 * scale!r} (ds/dt) is too fast to stop on this path '
                     f'(length {float(path.s[-1]):.6g})'))
             sub, sub_extra, sub_sd_max = _restricted(path, evaluator, shift, extra, sd_max)
             coeffs = path_dynamics(robot, sub)
@@ -722,13 +749,13 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_li
         x_ub = _velocity_bound(sub, klim.velocity * vel_scale, sub_sd_max)
         prof = _solve(sub, *coeffs, bound, x_ub, rows, sd_start)
         if not prof.ok:
-            return _infeasible(sub, prof, sd_start * scale, limit, coeffs[2], shift)
+            return _infeasible(sub, prof, sd0 * scale, limit, coeffs[2], shift)
         needed = _filter_width(sub, prof, coeffs[0], rate_limit, klim if kinematic else None)
         if needed > width:
             width = needed
-            if sd_start > 0.0:
+            if sd0 > 0.0 or sdd0 != 0.0:
                 continue            # the shift depends on the width
-        law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start)
+        law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start, sdd0)
         t, q, qd, qdd = _law_samples(law, width, evaluator)
         check = check_samples(robot, t, q, qd, qdd)
         over = check.peak_torque_nm > limit

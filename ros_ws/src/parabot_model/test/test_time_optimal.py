@@ -266,6 +266,37 @@ def test_a_path_started_while_moving_starts_at_that_state_and_stays_feasible(sd_
     assert plan.duration_s < to.parameterize_path(ROBOT, path).plan.duration_s
 
 
+@pytest.mark.parametrize('fraction', [0.15, 0.5, 0.8])
+def test_preempting_a_move_keeps_the_state_and_the_torque_continuous(fraction):
+    a, b = HOME + [-0.8, 0.1, -0.2, 0.5], HOME + [0.9, -0.2, 0.3, -0.6]
+    first = to.parameterize_path(ROBOT, to.straight_path(a, b)).plan
+    t_p = fraction * first.duration_s
+    state = first.evaluate(t_p)
+    # a new path from where the arm is, along the same line (the caller's choice here)
+    path = to.straight_path(state.q, b)
+    u = path.dq[0]
+    res = to.parameterize_path(ROBOT, path, sd_start=float(state.qd @ u),
+                               sdd_start=float(state.qdd @ u))
+    assert res.success, res.message
+    second = res.plan
+    assert np.allclose(second.q[0], state.q, atol=1e-12)
+    assert np.allclose(second.qd[0], state.qd, atol=1e-9)
+    assert np.allclose(second.qdd[0], state.qdd, atol=1e-6)
+    # the torques of the old plan up to t_p, then of the new one: within the limits, and the
+    # rate across the switch within the drive's bound
+    old = tj.sample(first, 1000.0)
+    keep = old.t < t_p
+    new = tj.sample(second, 1000.0)
+    q = np.vstack([old.q[keep], new.q])
+    qd = np.vstack([old.qd[keep], new.qd])
+    qdd = np.vstack([old.qdd[keep], new.qdd])
+    t = np.concatenate([old.t[keep], t_p + new.t])
+    tau = ROBOT.motor_torques(q, qd, qdd)
+    assert np.max(np.abs(tau)) <= LIMIT
+    rate = np.abs(np.diff(tau - FS * np.sign(qd), axis=0)) / np.diff(t)[:, None]
+    assert np.max(rate) <= RATE
+
+
 def test_a_start_too_fast_to_stop_is_refused_naming_sd_start():
     a, b = HOME, HOME + [0.05, 0.0, 0.0, 0.0]
     res = to.parameterize_path(ROBOT, to.straight_path(a, b), sd_start=2.9)
@@ -301,6 +332,7 @@ def test_bad_input_is_refused_naming_the_field():
     assert 'torque_margin' in bad(good, torque_margin=0.0).message
     assert 'speed_scale' in bad(good, speed_scale=1.5).message
     assert 'sd_start' in bad(good, sd_start=-1.0).message
+    assert 'sdd_start' in bad(good, sdd_start=np.inf).message
     outside = to.straight_path(HOME, HOME + [0.0, 5.0, 0.0, 0.0], 11)
     assert bad(outside).reason == 'joint_limits'
 
