@@ -68,7 +68,7 @@ def best_of(fn, repeats=REPEATS):
 
 
 def toppra_problem(robot, path, limit, velocity):
-    """toppra's TOPPRA instance for our path, torque and velocity limits."""
+    """Return toppra's TOPPRA instance for our path, torque and velocity limits."""
     def inv_dyn(q, qd, qdd):
         return robot.motor_torques(np.asarray(q, float), np.asarray(qd, float),
                                    np.asarray(qdd, float), include_friction=False)

@@ -222,10 +222,13 @@ def path_dynamics(robot, path: GeometricPath) -> Tuple[np.ndarray, ...]:
     """
     q, dq, ddq = path.q, path.dq, path.ddq
     zero = np.zeros_like(q)
-    mt = robot.motor_torques
-    g = mt(q, zero, zero, include_friction=False)
-    a = mt(q, zero, dq, include_friction=False) - g
-    b = mt(q, dq, ddq, include_friction=False) - g
+    k = q.shape[0]
+    # one batch call for the three evaluations
+    tau = robot.motor_torques(np.vstack([q, q, q]), np.vstack([zero, zero, dq]),
+                              np.vstack([zero, dq, ddq]), include_friction=False)
+    g = tau[:k]
+    a = tau[k:2 * k] - g
+    b = tau[2 * k:] - g
     dyn = robot.dynamics
     return a, b, g + dyn.Fs * np.sign(dq), dyn.Fv * dq
 
@@ -370,11 +373,14 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
     y_cap_lo = np.max(np.where((alpha == 0.0) & (beta < 0.0), d1, -np.inf), axis=1)
     apos, aneg = alpha > 0.0, alpha < 0.0
     bneg, bpos = beta < 0.0, beta > 0.0
-    # backward: four groups by the signs of alpha and beta (flat lists, slices per interval)
-    g_hi_lo = _ragged(apos & ~bneg, c1, c2)
+    # backward: four groups by the signs of alpha and beta (flat lists, slices per interval);
+    # the rows with beta >= 0 meet kmin_{i+1}, which is 0 on most paths: their bound at 0 is
+    # precomputed, the lists are built when some kmin > 0 needs them
     g_hi_hi = _ragged(apos & bneg, c1, c2)
-    g_lo_lo = _ragged(aneg & ~bneg, c1, c2)
     g_lo_hi = _ragged(aneg & bneg, c1, c2)
+    hi_at0 = np.min(np.where(apos & ~bneg, c1, np.inf), axis=1).tolist()
+    lo_at0 = np.max(np.where(aneg & ~bneg, c1, -np.inf), axis=1).tolist()
+    g_hi_lo = g_lo_lo = None
     kmin = [0.0] * (n + 1)
     kmax = [0.0] * (n + 1)
     lo_l, hi_l = lo.tolist(), hi.tolist()
@@ -388,21 +394,27 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
         x_lo, x_hi = lo_l[i], hi_l[i]
         if y_lo > y_hi:
             x_hi = -1.0
-        cs, ds, ks = g_hi_lo
-        for k in range(ks[i], ks[i + 1]):
-            v = cs[k] - ds[k] * y_lo
-            if v < x_hi:
-                x_hi = v
+        if y_lo == 0.0:
+            if hi_at0[i] < x_hi:
+                x_hi = hi_at0[i]
+            if lo_at0[i] > x_lo:
+                x_lo = lo_at0[i]
+        else:
+            if g_hi_lo is None:
+                g_hi_lo = _ragged(apos & ~bneg, c1, c2)
+                g_lo_lo = _ragged(aneg & ~bneg, c1, c2)
+            for (cs, ds, ks), up in ((g_hi_lo, True), (g_lo_lo, False)):
+                for k in range(ks[i], ks[i + 1]):
+                    v = cs[k] - ds[k] * y_lo
+                    if up and v < x_hi:
+                        x_hi = v
+                    elif not up and v > x_lo:
+                        x_lo = v
         cs, ds, ks = g_hi_hi
         for k in range(ks[i], ks[i + 1]):
             v = cs[k] - ds[k] * y_hi
             if v < x_hi:
                 x_hi = v
-        cs, ds, ks = g_lo_lo
-        for k in range(ks[i], ks[i + 1]):
-            v = cs[k] - ds[k] * y_lo
-            if v > x_lo:
-                x_lo = v
         cs, ds, ks = g_lo_hi
         for k in range(ks[i], ks[i + 1]):
             v = cs[k] - ds[k] * y_hi
@@ -418,9 +430,8 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
         return _Profile(False, np.zeros(n + 1), np.zeros(n), fail_index=-1, k0_max=kmax[0])
     if x_start < kmin[0] * (1.0 - 1e-9) - 1e-12:
         return _Profile(False, np.zeros(n + 1), np.zeros(n), fail_index=-2, k0_max=kmin[0])
-    # forward: the largest x_{i+1}
+    # forward: the largest x_{i+1} (the rows' lower bounds on it hold: x_i is controllable)
     fc, fd, fk = _ragged(bpos, d1, d2)
-    lc, ld, lk = _ragged(bneg, d1, d2)
     x = [0.0] * (n + 1)
     xi = max(min(x_start, kmax[0]), kmin[0])
     x[0] = xi
@@ -434,10 +445,6 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
             v = fc[k] - fd[k] * xi
             if v < y_hi:
                 y_hi = v
-        for k in range(lk[i], lk[i + 1]):
-            v = lc[k] - ld[k] * xi
-            if v > y_lo:
-                y_lo = v
         # y_hi < y_lo only by rounding (x_i is controllable)
         xi = y_hi if y_hi > y_lo else y_lo
         x[i + 1] = xi
@@ -548,16 +555,23 @@ class DenseCheck:
     peak_jerk: np.ndarray           # (4,) |dqdd/dt| rad/s^3 (finite differences)
 
 
-def check_samples(robot, t, q, qd, qdd) -> DenseCheck:
-    """Evaluate motor_torques (batch) on samples (t (n,), q, qd, qdd (n, 4)) and their peaks."""
+def check_samples(robot, t, q, qd, qdd, kinematic: bool = True) -> DenseCheck:
+    """
+    Evaluate motor_torques (batch) on samples (t (n,), q, qd, qdd (n, 4)) and their peaks.
+
+    kinematic False leaves the acceleration and jerk peaks out (zeros).
+    """
     tau = robot.motor_torques(q, qd, qdd)
     mag = np.abs(tau)
     dt = np.diff(t)[:, None]
     # the rate of the commanded torque without the Coulomb step when a joint starts or stops
     smooth = tau - robot.dynamics.Fs * np.sign(qd)
-    return DenseCheck(np.max(mag, axis=0), np.max(np.abs(np.diff(smooth, axis=0)) / dt, axis=0),
-                      t[np.argmax(mag, axis=0)], np.max(np.abs(qd), axis=0),
-                      np.max(np.abs(qdd), axis=0),
+    rate = np.max(np.abs(np.diff(smooth, axis=0)) / dt, axis=0)
+    i = np.argmax(mag, axis=0)
+    vel = np.max(np.abs(qd), axis=0)
+    if not kinematic:
+        return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.zeros(N), np.zeros(N))
+    return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.max(np.abs(qdd), axis=0),
                       np.max(np.abs(np.diff(qdd, axis=0)) / dt, axis=0))
 
 
@@ -691,11 +705,14 @@ def topp_ra_profile(robot, path: GeometricPath, *, torque_margin: Optional[float
     return TimeOptimalProfile(True, '', path.s, sd, prof.u, duration)
 
 
-def _static_failure(robot, path, limit):
-    """Return the failure at the first gridpoint where a motor cannot hold the arm, or None."""
-    zero = np.zeros_like(path.q)
-    g = robot.motor_torques(path.q, zero, zero, include_friction=False)
-    creep = g + robot.dynamics.Fs * np.sign(path.dq)
+def _static_failure(robot, path, limit, c):
+    """
+    Return the failure at the first gridpoint where a motor cannot hold the arm, or None.
+
+    c: the static torque with Coulomb friction along the path (path_dynamics).
+    """
+    creep = c
+    g = c - robot.dynamics.Fs * np.sign(path.dq)
     creeping = 'move at creeping speed (gravity + Coulomb friction)'
     for what, tau in (('hold the arm at rest', g), (creeping, creep)):
         over = np.abs(tau) > limit
@@ -709,7 +726,8 @@ def _static_failure(robot, path, limit):
 
 
 def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limited):
-    failure = _static_failure(robot, path, limit)
+    full_coeffs = path_dynamics(robot, path)
+    failure = _static_failure(robot, path, limit, full_coeffs[2])
     if failure is not None:
         return failure
     if not np.any(path.dq):
@@ -743,7 +761,7 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
                     f'sd_start: {sd0 * scale!r} (ds/dt) is too fast to stop on this path '
                     f'(length {float(path.s[-1]):.6g})'))
             sub, sub_extra, sub_sd_max = _restricted(path, evaluator, shift, extra, sd_max)
-            coeffs = path_dynamics(robot, sub)
+            coeffs = full_coeffs if sub is path else path_dynamics(robot, sub)
         rows = _kinematic_rows(sub, sub_extra, klim.acceleration * acc_scale) if kinematic \
             else sub_extra
         x_ub = _velocity_bound(sub, klim.velocity * vel_scale, sub_sd_max)
@@ -757,7 +775,7 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
                 continue            # the shift depends on the width
         law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start, sdd0)
         t, q, qd, qdd = _law_samples(law, width, evaluator)
-        check = check_samples(robot, t, q, qd, qdd)
+        check = check_samples(robot, t, q, qd, qdd, kinematic)
         over = check.peak_torque_nm > limit
         rate_over = check.peak_rate_nm_s > rate_limit
         vel_over = check.peak_velocity > klim.velocity
