@@ -855,18 +855,34 @@ def _law_samples(law, width, evaluator):
 
 
 def _solve(path, a, b, c, f, bound, x_ub, rows, sd_start):
-    """TOPP-RA with the viscous-friction iteration (VISCOUS_PASSES passes)."""
+    """
+    TOPP-RA with the viscous-friction iteration (VISCOUS_PASSES passes).
+
+    The first pass takes the tangent of the viscous bound at the velocity bound; it
+    overestimates the friction of a slow motion by up to Fv |q'| sd_max / 2, which can leave
+    a path whose static torque is that close to a limit without a way to start or stop. Then
+    the pass is repeated with the tangent at SD_FLOOR_FRACTION of the velocity bound (nearly
+    exact when slow), and iterated from its solution.
+    """
     sd_ub = np.sqrt(x_ub)
     sd0 = sd_ub.copy()
     ds = np.diff(path.s)
     prof = None
-    for _ in range(VISCOUS_PASSES if np.any(f) else 1):
+    viscous = bool(np.any(f))
+    passes = VISCOUS_PASSES if viscous else 1
+    k = 0
+    while k < passes:
         A, B, H = _gridpoint_rows(a, b, c, f, bound, sd0, sd_ub, rows)
         alpha, beta, h = _interval_rows(A, B, H, ds)
         prof = _topp_ra(alpha, beta, h, x_ub, sd_start * sd_start)
         if not prof.ok:
-            return prof
+            if not viscous or k > 0 or passes > VISCOUS_PASSES:
+                return prof
+            sd0 = SD_FLOOR_FRACTION * sd_ub     # the slow end exact, then one more pass
+            passes += 1
+            continue
         sd0 = np.maximum(np.sqrt(prof.x), SD_FLOOR_FRACTION * sd_ub)
+        k += 1
     u = np.diff(prof.x) / (2.0 * ds)
     return _Profile(True, prof.x, u, k0_max=prof.k0_max)
 
