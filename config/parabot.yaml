@@ -76,6 +76,13 @@ tool:
 # Gravity in the base frame (z0 up), m/s^2.
 gravity: [0.0, 0.0, -9.81]
 
+# Inverse kinematics (parabot_model.ik). A 4-DOF arm reaches a position and one roll: robot.ik
+# answers orientation_unreachable when the closest reachable orientation is farther than this
+# (rad) from the requested one, as ik_node does (its orientation_tolerance_rad); pass
+# orientation_tolerance=ik.LOOSE to take the closest orientation whatever its residual.
+ik:
+  orientation_tolerance_rad: 1.0e-5
+
 # Design data (owned by parabot_model.inertia; read by the dynamics and the sizing).
 # Thesis §1.4 (material, motors), §4.5–4.6 (tube sections, masses), §4.7.3 (motor peak torque).
 # Each body is a list of parts in its own MDH frame j (Khalil standard parameters are taken about

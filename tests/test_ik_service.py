@@ -240,3 +240,59 @@ def test_timeout_is_honoured_to_the_nanosecond(ik, robot):
         resp = solve(request_for(T, timeout=timeout))
         assert resp.success and resp.error_code == R.SUCCESS, (timeout, resp.message)
     assert proc.running()
+
+
+def test_orientation_unreachable_lists_the_closest_branches(ik, robot):
+    """
+    Check that ORIENTATION_UNREACHABLE still answers the closest configurations (issue 15).
+
+    Home position, identity orientation: z_tool up where the roll axis can only point along
+    the forearm (x0 at home), pi/2 away (hand geometry). Every listed solution reaches the
+    position (fk of the answer) and its tool z axis is pi/2 from the requested one.
+    """
+    solve, proc, _ = ik
+    resp = solve(request_for(translation(0.4, 0.0, 0.4)))
+    assert (resp.success, resp.error_code) == (False, R.ORIENTATION_UNREACHABLE)
+    assert len(resp.solutions) >= 1 and list(resp.solution.name) == ALL
+    assert list(resp.solutions[0].position) == list(resp.solution.position)
+    for js in resp.solutions:
+        q, _ = motor_angles(js)
+        T = robot.fk(q)
+        np.testing.assert_allclose(T[:3, 3], [0.4, 0.0, 0.4], atol=1e-9)
+        assert math.acos(np.clip(T[2, 2], -1.0, 1.0)) == pytest.approx(math.pi / 2, abs=1e-9)
+    assert proc.running()
+
+
+def test_library_and_service_agree_on_the_same_pose(ik, robot):
+    """
+    Check that robot.ik's default and the service give the same answer for the same poses.
+
+    Reachable poses (fk of configurations in the limits), the same tilted 0.3 rad about x4
+    (unreachable) and 1e-6 rad (within the 1e-5 tolerance of both): same success, reason and
+    best solution.
+    """
+    solve, _, _ = ik
+    code = {'': R.SUCCESS, 'orientation_unreachable': R.ORIENTATION_UNREACHABLE}
+    rng = np.random.default_rng(1515)
+    for q in random_in_limit_configurations(robot, 6, rng):
+        T0 = robot.fk(q)
+        for tilt in (0.0, 1e-6, 0.3):
+            c, s = math.cos(tilt), math.sin(tilt)
+            T = T0.copy()
+            T[:3, :3] = T0[:3, :3] @ np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
+            lib = robot.ik(T, seed=robot.home)
+            resp = solve(request_for(T))
+            assert resp.success == lib.success and resp.error_code == code[lib.reason], (
+                tilt, resp.message, lib.message)
+            assert lib.success == (tilt < 1e-5)
+            best, _ = motor_angles(resp.solution)
+            np.testing.assert_allclose(best, lib.solutions[0], atol=1e-9)
+            assert resp.message == lib.message
+
+
+def test_out_of_reach_message_states_the_workspace(ik, robot):
+    solve, _, _ = ik
+    resp = solve(request_for(translation(2.0, 0.0, 0.0), position_only=True))
+    assert resp.error_code == R.OUT_OF_REACH
+    # README: reach 0.139-0.788 m from the shoulder (the model's limits); 0.8 m stretched
+    assert 'distance 2 m' in resp.message and '[0.139, 0.788] m' in resp.message, resp.message

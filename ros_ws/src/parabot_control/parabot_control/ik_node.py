@@ -18,7 +18,8 @@ SolveIK is shaped after moveit_msgs/srv/GetPositionIK. Differences a MoveIt user
   * the arm has 4 degrees of freedom: with position_only=false the orientation is reached up
     to the roll-only freedom left once the position is fixed; a closest reachable orientation
     farther than the parameter orientation_tolerance_rad is ORIENTATION_UNREACHABLE (with the
-    distance in orientation_error); position_only=true ignores the quaternion (it may be unset);
+    distance in orientation_error, and the closest branches in solution and solutions);
+    position_only=true ignores the quaternion (it may be unset);
   * solution and solutions carry the stamp of the requested pose (pose_stamped.header.stamp).
 
 Request queues: both services keep up to `request_queue_depth` (1000) requests that arrived
@@ -202,9 +203,11 @@ class IkNode(Node):
         resp.position_error = float(result.position_error)
         resp.orientation_error = float(result.orientation_error)
         resp.singularity_measure = float(result.singularity_measure)
-        if not result.success:
+        if not result.success and result.reason != ik_model.REASON_ORIENTATION:
             return
-        solutions = result.solutions   # with a tolerance: only those that reach the pose
+        # success: only those that reach the pose; ORIENTATION_UNREACHABLE: the closest
+        # branches (closest orientation first), as the README says
+        solutions = result.solutions
         stamp = req.pose_stamped.header.stamp     # the solutions are of the pose at that time
         best = self._joint_state(solutions[0], stamp, resp.solution)   # filled in place
         resp.solutions = [best] + [self._joint_state(q, stamp) for q in solutions[1:]]

@@ -42,10 +42,11 @@ from typing import Callable, Optional, Sequence, Tuple, Union
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .description import ANGLE_BOUND_RAD, MOTOR_JOINTS, RobotDescription
+from .description import ANGLE_BOUND_RAD, config_number, ConfigError, MOTOR_JOINTS, \
+    RobotDescription
 from .geometry import bad_value_message, Geometry, passive_angles
-from .limits import (LIMIT_TOL_RAD, REASON_INVALID_INPUT, REASON_JOINT_LIMITS, REASON_OK,
-                     REASON_PARALLELOGRAM)
+from .limits import (feasible_polygon, format_outside, LIMIT_TOL_RAD, REASON_INVALID_INPUT,
+                     REASON_JOINT_LIMITS, REASON_OK, REASON_PARALLELOGRAM)
 
 # --- reason vocabulary (IkResult.reason, IkBranch.status; stable strings for the ROS service)
 # REASON_OK, REASON_JOINT_LIMITS (a motor angle outside its limits in every 2 pi k),
@@ -66,6 +67,12 @@ DEFAULT_WEIGHTS = (1.0, 1.0, 1.0, 1.0)  # seed distance: sum w_i (q_i - seed_i)^
 BATCH_BLOCK = 16384        # poses per vectorized block (temporaries stay in cache)
 ROLL_FREE_TOL = 1e-12      # |(N00 + N11, N10 - N01)| below this: every roll equally close
 _SEED_BOUND_SQ = ANGLE_BOUND_RAD * ANGLE_BOUND_RAD   # sum of the seed's squares (one test)
+# the orientation tolerance of ik() by default: config/parabot.yaml ik.orientation_tolerance_rad,
+# this value when a description has no `ik:` section (the ik_node's default too)
+DEFAULT_ORIENTATION_TOLERANCE_RAD = 1e-5
+# orientation_tolerance=LOOSE: the closest reachable orientation counts as success, whatever
+# its residual (reported in orientation_error); the explicit opt-out of the strict default
+LOOSE = math.inf
 
 _F64 = np.dtype(np.float64)
 _UNPACK_4X4 = struct.Struct('=16d').unpack   # a native float64 (4, 4) array as 16 floats
@@ -115,8 +122,9 @@ class IkResult:
 
     success, reason (one of REASONS), message (names the field and the value at fault);
     solutions: motor-angle arrays (joint1, joint2, joint5, joint4), best first = smallest
-    orientation residual, then nearest the seed (with an orientation_tolerance, only those
-    within it: the configurations that reach the pose); orientation_errors: per solution (rad);
+    orientation residual, then nearest the seed (only those within the orientation tolerance:
+    the configurations that reach the pose; on 'orientation_unreachable' the closest ones, and
+    with ik.LOOSE all); orientation_errors: per solution (rad);
     position_error (m) and orientation_error (rad) of solutions[0] (orientation_error is NaN
     in position-only mode; both NaN on failure); singularity_measure: |det J_position| /
     (d2 L (d2 + L)), 0 on a singularity; branches: every geometric branch with its status;
@@ -267,12 +275,52 @@ def _times_transpose(A, B):
 
 
 def _check_tolerance(tol):
-    """orientation_tolerance as a float >= 0, or a ValueError naming it and the value."""
+    """orientation_tolerance as a float >= 0 (inf = LOOSE), or a ValueError naming the value."""
     if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)) \
-            or not float(tol) >= 0.0 or math.isinf(tol):
-        raise ValueError(f'orientation_tolerance: expected a finite number >= 0 (rad) or '
-                         f'None, got {tol!r}')
+            or not float(tol) >= 0.0:
+        raise ValueError(f'orientation_tolerance: expected a number >= 0 (rad), ik.LOOSE or '
+                         f'None (the description\'s), got {tol!r}')
     return float(tol)
+
+
+def orientation_tolerance_of(desc: RobotDescription) -> float:
+    """
+    Return the description's IK orientation tolerance (rad), ik.orientation_tolerance_rad.
+
+    DEFAULT_ORIENTATION_TOLERANCE_RAD when the YAML has no ``ik:`` section; a ConfigError
+    naming the key for a value that is not a number in [0, pi].
+    """
+    section = desc.sections.get('ik')
+    if section is None:
+        return DEFAULT_ORIENTATION_TOLERANCE_RAD
+    if not isinstance(section, dict):
+        raise ConfigError(f'ik: expected a mapping, got {section!r}')
+    unknown = sorted(set(section) - {'orientation_tolerance_rad'})
+    if unknown:
+        raise ConfigError(f'ik.{unknown[0]}: unknown key (expected orientation_tolerance_rad)')
+    return config_number(section.get('orientation_tolerance_rad',
+                                     DEFAULT_ORIENTATION_TOLERANCE_RAD),
+                         'ik.orientation_tolerance_rad', non_negative=True, bound=math.pi,
+                         unit='rad')
+
+
+def reach_bounds(geometry: Geometry, desc: RobotDescription) -> Tuple[float, float]:
+    """
+    Return the (smallest, largest) distance (m) of the tool point from the shoulder O2.
+
+    Within the joint limits and the parallelogram range: the distance depends on psi only,
+    r^2 = d2^2 + L^2 - 2 d2 L cos(psi), increasing on (0, pi), and psi = theta2 - theta5 is
+    linear, so its extremes over the feasible (theta2, theta5) polygon lie at its vertices
+    (limits.feasible_polygon; workspace.reach_figures samples the boundary instead and
+    agrees). (nan, nan) when the limits allow no configuration.
+    """
+    poly = feasible_polygon(desc)
+    if not len(poly):
+        return math.nan, math.nan
+    psi = poly[:, 0] - poly[:, 1]
+    d2, L = float(geometry.d2), float(geometry.L)
+    r = np.sqrt(np.maximum(d2 * d2 + L * L - 2.0 * d2 * L * np.cos(psi), 0.0))
+    return float(r.min()), float(r.max())
 
 
 def _fail(reason, message):
@@ -289,6 +337,10 @@ class IkSolver:
         self.L = float(geometry.L)
         self.r_max = self.d2 + self.L
         self.r_min = abs(self.d2 - self.L)
+        # the reach within the limits, for the messages (the check above is geometric; a
+        # point between these and r_min / r_max fails on the parallelogram range or a limit)
+        self.reach_min_m, self.reach_max_m = reach_bounds(geometry, desc)
+        self.orientation_tolerance = orientation_tolerance_of(desc)
         self.lo = tuple(desc.limits[j].lower for j in MOTOR_JOINTS)
         self.hi = tuple(desc.limits[j].upper for j in MOTOR_JOINTS)
         self.psi_min, self.psi_max = desc.parallelogram_range
@@ -335,7 +387,9 @@ class IkSolver:
         nd = T.ndim
         if nd == 3 or (position_only and nd == 2 and T.shape[1] == 3):
             return self.solve_batch(T, seed, position_only, orientation_tolerance)
-        if orientation_tolerance is not None:
+        if orientation_tolerance is None:
+            orientation_tolerance = self.orientation_tolerance
+        else:
             orientation_tolerance = _check_tolerance(orientation_tolerance)
         if seed is None:
             sd0, sd1, sd2, sd3 = self.home
@@ -401,9 +455,7 @@ class IkSolver:
         rxy = math.hypot(px, py)
         r = math.hypot(rxy, pz)
         if r > r_hi or r < r_lo:
-            return _fail(REASON_OUT_OF_REACH,
-                         f'position: distance {r:.6g} m from the shoulder is outside the reach '
-                         f'[{self.r_min:.6g}, {self.r_max:.6g}] m')
+            return _fail(REASON_OUT_OF_REACH, self._reach_message(r))
         c_psi = (d2d2_LL - r * r) / two_d2_L
         if c_psi > 1.0:
             c_psi = 1.0
@@ -533,11 +585,12 @@ class IkSolver:
         dx = rho * math.cos(t1) - px
         dy = rho * math.sin(t1) - py
         pos_err = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if orientation_tolerance is not None and orient:
+        if orient:
             if res0 > orientation_tolerance:
+                # the closest branches stay listed (closest orientation first)
                 return IkResult(False, REASON_ORIENTATION,
-                                f'orientation: closest reachable orientation is {res0:.6g} '
-                                f'rad away (tolerance {orientation_tolerance!r} rad)',
+                                f'orientation: closest reachable orientation is {res0:.4g} '
+                                f'rad away (tolerance {orientation_tolerance:.3g} rad)',
                                 sols, pos_err, res0, measure, errs, raw)
             if max(errs) > orientation_tolerance:
                 # with a tolerance, a solution is one that reaches the pose: the other
@@ -546,6 +599,13 @@ class IkSolver:
                 sols = tuple(sols[i] for i in kept)
                 errs = tuple(errs[i] for i in kept)
         return IkResult(True, REASON_OK, '', sols, pos_err, res0, measure, errs, raw)
+
+    def _reach_message(self, r):
+        """Return the out-of-reach message: the distance and the reach within the limits."""
+        return (f'position: distance {r:.4g} m from the shoulder is outside the reach '
+                f'[{self.reach_min_m:.3f}, {self.reach_max_m:.3f}] m (within the joint limits '
+                f'and the parallelogram range; {self.r_max:.4g} m with the arm stretched '
+                f'flat)')
 
     @staticmethod
     def _rotation_message(T, errors, det):
@@ -641,22 +701,22 @@ class IkSolver:
         psi = q[1] - q[2]
         lo, hi = self.lo, self.hi
         if branch.status == REASON_SINGULAR:
-            return (f'parallelogram angle joint2 - joint5 = {psi!r}: the loop is flat '
+            return (f'parallelogram angle joint2 - joint5 = {psi:.6g}: the loop is flat '
                     f'(elbow singularity)')
         if branch.elbow == 'crossed':
-            return (f'parallelogram angle joint2 - joint5 = {psi!r} < 0: crossed loop '
+            return (f'parallelogram angle joint2 - joint5 = {psi:.6g} < 0: crossed loop '
                     f'(mirrored elbow)')
         if branch.status == REASON_PARALLELOGRAM:
-            return (f'parallelogram angle joint2 - joint5 = {psi!r} outside '
-                    f'[{self.psi_min!r}, {self.psi_max!r}]')
-        for i in range(3):
-            if not _windows(q[i], lo[i], hi[i]):
-                return (f'{MOTOR_JOINTS[i]} = {q[i]!r} outside [{lo[i]!r}, {hi[i]!r}] '
+            text = format_outside(psi, self.psi_min, self.psi_max)
+            return (f'parallelogram angle joint2 - joint5 = {text[0]} outside '
+                    f'[{text[1]}, {text[2]}]')
+        for i in range(4):
+            if not (i == 3 and math.isnan(q[3])) and not _windows(q[i], lo[i], hi[i]):
+                text = format_outside(q[i], lo[i], hi[i])
+                return (f'{MOTOR_JOINTS[i]} = {text[0]} outside [{text[1]}, {text[2]}] '
                         f'for every 2 pi k')
-        if not math.isnan(q[3]) and not _windows(q[3], lo[3], hi[3]):
-            return f'joint4 = {q[3]!r} outside [{lo[3]!r}, {hi[3]!r}] for every 2 pi k'
-        return (f'joint2 = {q[1]!r} and joint5 = {q[2]!r}: no 2 pi shift of both fits their '
-                f'limits with the parallelogram angle {psi!r}')
+        return (f'joint2 = {q[1]:.6g} and joint5 = {q[2]:.6g}: no 2 pi shift of both fits '
+                f'their limits with the parallelogram angle {psi:.6g}')
 
     # ----------------------------------------------------------------- batch solve
     def solve_batch(self, T: ArrayLike, seed: Optional[ArrayLike] = None,
@@ -671,7 +731,9 @@ class IkSolver:
         orientation is farther fails with REASON_ORIENTATION and, like the scalar result, keeps
         that closest solution (q, position_error, orientation_error, singularity_measure).
         """
-        if orientation_tolerance is not None:
+        if orientation_tolerance is None:
+            orientation_tolerance = self.orientation_tolerance
+        else:
             orientation_tolerance = _check_tolerance(orientation_tolerance)
         T = np.asarray(T, dtype=float)
         if position_only and T.ndim == 2 and T.shape[1] == 3:
@@ -698,7 +760,7 @@ class IkSolver:
             self._solve_block(T[i:j], position_only, seed if seed.ndim == 1 else seed[i:j],
                               [o[i:j] for o in out])
         success, code, q, pos_err, res, measure = out
-        if orientation_tolerance is not None and not position_only:
+        if not position_only:
             # the scalar rule: a solved pose whose residual exceeds the tolerance fails
             far = success & (res > orientation_tolerance)
             if far.any():

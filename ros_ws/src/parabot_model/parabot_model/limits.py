@@ -25,6 +25,29 @@ REASON_INVALID_INPUT = 'invalid_input'        # NaN / inf
 LIMIT_TOL_RAD = 1e-12      # a limit hit exactly (to rounding) still counts as inside
 
 
+def format_outside(value: float, lower: float, upper: float, min_digits: int = 3):
+    """
+    Return (value, lower, upper) as strings with the fewest significant digits that show it.
+
+    The same number of digits (at least `min_digits`) for all three, the fewest with which the
+    printed value still lies outside the printed [lower, upper] (``0.429`` outside
+    ``[-2.79, -0.349]``; a value 1e-9 beyond a limit gets the ten or so digits that show it);
+    the rejection messages of the limits, the IK and the planners print numbers this way
+    instead of 17 digits. A value that is not outside (or NaN) prints with `min_digits`.
+    """
+    for digits in range(min_digits, 18):
+        text = tuple(_float_text(x, digits) for x in (value, lower, upper))
+        if not float(text[1]) <= float(text[0]) <= float(text[2]):
+            return text
+    return tuple(_float_text(x, min_digits) for x in (value, lower, upper))
+
+
+def _float_text(x, digits):
+    """Return x with `digits` significant digits, still looking like a float (10.0, not 10)."""
+    text = f'{float(x):.{digits}g}'
+    return text if any(c in text for c in '.en') else text + '.0'
+
+
 class LimitCheck(NamedTuple):
     """
     The answer of :func:`check_limits`: a reason and a message.
@@ -69,13 +92,15 @@ def check_limits(desc, q) -> LimitCheck:
     for joint, v in zip(joints, values):
         lim = desc.limits[joint]
         if not lim.lower - LIMIT_TOL_RAD <= v <= lim.upper + LIMIT_TOL_RAD:
-            return LimitCheck(REASON_JOINT_LIMITS, f'{joint} = {v!r} outside its limits '
-                                                   f'[{lim.lower!r}, {lim.upper!r}]')
+            v, lo, hi = format_outside(v, lim.lower, lim.upper)
+            return LimitCheck(REASON_JOINT_LIMITS, f'{joint} = {v} outside its limits '
+                                                   f'[{lo}, {hi}]')
     psi = values[1] - values[2]
     pmin, pmax = desc.parallelogram_range
     if not pmin - LIMIT_TOL_RAD <= psi <= pmax + LIMIT_TOL_RAD:
+        psi, lo, hi = format_outside(psi, pmin, pmax)
         return LimitCheck(REASON_PARALLELOGRAM, f'parallelogram angle joint2 - joint5 = '
-                                                f'{psi!r} outside [{pmin!r}, {pmax!r}]')
+                                                f'{psi} outside [{lo}, {hi}]')
     return LimitCheck(REASON_OK, '')
 
 

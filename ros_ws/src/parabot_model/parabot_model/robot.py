@@ -62,8 +62,10 @@ class Robot:
         (.success, .reason, .solutions best first = nearest `seed` (default home), .position_error,
         .orientation_error, .branches, .singularity_measure). T (N, 4, 4) -> ik.BatchIkResult (best
         solution per pose). Without position_only the orientation is the closest reachable one and
-        its residual is reported; orientation_tolerance (rad) turns a larger residual into a
-        failure.
+        its residual is reported; a residual above orientation_tolerance (rad; None = the
+        description's ik.orientation_tolerance_rad, 1e-5 in config/parabot.yaml) is a failure,
+        reason 'orientation_unreachable', with the closest solutions still listed;
+        orientation_tolerance=ik.LOOSE (inf) takes the closest orientation as a success.
         """
         return self.ik_solver.ik(T, seed, position_only, orientation_tolerance)
 

@@ -43,8 +43,8 @@ import ruckig
 
 from .description import ANGLE_BOUND_RAD, MAGNITUDE_BOUND, MOTOR_JOINTS, RobotDescription
 from .geometry import bad_value_message
-from .limits import (check_limits, LIMIT_TOL_RAD, REASON_INVALID_INPUT, REASON_JOINT_LIMITS,
-                     REASON_PARALLELOGRAM)
+from .limits import (check_limits, format_outside, LIMIT_TOL_RAD, REASON_INVALID_INPUT,
+                     REASON_JOINT_LIMITS, REASON_PARALLELOGRAM)
 
 PROFILE_QUINTIC = 'quintic'
 PROFILE_JERK_LIMITED = 'jerk_limited'
@@ -526,15 +526,16 @@ def check_path(desc: RobotDescription, plan: Plan,
         qmin, qmax, _, _ = linear_range(plan, np.eye(N)[i], dt_s)
         if qmin < lo[i] - LIMIT_TOL_RAD or qmax > hi[i] + LIMIT_TOL_RAD:
             value = float(qmin if qmin < lo[i] - LIMIT_TOL_RAD else qmax)
-            return REASON_JOINT_LIMITS, (f'path: {joint} reaches {value!r} outside its limits '
-                                         f'[{float(lo[i])!r}, {float(hi[i])!r}]')
+            value, low, high = format_outside(value, lo[i], hi[i])
+            return REASON_JOINT_LIMITS, (f'path: {joint} reaches {value} outside its limits '
+                                         f'[{low}, {high}]')
     pmin, pmax = desc.parallelogram_range
     psi_lo, psi_hi, t_lo, t_hi = linear_range(plan, PSI_WEIGHTS, dt_s)
     if psi_lo < pmin - LIMIT_TOL_RAD or psi_hi > pmax + LIMIT_TOL_RAD:
         value, t = (psi_lo, t_lo) if psi_lo < pmin - LIMIT_TOL_RAD else (psi_hi, t_hi)
+        value, low, high = format_outside(value, pmin, pmax)
         return REASON_PARALLELOGRAM, (f'path: parallelogram angle joint2 - joint5 reaches '
-                                      f'{value!r} at t = {t:.3f} s, outside '
-                                      f'[{pmin!r}, {pmax!r}]')
+                                      f'{value} at t = {t:.3f} s, outside [{low}, {high}]')
     return REASON_OK, ''
 
 

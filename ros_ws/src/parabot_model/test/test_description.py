@@ -327,7 +327,7 @@ def test_changing_d2_changes_reach_masses_and_sizing_together(tmp_path):
     np.testing.assert_allclose(robot.fk(robot.home)[:3, 3], [d4, 0.0, d2], atol=1e-12)
     assert robot.ik_solver.r_max == pytest.approx(d2 + d4, abs=1e-12)
     far = robot.ik([d2 + d4 + 0.01, 0.0, 0.0], position_only=True)
-    assert far.reason == 'out_of_reach' and '0.75] m' in far.message
+    assert far.reason == 'out_of_reach' and '0.75 m with the arm stretched' in far.message
     # masses: tube mass = density * area * length; square tube 74/70 mm (body 2) and 26/20 mm
     # (body 6), both d2 long; aluminium 2700 kg/m^3
     area2 = 0.074 ** 2 - 0.070 ** 2                     # 5.76e-4 m^2

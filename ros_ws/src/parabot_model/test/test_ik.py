@@ -6,6 +6,7 @@ closed forms used by ik.py; expected failures come from hand calculations in the
 """
 
 import math
+import re
 from pathlib import Path
 
 from hypothesis import assume, given, settings, strategies as st
@@ -296,7 +297,7 @@ def test_closest_orientation_is_optimal(q, tilt_x, tilt_z):
     # tilt the reachable orientation out of reach by rotating about the base x and z axes
     T = GEO.fk_generic(q)
     R_target = Rz(tilt_z) @ Rx(tilt_x) @ T[:3, :3]
-    res = ROBOT.ik(pose(T[:3, 3], R_target), seed=q)
+    res = ROBOT.ik(pose(T[:3, 3], R_target), seed=q, orientation_tolerance=ik.LOOSE)
     assert res.success
     best = min(_brute_force_residual(s, R_target) for s in res.solutions)
     assert res.orientation_error == pytest.approx(best, abs=1e-7)
@@ -325,7 +326,8 @@ def test_with_a_tolerance_every_solution_reaches_the_pose(q):
 
     With orientation_tolerance, every returned solution reaches the requested pose (checked
     with the generic MDH chain, not the solver); without one, the other branches stay listed
-    with their residuals, and the first is still exact.
+    with their residuals, and the first is still exact. The default (the description's
+    tolerance, 1e-5) keeps the same solutions as 1e-6 here.
     """
     T = GEO.fk_generic(q)
     tol = 1e-6
@@ -334,7 +336,9 @@ def test_with_a_tolerance_every_solution_reaches_the_pose(q):
     for s, err in zip(res.solutions, res.orientation_errors):
         dp, dr = pose_errors(s, T)
         assert dp < 1e-9 and dr < 1e-6 and err <= tol
-    loose = ROBOT.ik(T)
+    default = ROBOT.ik(T)
+    assert default.success and len(default.solutions) == len(res.solutions)
+    loose = ROBOT.ik(T, orientation_tolerance=ik.LOOSE)
     assert len(loose.solutions) >= len(res.solutions)
     dp, dr = pose_errors(loose.solutions[0], T)
     assert dp < 1e-9 and dr < 1e-6
@@ -351,11 +355,11 @@ def test_tolerance_drops_the_other_tool_orientations_by_hand():
     """
     q = np.array([-2.331, -2.537, -3.905, 0.5])
     T = GEO.fk_generic(q)
-    loose = ROBOT.ik(T)
+    loose = ROBOT.ik(T, orientation_tolerance=ik.LOOSE)
     assert len(loose.solutions) == 3 and max(loose.orientation_errors) > 1.7
-    strict = ROBOT.ik(T, orientation_tolerance=1e-5)
-    assert strict.success and len(strict.solutions) == 1
-    np.testing.assert_allclose(strict.solutions[0], q, atol=1e-9)
+    for strict in (ROBOT.ik(T, orientation_tolerance=1e-5), ROBOT.ik(T)):   # default: strict
+        assert strict.success and len(strict.solutions) == 1
+        np.testing.assert_allclose(strict.solutions[0], q, atol=1e-9)
 
 
 def _wide_joint1_robot():
@@ -378,12 +382,12 @@ def test_batch_orientation_tolerance_matches_scalar(robot):
                        robot.geometry.fk_generic(np.array(q))[:3, :3] @ Rx(t))
                   for q, t in zip(qs, tilts)]
                  + [pose([2.0, 0.0, 0.0])])                    # out of reach: stays so
-    for tol in (0.1, 0.3, None):
+    for tol in (0.1, 0.3, ik.LOOSE, None):        # None: the description's 1e-5
         batch = robot.ik(T, orientation_tolerance=tol)
         for i, tilt in enumerate(tilts):
             scalar = robot.ik(T[i], orientation_tolerance=tol)
             assert scalar.orientation_error == pytest.approx(tilt, abs=1e-9)
-            ok = tol is None or tilt <= tol
+            ok = tilt <= (1e-5 if tol is None else tol)
             assert scalar.success == ok and batch.success[i] == ok, (i, tol)
             assert batch.reason[i] == scalar.reason == ('' if ok else ik.REASON_ORIENTATION)
             # like the scalar result, the batch keeps the closest solution and its residual
@@ -396,7 +400,7 @@ def test_batch_orientation_tolerance_matches_scalar(robot):
     assert P.success[:4].all()
 
 
-@pytest.mark.parametrize('bad', [-0.1, math.nan, math.inf, '0.1', True])
+@pytest.mark.parametrize('bad', [-0.1, math.nan, -math.inf, '0.1', True])
 def test_orientation_tolerance_must_be_a_non_negative_number(bad):
     T = GEO.fk_generic(np.array(ROBOT.home))
     for target in (T, T[None]):
@@ -427,7 +431,7 @@ def _closure_error(theta):
 def test_passive_angles_close_the_loop(q, tilt):
     T = GEO.fk_generic(q)
     T = pose(T[:3, 3], T[:3, :3] @ Rx(tilt))      # some poses with an unreachable orientation
-    res = ROBOT.ik(T)
+    res = ROBOT.ik(T, orientation_tolerance=ik.LOOSE)
     assert res.success and len(res.passive) == len(res.solutions)
     for sol, (t3, t6, t7) in zip(res.solutions, res.passive):
         t1, t2, t5, t4 = sol
@@ -502,9 +506,11 @@ def test_batch_matches_scalar():
             np.testing.assert_allclose(B.q[i], s.solutions[0], atol=1e-9)
             assert B.orientation_error[i] == pytest.approx(s.orientation_error, abs=1e-9)
             assert B.singularity_measure[i] == pytest.approx(s.singularity_measure, abs=1e-12)
+        elif s.reason == ik.REASON_ORIENTATION:    # both keep the closest solution
+            np.testing.assert_allclose(B.q[i], s.solutions[0], atol=1e-9)
         else:
             assert np.isnan(B.q[i]).all()
-    assert B.success.sum() > 50
+    assert B.success.sum() > 50 and (B.reason == ik.REASON_ORIENTATION).sum() >= 10
 
 
 def test_batch_position_only():
@@ -636,3 +642,89 @@ def test_joint1_window_wider_than_2pi():
         assert pose_errors(sol, T)[0] < 1e-9
     B = robot.ik(T[None], seed=[math.radians(-185), -1.2, -3.0, 0.5])
     assert B.success[0] and B.q[0][0] == pytest.approx(math.radians(-190), abs=1e-9)
+
+
+# ----------------------------------------------------------------- issue 15: the user's traps
+def test_default_is_strict_and_loose_is_explicit():
+    """
+    Check that robot.ik refuses an orientation it does not reach unless told to be loose.
+
+    The issue's case: the tool z axis tilted 1.0 rad out of the arm plane (about x4) at a
+    reachable position; the roll cannot bring z4 back, so the residual is the tilt (hand
+    argument, as in test_batch_orientation_tolerance_matches_scalar).
+    """
+    q = np.array([0.3, -1.2, -3.0, 0.5])
+    T0 = GEO.fk_generic(q)
+    T = pose(T0[:3, 3], T0[:3, :3] @ Rx(1.0))
+    res = ROBOT.ik(T)
+    assert not res.success and res.reason == ik.REASON_ORIENTATION
+    assert res.orientation_error == pytest.approx(1.0, abs=1e-9)
+    assert res.solutions, 'the closest branches stay listed'
+    assert 'tolerance 1e-05 rad' in res.message and '1 rad away' in res.message
+    loose = ROBOT.ik(T, orientation_tolerance=ik.LOOSE)
+    assert loose.success and loose.orientation_error == pytest.approx(1.0, abs=1e-9)
+    np.testing.assert_allclose(loose.solutions[0], res.solutions[0], atol=1e-12)
+    batch = ROBOT.ik(T[None])
+    assert not batch.success[0] and batch.reason[0] == ik.REASON_ORIENTATION
+    # the reachable pose itself passes the default
+    assert ROBOT.ik(T0).success
+
+
+def test_the_tolerance_comes_from_the_description(tmp_path):
+    assert ROBOT.ik_solver.orientation_tolerance == 1e-5
+    data = yaml.safe_load(CONFIG_PATH.read_text())
+    data['ik'] = {'orientation_tolerance_rad': 1.5}
+    tilted = pose(GEO.fk_generic(np.array([0.3, -1.2, -3.0, 0.5]))[:3, 3],
+                  GEO.fk_generic(np.array([0.3, -1.2, -3.0, 0.5]))[:3, :3] @ Rx(1.0))
+    assert Robot(parse_description(data)).ik(tilted).success       # 1.0 rad within 1.5
+    del data['ik']
+    assert Robot(parse_description(data)).ik_solver.orientation_tolerance == 1e-5
+    for bad, key in (({'orientation_tolerance_rad': -1.0}, 'ik.orientation_tolerance_rad'),
+                     ({'orientation_tolerance_rad': 'x'}, 'ik.orientation_tolerance_rad'),
+                     ({'tolerance': 1.0}, 'ik.tolerance')):
+        data['ik'] = bad
+        with pytest.raises(ValueError, match=key.replace('.', r'\.')):
+            Robot(parse_description(data)).ik_solver
+
+
+def test_reach_message_gives_the_workspace_bounds():
+    """
+    Check the out-of-reach message's numbers against a brute-force sampling of the workspace.
+
+    The distance of the tool point from the shoulder over a dense grid of (theta2, theta5)
+    inside the joint limits and the parallelogram range, by the closed-form fk
+    (GEO.fk_generic); the README's figures (0.139-0.788 m) are the same numbers.
+    """
+    t2, t5 = np.meshgrid(np.linspace(LO[1], HI[1], 801), np.linspace(LO[2], HI[2], 801))
+    psi = t2 - t5
+    pmin, pmax = ROBOT.description.parallelogram_range
+    keep = (psi >= pmin) & (psi <= pmax)
+    Q = np.stack([np.zeros(keep.sum()), t2[keep], t5[keep], np.zeros(keep.sum())], axis=1)
+    r = np.linalg.norm(GEO.fk_generic(Q)[:, :3, 3], axis=1)
+    msg = ROBOT.ik([0.9, 0.0, 0.0], position_only=True).message
+    lo, hi = (float(v) for v in
+              re.search(r'reach \[([0-9.]+), ([0-9.]+)\] m', msg).groups())
+    assert lo == pytest.approx(r.min(), abs=1e-3) and hi == pytest.approx(r.max(), abs=1e-3)
+    assert (lo, hi) == (0.139, 0.788)
+    readme = (Path(__file__).resolve().parents[4] / 'README.md').read_text()
+    assert 'reach 0.139–0.788 m from the shoulder' in readme
+    assert 'distance 0.9 m' in msg
+
+
+def test_tool0_convention():
+    """
+    Check the documented tool0 convention against the frames of the chain.
+
+    tool0's z axis is the roll axis, pointing from the elbow O3 to the wrist O4 (along the
+    forearm); at home (forearm horizontal, roll 0) x points up and y along -y of base_link:
+    R = [[0, 0, 1], [0, -1, 0], [1, 0, 0]].
+    """
+    np.testing.assert_allclose(ROBOT.fk(ROBOT.home)[:3, :3],
+                               [[0, 0, 1], [0, -1, 0], [1, 0, 0]], atol=1e-15)
+    rng = np.random.default_rng(15)
+    Q = rng.uniform(LO, HI, size=(50, 4))
+    for q in Q[ROBOT.within_limits(Q)]:
+        f = GEO.frames(q)
+        forearm = f[4][:3, 3] - f[3][:3, 3]
+        T = ROBOT.fk(q)
+        np.testing.assert_allclose(T[:3, 2], forearm / np.linalg.norm(forearm), atol=1e-12)

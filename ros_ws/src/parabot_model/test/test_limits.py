@@ -76,7 +76,9 @@ def test_the_parallelogram_range_edges():
         assert found.reason == limits.REASON_PARALLELOGRAM
         psi = q[1] - q[2]
         assert abs(psi - edge) < 2e-9
-        assert found.message == (f'parallelogram angle joint2 - joint5 = {psi!r} outside '
+        # the fewest digits that show psi outside: 0.4 - 1e-9 needs nine, 2.6 + 1e-9 ten
+        shown = {0.4: '0.399999999', 2.6: '2.600000001'}[edge]
+        assert found.message == (f'parallelogram angle joint2 - joint5 = {shown} outside '
                                  f'[0.4, 2.6]')
 
 
