@@ -11,6 +11,7 @@ from parabot_control.client_util import call
 from parabot_control.conversions import joint_state_motors
 from parabot_control.processes import node_executable
 from parabot_interfaces.srv import ComputeFK
+import pytest
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
@@ -158,3 +159,51 @@ def test_launch_file_starts_the_bringup_nodes():
     text = path.read_text()
     for arg in ('sim_mode', 'record', 'bag_dir'):
         assert f"DeclareLaunchArgument('{arg}'" in text
+
+
+def test_robot_config_reaches_every_node(ros_context, tmp_path):
+    """
+    `bringup --robot-config PATH` gives the nodes that robot (issue 15).
+
+    The robot YAML with d2 = 0.35 m instead of 0.4: at home (upper arm vertical, forearm
+    horizontal) the tool is at (d4, 0, d2) = (0.4, 0, 0.35) (hand geometry), which is what
+    ik_node's ComputeFK must answer; a file that does not load is one line, exit status 2,
+    and no node starts.
+    """
+    from parabot_control.processes import config_dir
+    text = (config_dir() / 'parabot.yaml').read_text()
+    assert text.count('  d2: 0.4 ') == 1
+    mine = tmp_path / 'my_robot.yaml'
+    mine.write_text(text.replace('  d2: 0.4 ', '  d2: 0.35 '))
+    with _bringup(tmp_path, '--nodes', 'ik_node', '--robot-config', str(mine)) as (
+            proc, read_log):
+        node = rclpy.create_node('bringup_probe_config', context=ros_context)
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(node)
+        client = node.create_client(ComputeFK, '/parabot/compute_fk')
+        resp = call(executor, client, ComputeFK.Request(robot_state=joint_state_motors(HOME)),
+                    timeout_s=30.0)
+        assert resp is not None and resp.success, read_log()
+        p = resp.pose_stamped.pose.position
+        assert (p.x, p.y, p.z) == (pytest.approx(0.4, abs=1e-12), pytest.approx(0.0, abs=1e-12),
+                                   pytest.approx(0.35, abs=1e-12))
+        node.destroy_node()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30.0) == 0, read_log()
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text(text.replace('  d2: 0.4 ', '  d2: -1.0 '))
+    with _bringup(tmp_path, '--nodes', 'ik_node', '--robot-config', str(bad)) as (
+            proc, read_log):
+        assert proc.wait(30.0) == 2
+        out = read_log()
+    assert out.startswith('bringup: --robot-config ') and 'lengths_m.d2' in out, out
+    assert 'started' not in out and len(out.strip().splitlines()) == 1, out
+
+
+def test_launch_file_takes_robot_config():
+    from parabot_control.processes import config_dir
+    path = config_dir().parent / 'ros_ws' / 'src' / 'parabot_control' / 'launch' / \
+        'parabot.launch.py'
+    text = path.read_text()
+    assert "DeclareLaunchArgument('robot_config'" in text
+    assert "params.append({'robot_config': os.path.abspath(robot_config)})" in text

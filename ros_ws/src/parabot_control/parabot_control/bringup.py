@@ -7,7 +7,7 @@ all cleanly on Ctrl-C (SIGINT to each PID, then wait). The embedded stand-in for
 
 Usage: bringup [--nodes ik_node,trajectory_node,...] [--sim-mode dynamic|kinematic]
                [--record [--bag-dir DIR]] [--viz [--viz-port PORT]]
-               [--replay BAG [player -p overrides]]
+               [--replay BAG [player -p overrides]] [--robot-config PATH]
 
 Default nodes: robot_sim_node, ik_node, trajectory_node, dynamics_node; --record adds
 recorder_node (config/recorder_node.yaml: a bag under bags/, or DIR), started last and stopped
@@ -16,6 +16,8 @@ reference_echo_node is a benchmark baseline: neither is started by default. --vi
 viz_node (config/viz_node.yaml: the Foxglove view on ws://127.0.0.1:8765). --replay BAG runs
 player_node on BAG instead of the default nodes, staying up after the bag has played (with
 --viz: watch it in Foxglove); further `-p name:=value` arguments go to player_node.
+--robot-config PATH gives every node that reads the robot description (ROBOT_CONFIG_NODES)
+`-p robot_config:=PATH` (checked first: a file that does not load is one line, exit 2).
 """
 
 import argparse
@@ -27,6 +29,25 @@ import time
 from .processes import config_dir, NodeProcess, stop_all
 
 DEFAULT_NODES = ('robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node')
+# the nodes with a `robot_config` parameter (node_util.robot_config_parameter)
+ROBOT_CONFIG_NODES = ('robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node',
+                      'viz_node')
+
+
+def robot_config_overrides(path):
+    """
+    Return ({node: ['-p', 'robot_config:=ABS']}, '') for a robot YAML, or ({}, reason).
+
+    The file is loaded once here, so that a bad one is refused before any node starts (the
+    reason names the path and the ConfigError's key and value).
+    """
+    from parabot_model import ConfigError, load_robot
+    absolute = os.path.abspath(path)
+    try:
+        load_robot(absolute)
+    except (ConfigError, OSError) as exc:
+        return {}, f'--robot-config {path}: {exc}'
+    return {node: ['-p', f'robot_config:={absolute}'] for node in ROBOT_CONFIG_NODES}, ''
 
 
 def start_nodes(nodes, extra_args=None, env=None, log_dir=None):
@@ -62,6 +83,9 @@ def main(argv=None):
                         help="with --viz: viz_node's port (default: config/viz_node.yaml)")
     parser.add_argument('--replay', metavar='BAG', default=None,
                         help='replay BAG with player_node instead of the default nodes')
+    parser.add_argument('--robot-config', metavar='PATH', default=None,
+                        help='robot description YAML for every node (default: the installed '
+                             'config/parabot.yaml)')
     args, player_args = parser.parse_known_args(argv)
     if args.bag_dir and not args.record:
         parser.error('--bag-dir needs --record')
@@ -85,6 +109,13 @@ def main(argv=None):
         nodes = [n for n in nodes if n != 'recorder_node'] + ['recorder_node']
         if args.bag_dir:
             extra['recorder_node'] = ['-p', f'output_dir:={args.bag_dir}']
+    if args.robot_config:
+        overrides, reason = robot_config_overrides(args.robot_config)
+        if reason:
+            print(f'bringup: {reason}', file=sys.stderr, flush=True)
+            return 2
+        for node, more in overrides.items():
+            extra[node] = extra.get(node, []) + more
     stop = {'flag': False}
 
     def _on_signal(signum, frame):

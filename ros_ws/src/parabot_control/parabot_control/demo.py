@@ -45,6 +45,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 
 from . import render
+from .bringup import robot_config_overrides
 from .client_util import call, spin_until
 from .conversions import joint_state_motors
 from .demo_analysis import cycle_window, Move, print_summary, read_run, Run, say, summarise
@@ -223,6 +224,9 @@ def parse_args(argv):
                    help='replace an existing bag directory of that name')
     p.add_argument('--viz', action='store_true',
                    help='also start viz_node: watch the run in Foxglove (config/viz_node.yaml)')
+    p.add_argument('--robot-config', metavar='PATH', default=None,
+                   help='robot description YAML for the nodes and the analysis (default: the '
+                        'installed config/parabot.yaml)')
     args = p.parse_args(argv)
     if not 0.0 < args.speed_scale <= 1.0:
         p.error(f'--speed-scale {args.speed_scale}: must be in (0, 1]')
@@ -248,7 +252,14 @@ def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     t_start = time.monotonic()
 
-    robot = load_robot(installed_robot_config())
+    config_args = {}
+    if args.robot_config:
+        config_args, reason = robot_config_overrides(args.robot_config)
+        if reason:
+            say(reason)
+            return 2
+    robot = load_robot(os.path.abspath(args.robot_config) if args.robot_config
+                       else installed_robot_config())
     bag_dir, reason = _prepare_bag_dir(args)
     if bag_dir is None:
         say(reason)
@@ -272,10 +283,11 @@ def main(argv=None):
                             ('ik_node', []), ('trajectory_node', rate),
                             ('dynamics_node', period)):
             procs.append(NodeProcess(node, None, [
-                '--params-file', str(cfg / f'{node}.yaml')] + extra,
-                log_path=log_dir / f'{node}.log'))
+                '--params-file', str(cfg / f'{node}.yaml')] + extra
+                + config_args.get(node, []), log_path=log_dir / f'{node}.log'))
         if args.viz:
             procs.append(NodeProcess('viz_node', cfg / 'viz_node.yaml',
+                                     config_args.get('viz_node', []),
                                      log_path=log_dir / 'viz_node.log'))
         recorder = NodeProcess('recorder_node', None, [
             '--params-file', str(cfg / 'recorder_node.yaml'),
