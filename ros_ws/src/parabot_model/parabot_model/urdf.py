@@ -14,6 +14,13 @@ Usage: ``python -m parabot_model.urdf config/parabot.yaml -o ros_ws/src/parabot_
 parabot.urdf``. Inertial blocks are optional (``inertials``: link name -> dict with
 ``mass`` (kg), ``com`` (m, link frame) and ``inertia`` (ixx, ixy, ixz, iyy, iyz, izz) in
 kg m^2 about the centre of mass, link axes).
+
+With a ``design:`` section the links carry the design's tubes and motors as <visual> and
+<collision> boxes/cylinders (scene.design_primitives: the same shapes viz_node draws, centred on
+the link axis they lie along), the motor joints' <limit effort> is the drive's peak_torque_nm,
+and a <ros2_control> block declares the motor joints for a ros2_control hardware interface:
+an effort command interface (bounded by the peak torque) and position and velocity state
+interfaces (config/ros2_control.yaml: the controllers).
 """
 
 import argparse
@@ -27,10 +34,15 @@ import numpy as np
 from .description import ALL_JOINTS, load_description, MOTOR_JOINTS, RobotDescription
 from .geometry import rpy_from_matrix
 from .inertia import parse_design, urdf_inertials
+from .scene import design_primitives
 
 TREE_JOINTS = ALL_JOINTS[:6]          # the tree cut at joint7: joint1..joint6
 LINKS = ('base_link', 'link1', 'link2', 'link3', 'link4', 'link5', 'link6', 'tool0')
 VISUAL_RADIUS_M = 0.02      # display only
+# the <ros2_control> system: the mock hardware of ros2_control for a dry run; a real arm puts
+# its own hardware interface plugin here (README "On a real arm")
+ROS2_CONTROL_SYSTEM = 'parabot_system'
+ROS2_CONTROL_PLUGIN = 'mock_components/GenericSystem'
 
 
 def _num(v):
@@ -67,7 +79,7 @@ def _passive_limits(desc: RobotDescription):
 
 
 def _cylinder(start, end):
-    """Visual cylinder between two points of the link frame (display only)."""
+    """Visual and collision cylinder between two points of the link frame."""
     start, end = np.asarray(start, float), np.asarray(end, float)
     axis = end - start
     length = float(np.linalg.norm(axis))
@@ -79,11 +91,48 @@ def _cylinder(start, end):
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     rpy = rpy_from_matrix(np.column_stack([x, y, z]))
-    return (f'    <visual>\n'
-            f'      <origin xyz="{_vec(mid)}" rpy="{_vec(rpy)}"/>\n'
-            f'      <geometry><cylinder radius="{_num(VISUAL_RADIUS_M)}" '
-            f'length="{_num(length)}"/></geometry>\n'
-            f'    </visual>\n')
+    return ''.join(f'    <{tag}>\n'
+                   f'      <origin xyz="{_vec(mid)}" rpy="{_vec(rpy)}"/>\n'
+                   f'      <geometry><cylinder radius="{_num(VISUAL_RADIUS_M)}" '
+                   f'length="{_num(length)}"/></geometry>\n'
+                   f'    </{tag}>\n' for tag in ('visual', 'collision'))
+
+
+def _geometry_blocks(prim):
+    """<visual> and <collision> of one scene.Primitive (a box or a cylinder on its link)."""
+    xyz = prim.T_frame_primitive[:3, 3]
+    rpy = rpy_from_matrix(prim.T_frame_primitive[:3, :3])
+    if prim.kind == 'box':
+        shape = f'<box size="{_vec(prim.size_m)}"/>'
+    else:
+        shape = (f'<cylinder radius="{_num(0.5 * prim.size_m[0])}" '
+                 f'length="{_num(prim.size_m[2])}"/>')
+    return ''.join(f'    <{tag} name="{prim.name}">\n'
+                   f'      <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>\n'
+                   f'      <geometry>{shape}</geometry>\n'
+                   f'    </{tag}>\n' for tag in ('visual', 'collision'))
+
+
+def _ros2_control(desc: RobotDescription, peak_torque):
+    """The <ros2_control> block of the motor joints (effort command; position, velocity)."""
+    out = [f'  <ros2_control name="{ROS2_CONTROL_SYSTEM}" type="system">\n'
+           f'    <hardware>\n'
+           f'      <plugin>{ROS2_CONTROL_PLUGIN}</plugin>\n'
+           f'    </hardware>\n']
+    for joint, home in zip(MOTOR_JOINTS, desc.home):
+        peak = peak_torque[joint]
+        out.append(f'    <joint name="{joint}">\n'
+                   f'      <command_interface name="effort">\n'
+                   f'        <param name="min">{_num(-peak)}</param>\n'
+                   f'        <param name="max">{_num(peak)}</param>\n'
+                   f'      </command_interface>\n'
+                   f'      <state_interface name="position">\n'
+                   f'        <param name="initial_value">{_num(home)}</param>\n'
+                   f'      </state_interface>\n'
+                   f'      <state_interface name="velocity"/>\n'
+                   f'    </joint>\n')
+    out.append('  </ros2_control>\n')
+    return ''.join(out)
 
 
 def _visuals(desc: RobotDescription):
@@ -121,12 +170,16 @@ def _inertial(spec, link):
             f'    </inertial>\n')
 
 
-def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
+def urdf_string(desc: RobotDescription, inertials=None, visuals=True, primitives=(),
+                peak_torque=None) -> str:
     """
     Return the URDF document (str).
 
     `inertials`: optional link name -> inertial spec (module doc); links without an entry get no
-    <inertial> block.
+    <inertial> block. `primitives`: scene.Primitive shapes, written as <visual> and
+    <collision> of their links (links without one keep a thin display cylinder).
+    `peak_torque`: {motor joint: N.m}, the effort limit of the motor joints and the
+    <ros2_control> block (None: effort="0.0", no block).
     """
     inertials = dict(inertials or {})
     unknown = sorted(set(inertials) - set(LINKS))
@@ -140,8 +193,11 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
            f'     The parallelogram loop is cut at joint7 (closure theta3 = pi/2 - theta2 + '
            f'theta5,\n     theta6 = theta2 - theta5): publish all of joint1..joint6. -->\n',
            f'<robot name={quoteattr(desc.name)}>\n']
+    shapes = {}
+    for prim in primitives:
+        shapes[prim.frame] = shapes.get(prim.frame, '') + _geometry_blocks(prim)
     for link in LINKS:
-        body = ''.join(_cylinder(a, b) for a, b in vis.get(link, ()))
+        body = shapes.get(link) or ''.join(_cylinder(a, b) for a, b in vis.get(link, ()))
         if link in inertials:
             body += _inertial(inertials[link], link)
         if body:
@@ -152,10 +208,14 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
         row = desc.row(joint)
         parent = 'base_link' if row.antecedent == 0 else f'link{row.antecedent}'
         xyz, rpy = joint_origin(row.alpha, row.d, row.theta_offset, row.r)
+        effort = 0.0
         if joint in MOTOR_JOINTS:
             lim = desc.limits[joint]
             lower, upper, vel = lim.lower, lim.upper, lim.velocity
             kind = 'motor'
+            if peak_torque is not None:
+                effort = peak_torque[joint]
+                kind = "motor: effort = the drive's peak torque"
         else:
             lower, upper, vel = passive[joint]
             kind = 'passive, from the loop closure'
@@ -164,7 +224,7 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
                    f'    <child link="link{row.index}"/>\n'
                    f'    <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>\n'
                    f'    <axis xyz="0.0 0.0 1.0"/>\n'
-                   f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" effort="0.0" '
+                   f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" effort="{_num(effort)}" '
                    f'velocity="{_num(vel)}"/>\n'
                    f'  </joint>\n')
     out.append(f'  <joint name="tool0_joint" type="fixed">\n'
@@ -172,6 +232,8 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True) -> str:
                f'    <child link="tool0"/>\n'
                f'    <origin xyz="{_vec(desc.tool_xyz)}" rpy="{_vec(desc.tool_rpy)}"/>\n'
                f'  </joint>\n')
+    if peak_torque is not None:
+        out.append(_ros2_control(desc, peak_torque))
     out.append('</robot>\n')
     return ''.join(out)
 
@@ -180,13 +242,16 @@ def urdf_from_description(desc: RobotDescription) -> str:
     """
     Return the URDF the command writes.
 
-    With the inertial blocks of the dynamic model when the description has a `design:`
-    section (parabot_model.inertia), without them otherwise.
+    With the inertial blocks of the dynamic model, the design's shapes, the drives' effort
+    limits and the <ros2_control> block when the description has a `design:` section
+    (parabot_model.inertia), without them otherwise.
     """
-    inertials = None
-    if 'design' in desc.sections:
-        inertials = urdf_inertials(parse_design(desc))
-    return urdf_string(desc, inertials=inertials)
+    if 'design' not in desc.sections:
+        return urdf_string(desc)
+    model = parse_design(desc)
+    peak = {joint: model.drives[joint].peak_torque_nm for joint in MOTOR_JOINTS}
+    return urdf_string(desc, inertials=urdf_inertials(model),
+                       primitives=design_primitives(desc, model), peak_torque=peak)
 
 
 def main(argv=None):

@@ -8,6 +8,7 @@ the model's forward kinematics and the closed parallelogram.
 import io
 import math
 from pathlib import Path
+import xml.etree.ElementTree as ET
 
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
@@ -15,6 +16,7 @@ from parabot_model import load_robot
 from parabot_model.description import load_description
 from parabot_model.urdf import main, urdf_from_description, urdf_string
 import pytest
+import yaml
 import yourdfpy
 
 REPO = Path(__file__).resolve().parents[4]
@@ -156,3 +158,112 @@ def test_inertial_blocks_carry_the_dynamic_parameters():
         # (a slender part modelled as a line mass has one principal moment 0)
         lam = np.linalg.eigvalsh(Jc)
         assert lam[0] >= -1e-15 and lam[2] <= lam[0] + lam[1] + 1e-15, (j, lam)
+
+
+# ----------------------------------------------------------------- issue 15: a real-robot path
+CONFIG = yaml.safe_load(CONFIG_PATH.read_text())      # read here, not through the model
+MOTORS = ('joint1', 'joint2', 'joint5', 'joint4')
+
+
+def test_effort_and_velocity_limits_are_the_configs():
+    drives = CONFIG['design']['drives']
+    for joint in MOTORS:
+        lim = URDF.joint_map[joint].limit
+        assert lim.effort == drives[joint]['peak_torque_nm'] == 9.0
+        assert lim.velocity == CONFIG['limits'][joint]['velocity']
+    for joint in ('joint3', 'joint6'):                 # passive: no drive
+        assert URDF.joint_map[joint].limit.effort == 0.0
+
+
+def test_ros2_control_block():
+    root = ET.fromstring(URDF_PATH.read_text())
+    blocks = root.findall('ros2_control')
+    assert len(blocks) == 1 and blocks[0].get('type') == 'system'
+    assert blocks[0].find('hardware/plugin').text == 'mock_components/GenericSystem'
+    joints = blocks[0].findall('joint')
+    assert tuple(j.get('name') for j in joints) == MOTORS
+    home = dict(zip(MOTORS, CONFIG['configurations']['home']))
+    for j in joints:
+        name = j.get('name')
+        peak = CONFIG['design']['drives'][name]['peak_torque_nm']
+        commands = j.findall('command_interface')
+        assert [c.get('name') for c in commands] == ['effort']
+        params = {p.get('name'): float(p.text) for p in commands[0].findall('param')}
+        assert params == {'min': -peak, 'max': peak}
+        states = j.findall('state_interface')
+        assert [s.get('name') for s in states] == ['position', 'velocity']
+        assert float(states[0].find("param[@name='initial_value']").text) == home[name]
+
+
+def test_controller_yaml_matches_the_urdf_and_dynamics_node():
+    """
+    Check config/ros2_control.yaml against the URDF and what dynamics_node publishes.
+
+    The effort controller's joints are the URDF's effort-commanded joints, in the order of
+    dynamics_node's Float64MultiArray (simulation.FEEDFORWARD_JOINTS); the broadcaster's
+    joints and interfaces are the URDF's state interfaces.
+    """
+    from parabot_model.simulation import FEEDFORWARD_JOINTS
+    cfg = yaml.safe_load((REPO / 'config' / 'ros2_control.yaml').read_text())
+    manager = cfg['controller_manager']['ros__parameters']
+    assert manager['effort_controller']['type'] == \
+        'effort_controllers/JointGroupEffortController'
+    assert manager['joint_state_broadcaster']['type'] == \
+        'joint_state_broadcaster/JointStateBroadcaster'
+    effort_joints = cfg['effort_controller']['ros__parameters']['joints']
+    assert tuple(effort_joints) == tuple(FEEDFORWARD_JOINTS) == ('joint1', 'joint2', 'joint5')
+    root = ET.fromstring(URDF_PATH.read_text())
+    commanded = {j.get('name') for j in root.findall('ros2_control/joint')
+                 if j.find("command_interface[@name='effort']") is not None}
+    assert set(effort_joints) <= commanded
+    jsb = cfg['joint_state_broadcaster']['ros__parameters']
+    assert tuple(jsb['joints']) == MOTORS and jsb['interfaces'] == ['position', 'velocity']
+
+
+def _on_an_axis(xyz, tol=1e-12):
+    """Return the index of the link axis the point lies on (-1: the origin), else None."""
+    nonzero = [i for i in range(3) if abs(xyz[i]) > tol]
+    return -1 if not nonzero else (nonzero[0] if len(nonzero) == 1 else None)
+
+
+def test_visual_and_collision_origins_on_the_link_axes():
+    """
+    Check every shape's origin lies on an axis of its link frame, tubes as in the design.
+
+    Visual and collision equal; every origin on an axis of the link (or at its origin); a
+    tube centred between its from_m and to_m on its axis, its long side (the shape's z) along
+    that axis, its section and length the design's (config/parabot.yaml, read as YAML here).
+    """
+    lengths = CONFIG['lengths_m']
+
+    def length(v):
+        if isinstance(v, str):
+            return -lengths[v[1:]] if v.startswith('-') else lengths[v]
+        return float(v)
+
+    tubes = {p['name']: p for body in CONFIG['design']['bodies'].values()
+             for p in body['parts'] if p['shape'] != 'point_mass'}
+    seen = set()
+    for link in URDF.link_map.values():
+        assert len(link.visuals) == len(link.collisions)
+        for vis, col in zip(link.visuals, link.collisions):
+            np.testing.assert_array_equal(vis.origin, col.origin)
+            assert _on_an_axis(vis.origin[:3, 3]) is not None, (link.name, vis.origin)
+            if vis.name not in tubes:
+                continue
+            part = tubes[vis.name]
+            seen.add(vis.name)
+            k = 'xyz'.index(part['axis'])
+            a, b = length(part['from_m']), length(part['to_m'])
+            centre = np.zeros(3)
+            centre[k] = 0.5 * (a + b)
+            np.testing.assert_allclose(vis.origin[:3, 3], centre, atol=1e-12)
+            np.testing.assert_allclose(abs(vis.origin[k, 2]), 1.0, atol=1e-12)
+            if part['shape'] == 'square_tube':
+                np.testing.assert_allclose(vis.geometry.box.size,
+                                           [part['outer_m'], part['outer_m'], b - a],
+                                           atol=1e-12)
+            else:
+                assert vis.geometry.cylinder.radius == pytest.approx(0.5 * part['outer_m'])
+                assert vis.geometry.cylinder.length == pytest.approx(b - a, abs=1e-12)
+    assert seen == set(tubes)
