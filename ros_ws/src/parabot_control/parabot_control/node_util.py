@@ -195,6 +195,28 @@ def set_realtime_priority(node, priority) -> str:
 
 
 @node_main
+def init_with_stop_flag(args=None):
+    """
+    Return a threading.Event set by SIGINT/SIGTERM, after rclpy.init without its handlers.
+
+    rclpy's own handler shuts the context down at once: a node's last log lines at
+    destroy_node then find rosout's publisher gone ("Failed to publish log message to rosout:
+    publisher's context is invalid"), and a publisher still in use raises. With this flag a
+    node's main() leaves its spin loop, destroys the node (its publishers), and only then
+    shuts the context down.
+    """
+    import signal
+    import threading
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    return stop
+
+
 def spin_node(node_class, args=None):
     """
     Run a node of `node_class` until SIGINT or SIGTERM (a spinning node's `main()`).
@@ -206,16 +228,9 @@ def spin_node(node_class, args=None):
     publisher gone). A `StartupError` while building the node is its one line and exit
     status 2.
     """
-    import signal
-    import threading
-
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-    from rclpy.signals import SignalHandlerOptions
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    stop = init_with_stop_flag(args)
     node = None
     executor = SingleThreadedExecutor()
     try:

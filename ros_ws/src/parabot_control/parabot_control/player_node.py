@@ -35,7 +35,7 @@ from rosgraph_msgs.msg import Clock
 
 from . import bag
 from .conversions import ns_to_time
-from .node_util import declare, node_main, refuse, StartupError
+from .node_util import declare, init_with_stop_flag, node_main, refuse, StartupError
 
 NS_PER_S = 1_000_000_000
 _COMPAT_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
@@ -305,13 +305,13 @@ class PlayerNode(Node):
 
 @node_main
 def main(args=None):
-    rclpy.init(args=args)
+    stop = init_with_stop_flag(args)     # the node is destroyed before the context
     node = PlayerNode()
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     code = 0
     try:
-        while rclpy.ok():
+        while not stop.is_set() and rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
             # with loop the replay ends only on a failure or an empty pass
             if node.done.is_set() and node.params.exit_when_done:

@@ -58,8 +58,8 @@ from trajectory_msgs.msg import JointTrajectory
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
-from .node_util import declare, load_node_robot, node_main, refuse, robot_config_parameter, \
-    warn_if_slow_dynamics
+from .node_util import declare, init_with_stop_flag, load_node_robot, node_main, refuse, \
+    robot_config_parameter, warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
 
 NS = tl.NS
@@ -431,7 +431,7 @@ class TrajectoryNode(Node):
 
 @node_main
 def main(args=None):
-    rclpy.init(args=args)
+    stop = init_with_stop_flag(args)     # the node is destroyed before the context
     node = None
     executor = None
     try:
@@ -439,7 +439,8 @@ def main(args=None):
         executor = MultiThreadedExecutor(num_threads=node.executor_threads)
         executor.add_node(node)
         node.set_executor_priority()   # before spin: the executor's threads inherit it
-        executor.spin()
+        while not stop.is_set() and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
