@@ -21,6 +21,7 @@ Parameters: see config/player_node.yaml.
 
 from dataclasses import dataclass
 import re
+import sys
 import threading
 import time
 from typing import Tuple
@@ -36,6 +37,7 @@ from rosgraph_msgs.msg import Clock
 from . import bag
 from .conversions import ns_to_time
 from .node_util import declare, init_with_stop_flag, node_main, refuse, StartupError
+from .replay_status import StatusLine
 
 NS_PER_S = 1_000_000_000
 _COMPAT_KEYS = ('reliability', 'durability', 'deadline', 'liveliness',
@@ -152,6 +154,10 @@ class PlayerNode(Node):
                            if self.params.publish_clock else None)
         info = self.reader.info()
         self._start_ns = self._bag_start(info)
+        # a status line each second on a terminal (replay_status); nothing in a log file
+        duration = ((info.metadata or {}).get('duration') or {}).get('nanoseconds')
+        self._status = StatusLine(sys.stderr, duration / NS_PER_S
+                                  if isinstance(duration, int) else 0.0)
         self._report_problems()
         self._create_publishers(info)
         self._thread = threading.Thread(target=self._run, name='player', daemon=True)
@@ -231,6 +237,7 @@ class PlayerNode(Node):
             self.get_logger().error(f'replay stopped: {type(exc).__name__}: {exc}')
             self.skipped = True
         finally:
+            self._status.finish()
             self._wait_acked()
             self.get_logger().info(f'replay finished: {self.played} messages published')
             self.done.set()
@@ -297,6 +304,7 @@ class PlayerNode(Node):
                 return
             self._replay_pubs[msg.topic].publish(msg.data)
             self.played += 1
+            self._status.tick((msg.log_time_ns - origin_ns) / NS_PER_S, self.played)
 
     def stop(self):
         self._stop_event.set()
