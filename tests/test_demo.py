@@ -36,7 +36,7 @@ def _stamp(msg, ns):
     msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 1_000_000_000)
 
 
-def _synthetic_bag(path, robot):
+def _synthetic_bag(path, robot, extra_diagnostics=()):
     """
     Write a synthetic bag of known signals.
 
@@ -74,6 +74,10 @@ def _synthetic_bag(path, robot):
                                        DiagnosticStatus(level=DiagnosticStatus.OK, name='y')])
         _stamp(diag, T0)
         w.write('/diagnostics', serialize_message(diag), T0, T0)
+        for ns, statuses in extra_diagnostics:
+            diag = DiagnosticArray(status=list(statuses))
+            _stamp(diag, ns)
+            w.write('/diagnostics', serialize_message(diag), ns, ns)
     return amp
 
 
@@ -144,3 +148,48 @@ def test_make_demo_style_run_exits_0(tmp_path):
         topics = {c.topic: c.msgcount for c in reader.connections}
     assert set(topics) == set(demo.RECORDED)
     assert topics['/joint_states'] > 50 * 10 and topics['/parabot/planned_trajectory'] == 14
+
+
+def test_summary_names_each_warn_and_error_with_its_reason_and_time(tmp_path, capsys):
+    """
+    Check that the summary lists every non-OK diagnostic: time, level, status and message.
+
+    A synthetic bag (the one above) plus three arrays at known stamps: two WARN of the
+    reference stream (their lateness in the message) and one ERROR; OK statuses are counted,
+    not listed. Times are from the first /joint_states stamp (T0).
+    """
+    robot = load_robot(installed_robot_config())
+    path = tmp_path / 'syn'
+    extra = []
+    for dt_ns, level, name, text in (
+            (500_000_000, DiagnosticStatus.WARN, 'dynamics_node: reference stream',
+             'reference arrived 12.3 ms after its stamp'),
+            (1_250_000_000, DiagnosticStatus.ERROR, 'dynamics_node: reference input',
+             'dropped reference: reference.points[0].positions (joint2) = nan'),
+            (1_750_000_000, DiagnosticStatus.WARN, 'dynamics_node: reference stream',
+             'reference arrived 8.1 ms after its stamp')):
+        extra.append((T0 + dt_ns, [
+            DiagnosticStatus(level=level, name=name, message=text),
+            DiagnosticStatus(level=DiagnosticStatus.OK, name='dynamics_node: singularity',
+                             message='ok')]))
+    _synthetic_bag(path, robot, extra)
+    series = demo_analysis.read_run(path)
+    assert series.diagnostics == {'OK': 4, 'WARN': 3, 'ERROR': 1, 'STALE': 0}
+    lines = demo_analysis.notice_lines(series.notices)
+    assert lines == [
+        '    t =   0.00 s  WARN  x: ',
+        '    t =   0.50 s  WARN  dynamics_node: reference stream: reference arrived 12.3 ms '
+        'after its stamp',
+        '    t =   1.25 s  ERROR dynamics_node: reference input: dropped reference: '
+        'reference.points[0].positions (joint2) = nan',
+        '    t =   1.75 s  WARN  dynamics_node: reference stream: reference arrived 8.1 ms '
+        'after its stamp']
+    many = [(0.1 * k, 'WARN', 's', f'm{k}') for k in range(20)]
+    cut = demo_analysis.notice_lines(many, most=5)
+    assert len(cut) == 5 and cut[-1] == "    ... and 16 more (all in the bag's /diagnostics)"
+    run = demo_analysis.Run([demo_analysis.Move('quintic', 'x', T0 + 200_000_000,
+                                                T0 + 1_500_000_000, True)])
+    motors, margin, per_profile = demo_analysis.summarise(series, robot, run)
+    demo_analysis.print_summary(motors, margin, per_profile, series, path, (0.0, 2.0))
+    out = capsys.readouterr().out
+    assert '3 WARN, 1 ERROR' in out and all(line in out for line in lines)

@@ -63,6 +63,8 @@ class Series:
     diagnostics: Dict[str, int]
     counts: Dict[str, int]
     problems: list
+    # every non-OK diagnostic status: (t_s, level, name, message), t_s = the array's stamp
+    notices: list = field(default_factory=list)
 
 
 def read_run(bag_dir) -> Series:
@@ -74,6 +76,7 @@ def read_run(bag_dir) -> Series:
     diag = {'OK': 0, 'WARN': 0, 'ERROR': 0, 'STALE': 0}
     levels = {0: 'OK', 1: 'WARN', 2: 'ERROR', 3: 'STALE'}
     counts = {}
+    notices = []
     for m in reader.messages():
         counts[m.topic] = counts.get(m.topic, 0) + 1
         if m.topic == '/joint_states':
@@ -95,9 +98,13 @@ def read_run(bag_dir) -> Series:
             t_ff.append(time_to_ns(ff.header.stamp))
             tau_ff.append([ff.effort[i] for i in idx])
         elif m.topic == '/diagnostics':
-            for s in deserialize_message(m.data, DiagnosticArray).status:
+            array = deserialize_message(m.data, DiagnosticArray)
+            for s in array.status:
                 level = s.level[0] if isinstance(s.level, bytes) else int(s.level)
                 diag[levels.get(level, 'ERROR')] += 1
+                if level != 0:
+                    notices.append((time_to_ns(array.header.stamp), levels.get(level, 'ERROR'),
+                                    s.name, s.message))
     t = np.array(t, dtype=np.int64)
     order = np.argsort(t, kind='stable')
     t = t[order]
@@ -116,8 +123,9 @@ def read_run(bag_dir) -> Series:
             q_ref_at[inside, j] = np.interp(x[inside], xr, q_ref[:, j])
     t_ff = (np.array(t_ff, dtype=np.int64) - t0) / 1e9
     tau_ff = np.array(tau_ff, dtype=float).reshape(-1, 3)
+    notices = sorted(((ns - t0) / 1e9, level, name, text) for ns, level, name, text in notices)
     return Series((t - t0) / 1e9, q, qd, tau, q_ref_at, t_ff, tau_ff, t0, diag, counts,
-                  list(reader.problems))
+                  list(reader.problems), notices)
 
 
 @dataclass
@@ -185,6 +193,21 @@ def summarise(series: Series, robot, run: Run):
     return motors, min(margins) if margins else (float('nan'), 0.0), per_profile
 
 
+def notice_lines(notices, most=12):
+    """
+    Return one line per non-OK diagnostic: time (s since the first state), level, status, why.
+
+    At most `most` lines; beyond, the first most - 1 and a count of the rest (all are in the
+    bag's /diagnostics).
+    """
+    shown = notices if len(notices) <= most else notices[:most - 1]
+    lines = [f'    t = {t:6.2f} s  {level:5s} {name}: {text}' for t, level, name, text in shown]
+    if len(shown) < len(notices):
+        lines.append(f'    ... and {len(notices) - len(shown)} more (all in the bag\'s '
+                     f'/diagnostics)')
+    return lines
+
+
 def print_summary(motors, margin, per_profile, series, bag_dir, window):
     """Print the summary table of a run."""
     say(f'summary per motor over the cycle (t = {window[0]:.1f} .. {window[1]:.1f} s; applied '
@@ -212,6 +235,8 @@ def print_summary(motors, margin, per_profile, series, bag_dir, window):
     d = series.diagnostics
     print(f'  /diagnostics statuses: {d["OK"]} OK, {d["WARN"]} WARN, {d["ERROR"]} ERROR, '
           f'{d["STALE"]} STALE')
+    for line in notice_lines(series.notices):
+        print(line)
     size = sum(f.stat().st_size for f in Path(bag_dir).iterdir() if f.suffix == '.mcap')
     print(f'  bag {bag_dir}: ' + ', '.join(f'{t} {n}' for t, n in sorted(series.counts.items()))
           + f' messages; {size / 1024:.0f} KiB')

@@ -99,11 +99,16 @@ class Simulator:
 
     State: ``q``, ``qd`` (motor order), ``tau`` (the torque applied in the last step),
     ``t_ns`` (the time of the state). Starts at ``q0`` (default the robot's home) at rest at
-    time ``t_ns``, the reference holding that pose.
+    time ``t_ns``, the reference holding that pose, and in equilibrium: until the first
+    feedforward arrives (set_feedforward), joints 1, 2, 5 get the holding torque of the start
+    pose (robot.motor_torques(q0, 0, 0), within the peak), as a powered drive holding the arm
+    would, instead of none (gravity would pull the arm down while the stream starts: joint5
+    at -9 N.m for about 0.2 s in the demo). hold_start=False starts without it (no
+    feedforward at all until one arrives).
     """
 
     def __init__(self, robot, params: SimulationParams = SimulationParams(), q0=None,
-                 t_ns: int = 0):
+                 t_ns: int = 0, hold_start: bool = True):
         bad = params.violation()
         if bad:
             name, value, allowed = bad
@@ -118,6 +123,8 @@ class Simulator:
         self._timeout_ns = int(round(params.feedforward_timeout_s * 1e9))
         self._tau_ff = np.zeros(4)
         self._ff_time_ns = None
+        self._hold_start = bool(hold_start)
+        self._start_hold = np.zeros(3)
         self.tau = np.zeros(4)
         self.reset(robot.home if q0 is None else q0, t_ns=t_ns)
 
@@ -138,6 +145,10 @@ class Simulator:
         if t_ns is not None:
             self.t_ns = int(t_ns)
         self._hold(q)
+        if self._hold_start and self._ff_time_ns is None:
+            # the equilibrium of the start pose, until the first feedforward
+            hold = self.robot.motor_torques(q, np.zeros(4), np.zeros(4), include_friction=False)
+            self._start_hold = saturate(hold, self.peak_torque_nm)[:3]
 
     def _hold(self, q):
         self.q_ref, self.qd_ref, self.qdd_ref = np.array(q, dtype=float), np.zeros(4), np.zeros(4)
@@ -182,11 +193,14 @@ class Simulator:
         """
         Return tau_ff (4,) as applied at now_ns.
 
-        Joints 1, 2, 5 zero when none came for feedforward_timeout_s; joint4 from the reference
-        (or zero without wrist_feedforward).
+        Joints 1, 2, 5: the start pose's holding torque until the first feedforward (class
+        doc), then the last one, zero when none came for feedforward_timeout_s; joint4 from
+        the reference (or zero without wrist_feedforward).
         """
         tau = self._tau_ff.copy()
-        if self._ff_time_ns is None or now_ns - self._ff_time_ns > self._timeout_ns:
+        if self._ff_time_ns is None:
+            tau[:3] = self._start_hold if self._hold_start else 0.0
+        elif now_ns - self._ff_time_ns > self._timeout_ns:
             tau[:3] = 0.0
         return tau
 
@@ -345,7 +359,8 @@ def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
     anything with duration_s and sample_arrays), without ROS: the reference sampled at
     reference_rate_hz as trajectory_node streams it, the feedforward of joints 1, 2, 5 from
     each reference as dynamics_node computes it (robot.motor_torques, clamped at the peak;
-    feedforward=False: none, as without dynamics_node; joint4's follows
+    feedforward=False: none, as without dynamics_node, not even the start's holding torque;
+    joint4's follows
     params.wrist_feedforward), the state recorded at every reference sample (before that
     sample is taken). The reference period must be a whole number of integration steps.
     Starts at the plan's start at rest (or q0), runs settle_s past the end holding the target.
@@ -369,7 +384,8 @@ def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
     q_ref[k_end + 1:], qd_ref[k_end + 1:], qdd_ref[k_end + 1:] = q_ref[-1], 0.0, 0.0
     if feedforward:
         tau_ff = saturate(robot.motor_torques(q_ref, qd_ref, qdd_ref), peak_torques(robot))
-    sim = Simulator(robot, params, q_ref[0] if q0 is None else q0, t_ns=0)
+    sim = Simulator(robot, params, q_ref[0] if q0 is None else q0, t_ns=0,
+                    hold_start=feedforward)
     q, qd, tau, applied_ff = (np.empty_like(q_ref) for _ in range(4))
     diverged = False
     for k in range(k_all + 1):

@@ -246,3 +246,25 @@ def test_simulate_plan_refuses_a_rate_that_is_not_whole_steps_and_too_long_a_pla
         simulate_plan(ROBOT, plan, reference_rate_hz=float('nan'))
     with pytest.raises(ValueError, match='at most 600 s'):
         simulate_plan(ROBOT, Quintic(HOME, HOME + 0.1, 1e9))
+
+
+def test_the_sim_starts_in_equilibrium_until_the_first_feedforward():
+    """
+    Check that the arm left alone at home before any feedforward stays put (issue 15).
+
+    With the start's holding torque the arm is in static equilibrium: over 0.3 s it neither
+    moves nor saturates (the drives' PD has nothing to correct). Without it (hold_start=False,
+    as before) gravity pulls the forearm and joint5 leaves home by millirads, the demo's
+    start-up transient. The first feedforward then takes over.
+    """
+    held = Simulator(ROBOT, SimulationParams(), t_ns=0)
+    loose = Simulator(ROBOT, SimulationParams(), t_ns=0, hold_start=False)
+    for sim in (held, loose):
+        sim.advance_to(300_000_000)
+    home = np.array(ROBOT.home)
+    assert np.max(np.abs(held.q - home)) < 1e-9 and np.max(np.abs(held.qd)) < 1e-8
+    assert np.all(np.abs(held.tau) < 9.0)
+    assert np.max(np.abs(loose.q - home)) > 1e-3
+    assert held.set_feedforward([0.5, -0.5, 0.25], 300_000_000) == ''
+    np.testing.assert_array_equal(held.feedforward(300_000_000)[:3], [0.5, -0.5, 0.25])
+    np.testing.assert_array_equal(held.feedforward(500_000_000)[:3], [0.0, 0.0, 0.0])
