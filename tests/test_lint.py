@@ -5,8 +5,9 @@ import subprocess
 import sys
 
 ROOT = Path(__file__).resolve().parents[1]
-PATHS = ['ros_ws/src/parabot_model', 'ros_ws/src/parabot_control', 'tests', 'benchmarks']
-PEP257_PATHS = ['ros_ws/src', 'tests', 'benchmarks', 'scripts']
+PATHS = ['ros_ws/src/parabot_model', 'ros_ws/src/parabot_control', 'tests', 'benchmarks',
+         'examples']
+PEP257_PATHS = ['ros_ws/src', 'tests', 'benchmarks', 'scripts', 'examples']
 PEP257_EXCLUDE = {'_dynamics_generated.py', 'build', 'install', 'log'}   # as .flake8's exclude
 
 

@@ -14,7 +14,7 @@ import signal
 import subprocess
 import time
 
-from parabot_control.processes import config_dir, NodeProcess, node_executable
+from parabot_control.processes import config_dir, node_executable, NodeProcess
 from parabot_control.replay_status import status_text, StatusLine
 
 REPO = Path(__file__).resolve().parents[1]

@@ -203,7 +203,7 @@ def notice_lines(notices, most=12):
     shown = notices if len(notices) <= most else notices[:most - 1]
     lines = [f'    t = {t:6.2f} s  {level:5s} {name}: {text}' for t, level, name, text in shown]
     if len(shown) < len(notices):
-        lines.append(f'    ... and {len(notices) - len(shown)} more (all in the bag\'s '
+        lines.append(f"    ... and {len(notices) - len(shown)} more (all in the bag's "
                      f'/diagnostics)')
     return lines
 

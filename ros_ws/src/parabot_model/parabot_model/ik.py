@@ -279,7 +279,7 @@ def _check_tolerance(tol):
     if isinstance(tol, bool) or not isinstance(tol, (int, float, np.floating, np.integer)) \
             or not float(tol) >= 0.0:
         raise ValueError(f'orientation_tolerance: expected a number >= 0 (rad), ik.LOOSE or '
-                         f'None (the description\'s), got {tol!r}')
+                         f"None (the description's), got {tol!r}")
     return float(tol)
 
 

@@ -114,7 +114,7 @@ def _geometry_blocks(prim):
 
 
 def _ros2_control(desc: RobotDescription, peak_torque):
-    """The <ros2_control> block of the motor joints (effort command; position, velocity)."""
+    """Return the <ros2_control> block of the motor joints (effort command; position, velocity)."""
     out = [f'  <ros2_control name="{ROS2_CONTROL_SYSTEM}" type="system">\n'
            f'    <hardware>\n'
            f'      <plugin>{ROS2_CONTROL_PLUGIN}</plugin>\n'
@@ -224,8 +224,8 @@ def urdf_string(desc: RobotDescription, inertials=None, visuals=True, primitives
                    f'    <child link="link{row.index}"/>\n'
                    f'    <origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>\n'
                    f'    <axis xyz="0.0 0.0 1.0"/>\n'
-                   f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" effort="{_num(effort)}" '
-                   f'velocity="{_num(vel)}"/>\n'
+                   f'    <limit lower="{_num(lower)}" upper="{_num(upper)}" '
+                   f'effort="{_num(effort)}" velocity="{_num(vel)}"/>\n'
                    f'  </joint>\n')
     out.append(f'  <joint name="tool0_joint" type="fixed">\n'
                f'    <parent link="link4"/>\n'

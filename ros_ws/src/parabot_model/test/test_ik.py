@@ -6,8 +6,8 @@ closed forms used by ik.py; expected failures come from hand calculations in the
 """
 
 import math
-import re
 from pathlib import Path
+import re
 
 from hypothesis import assume, given, settings, strategies as st
 import numpy as np
