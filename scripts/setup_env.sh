@@ -9,6 +9,27 @@ VENV="$ROOT/.venv"
 WS="$ROOT/ros_ws"
 say() { printf 'setup: %s\n' "$*" >&2; }
 die() { printf 'setup: error: %s\n' "$*" >&2; exit 1; }
+T0=$SECONDS
+# progress LABEL LOG CMD...: run CMD with its output in LOG and, while it runs, print a line
+# every PARABOT_PROGRESS_S seconds (5) with the elapsed time and CMD's last output line, so a
+# first run is never silent for long; on failure the end of LOG goes to stderr.
+progress() {
+  local label=$1 log=$2 pid rc last t_start=$SECONDS tick=${PARABOT_PROGRESS_S:-5} n=0
+  shift 2
+  "$@" >"$log" 2>&1 &
+  pid=$!
+  while kill -0 "$pid" 2>/dev/null; do
+    sleep 1
+    n=$((n + 1))
+    if [ $((n % tick)) = 0 ] && kill -0 "$pid" 2>/dev/null; then
+      last=$(tail -n 1 "$log" 2>/dev/null | tr -d '\r' | cut -c1-90)
+      say "$label: $((SECONDS - t_start)) s${last:+ ($last)}"
+    fi
+  done
+  rc=0; wait "$pid" || rc=$?
+  if [ "$rc" != 0 ]; then tail -n 40 "$log" >&2; return "$rc"; fi
+  say "$label: done in $((SECONDS - t_start)) s"
+}
 
 # ---------------------------------------------------------------- prerequisites
 if [ "${ROS_DISTRO:-}" = jazzy ] && python3 -c 'import rclpy' 2>/dev/null; then
@@ -39,17 +60,29 @@ if [ "$want" != "$have" ] || [ ! -x "$VENV/bin/python" ]; then
   if [ ! -x "$VENV/bin/python" ] || [ "$(cat "$VENV/.parabot-mode" 2>/dev/null)" != "$MODE" ]; then
     rm -rf "$VENV"
     say "creating $VENV ($MODE mode, $("$PY" -V 2>&1))"
-    if [ "$MODE" = system ]; then "$PY" -m venv --system-site-packages "$VENV"; else "$PY" -m venv "$VENV"; fi
+    venv_log=$(mktemp)
+    if [ "$MODE" = system ]; then venv_args=(--system-site-packages); else venv_args=(); fi
+    progress 'python -m venv' "$venv_log" "$PY" -m venv "${venv_args[@]}" "$VENV" \
+      || die "$PY -m venv failed"
+    rm -f "$venv_log"
     echo "$MODE" > "$VENV/.parabot-mode"
   fi
-  say "installing Python packages (first run: a few minutes)"
-  "$VENV/bin/python" -m pip install -q --disable-pip-version-check --upgrade pip >/dev/null
+  say "installing Python packages (first run: a few minutes; a line every 5 s)"
+  pip_log="$VENV/.pip-install.log"
+  progress 'upgrading pip' "$pip_log" \
+    "$VENV/bin/python" -m pip install --disable-pip-version-check --progress-bar off \
+    --upgrade pip || die "pip upgrade failed (log: $pip_log)"
   if [ "$MODE" = system ]; then
     # numpy and friends come from the system ROS install, whose C extensions are built against it.
     grep -v -E '^(numpy|pyyaml|matplotlib)=' "$ROOT/requirements/python.txt" > "$VENV/.req-system.txt"
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check -r "$VENV/.req-system.txt"
+    progress 'pip install' "$pip_log" "$VENV/bin/python" -m pip install \
+      --disable-pip-version-check --progress-bar off -r "$VENV/.req-system.txt" \
+      || die "pip install failed (log: $pip_log)"
   else
-    "$VENV/bin/python" -m pip install -q --disable-pip-version-check "${REQS[@]/#/-r}"
+    progress 'pip install' "$pip_log" "$VENV/bin/python" -m pip install \
+      --disable-pip-version-check --progress-bar off "${REQS[@]/#/-r}" \
+      || die "pip install failed (log: $pip_log)"
+    say "fixing the CMake paths of the wheels"
     # Trap 1 of the wheels: their exported CMake files point at the build machine's Python.
     pyinc=$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
     site=$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
@@ -86,11 +119,9 @@ say "colcon build of ros_ws (parabot_interfaces, parabot_model, parabot_control)
   cd "$WS"
   log="$WS/log/parabot-build.log"
   mkdir -p "$WS/log"
-  if ! colcon build --event-handlers console_direct- --cmake-args -DBUILD_TESTING=OFF \
-      >"$log" 2>&1; then
-    tail -n 40 "$log" >&2
-    die "colcon build failed (full log: $log)"
-  fi
+  progress 'colcon build' "$log" colcon build --event-handlers console_direct- \
+    console_start_end+ --cmake-args -DBUILD_TESTING=OFF \
+    || die "colcon build failed (full log: $log)"
 )
 echo "$src_hash" > "$WS/install/.parabot-build-stamp"
-say "build done"
+say "build done ($((SECONDS - T0)) s in all)"
