@@ -99,12 +99,13 @@ class Simulator:
 
     State: ``q``, ``qd`` (motor order), ``tau`` (the torque applied in the last step),
     ``t_ns`` (the time of the state). Starts at ``q0`` (default the robot's home) at rest at
-    time ``t_ns``, the reference holding that pose, and in equilibrium: until the first
-    feedforward arrives (set_feedforward), joints 1, 2, 5 get the holding torque of the start
-    pose (robot.motor_torques(q0, 0, 0), within the peak), as a powered drive holding the arm
-    would, instead of none (gravity would pull the arm down while the stream starts: joint5
-    at -9 N.m for about 0.2 s in the demo). hold_start=False starts without it (no
-    feedforward at all until one arrives).
+    time ``t_ns``, the reference holding that pose, and in equilibrium: while no feedforward
+    has arrived (set_feedforward) and the reference still holds the start pose at rest,
+    joints 1, 2, 5 get the holding torque of that pose (robot.motor_torques(q0, 0, 0), within
+    the peak), as a powered drive holding the arm would, instead of none (gravity pulled the
+    arm down while the nodes started: joint5 at -9 N.m for about 0.2 s in the demo). A
+    reference that moves before any feedforward came ends it (the PD alone, as without
+    dynamics_node). hold_start=False starts without it.
     """
 
     def __init__(self, robot, params: SimulationParams = SimulationParams(), q0=None,
@@ -125,6 +126,7 @@ class Simulator:
         self._ff_time_ns = None
         self._hold_start = bool(hold_start)
         self._start_hold = np.zeros(3)
+        self._start_q = None
         self.tau = np.zeros(4)
         self.reset(robot.home if q0 is None else q0, t_ns=t_ns)
 
@@ -146,9 +148,10 @@ class Simulator:
             self.t_ns = int(t_ns)
         self._hold(q)
         if self._hold_start and self._ff_time_ns is None:
-            # the equilibrium of the start pose, until the first feedforward
+            # the equilibrium of the start pose, until the first feedforward or motion
             hold = self.robot.motor_torques(q, np.zeros(4), np.zeros(4), include_friction=False)
             self._start_hold = saturate(hold, self.peak_torque_nm)[:3]
+            self._start_q = q.copy()
 
     def _hold(self, q):
         self.q_ref, self.qd_ref, self.qdd_ref = np.array(q, dtype=float), np.zeros(4), np.zeros(4)
@@ -168,6 +171,9 @@ class Simulator:
         self.qd_ref = np.array(qd, dtype=float)
         self.qdd_ref = np.array(qdd, dtype=float)
         self.ref_stamp_ns = int(stamp_ns)
+        if self._start_q is not None and (np.any(self.q_ref != self._start_q)
+                                          or np.any(self.qd_ref) or np.any(self.qdd_ref)):
+            self._start_q = None            # the reference moves: the start hold ends
         if self.params.wrist_feedforward:
             self._tau_ff[3] = self.robot.motor_torques(self.q_ref, self.qd_ref, self.qdd_ref)[3]
         return ''
@@ -193,13 +199,13 @@ class Simulator:
         """
         Return tau_ff (4,) as applied at now_ns.
 
-        Joints 1, 2, 5: the start pose's holding torque until the first feedforward (class
-        doc), then the last one, zero when none came for feedforward_timeout_s; joint4 from
-        the reference (or zero without wrist_feedforward).
+        Joints 1, 2, 5: the start pose's holding torque until the first feedforward or a
+        moving reference (class doc), then the last feedforward, zero when none came for
+        feedforward_timeout_s; joint4 from the reference (or zero without wrist_feedforward).
         """
         tau = self._tau_ff.copy()
         if self._ff_time_ns is None:
-            tau[:3] = self._start_hold if self._hold_start else 0.0
+            tau[:3] = self._start_hold if self._start_q is not None else 0.0
         elif now_ns - self._ff_time_ns > self._timeout_ns:
             tau[:3] = 0.0
         return tau

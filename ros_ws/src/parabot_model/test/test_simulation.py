@@ -268,3 +268,15 @@ def test_the_sim_starts_in_equilibrium_until_the_first_feedforward():
     assert held.set_feedforward([0.5, -0.5, 0.25], 300_000_000) == ''
     np.testing.assert_array_equal(held.feedforward(300_000_000)[:3], [0.5, -0.5, 0.25])
     np.testing.assert_array_equal(held.feedforward(500_000_000)[:3], [0.0, 0.0, 0.0])
+
+
+def test_the_start_hold_ends_with_a_moving_reference_without_feedforward():
+    # the PD alone, as without dynamics_node: the hold ends when the reference moves
+    sim = Simulator(ROBOT, SimulationParams(), t_ns=0)
+    home = np.array(ROBOT.home)
+    assert sim.set_reference(home, np.zeros(4), np.zeros(4), 0) == ''      # holds home
+    assert np.any(sim.feedforward(1_000_000)[:3] != 0.0)
+    assert sim.set_reference(home + [0.0, 0.0, 1e-3, 0.0], np.zeros(4), np.zeros(4), 0) == ''
+    np.testing.assert_array_equal(sim.feedforward(1_000_000)[:3], [0.0, 0.0, 0.0])
+    assert sim.set_reference(home, np.zeros(4), np.zeros(4), 0) == ''      # back: still off
+    np.testing.assert_array_equal(sim.feedforward(1_000_000)[:3], [0.0, 0.0, 0.0])
