@@ -44,8 +44,8 @@ from numpy.typing import ArrayLike
 from .description import ANGLE_BOUND_RAD, MAGNITUDE_BOUND, MOTOR_JOINTS
 from .geometry import bad_value_message
 from .limits import check_limits, REASON_INVALID_INPUT, within_limits
-from .trajectory import (KinematicLimits, PlanResult, PROFILE_QUINTIC, QuinticHermite,
-                         REASON_OK, SampledPlan, validate_speed_scale)
+from .trajectory import (KinematicLimits, PlanResult, QuinticHermite, REASON_OK, SampledPlan,
+                         validate_speed_scale)
 
 PROFILE_TIME_OPTIMAL = 'time_optimal'
 REASON_STATIC_TORQUE = 'static_torque'       # a motor cannot hold the arm somewhere on the path
@@ -922,5 +922,6 @@ def _infeasible(path, prof, sd_start, limit, c, shift):
 
 
 __all__ = ['GeometricPath', 'straight_path', 'path_through', 'parameterize_path',
-           'path_dynamics', 'torque_limits', 'dense_check', 'PROFILE_TIME_OPTIMAL',
-           'PROFILE_QUINTIC']
+           'topp_ra_profile', 'TimeOptimalProfile', 'path_dynamics', 'torque_limits',
+           'torque_rate_limits', 'dense_check', 'check_samples', 'DenseCheck', 'validate_path',
+           'PROFILE_TIME_OPTIMAL', 'REASON_STATIC_TORQUE', 'REASON_INFEASIBLE']

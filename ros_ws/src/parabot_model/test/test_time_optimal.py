@@ -15,6 +15,7 @@ import numpy as np
 from parabot_model import load_robot
 from parabot_model import time_optimal as to
 from parabot_model import trajectory as tj
+from parabot_model.description import ConfigError
 import pytest
 import toppra
 import toppra.algorithm
@@ -365,6 +366,19 @@ def test_a_payload_the_motors_cannot_hold_is_refused_naming_motor_and_torque(tmp
     assert abs(static[j]) > LIMIT
     assert heavy.motor_joints[j] in res.message
     assert f'{static[j]:.4g} N.m' in res.message and 'limit 8.1 N.m' in res.message
+
+
+def test_the_torque_rate_limit_is_read_from_the_config_and_checked(tmp_path):
+    assert np.all(to.torque_rate_limits(ROBOT) == RATE)
+    bad_rate = 'torque_rate_limit_nm_s: -5.0}'
+    with pytest.raises(ConfigError, match=r'design\.drives\.joint1\.torque_rate_limit_nm_s'):
+        robot_with(tmp_path, 'torque_rate_limit_nm_s: 500.0}', bad_rate).inertial_model
+    # without the key: no torque-rate bound, and the move is faster
+    free = robot_with(tmp_path, ', torque_rate_limit_nm_s: 500.0}', '}')
+    assert np.all(np.isinf(to.torque_rate_limits(free)))
+    a, b, res = MOVES[2]
+    fast = to.parameterize_path(free, to.straight_path(a, b))
+    assert fast.success and fast.plan.duration_s < res.plan.duration_s
 
 
 def test_a_path_that_does_not_move_is_a_hold():
