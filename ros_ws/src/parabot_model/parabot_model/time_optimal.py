@@ -59,16 +59,16 @@ DEFAULT_TORQUE_MARGIN = 0.9
 VISCOUS_PASSES = 1             # passes of the viscous-friction iteration (module docstring)
 SD_FLOOR_FRACTION = 0.05       # tangent points of the viscous bound >= this x the speed bound
 X_CAP = 1e12                   # (rad/s)^2 cap of x where nothing bounds the path speed
-PLAN_DT_S = 1e-3               # knots of the returned SampledPlan (at most this far apart)
+PLAN_DT_S = 2e-3               # knots of the returned SampledPlan (at most this far apart)
 KNOT_MIN_GAP_S = 1e-6         # kinks of the filtered sdd closer than this are merged
 KNOT_GRID_GAP_S = 1e-4        # and a grid knot closer than this to a kink left out
-MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound (4 knots)
+MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound
 # what TOPP-RA is given first, below the true limits: room for the plan's interpolation
 # between its knots and for a check sampled at other instants (measured: < 2e-4 of the torque
 # limit at 5 kHz, ~1e-6 of the velocity limit)
 TORQUE_RESERVE = 1e-3
 KINEMATIC_RESERVE = 1e-5
-PLAN_CHECK_RATE_HZ = 1000.0    # dense check of the final plan (its knots): >= 1 kHz
+PLAN_CHECK_RATE_HZ = 1000.0    # dense check of every plan: >= 1 kHz (and at the kinks)
 MAX_REPLANS = 6                # tightening rounds after a dense-check violation
 TIGHTEN = 1.0 - 1e-4           # ... each sets the bound to bound x limit / peak x this
 FILTER_WIDTH_GROWTH = 1.25     # torque-rate over the bound: widen the filter by at least this
@@ -774,7 +774,7 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
             if sd0 > 0.0 or sdd0 != 0.0:
                 continue            # the shift depends on the width
         law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start, sdd0)
-        t, q, qd, qdd = _law_samples(law, width, evaluator)
+        t, q, qd, qdd, knot = _law_samples(law, width, evaluator)
         check = check_samples(robot, t, q, qd, qdd, kinematic)
         over = check.peak_torque_nm > limit
         rate_over = check.peak_rate_nm_s > rate_limit
@@ -783,8 +783,8 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
         jerk_over = kinematic & (check.peak_jerk > klim.jerk)
         if not (over.any() or rate_over.any() or vel_over.any() or acc_over.any()
                 or jerk_over.any()):
-            plan = SampledPlan(t / scale, q, qd * scale, qdd * scale * scale,
-                               profile=PROFILE_TIME_OPTIMAL)
+            plan = SampledPlan(t[knot] / scale, q[knot], qd[knot] * scale,
+                               qdd[knot] * scale * scale, profile=PROFILE_TIME_OPTIMAL)
             return PlanResult(True, REASON_OK, '', plan)
         with np.errstate(divide='ignore', invalid='ignore'):
             bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
@@ -829,29 +829,36 @@ def _kinematic_rows(path, extra, acceleration):
 
 def _law_samples(law, width, evaluator):
     """
-    Sample the filtered law: the plan's knots t, q, qd, qdd.
+    Sample the filtered law every <= 1 / PLAN_CHECK_RATE_HZ and at its kinks: t, q, qd, qdd, knot.
 
-    Every <= PLAN_DT_S, and where the filtered sdd has a kink (a TOPP-RA gridpoint's time, and
-    that time + width): between kinks a straight path's q(t) is a cubic, which the plan's
-    quintic Hermite interpolation reproduces exactly.
+    The kinks of the filtered sdd are at each TOPP-RA gridpoint's time and that time + width;
+    `knot` marks the plan's knots: the kinks and every <= PLAN_DT_S. Between kinks a straight
+    path's q(t) is a cubic, which the plan's quintic Hermite interpolation reproduces exactly,
+    so the plan between its knots is the law the check sampled.
     """
     T = law.duration + width
-    m = max(1, int(math.ceil(T / PLAN_DT_S - 1e-9)))
-    kinks = np.sort(np.concatenate([law.t[1:-1], law.t[1:-1] + width, [law.duration]]))
+    m = max(1, int(math.ceil(T * PLAN_CHECK_RATE_HZ - 1e-9)))
+    every = max(1, int(round(PLAN_DT_S * PLAN_CHECK_RATE_HZ)))
+    kinks = np.sort(np.concatenate([law.t[1:], law.t[:-1] + width]))
     kinks = kinks[np.concatenate([[True], np.diff(kinks) > KNOT_MIN_GAP_S])]
     grid = np.linspace(0.0, T, m + 1)
     # a grid point close to a kink gives way to it (a tiny interval amplifies rounding)
     i = np.clip(np.searchsorted(kinks, grid), 1, kinks.size - 1)
     near = np.minimum(np.abs(grid - kinks[i - 1]), np.abs(grid - kinks[i]))
     keep = (near > KNOT_GRID_GAP_S) | (grid == 0.0) | (grid == T)
-    t = np.sort(np.concatenate([grid[keep], kinks[(kinks > 0.0) & (kinks < T)]]))
+    is_knot = (np.arange(grid.size) % every == 0) | (grid == T)
+    inner = kinks[(kinks > 0.0) & (kinks < T)]
+    t = np.concatenate([grid[keep], inner])
+    order = np.argsort(t, kind='stable')
+    t = t[order]
+    knot = np.concatenate([is_knot[keep], np.ones(inner.size, dtype=bool)])[order]
     s, sd, sdd = _filtered(law, width, t)
     q, dq, ddq = evaluator(s)
     qd = dq * sd[:, None]
     qdd = dq * sdd[:, None] + ddq * (sd * sd)[:, None]
     qd[-1] = 0.0
     qdd[-1] = 0.0
-    return t, q, qd, qdd
+    return t, q, qd, qdd, knot
 
 
 def _solve(path, a, b, c, f, bound, x_ub, rows, sd_start):
