@@ -53,6 +53,7 @@ REASON_INFEASIBLE = 'path_infeasible'        # no speed profile within the limit
 
 N = len(MOTOR_JOINTS)
 DEFAULT_GRID_POINTS = 101      # straight_path / path_through grid (docs/time-optimal.md)
+MIN_GRID_POINTS = 21           # a coarser path is resampled (one interval cannot start and stop)
 # torque_margin until the config carries it (issue 11, the torque-check helper adds
 # `torque_margin` to the description): the feedback's share of the peak torque
 DEFAULT_TORQUE_MARGIN = 0.9
@@ -762,12 +763,23 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
                     f'(length {float(path.s[-1]):.6g})'))
             sub, sub_extra, sub_sd_max = _restricted(path, evaluator, shift, extra, sd_max)
             coeffs = full_coeffs if sub is path else path_dynamics(robot, sub)
+            if sub is not path:
+                failure = _static_failure(robot, sub, limit, coeffs[2])
+                if failure is not None:
+                    return failure
         rows = _kinematic_rows(sub, sub_extra, klim.acceleration * acc_scale) if kinematic \
             else sub_extra
         x_ub = _velocity_bound(sub, klim.velocity * vel_scale, sub_sd_max)
         prof = _solve(sub, *coeffs, bound, x_ub, rows, sd_start)
         if not prof.ok:
             return _infeasible(sub, prof, sd0 * scale, limit, coeffs[2], shift)
+        stops = np.flatnonzero((prof.x[:-1] <= 0.0) & (prof.x[1:] <= 0.0))
+        if stops.size:
+            i = int(stops[0])
+            return _fail(REASON_INFEASIBLE, (
+                f'path: the fastest profile within the limits stands still between s = '
+                f'{float(sub.s[i] + shift):.6g} and {float(sub.s[i + 1] + shift):.6g} (a motor '
+                f'at its limit at rest there)'))
         needed = _filter_width(sub, prof, coeffs[0], rate_limit, klim if kinematic else None)
         if needed > width:
             width = needed
@@ -806,10 +818,15 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
 
 
 def _restricted(path, evaluator, shift, extra, sd_max):
-    """Return the path from s = shift (itself when shift = 0) and its per-gridpoint bounds."""
-    if shift == 0.0:
+    """
+    Return the path from s = shift (itself when shift = 0) and its per-gridpoint bounds.
+
+    On at least MIN_GRID_POINTS gridpoints (a coarser grid is refined).
+    """
+    n = max(path.s.size, MIN_GRID_POINTS)
+    if shift == 0.0 and n == path.s.size:
         return path, extra, sd_max
-    sub = evaluator.subpath(shift, path.s.size)
+    sub = evaluator.subpath(shift, n)
     s_abs = sub.s + shift
 
     def resample(v):
