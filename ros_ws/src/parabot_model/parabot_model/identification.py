@@ -1,0 +1,256 @@
+"""
+Identification of the base parameters and friction from measured motion and torque (pure).
+
+Gautier & Khalil's inverse-dynamic-model least squares, as a real setup must do it:
+
+1. **Samples** (t, q, qd, tau) of the motor joints, as /joint_states gives them (no
+   acceleration). Resampled on a uniform grid at the median rate (q, qd by cubic splines, tau
+   linearly: it is piecewise constant at the drive's rate).
+2. **Zero-phase filtering**: a Butterworth low-pass (order FILTER_ORDER, cutoff cutoff_hz) run
+   forward and backward (scipy.signal.sosfiltfilt), so it adds no delay and no phase: the
+   regressor, built from the filtered q and qd, and the torque are filtered by the *same*
+   filter (parallel filtering), which keeps them consistent where the filter does attenuate.
+   The acceleration is the 5-point central difference (4th order) of the filtered velocity.
+   EDGE_S at each end is dropped (the filter's start-up transients), then every
+   ``decimate``-th sample is kept (the filter has removed what lies above the new Nyquist).
+3. **Weighted least squares** on the base regressor: an ordinary LS first gives each motor's
+   residual standard deviation sigma_k (sigma_k^2 = |rho_k|^2 / (n_k - r)); the rows of motor k
+   are then weighted by 1 / sigma_k, solved again, and the covariance of the estimate is
+   sigma_w^2 (Ww^T Ww)^-1. Relative standard deviation = 100 std / |beta| (%). Rows of motor k
+   where |qd_k| < min_speed_rad_s are left out (near a velocity reversal the Coulomb term's
+   sign is not measurable).
+4. **Physical consistency** (:func:`consistent_standard`): a standard parameter set whose
+   base combinations are the identified ones, with each body's pseudo-inertia matrix
+   [[tr(J)/2 I - J, MS], [MS^T, M]] positive semidefinite (Wensing, Kim & Slotine 2017: equivalent
+   to a positive mass and a positive-definite inertia about the centre of mass satisfying the
+   triangle inequalities), rotor inertia and friction >= 0, found by a semidefinite program
+   (cvxpy + SCS/Clarabel): minimise the Mahalanobis distance of P phi to the identified beta
+   plus a small pull to the prior (nominal) phi, which fixes what the torques do not determine.
+
+The pendulum test (test_identification.py) checks steps 1-3 against an analytic single link.
+"""
+
+from dataclasses import dataclass
+import math
+from typing import Callable, Optional, Sequence, Tuple
+
+import numpy as np
+
+FILTER_ORDER = 4
+EDGE_S = 0.5                  # dropped at each end after the zero-phase filter
+MIN_DURATION_S = 3.0          # shorter: 'too short'
+MIN_SPEED_RAD_S = 0.05        # rows of a motor slower than this are left out (Coulomb sign)
+COND_MAX = 1000.0             # cond(weighted base regressor) above this: too little excitation
+
+
+@dataclass(frozen=True)
+class Samples:
+    """Measured motor signals: t (N,) s, q, qd, tau (N, m)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """Filtered, decimated signals, with the estimated acceleration."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    tau: np.ndarray
+    rate_hz: float
+
+
+def check_samples(s: Samples, min_duration_s: float = MIN_DURATION_S) -> str:
+    """'' when the samples can be identified from, else what is missing or wrong."""
+    n = len(s.t)
+    if n < 16:
+        return f'too few samples ({n}; need at least 16)'
+    for name in ('q', 'qd', 'tau'):
+        a = getattr(s, name)
+        if a.shape[0] != n:
+            return f'{name} has {a.shape[0]} samples but t has {n}'
+        if not np.isfinite(a).all():
+            return f'{name} holds non-finite values'
+    if not np.all(np.diff(s.t) > 0):
+        return 'sample times not strictly increasing'
+    span = float(s.t[-1] - s.t[0])
+    if span < min_duration_s + 2 * EDGE_S:
+        return (f'too short: {span:.2f} s of samples, need at least '
+                f'{min_duration_s + 2 * EDGE_S:.1f} s')
+    return ''
+
+
+def lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float, order: int = FILTER_ORDER
+            ) -> np.ndarray:
+    """Zero-phase Butterworth low-pass along axis 0 (forward-backward: no delay)."""
+    from scipy.signal import butter, sosfiltfilt
+    sos = butter(order, cutoff_hz, btype='low', fs=rate_hz, output='sos')
+    return sosfiltfilt(sos, x, axis=0)
+
+
+def derivative(x: np.ndarray, dt: float) -> np.ndarray:
+    """Return dx/dt along axis 0: 5-point central difference inside, 2nd order at the ends."""
+    x = np.asarray(x, dtype=float)
+    d = np.gradient(x, dt, axis=0, edge_order=2)
+    if x.shape[0] >= 5:
+        d[2:-2] = (x[:-4] - 8.0 * x[1:-3] + 8.0 * x[3:-1] - x[4:]) / (12.0 * dt)
+    return d
+
+
+def prepare(s: Samples, cutoff_hz: float = 8.0, decimate: int = 4,
+            edge_s: float = EDGE_S) -> Prepared:
+    """Resample uniformly, filter with zero phase, estimate qdd, cut the edges, decimate."""
+    from scipy.interpolate import CubicSpline
+    t = np.asarray(s.t, dtype=float)
+    dt = float(np.median(np.diff(t)))
+    rate = 1.0 / dt
+    tu = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
+    uniform = np.allclose(tu, t[:len(tu)], rtol=0.0, atol=1e-6 * dt) and len(tu) == len(t)
+    if uniform:
+        q, qd, tau = (np.asarray(a, dtype=float) for a in (s.q, s.qd, s.tau))
+    else:
+        q = CubicSpline(t, s.q, axis=0)(tu)
+        qd = CubicSpline(t, s.qd, axis=0)(tu)
+        tau = np.stack([np.interp(tu, t, s.tau[:, k]) for k in range(s.tau.shape[1])], axis=1)
+    cut = min(cutoff_hz, 0.45 * rate)
+    qf, qdf, tauf = (lowpass(a, rate, cut) for a in (q, qd, tau))
+    qddf = derivative(qdf, dt)
+    edge = int(math.ceil(edge_s * rate))
+    keep = slice(edge, len(tu) - edge, max(1, int(decimate)))
+    return Prepared(tu[keep], qf[keep], qdf[keep], qddf[keep], tauf[keep],
+                    rate / max(1, int(decimate)))
+
+
+# ---------------------------------------------------------------------------- least squares
+@dataclass(frozen=True)
+class LsResult:
+    """Weighted LS estimate: beta, std, rel_std_pct (%), sigma per row type, cond, rows used."""
+
+    beta: np.ndarray
+    std: np.ndarray
+    rel_std_pct: np.ndarray
+    sigma: np.ndarray
+    condition_number: float
+    rows: int
+    covariance: np.ndarray
+
+
+def speed_mask(qd: np.ndarray, min_speed_rad_s: float = MIN_SPEED_RAD_S) -> np.ndarray:
+    """(N, m) True where the row of that joint is used (|qd| >= min_speed_rad_s)."""
+    return np.abs(qd) >= min_speed_rad_s
+
+
+def weighted_least_squares(Wb: np.ndarray, y: np.ndarray,
+                           mask: Optional[np.ndarray] = None) -> LsResult:
+    """
+    Solve y ~ Wb beta with per-row-type weights 1 / sigma_k (see the module doc).
+
+    Wb (N, m, r), y (N, m), mask (N, m) bool (rows used). ValueError when a row type has
+    fewer rows than r + 1 or the regressor is rank deficient.
+    """
+    Wb = np.asarray(Wb, dtype=float)
+    y = np.asarray(y, dtype=float)
+    n, m, r = Wb.shape
+    mask = np.ones((n, m), dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+    blocks = [(Wb[mask[:, k], k, :], y[mask[:, k], k]) for k in range(m)]
+    A = np.vstack([b[0] for b in blocks])
+    b = np.concatenate([b[1] for b in blocks])
+    beta0 = np.linalg.lstsq(A, b, rcond=None)[0]
+    sigma = np.empty(m)
+    for k, (Ak, bk) in enumerate(blocks):
+        if len(bk) <= r:
+            raise ValueError(f'row type {k}: {len(bk)} usable rows, need more than {r}')
+        res = bk - Ak @ beta0
+        sigma[k] = max(math.sqrt(float(res @ res) / (len(bk) - r)), 1e-12)
+    Aw = np.vstack([Ak / sigma[k] for k, (Ak, _) in enumerate(blocks)])
+    bw = np.concatenate([bk / sigma[k] for k, (_, bk) in enumerate(blocks)])
+    beta, _, rank, sv = np.linalg.lstsq(Aw, bw, rcond=None)
+    if rank < r:
+        raise ValueError(f'base regressor rank {rank} < {r} parameters')
+    res = bw - Aw @ beta
+    s2 = float(res @ res) / max(len(bw) - r, 1)
+    cov = s2 * np.linalg.inv(Aw.T @ Aw)
+    std = np.sqrt(np.diag(cov))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        rel = np.where(beta != 0.0, 100.0 * std / np.abs(beta), np.inf)
+    return LsResult(beta=beta, std=std, rel_std_pct=rel, sigma=sigma,
+                    condition_number=float(sv[0] / sv[-1]), rows=len(bw), covariance=cov)
+
+
+def identify(prepared: Sequence[Prepared], regressor: Callable[[np.ndarray, np.ndarray,
+                                                                 np.ndarray], np.ndarray],
+             min_speed_rad_s: float = MIN_SPEED_RAD_S) -> LsResult:
+    """Stack the base regressor of each prepared record and solve (weighted_least_squares)."""
+    Ws, ys, masks = [], [], []
+    for p in prepared:
+        Ws.append(regressor(p.q, p.qd, p.qdd))
+        ys.append(p.tau)
+        masks.append(speed_mask(p.qd, min_speed_rad_s))
+    return weighted_least_squares(np.concatenate(Ws), np.concatenate(ys),
+                                  np.concatenate(masks))
+
+
+def rms(x: np.ndarray, axis=0) -> np.ndarray:
+    return np.sqrt(np.mean(np.square(x), axis=axis))
+
+
+# ---------------------------------------------------------------------------- consistency
+def pseudo_inertia(m, ms, J) -> np.ndarray:
+    """Return the 4x4 pseudo-inertia [[tr(J)/2 I - J, MS], [MS^T, M]] of one body."""
+    out = np.zeros((4, 4))
+    out[:3, :3] = 0.5 * np.trace(J) * np.eye(3) - J
+    out[:3, 3] = ms
+    out[3, :3] = ms
+    out[3, 3] = m
+    return out
+
+
+def consistent_standard(P: np.ndarray, beta: np.ndarray, beta_std: np.ndarray,
+                        phi_prior: np.ndarray, n_bodies: int, fixed_zero: Sequence[int] = (),
+                        prior_weight: float = 1e-4, nonneg: Sequence[int] = ()
+                        ) -> Tuple[np.ndarray, str]:
+    """
+    Return (phi, solver note): a physically consistent standard set close to beta.
+
+    Variables phi (n,): bodies first (10 each: M MX MY MZ XX XY XZ YY YZ ZZ), then the rest.
+    minimise |(P phi - beta) / beta_std|^2 + prior_weight * |(phi - phi_prior) / scale|^2
+    subject to each body's pseudo-inertia >= 0, phi[nonneg] >= 0, phi[fixed_zero] = 0.
+    scale: per parameter max(|phi_prior|, 1e-3 of the largest of its kind). cvxpy (SCS or
+    Clarabel, whichever is installed).
+    """
+    import cvxpy as cp
+    n = P.shape[1]
+    phi = cp.Variable(n)
+    scale = np.maximum(np.abs(phi_prior), 1e-3 * max(np.abs(phi_prior).max(), 1e-12))
+    std = np.maximum(np.asarray(beta_std, dtype=float), 1e-9 * (np.abs(beta) + 1e-9))
+    cost = cp.sum_squares(cp.multiply(1.0 / std, P @ phi - beta)) \
+        + prior_weight * cp.sum_squares(cp.multiply(1.0 / scale, phi - phi_prior))
+    cons = []
+    for b in range(n_bodies):
+        o = 10 * b
+        m, mx, my, mz = phi[o], phi[o + 1], phi[o + 2], phi[o + 3]
+        xx, xy, xz, yy, yz, zz = (phi[o + 4 + i] for i in range(6))
+        half = 0.5 * (xx + yy + zz)
+        S = cp.bmat([[half - xx, -xy, -xz, mx],
+                     [-xy, half - yy, -yz, my],
+                     [-xz, -yz, half - zz, mz],
+                     [mx, my, mz, m]])
+        cons.append(0.5 * (S + S.T) >> 0)
+    if len(nonneg):
+        cons.append(phi[list(nonneg)] >= 0)
+    if len(fixed_zero):
+        cons.append(phi[list(fixed_zero)] == 0)
+    prob = cp.Problem(cp.Minimize(cost), cons)
+    solvers = [s for s in ('CLARABEL', 'SCS') if s in cp.installed_solvers()]
+    if not solvers:
+        raise RuntimeError('cvxpy has no SDP solver (Clarabel or SCS) installed')
+    prob.solve(solver=solvers[0])
+    if phi.value is None or prob.status not in ('optimal', 'optimal_inaccurate'):
+        raise RuntimeError(f'physical-consistency SDP: {prob.status}')
+    return np.asarray(phi.value, dtype=float), f'cvxpy {cp.__version__} ({solvers[0]}), ' \
+        f'{prob.status}'
