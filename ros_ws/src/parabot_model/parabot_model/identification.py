@@ -7,12 +7,14 @@ Gautier & Khalil's inverse-dynamic-model least squares, as a real setup must do 
    acceleration). Resampled on a uniform grid at the median rate (q, qd by cubic splines, tau
    linearly: it is piecewise constant at the drive's rate).
 2. **Zero-phase filtering**: a Butterworth low-pass (order FILTER_ORDER, cutoff cutoff_hz) run
-   forward and backward (scipy.signal.sosfiltfilt), so it adds no delay and no phase: the
-   regressor, built from the filtered q and qd, and the torque are filtered by the *same*
-   filter (parallel filtering), which keeps them consistent where the filter does attenuate.
-   The acceleration is the 5-point central difference (4th order) of the filtered velocity.
-   EDGE_S at each end is dropped (the filter's start-up transients), then every
-   ``decimate``-th sample is kept (the filter has removed what lies above the new Nyquist).
+   forward and backward (scipy.signal.sosfiltfilt), so it adds no delay and no phase shift, on
+   q and qd; the acceleration is the 5-point central difference (4th order) of the filtered
+   velocity. The regressor built from these and the measured torque then both pass the *same*
+   zero-phase filter (Gautier's parallel filtering: tau = W phi is linear, so F[tau] =
+   F[W] phi exactly, also across the Coulomb steps). EDGE_S at each end is dropped (the
+   filter's start-up), then every ``decimate``-th row kept (by default rows at
+   ROW_RATE_PER_CUTOFF x the cutoff: above the new Nyquist the filter has removed everything,
+   and the noise of successive rows is nearly uncorrelated, as the covariance assumes).
 3. **Weighted least squares** on the base regressor: an ordinary LS first gives each motor's
    residual standard deviation sigma_k (sigma_k^2 = |rho_k|^2 / (n_k - r)); the rows of motor k
    are then weighted by 1 / sigma_k, solved again, and the covariance of the estimate is
@@ -40,6 +42,7 @@ FILTER_ORDER = 4
 EDGE_S = 0.5                  # dropped at each end after the zero-phase filter
 MIN_DURATION_S = 3.0          # shorter: 'too short'
 MIN_SPEED_RAD_S = 0.05        # rows of a motor slower than this are left out (Coulomb sign)
+ROW_RATE_PER_CUTOFF = 2.5      # rows kept after the filter: at this multiple of its cutoff
 COND_MAX = 1000.0             # cond(weighted base regressor) above this: too little excitation
 
 
@@ -55,7 +58,7 @@ class Samples:
 
 @dataclass(frozen=True)
 class Prepared:
-    """Filtered, decimated signals, with the estimated acceleration."""
+    """Uniformly resampled signals: q, qd filtered, qdd estimated, tau as measured."""
 
     t: np.ndarray
     q: np.ndarray
@@ -63,6 +66,17 @@ class Prepared:
     qdd: np.ndarray
     tau: np.ndarray
     rate_hz: float
+    cutoff_hz: float
+
+
+@dataclass(frozen=True)
+class Filtered:
+    """The filtered, decimated rows of one record: regressor Wf (N, m, r), torque yf (N, m)."""
+
+    t: np.ndarray
+    Wf: np.ndarray
+    yf: np.ndarray
+    mask: np.ndarray
 
 
 def check_samples(s: Samples, min_duration_s: float = MIN_DURATION_S) -> str:
@@ -102,28 +116,46 @@ def derivative(x: np.ndarray, dt: float) -> np.ndarray:
     return d
 
 
-def prepare(s: Samples, cutoff_hz: float = 8.0, decimate: int = 4,
-            edge_s: float = EDGE_S) -> Prepared:
-    """Resample uniformly, filter with zero phase, estimate qdd, cut the edges, decimate."""
+def prepare(s: Samples, cutoff_hz: float = 8.0) -> Prepared:
+    """Resample uniformly, filter q and qd with zero phase, estimate qdd (module doc, 1-2)."""
     from scipy.interpolate import CubicSpline
     t = np.asarray(s.t, dtype=float)
     dt = float(np.median(np.diff(t)))
     rate = 1.0 / dt
     tu = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
-    uniform = np.allclose(tu, t[:len(tu)], rtol=0.0, atol=1e-6 * dt) and len(tu) == len(t)
-    if uniform:
+    if len(tu) == len(t) and np.allclose(tu, t, rtol=0.0, atol=1e-6 * dt):
         q, qd, tau = (np.asarray(a, dtype=float) for a in (s.q, s.qd, s.tau))
     else:
         q = CubicSpline(t, s.q, axis=0)(tu)
         qd = CubicSpline(t, s.qd, axis=0)(tu)
         tau = np.stack([np.interp(tu, t, s.tau[:, k]) for k in range(s.tau.shape[1])], axis=1)
     cut = min(cutoff_hz, 0.45 * rate)
-    qf, qdf, tauf = (lowpass(a, rate, cut) for a in (q, qd, tau))
-    qddf = derivative(qdf, dt)
-    edge = int(math.ceil(edge_s * rate))
-    keep = slice(edge, len(tu) - edge, max(1, int(decimate)))
-    return Prepared(tu[keep], qf[keep], qdf[keep], qddf[keep], tauf[keep],
-                    rate / max(1, int(decimate)))
+    qf, qdf = lowpass(q, rate, cut), lowpass(qd, rate, cut)
+    return Prepared(tu, qf, qdf, derivative(qdf, dt), tau, rate, cut)
+
+
+def filtered_rows(p: Prepared, regressor: Callable[[np.ndarray, np.ndarray, np.ndarray],
+                                                   np.ndarray],
+                  decimate: Optional[int] = None, edge_s: float = EDGE_S,
+                  min_speed_rad_s: float = MIN_SPEED_RAD_S) -> Filtered:
+    """
+    Return the rows of one record after parallel filtering (module doc, 2).
+
+    The regressor (N, m, r) of the filtered state and the measured torque both pass the same
+    zero-phase low-pass (a Coulomb step in the torque is smeared exactly as the sign column
+    is), then the edges are cut and every decimate-th row kept (default: rows at about
+    ROW_RATE_PER_CUTOFF x the cutoff, so that the filtered noise of successive rows is nearly
+    uncorrelated and the least-squares standard deviations are not too optimistic).
+    """
+    if decimate is None:
+        decimate = int(p.rate_hz / (ROW_RATE_PER_CUTOFF * p.cutoff_hz))
+    W = regressor(p.q, p.qd, p.qdd)
+    n, m, r = W.shape
+    Wf = lowpass(W.reshape(n, m * r), p.rate_hz, p.cutoff_hz).reshape(n, m, r)
+    yf = lowpass(p.tau, p.rate_hz, p.cutoff_hz)
+    edge = int(math.ceil(edge_s * p.rate_hz))
+    keep = slice(edge, n - edge, max(1, int(decimate)))
+    return Filtered(p.t[keep], Wf[keep], yf[keep], speed_mask(p.qd[keep], min_speed_rad_s))
 
 
 # ---------------------------------------------------------------------------- least squares
@@ -182,17 +214,11 @@ def weighted_least_squares(Wb: np.ndarray, y: np.ndarray,
                     condition_number=float(sv[0] / sv[-1]), rows=len(bw), covariance=cov)
 
 
-def identify(prepared: Sequence[Prepared], regressor: Callable[[np.ndarray, np.ndarray,
-                                                                 np.ndarray], np.ndarray],
-             min_speed_rad_s: float = MIN_SPEED_RAD_S) -> LsResult:
-    """Stack the base regressor of each prepared record and solve (weighted_least_squares)."""
-    Ws, ys, masks = [], [], []
-    for p in prepared:
-        Ws.append(regressor(p.q, p.qd, p.qdd))
-        ys.append(p.tau)
-        masks.append(speed_mask(p.qd, min_speed_rad_s))
-    return weighted_least_squares(np.concatenate(Ws), np.concatenate(ys),
-                                  np.concatenate(masks))
+def identify(rows: Sequence[Filtered]) -> LsResult:
+    """Stack the filtered rows of each record and solve (weighted_least_squares)."""
+    return weighted_least_squares(np.concatenate([f.Wf for f in rows]),
+                                  np.concatenate([f.yf for f in rows]),
+                                  np.concatenate([f.mask for f in rows]))
 
 
 def rms(x: np.ndarray, axis=0) -> np.ndarray:
