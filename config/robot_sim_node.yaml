@@ -18,3 +18,12 @@ robot_sim_node:
     feedforward_timeout_s: 0.1    # [0, 3600] s: an older /parabot/feedforward counts as none
     max_extrapolation_s: 0.02     # [0, 1] s: reference extrapolated from its stamp by at most this
     realtime_priority: 10         # [0, 99] SCHED_FIFO of the spinning thread (0 = normal)
+    # The plant and the measurement (make identify): a robot YAML whose dynamics the dynamic mode
+    # integrates ('' = robot_config; e.g. config/plant_example.yaml), and the standard
+    # deviations of Gaussian noise on the published effort (N.m), positions (rad) and
+    # velocities (rad/s), seeded by noise_seed. 0 = exact measurements.
+    plant_config: ''
+    effort_noise_nm: 0.0
+    position_noise_rad: 0.0
+    velocity_noise_rad_s: 0.0
+    noise_seed: 0

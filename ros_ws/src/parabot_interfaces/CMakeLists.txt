@@ -13,6 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveIK.srv"
   "srv/ComputeFK.srv"
   "action/Move.action"
+  "msg/JointTolerance.msg"
+  "action/FollowTrajectory.action"
   DEPENDENCIES builtin_interfaces geometry_msgs sensor_msgs trajectory_msgs action_msgs
 )
 

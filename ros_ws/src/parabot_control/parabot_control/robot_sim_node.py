@@ -33,6 +33,14 @@ Modes (parameter `mode`, fixed at start):
              for feedforward_timeout_s). joint4 (wrist roll): /parabot/feedforward does not
              carry it, so the sim computes it from the reference with robot.motor_torques
              (wrist_feedforward: true, default) or leaves it to the PD (false).
+Plant and measurement (the identification's "real arm", make identify):
+  plant_config  a robot YAML whose dynamics the dynamic mode integrates ('' = robot_config:
+                the model is the plant); robot_config stays the controller's model (limits,
+                saturation, the joint4 feedforward). E.g. config/plant_example.yaml.
+  effort_noise_nm, position_noise_rad, velocity_noise_rad_s  standard deviations of Gaussian
+                noise added to the published motor effort, position and velocity (passive
+                joints from the noisy motor angles); the state integrated is not touched.
+                noise_seed seeds it (reproducible runs). Defaults 0: exact measurements.
 Both modes start at the robot config's home configuration, at rest. /joint_states is stamped
 with the simulation time of the state (dynamic) or the publish time (kinematic).
 Scheduling: realtime_priority > 0 (10 in config/robot_sim_node.yaml) puts the spinning thread
@@ -71,6 +79,11 @@ class RobotSimParams:
     rate_hz: float
     realtime_priority: int
     simulation: SimulationParams
+    plant_config: str = ''
+    effort_noise_nm: float = 0.0
+    position_noise_rad: float = 0.0
+    velocity_noise_rad_s: float = 0.0
+    noise_seed: int = 0
 
 
 def _build_model(robot):
@@ -128,15 +141,37 @@ class RobotSimNode(Node):
             'wall-clock simulation keeps its rate on a loaded machine; 0 = normal '
             'scheduling. Refused (no CAP_SYS_NICE / rtprio limit): a warning, normal '
             'scheduling', read_only=True, low=0, high=99)
+        plant_config = declare(
+            self, 'plant_config', '',
+            "Robot YAML whose dynamics the dynamic mode integrates ('' = robot_config)",
+            read_only=True)
+        noise = [declare(self, name, 0.0, text, read_only=True, low=0.0, high=high)
+                 for name, text, high in (
+                     ('effort_noise_nm', 'Std deviation of the noise on the published motor '
+                      'effort, N.m (0 = exact)', 10.0),
+                     ('position_noise_rad', 'Std deviation of the noise on the published '
+                      'positions, rad (0 = exact)', 0.1),
+                     ('velocity_noise_rad_s', 'Std deviation of the noise on the published '
+                      'velocities, rad/s (0 = exact)', 1.0))]
+        noise_seed = declare(self, 'noise_seed', 0, 'Seed of the measurement noise',
+                             read_only=True, low=0, high=2**31 - 1)
         self.params = p = RobotSimParams(robot_config, mode, rate_hz, realtime_priority,
-                                         simulation)
+                                         simulation, plant_config, *noise, noise_seed)
         self.mode = mode
         self.realtime_error = set_realtime_priority(self, realtime_priority)
         self.robot = load_node_robot(NODE, robot_config, _build_model)
         warn_if_slow_dynamics(self, self.robot)
         # all seven joint angles theta = theta0 + G q (the loop closure is affine)
         self.theta0, self.G = joint_angle_map(self.robot)
-        self.sim = Simulator(self.robot, p.simulation, t_ns=self.get_clock().now().nanoseconds)
+        self.plant = self.robot
+        if p.plant_config:
+            self.plant = load_node_robot(NODE + ': plant_config', p.plant_config, _build_model)
+            warn_if_slow_dynamics(self, self.plant)
+        self._noise = np.array([p.position_noise_rad, p.velocity_noise_rad_s,
+                                p.effort_noise_nm])
+        self._rng = np.random.default_rng(p.noise_seed)
+        self.sim = Simulator(self.robot, p.simulation, t_ns=self.get_clock().now().nanoseconds,
+                             plant=self.plant)
         self._reader = MotorReferenceReader('reference')
         self._msg = JointState(name=list(ALL_JOINTS))
         self._lag_s = 0.0
@@ -153,7 +188,10 @@ class RobotSimNode(Node):
                if p.mode == 'dynamic' else '')
             + (f', SCHED_FIFO {p.realtime_priority}'
                if p.realtime_priority > 0 and not self.realtime_error else '')
-            + f' (robot {p.robot_config})')
+            + f' (robot {p.robot_config}'
+            + (f', plant {p.plant_config}' if p.plant_config else '')
+            + (f', noise q {p.position_noise_rad:g} rad qd {p.velocity_noise_rad_s:g} rad/s '
+               f'effort {p.effort_noise_nm:g} N.m' if self._noise.any() else '') + ')')
 
     # ------------------------------------------------------------------ inputs
     def _on_reference(self, msg):
@@ -221,11 +259,15 @@ class RobotSimNode(Node):
     def _publish(self):
         sim, msg = self.sim, self._msg
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.t_ns, 1_000_000_000)
-        msg.position = (self.theta0 + self.G @ sim.q).tolist()
-        msg.velocity = (self.G @ sim.qd).tolist()
+        q, qd, tau = sim.q, sim.qd, sim.tau
+        if self._noise.any():
+            dq, dqd, dtau = self._rng.normal(size=(3, 4)) * self._noise[:, None]
+            q, qd, tau = q + dq, qd + dqd, tau + dtau
+        msg.position = (self.theta0 + self.G @ q).tolist()
+        msg.velocity = (self.G @ qd).tolist()
         effort = [0.0] * 7
         for i, k in enumerate(MOTOR_IN_ALL):
-            effort[k] = float(sim.tau[i])
+            effort[k] = float(tau[i])
         msg.effort = effort
         self._pub.publish(msg)
 

@@ -22,6 +22,9 @@ Action (default name, remappable):
       8 goals pending'). Nothing is dropped silently: the action's services queue
       action_queue_depth requests each, and the executor has max_pending_goals + 4 threads,
       so goals waiting to be planned never keep the server from taking the next request.
+  /parabot/follow_trajectory  parabot_interfaces/action/FollowTrajectory (follow_trajectory.py):
+      a given trajectory (after control_msgs/FollowJointTrajectory, JTC's error codes) as a
+      trajectory.SampledPlan on the same timeline; sub /joint_states for its tolerances.
 Topics:
   /parabot/reference           trajectory_msgs/JointTrajectory, ONE point (positions,
                                velocities, accelerations of the motor joints), header.stamp =
@@ -58,6 +61,7 @@ from trajectory_msgs.msg import JointTrajectory
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
+from .follow_trajectory import FollowTrajectoryServer
 from .node_util import declare, load_node_robot, node_main, refuse, robot_config_parameter, \
     warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
@@ -195,6 +199,9 @@ class TrajectoryNode(Node):
             handle_accepted_callback=self._on_accepted,
             goal_service_qos_profile=requests, result_service_qos_profile=requests,
             cancel_service_qos_profile=requests, callback_group=ReentrantCallbackGroup())
+        # /parabot/follow_trajectory (FollowTrajectory.action): a given trajectory, same timeline
+        self._follow_server = FollowTrajectoryServer(self, self.timeline, self._desc,
+                                                     self.params.feedback_rate_hz)
         self._stream_errors = 0
         self._stream = DeadlineLoop(1.0 / self.params.rate_hz, self._publish_reference,
                                     self.params.busy_wait_s, name='reference_stream',
@@ -426,6 +433,7 @@ class TrajectoryNode(Node):
             f'{stats["max_late_s"] * 1e3:.3f} ms, {stats["slow_callbacks"]} publishes longer '
             f'than half a period (max {stats["max_callback_s"] * 1e3:.3f} ms)')
         self._action.destroy()
+        self._follow_server.destroy()
         return super().destroy_node()
 
 

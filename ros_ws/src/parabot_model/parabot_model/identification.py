@@ -43,6 +43,8 @@ EDGE_S = 0.5                  # dropped at each end after the zero-phase filter
 MIN_DURATION_S = 3.0          # shorter: 'too short'
 MIN_SPEED_RAD_S = 0.05        # rows of a motor slower than this are left out (Coulomb sign)
 ROW_RATE_PER_CUTOFF = 2.5      # rows kept after the filter: at this multiple of its cutoff
+DELAY_SEARCH_S = 0.006        # torque delays tried: +-6 ms
+DELAY_STEP_S = 0.0005
 COND_MAX = 1000.0             # cond(weighted base regressor) above this: too little excitation
 
 
@@ -77,6 +79,9 @@ class Filtered:
     Wf: np.ndarray
     yf: np.ndarray
     mask: np.ndarray
+    t_full: np.ndarray          # the filtered torque at the full rate (for delayed())
+    yf_full: np.ndarray
+    delay_s: float = 0.0
 
 
 def check_samples(s: Samples, min_duration_s: float = MIN_DURATION_S) -> str:
@@ -137,7 +142,7 @@ def prepare(s: Samples, cutoff_hz: float = 8.0) -> Prepared:
 def filtered_rows(p: Prepared, regressor: Callable[[np.ndarray, np.ndarray, np.ndarray],
                                                    np.ndarray],
                   decimate: Optional[int] = None, edge_s: float = EDGE_S,
-                  min_speed_rad_s: float = MIN_SPEED_RAD_S) -> Filtered:
+                  min_speed_rad_s: float = MIN_SPEED_RAD_S, delay_s: float = 0.0) -> Filtered:
     """
     Return the rows of one record after parallel filtering (module doc, 2).
 
@@ -146,6 +151,7 @@ def filtered_rows(p: Prepared, regressor: Callable[[np.ndarray, np.ndarray, np.n
     is), then the edges are cut and every decimate-th row kept (default: rows at about
     ROW_RATE_PER_CUTOFF x the cutoff, so that the filtered noise of successive rows is nearly
     uncorrelated and the least-squares standard deviations are not too optimistic).
+    delay_s: the torque is taken at t + delay_s (a torque measured late), see estimate_delay.
     """
     if decimate is None:
         decimate = int(p.rate_hz / (ROW_RATE_PER_CUTOFF * p.cutoff_hz))
@@ -155,7 +161,35 @@ def filtered_rows(p: Prepared, regressor: Callable[[np.ndarray, np.ndarray, np.n
     yf = lowpass(p.tau, p.rate_hz, p.cutoff_hz)
     edge = int(math.ceil(edge_s * p.rate_hz))
     keep = slice(edge, n - edge, max(1, int(decimate)))
-    return Filtered(p.t[keep], Wf[keep], yf[keep], speed_mask(p.qd[keep], min_speed_rad_s))
+    return Filtered(p.t[keep], Wf[keep], yf[keep], speed_mask(p.qd[keep], min_speed_rad_s),
+                    p.t, yf, delay_s)
+
+
+def delayed(f: Filtered, delay_s: float) -> Filtered:
+    """The same rows with the filtered torque read at t + delay_s (linear interpolation)."""
+    y = np.stack([np.interp(f.t + delay_s, f.t_full, f.yf_full[:, k])
+                  for k in range(f.yf_full.shape[1])], axis=1)
+    return Filtered(f.t, f.Wf, y, f.mask, f.t_full, f.yf_full, delay_s)
+
+
+def estimate_delay(rows: Sequence[Filtered], max_delay_s: float = DELAY_SEARCH_S,
+                   step_s: float = DELAY_STEP_S) -> Tuple[float, Sequence[Filtered]]:
+    """
+    Return (delay_s, rows at that delay): the torque delay that fits best.
+
+    The weighted least squares is solved for each delay in [-max_delay_s, max_delay_s] by
+    step_s; the delay with the smallest sum of weighted squared residuals wins (the torque of a
+    drive is measured at its own instants: a delay of a few ms shows as a bias of the viscous
+    friction and the rotor inertia).
+    """
+    best = (math.inf, 0.0, rows)
+    for d in np.arange(-max_delay_s, max_delay_s + 0.5 * step_s, step_s):
+        cand = [delayed(f, float(d)) for f in rows]
+        res = identify(cand)
+        score = float(np.sum(np.square(res.sigma)))
+        if score < best[0]:
+            best = (score, float(d), cand)
+    return best[1], best[2]
 
 
 # ---------------------------------------------------------------------------- least squares

@@ -99,16 +99,19 @@ class Simulator:
 
     State: ``q``, ``qd`` (motor order), ``tau`` (the torque applied in the last step),
     ``t_ns`` (the time of the state). Starts at ``q0`` (default the robot's home) at rest at
-    time ``t_ns``, the reference holding that pose.
+    time ``t_ns``, the reference holding that pose. ``plant``: the robot whose forward dynamics
+    is integrated (default ``robot``: the model is the plant); ``robot`` stays the controller's
+    model (limits, saturation, the wrist feedforward).
     """
 
     def __init__(self, robot, params: SimulationParams = SimulationParams(), q0=None,
-                 t_ns: int = 0):
+                 t_ns: int = 0, plant=None):
         bad = params.violation()
         if bad:
             name, value, allowed = bad
             raise ValueError(f'{name}={value!r}: allowed {allowed}')
         self.robot = robot
+        self.plant = robot if plant is None else plant
         self.params = params
         self.peak_torque_nm = peak_torques(robot)
         self._kp = np.array(params.kp_nm_rad, dtype=float)
@@ -239,7 +242,7 @@ class Simulator:
     def _integrate(self, n: int, tau_ff) -> bool:
         # Unrolled Python floats for the 4-vectors: numpy's per-call cost dominates at this
         # size. The dynamics and the saturation are the model's own functions.
-        fd = self.robot.forward_dynamics
+        fd = self.plant.forward_dynamics
         array = np.array
         friction = self.params.include_friction
         peak = self.peak_torque_nm.tolist()
@@ -337,7 +340,7 @@ class SimulationResult:
 
 def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
                   reference_rate_hz: float = 250.0, feedforward: bool = True,
-                  settle_s: float = 0.5, q0=None) -> SimulationResult:
+                  settle_s: float = 0.5, q0=None, plant=None) -> SimulationResult:
     """
     Simulate the product's closed loop on a whole plan, without ROS.
 
@@ -349,7 +352,7 @@ def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
     params.wrist_feedforward), the state recorded at every reference sample (before that
     sample is taken). The reference period must be a whole number of integration steps.
     Starts at the plan's start at rest (or q0), runs settle_s past the end holding the target.
-    At most MAX_SIMULATED_S in all (ValueError).
+    At most MAX_SIMULATED_S in all (ValueError). ``plant``: as for :class:`Simulator`.
     """
     rate = float(reference_rate_hz)
     dt_ns = int(round(params.integration_dt_s * 1e9))
@@ -369,7 +372,7 @@ def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
     q_ref[k_end + 1:], qd_ref[k_end + 1:], qdd_ref[k_end + 1:] = q_ref[-1], 0.0, 0.0
     if feedforward:
         tau_ff = saturate(robot.motor_torques(q_ref, qd_ref, qdd_ref), peak_torques(robot))
-    sim = Simulator(robot, params, q_ref[0] if q0 is None else q0, t_ns=0)
+    sim = Simulator(robot, params, q_ref[0] if q0 is None else q0, t_ns=0, plant=plant)
     q, qd, tau, applied_ff = (np.empty_like(q_ref) for _ in range(4))
     diverged = False
     for k in range(k_all + 1):
