@@ -300,7 +300,12 @@ def consistent_standard(P: np.ndarray, beta: np.ndarray, beta_std: np.ndarray,
                      [-xy, half - yy, -yz, my],
                      [-xz, -yz, half - zz, mz],
                      [mx, my, mz, m]])
-        cons.append(0.5 * (S + S.T) >> 0)
+        # a margin inside the cone where the prior body has one (a tube), none where the prior
+        # is degenerate (point masses on a line: a pseudo-inertia of rank < 4)
+        pr = phi_prior[o:o + 10]
+        Jp = np.array([[pr[4], pr[5], pr[6]], [pr[5], pr[7], pr[8]], [pr[6], pr[8], pr[9]]])
+        eps = max(0.0, 1e-3 * float(np.linalg.eigvalsh(pseudo_inertia(pr[0], pr[1:4], Jp))[0]))
+        cons.append(0.5 * (S + S.T) >> eps * np.eye(4))
     if len(nonneg):
         cons.append(phi[list(nonneg)] >= 0)
     if len(fixed_zero):
@@ -312,5 +317,174 @@ def consistent_standard(P: np.ndarray, beta: np.ndarray, beta_std: np.ndarray,
     prob.solve(solver=solvers[0])
     if phi.value is None or prob.status not in ('optimal', 'optimal_inaccurate'):
         raise RuntimeError(f'physical-consistency SDP: {prob.status}')
-    return np.asarray(phi.value, dtype=float), f'cvxpy {cp.__version__} ({solvers[0]}), ' \
-        f'{prob.status}'
+    out = np.asarray(phi.value, dtype=float)
+    out[list(fixed_zero)] = 0.0
+    out[list(nonneg)] = np.maximum(out[list(nonneg)], 0.0)
+    for b in range(n_bodies):
+        _round_onto_line(out[10 * b:10 * b + 10])
+    return out, f'cvxpy {cp.__version__} SDP ({solvers[0]}, {prob.status})'
+
+
+def _round_onto_line(v):
+    """
+    Make a body of point masses on a line exact (in place) when the solver left it 1e-9 off.
+
+    A diagonal inertia with one zero moment and no first moment across (the prior's two motors
+    on y1) is consistent only with the two other moments equal: the SDP returns them equal to
+    its accuracy, this sets them to their mean (the config check allows 1e-12).
+    """
+    J = np.array([[v[4], v[5], v[6]], [v[5], v[7], v[8]], [v[6], v[8], v[9]]])
+    if v[5] or v[6] or v[8]:
+        return
+    d = np.diag(J)
+    zeros = np.flatnonzero(d == 0.0)
+    if len(zeros) == 1:
+        i, k = [x for x in range(3) if x != zeros[0]]
+        if abs(d[i] - d[k]) <= 1e-6 * max(abs(d[i]), abs(d[k]), 1e-12):
+            m = 0.5 * (d[i] + d[k])
+            v[4 + (0, 3, 5)[i]] = m
+            v[4 + (0, 3, 5)[k]] = m
+
+
+# ---------------------------------------------------------------------------- the arm
+PAYLOAD_NAMES = ('M4', 'MX4', 'MY4', 'MZ4')      # the payload: body 4's mass and first moments
+
+
+@dataclass(frozen=True)
+class ArmIdentification:
+    """
+    The identified arm.
+
+    beta (r,) the base parameters in the loaded condition (the working arm) with std (r,) and
+    rel_std_pct; payload (4,) M4, MX4, MY4, MZ4 and payload_std, from the difference between
+    the records without and with the payload (None without unloaded records); ls: the
+    least-squares result (unknowns: beta of the unloaded arm, then the payload when unloaded
+    records are given); delay_s: the torque delay found (estimate_delay).
+    """
+
+    base: object
+    beta: np.ndarray
+    std: np.ndarray
+    rel_std_pct: np.ndarray
+    payload: Optional[np.ndarray]
+    payload_std: Optional[np.ndarray]
+    ls: LsResult
+    delay_s: float
+    condition_number: float
+
+
+def identify_arm(robot, base, loaded: Sequence[Prepared], unloaded: Sequence[Prepared] = (),
+                 cond_max: float = COND_MAX, progress: Optional[Callable[[str], None]] = None
+                 ) -> ArmIdentification:
+    """
+    Identify the base parameters (and the payload) of the arm (module doc).
+
+    loaded: records with the payload on; unloaded: records of the same arm without it. With
+    unloaded records the unknowns are beta_0 (arm alone) and the payload phi_p (PAYLOAD_NAMES):
+    unloaded rows W_b beta_0, loaded rows W_b (beta_0 + P_p phi_p), P_p the columns of the base
+    map of the payload parameters; the payload is then separated from body 3, which it is not
+    in one experiment (a point on the roll axis at O4 weighs exactly like a part of body 3).
+    ValueError with what is wrong when the excitation is too poor (cond > cond_max).
+    """
+    from .regressor import Regressor, STANDARD_NAMES
+    reg = Regressor(robot)
+    say = progress or (lambda text: None)
+    pay_cols = [STANDARD_NAMES.index(n) for n in PAYLOAD_NAMES]
+    Pp = base.P[:, pay_cols]                                       # (r, 4)
+    r = base.count
+    with_unloaded = len(unloaded) > 0
+
+    def regressor_loaded(q, qd, qdd):
+        Wb = base.columns(reg.matrix(q, qd, qdd))
+        return np.concatenate([Wb, Wb @ Pp], axis=2) if with_unloaded else Wb
+
+    def regressor_unloaded(q, qd, qdd):
+        Wb = base.columns(reg.matrix(q, qd, qdd))
+        return np.concatenate([Wb, np.zeros(Wb.shape[:2] + (4,))], axis=2)
+
+    say(f'identification: regressor of {len(loaded)} loaded and {len(unloaded)} unloaded '
+        f'record(s)')
+    rows = [filtered_rows(p, regressor_loaded) for p in loaded] + \
+        [filtered_rows(p, regressor_unloaded) for p in unloaded]
+    delay, rows = estimate_delay(rows)
+    say(f'identification: torque delay {delay * 1e3:+.1f} ms (best fit)')
+    res = identify(rows)
+    # the regressor of the base parameters alone decides whether the excitation is enough
+    Wb = np.concatenate([f.Wf[..., :r] for f in rows]).reshape(-1, r)
+    cond = float(np.linalg.cond(Wb))
+    if not cond <= cond_max:
+        raise ValueError(f'too little excitation: cond(W) = {cond:.3g} > {cond_max:g} (the '
+                         f'records do not move every joint enough to tell the {r} base '
+                         f'parameters apart)')
+    if with_unloaded:
+        T = np.hstack([np.eye(r), Pp])                             # beta_1 = beta_0 + Pp phi_p
+        beta = T @ res.beta
+        cov = T @ res.covariance @ T.T
+        payload, payload_std = res.beta[r:], np.sqrt(np.diag(res.covariance)[r:])
+    else:
+        beta, cov = res.beta, res.covariance
+        payload = payload_std = None
+    std = np.sqrt(np.diag(cov))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        rel = np.where(beta != 0.0, 100.0 * std / np.abs(beta), np.inf)
+    return ArmIdentification(base, beta, std, rel, payload, payload_std, res, delay, cond)
+
+
+def predicted_torques(robot, base, beta, p: Prepared) -> Tuple[np.ndarray, np.ndarray]:
+    """Return (predicted, measured) torques (N, 4) of a record, both through the same filter."""
+    from .regressor import Regressor
+    reg = Regressor(robot)
+    f = filtered_rows(p, lambda q, qd, qdd: base.columns(reg.matrix(q, qd, qdd)), decimate=1)
+    return f.Wf @ np.asarray(beta, dtype=float), f.yf
+
+
+def consistent_arm(robot, ident: ArmIdentification) -> Tuple[np.ndarray, str]:
+    """
+    Return (phi (72,), note): physically consistent standard parameters of the identified arm.
+
+    consistent_standard on the loaded beta, with the payload estimate (if any) as extra
+    observations of M4..MZ4, the nominal model as the prior; the parameters the generated
+    dynamics hard-code as 0 (_dynamics_generated.ZERO_PARAMETERS) kept 0, so that the fast
+    path still applies; rotor inertias and friction >= 0.
+    """
+    from . import _dynamics_generated as gen
+    from .regressor import N_STANDARD, STANDARD_NAMES, standard_vector
+    base = ident.base
+    P, beta, std = base.P, ident.beta, ident.std
+    if ident.payload is not None:
+        E = np.zeros((4, N_STANDARD))
+        for i, n in enumerate(PAYLOAD_NAMES):
+            E[i, STANDARD_NAMES.index(n)] = 1.0
+        P = np.vstack([P, E])
+        beta = np.concatenate([beta, ident.payload])
+        std = np.concatenate([std, ident.payload_std])
+    zero = [k for k, n in enumerate(STANDARD_NAMES) if n in gen.ZERO_PARAMETERS]
+    nonneg = list(range(60, N_STANDARD))
+    prior = standard_vector(robot.dynamics.model)
+    return consistent_standard(P, beta, std, prior, 6, fixed_zero=zero, nonneg=nonneg)
+
+
+def identified_config(nominal: dict, phi: np.ndarray, gear_ratios: Sequence[float]) -> dict:
+    """
+    Return a robot config (the nominal one's dict) with the identified standard parameters.
+
+    design.standard_parameters.body1..6 from phi (72,), and per drive the rotor inertia
+    (Ia / gear_ratio^2) and the friction. The result is what load_robot reads.
+    """
+    import copy
+    from .description import MOTOR_JOINTS
+    cfg = copy.deepcopy(nominal)
+    design = cfg['design']
+    sp = {}
+    for b in range(6):
+        v = [float(x) for x in phi[10 * b:10 * b + 10]]
+        sp[f'body{b + 1}'] = {'mass_kg': v[0], 'first_moment_kg_m': v[1:4],
+                              'inertia_kg_m2': v[4:10]}
+    design['standard_parameters'] = sp
+    for k, joint in enumerate(MOTOR_JOINTS):
+        ia, fs, fv = (float(x) for x in phi[60 + 3 * k:63 + 3 * k])
+        d = design['drives'][joint]
+        d['rotor_inertia_kg_m2'] = ia / float(gear_ratios[k]) ** 2
+        d['coulomb_friction_nm'] = fs
+        d['viscous_friction_nm_s_rad'] = fv
+    return cfg
