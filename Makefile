@@ -6,7 +6,7 @@ NODE ?=
 BAG ?=
 ARGS ?=
 
-.PHONY: all setup build demo test run bringup replay bench urdf clean
+.PHONY: all setup build demo test run bringup replay bench urdf clean identify
 
 all: demo
 
@@ -37,6 +37,10 @@ replay: setup
 
 bench: setup
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(ENV) python $$b || exit 1; done
+
+# identify the arm's dynamics from its own bags (end to end with --plant; parabot_control/identify.py)
+identify: setup
+	@$(ENV) python -m parabot_control.identify $(ARGS)
 
 urdf: setup
 	@$(ENV) python -m parabot_model.urdf config/parabot.yaml -o ros_ws/src/parabot_model/urdf/parabot.urdf

@@ -40,8 +40,8 @@ LIMIT_CHECK_DT_S = 0.004
 GOAL_SETTLE_DEFAULT_S = 0.5      # goal_time_tolerance 0: the goal tolerance may take this long
 
 
-def plan_from_points(t, q, qd=None, qdd=None, start=None) -> Tuple[Optional[tj.SampledPlan],
-                                                                    str]:
+def plan_from_points(t, q, qd=None, qdd=None,
+                     start=None) -> Tuple[Optional[tj.SampledPlan], str]:
     """
     Return (SampledPlan, '') of trajectory points, or (None, reason).
 
@@ -107,7 +107,7 @@ def check_plan_limits(desc, plan) -> str:
 
 
 def tolerances(items, field) -> Tuple[Optional[np.ndarray], str]:
-    """Position tolerances (4,) in motor order from JointTolerance[] (0 = not checked)."""
+    """Read each motor's position tolerance of JointTolerance[] (0: unchecked) into (4,)."""
     out = np.zeros(4)
     for i, tol in enumerate(items):
         if tol.name not in MOTOR_JOINTS:

@@ -60,7 +60,7 @@ class Fourier:
         return q, qd, qdd
 
     def plan(self, rate_hz: float = 100.0) -> SampledPlan:
-        """The excitation as a SampledPlan sampled at rate_hz (quintic Hermite in between)."""
+        """Return the excitation as a SampledPlan sampled at rate_hz (quintic Hermite between)."""
         n = int(math.ceil(self.duration_s * rate_hz))
         t = np.linspace(0.0, self.duration_s, n + 1)
         q, qd, qdd = self.sample(t)
@@ -113,7 +113,8 @@ def violation(robot, q, qd, qdd, tau=None) -> float:
     psi = q[:, 1] - q[:, 2]
     v = 0.0
     v += np.sum(np.maximum(0.0, lo + m - q) ** 2) + np.sum(np.maximum(0.0, q - hi + m) ** 2)
-    v += np.sum(np.maximum(0.0, pmin + m - psi) ** 2) + np.sum(np.maximum(0.0, psi - pmax + m) ** 2)
+    v += np.sum(np.maximum(0.0, pmin + m - psi) ** 2)
+    v += np.sum(np.maximum(0.0, psi - pmax + m) ** 2)
     v += np.sum(np.maximum(0.0, np.abs(qd) / (LIMIT_FRACTION * vmax) - 1.0) ** 2)
     v += np.sum(np.maximum(0.0, np.abs(qdd) / (LIMIT_FRACTION * amax) - 1.0) ** 2)
     if tau is not None:
@@ -124,7 +125,7 @@ def violation(robot, q, qd, qdd, tau=None) -> float:
 
 def initial(robot, harmonics: int = 5, period_s: float = 10.0, seed: int = 0,
             amplitude: float = 0.3) -> Fourier:
-    """A random start (at rest at the robot's home), scaled down until every limit holds."""
+    """Return a random start (at rest at the robot's home), scaled down until limits hold."""
     rng = np.random.default_rng(seed)
     vmax = _limits(robot)[0]
     a = rng.normal(size=(4, harmonics)) * vmax[:, None] * amplitude / math.sqrt(harmonics)

@@ -166,7 +166,7 @@ def filtered_rows(p: Prepared, regressor: Callable[[np.ndarray, np.ndarray, np.n
 
 
 def delayed(f: Filtered, delay_s: float) -> Filtered:
-    """The same rows with the filtered torque read at t + delay_s (linear interpolation)."""
+    """Return the same rows with the filtered torque read at t + delay_s (interpolated)."""
     y = np.stack([np.interp(f.t + delay_s, f.t_full, f.yf_full[:, k])
                   for k in range(f.yf_full.shape[1])], axis=1)
     return Filtered(f.t, f.Wf, y, f.mask, f.t_full, f.yf_full, delay_s)

@@ -62,7 +62,7 @@ GROUPING_PRIORITY = (tuple(f'{n}{j}' for j in reversed(BODIES) for n in _KEPT)
 
 
 def unit_of(name: str) -> str:
-    """Unit of a standard parameter name ('MY3' -> 'kg.m')."""
+    """Return the unit of a standard parameter name ('MY3' -> 'kg.m')."""
     return UNITS[name.rstrip('0123456789')]
 
 
@@ -88,7 +88,7 @@ def _cross(a, b):
 
 
 def _unit_inertias():
-    """The 6 symmetric unit tensors of XX, XY, XZ, YY, YZ, ZZ."""
+    """Return the 6 symmetric unit tensors of XX, XY, XZ, YY, YZ, ZZ."""
     out = []
     for a, b in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)):
         E = np.zeros((3, 3))
@@ -168,12 +168,11 @@ class Regressor:
             cols = slice(10 * b, 10 * b + 10)
             chain = self._ancestors(j)
             for step, i in enumerate(chain):
-                if step:            # carry the wrench from body `prev` to its antecedent i
-                    Ak, Pk = A[prev], P[prev]
+                if step:            # carry the wrench from body chain[step-1] to its antecedent
+                    Ak, Pk = A[chain[step - 1]], P[chain[step - 1]]
                     f = np.einsum('nab,ncb->nca', Ak, f)
                     m = np.einsum('nab,ncb->nca', Ak, m) + _cross(Pk[:, None, :], f)
                 tree[:, i - 1, cols] = m[..., 2]
-                prev = i
         W = np.zeros((n, 4, N_STANDARD))
         W[:, :, :tree.shape[2]] = np.einsum('nic,ik->nkc', tree, self.G)
         base = tree.shape[2]
@@ -221,7 +220,7 @@ class BaseParameters:
         return self.P @ np.asarray(phi, dtype=float)
 
     def columns(self, W: np.ndarray) -> np.ndarray:
-        """The base regressor: the kept columns of W (..., 72) -> (..., r)."""
+        """Return the base regressor: the kept columns of W (..., 72) -> (..., r)."""
         return W[..., list(self.independent)]
 
     def expression(self, i: int) -> str:
@@ -241,7 +240,7 @@ class BaseParameters:
 
 
 def random_states(robot, n: int, seed: int = 0) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """n random (q, qd, qdd) within the joint and parallelogram limits and the rate limits."""
+    """Return n random (q, qd, qdd) within the joint, parallelogram and rate limits."""
     rng = np.random.default_rng(seed)
     lim = [robot.description.limits[j] for j in MOTOR_JOINTS]
     lo = np.array([x.lower for x in lim])
