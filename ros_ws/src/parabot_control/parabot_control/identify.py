@@ -152,10 +152,13 @@ def identify_bags(robot, config_path, loaded, unloaded, validation, out_dir, con
     motors = {}
     plots = []
     for p in prep['validation']:
-        pred, meas = idn.predicted_torques(robot, base, ident.beta, p)
-        pred_c, _ = idn.predicted_torques(robot, base, beta_phys, p)
-        pred_n, _ = idn.predicted_torques(robot, base, beta_nom, p)
-        plots.append((p, meas, pred_c, pred_n))
+        rows = idn.validation_rows(robot, base, p, ident.delay_s)
+        ok = rows.mask.all(axis=1)
+        meas = rows.yf
+        pred, pred_c, pred_n = (rows.Wf @ b for b in (ident.beta, beta_phys, beta_nom))
+        plots.append((rows, meas, pred_c, pred_n))
+        say(f'validation: {int(ok.sum())} of {len(ok)} rows away from gaps in the stamps')
+        meas, pred, pred_c, pred_n = (a[ok] for a in (meas, pred, pred_c, pred_n))
         for k, j in enumerate(MOTOR_JOINTS):
             motors[j] = {'validation_rms_error_nm': float(idn.rms(pred_c[:, k] - meas[:, k])),
                          'validation_rms_torque_nm': float(idn.rms(meas[:, k])),
@@ -213,9 +216,8 @@ def _plot(plots, path):
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
-    for p, meas, pred, pred_n in plots[:1]:
-        edge = (len(p.t) - len(meas)) // 2
-        t = p.t[edge:edge + len(meas)]
+    for rows, meas, pred, pred_n in plots[:1]:
+        t = rows.t
         for k, j in enumerate(MOTOR_JOINTS):
             ax = axes[k]
             ax.plot(t, meas[:, k], 'k', lw=1.2, label='measured (filtered)')
@@ -306,7 +308,11 @@ def parse_args(argv):
                    help='the nominal robot config (default: the installed config/parabot.yaml)')
     p.add_argument('--cond-max', type=float, default=idn.COND_MAX,
                    help='refuse records whose cond(W) is above this (default: %(default)g)')
-    p.add_argument('--excitation-budget-s', type=float, default=20.0,
+    p.add_argument('--validation-speed-scale', type=float, default=0.5,
+                   help='end to end: Move speed_scale of the validation cycle (default: '
+                        '%(default)g: at 1.0 the example plant, 8.5 N.m of its 9 N.m just to '
+                        'hold joint5 at home, saturates throughout)')
+    p.add_argument('--excitation-budget-s', type=float, default=12.0,
                    help='end to end: time for the excitation optimisation (default: %(default)g)')
     p.add_argument('--rate-hz', type=float, default=250.0)
     for name, value in DEFAULT_NOISE.items():

@@ -171,7 +171,7 @@ def run_end_to_end(args, robot, config):
         return None, client.play(traj, ex.duration_s + 20.0)
 
     def cycle(client):
-        return run_cycles(client, client.robot, 1, 1.0)
+        return run_cycles(client, client.robot, 1, args.validation_speed_scale)
 
     rclpy.init()
     try:

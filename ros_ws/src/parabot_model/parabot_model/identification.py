@@ -43,6 +43,8 @@ EDGE_S = 0.5                  # dropped at each end after the zero-phase filter
 MIN_DURATION_S = 3.0          # shorter: 'too short'
 MIN_SPEED_RAD_S = 0.05        # rows of a motor slower than this are left out (Coulomb sign)
 ROW_RATE_PER_CUTOFF = 2.5      # rows kept after the filter: at this multiple of its cutoff
+GAP_FACTOR = 2.5              # a step in the stamps above this x the median is a gap
+GAP_GUARD_S = 0.1             # rows this close to a gap are not used (the filter's reach)
 DELAY_SEARCH_S = 0.006        # torque delays tried: +-6 ms
 DELAY_STEP_S = 0.0005
 COND_MAX = 1000.0             # cond(weighted base regressor) above this: too little excitation
@@ -69,6 +71,7 @@ class Prepared:
     tau: np.ndarray
     rate_hz: float
     cutoff_hz: float
+    valid: Optional[np.ndarray] = None     # (N,) False near a gap in the measured stamps
 
 
 @dataclass(frozen=True)
@@ -136,7 +139,12 @@ def prepare(s: Samples, cutoff_hz: float = 8.0) -> Prepared:
         tau = np.stack([np.interp(tu, t, s.tau[:, k]) for k in range(s.tau.shape[1])], axis=1)
     cut = min(cutoff_hz, 0.45 * rate)
     qf, qdf = lowpass(q, rate, cut), lowpass(qd, rate, cut)
-    return Prepared(tu, qf, qdf, derivative(qdf, dt), tau, rate, cut)
+    # a gap in the stamps (a publisher that was not scheduled) leaves the interpolated torque
+    # wrong over it: rows within GAP_GUARD_S of one are not used
+    valid = np.ones(len(tu), dtype=bool)
+    for i in np.flatnonzero(np.diff(t) > GAP_FACTOR * dt):
+        valid[(tu >= t[i] - GAP_GUARD_S) & (tu <= t[i + 1] + GAP_GUARD_S)] = False
+    return Prepared(tu, qf, qdf, derivative(qdf, dt), tau, rate, cut, valid)
 
 
 def filtered_rows(p: Prepared, regressor: Callable[[np.ndarray, np.ndarray, np.ndarray],
@@ -161,8 +169,10 @@ def filtered_rows(p: Prepared, regressor: Callable[[np.ndarray, np.ndarray, np.n
     yf = lowpass(p.tau, p.rate_hz, p.cutoff_hz)
     edge = int(math.ceil(edge_s * p.rate_hz))
     keep = slice(edge, n - edge, max(1, int(decimate)))
-    return Filtered(p.t[keep], Wf[keep], yf[keep], speed_mask(p.qd[keep], min_speed_rad_s),
-                    p.t, yf, delay_s)
+    mask = speed_mask(p.qd[keep], min_speed_rad_s)
+    if p.valid is not None:
+        mask &= p.valid[keep][:, None]
+    return Filtered(p.t[keep], Wf[keep], yf[keep], mask, p.t, yf, delay_s)
 
 
 def delayed(f: Filtered, delay_s: float) -> Filtered:
@@ -430,12 +440,19 @@ def identify_arm(robot, base, loaded: Sequence[Prepared], unloaded: Sequence[Pre
     return ArmIdentification(base, beta, std, rel, payload, payload_std, res, delay, cond)
 
 
-def predicted_torques(robot, base, beta, p: Prepared) -> Tuple[np.ndarray, np.ndarray]:
-    """Return (predicted, measured) torques (N, 4) of a record, both through the same filter."""
+def validation_rows(robot, base, p: Prepared, delay_s: float = 0.0) -> Filtered:
+    """
+    Return the base-regressor rows of a held-out record at the full rate.
+
+    The predicted torque of base parameters beta is ``rows.Wf @ beta``, to compare with the
+    measured ``rows.yf`` (both through the same filter) on the rows where ``rows.mask`` holds
+    (away from the gaps in the stamps).
+    """
     from .regressor import Regressor
     reg = Regressor(robot)
-    f = filtered_rows(p, lambda q, qd, qdd: base.columns(reg.matrix(q, qd, qdd)), decimate=1)
-    return f.Wf @ np.asarray(beta, dtype=float), f.yf
+    f = filtered_rows(p, lambda q, qd, qdd: base.columns(reg.matrix(q, qd, qdd)), decimate=1,
+                      min_speed_rad_s=0.0)
+    return delayed(f, delay_s) if delay_s else f
 
 
 def consistent_arm(robot, ident: ArmIdentification) -> Tuple[np.ndarray, str]:
