@@ -246,7 +246,18 @@ def tracking_section(summary) -> str:
     lines.append(f'\nMotors {", ".join(VALIDATED)} together: '
                  f'{1e3 * tr["nominal_rms_125_rad"]:.3f} -> '
                  f'{1e3 * tr["identified_rms_125_rad"]:.3f} mrad '
-                 f'({tr["reduction_pct"]:.1f} % less)')
+                 f'({tr["reduction_pct"]:.1f} % less), live (two runs of the bring-up: the '
+                 f"real-time simulation under this machine's load differs between them).")
+    if 'replay_nominal_rms_125_rad' in tr:
+        lines.append(f'\nThe recorded reference of the nominal validation run replayed '
+                     f'offline on the same plant (parabot_model.simulation.simulate_plan, '
+                     f'same PD, feedforward of joints 1, 2, 5 and 4 from the model, no '
+                     f'real-time load): {1e3 * tr["replay_nominal_rms_125_rad"]:.3f} -> '
+                     f'{1e3 * tr["replay_identified_rms_125_rad"]:.3f} mrad '
+                     f'({tr["replay_reduction_pct"]:.1f} % less); per motor '
+                     + ', '.join(f'{j} {1e3 * tr["replay_nominal_rms_rad"][j]:.3f} -> '
+                                 f'{1e3 * tr["replay_identified_rms_rad"][j]:.3f}'
+                                 for j in MOTOR_JOINTS) + ' mrad.')
     return '\n'.join(lines) + '\n\n'
 
 

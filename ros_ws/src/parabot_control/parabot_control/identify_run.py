@@ -24,6 +24,7 @@ import rclpy
 from rclpy.action import ActionClient
 import yaml
 
+from . import bag
 from .client_util import spin_until
 from .conversions import joint_trajectory_msg
 from .demo import DemoClient, run_cycles
@@ -143,6 +144,38 @@ def tracking_rms(bag_dir, run):
     return np.sqrt(np.mean(err ** 2, axis=0))
 
 
+def reference_plan(bag_dir):
+    """Return the recorded /parabot/reference of a bag as a trajectory.SampledPlan."""
+    from rclpy.serialization import deserialize_message
+    from trajectory_msgs.msg import JointTrajectory
+    from parabot_model.trajectory import SampledPlan
+    from .conversions import time_to_ns
+    rows = []
+    for m in bag.BagReader(bag_dir).messages(['/parabot/reference']):
+        ref = deserialize_message(m.data, JointTrajectory)
+        p = ref.points[0]
+        idx = [list(ref.joint_names).index(j) for j in MOTOR_JOINTS]
+        rows.append([time_to_ns(ref.header.stamp)] + [p.positions[i] for i in idx]
+                    + [p.velocities[i] for i in idx] + [p.accelerations[i] for i in idx])
+    a = np.array(sorted(rows))
+    t = (a[:, 0] - a[0, 0]) * 1e-9
+    keep = np.concatenate([[True], np.diff(t) > 0.0])
+    a, t = a[keep], t[keep]
+    qd, qdd = a[:, 5:9].copy(), a[:, 9:13].copy()
+    qd[-1], qdd[-1] = 0.0, 0.0
+    return SampledPlan(t, a[:, 1:5], qd, qdd, profile='recorded reference')
+
+
+def replay_tracking(plan, models, plant):
+    """RMS tracking error (4,) of simulate_plan on the plant, per controller model."""
+    from parabot_model.simulation import simulate_plan
+    out = {}
+    for name, model in models.items():
+        res = simulate_plan(model, plan, plant=plant, settle_s=0.0)
+        out[name] = np.sqrt(np.mean((res.q_ref - res.q) ** 2, axis=0))
+    return out
+
+
 def run_end_to_end(args, robot, config):
     t_start = time.monotonic()
     out = Path(args.out).resolve()
@@ -189,12 +222,22 @@ def run_end_to_end(args, robot, config):
         rclpy.try_shutdown()
     e_n, e_i = tracking_rms(bag_v, run_n), tracking_rms(bag_i, run_i)
     idx = [MOTOR_JOINTS.index(j) for j in VALIDATED]
+    say('replaying the recorded validation reference offline on the plant (simulate_plan, '
+        'no real-time load): nominal vs identified feedforward ...')
+    rep = replay_tracking(reference_plan(bag_v), {'nominal': robot,
+                                                  'identified': load_robot(identified)}, plant)
+    r125 = {k: float(math.sqrt(np.mean(v[idx] ** 2))) for k, v in rep.items()}
     n125, i125 = (float(math.sqrt(np.mean(e[idx] ** 2))) for e in (e_n, e_i))
     summary['tracking'] = {
         'nominal_rms_rad': dict(zip(MOTOR_JOINTS, map(float, e_n))),
         'identified_rms_rad': dict(zip(MOTOR_JOINTS, map(float, e_i))),
         'nominal_rms_125_rad': n125, 'identified_rms_125_rad': i125,
-        'reduction_pct': 100.0 * (1.0 - i125 / n125)}
+        'reduction_pct': 100.0 * (1.0 - i125 / n125),
+        'replay_nominal_rms_rad': dict(zip(MOTOR_JOINTS, map(float, rep['nominal']))),
+        'replay_identified_rms_rad': dict(zip(MOTOR_JOINTS, map(float, rep['identified']))),
+        'replay_nominal_rms_125_rad': r125['nominal'],
+        'replay_identified_rms_125_rad': r125['identified'],
+        'replay_reduction_pct': 100.0 * (1.0 - r125['identified'] / r125['nominal'])}
     summary['excitation'] = {'cond_initial': opt.cond_initial,
                              'cond_optimised': opt.cond_optimised}
     _rewrite(out / 'summary.json', json.dumps(summary, indent=2) + '\n')
@@ -218,6 +261,9 @@ def run_end_to_end(args, robot, config):
     say(f'RMS tracking error of the cycle, motors {", ".join(VALIDATED)}: nominal feedforward '
         f'{1e3 * n125:.3f} mrad, identified {1e3 * i125:.3f} mrad '
         f'({summary["tracking"]["reduction_pct"]:.1f} % less)')
+    say(f'same reference replayed offline on the plant: nominal {1e3 * r125["nominal"]:.3f} '
+        f'mrad, identified {1e3 * r125["identified"]:.3f} mrad '
+        f'({summary["tracking"]["replay_reduction_pct"]:.1f} % less)')
     say(f'done in {time.monotonic() - t_start:.1f} s: {out}')
     return 0
 

@@ -30,6 +30,7 @@ from .trajectory import SampledPlan
 
 LIMIT_FRACTION = 0.8        # of the velocity, acceleration and peak torque limits
 POSITION_MARGIN_RAD = 0.05  # inside the joint limits and the parallelogram range
+DENSE_SAMPLES = 1000        # the optimum is checked on this many samples of a period
 
 
 @dataclass(frozen=True)
@@ -153,12 +154,15 @@ def condition_number(robot, base, ex: Fourier, n_samples: int = 150, regressor=N
 
 def optimise(robot, base, start: Fourier, n_samples: int = 120, max_iter: int = 30,
              time_budget_s: float = 60.0, penalty: float = 1e3,
-             progress: Optional[Callable[[str], None]] = None) -> ExcitationResult:
+             progress: Optional[Callable[[str], None]] = None,
+             max_evaluations: Optional[int] = None) -> ExcitationResult:
     """
     Minimise log cond(W_base) over the Fourier coefficients, under the limits (module doc).
 
     L-BFGS-B on the free coefficients (the projection at_rest inside), stopped after max_iter
-    iterations or time_budget_s; returns the best feasible point met (the start if none).
+    iterations, max_evaluations or once time_budget_s has passed (checked at every
+    evaluation); returns the best feasible point met (the start if none), scaled down by 2 %
+    steps until the limits hold on DENSE_SAMPLES samples of a period as well.
     """
     from scipy.optimize import minimize
     from .regressor import Regressor
@@ -168,6 +172,10 @@ def optimise(robot, base, start: Fourier, n_samples: int = 120, max_iter: int = 
     n = start.a.size
     t0 = time.monotonic()
     best = {'f': math.inf, 'x': None, 'cond': math.inf}
+
+    class _Stop(Exception):
+        pass
+
     count = [0]
 
     def unpack(x):
@@ -175,6 +183,9 @@ def optimise(robot, base, start: Fourier, n_samples: int = 120, max_iter: int = 
         return Fourier(start.q0, a, b, start.period_s, start.periods)
 
     def cost(x):
+        if best['x'] is not None and (time.monotonic() - t0 > time_budget_s or (
+                max_evaluations is not None and count[0] >= max_evaluations)):
+            raise _Stop
         count[0] += 1
         ex = unpack(x)
         q, qd, qdd = ex.sample(t)
@@ -186,9 +197,6 @@ def optimise(robot, base, start: Fourier, n_samples: int = 120, max_iter: int = 
         if v == 0.0 and f < best['f']:
             best.update(f=f, x=x.copy(), cond=c)
         return f
-
-    class _Stop(Exception):
-        pass
 
     def callback(xk):
         if progress is not None:
@@ -206,7 +214,13 @@ def optimise(robot, base, start: Fourier, n_samples: int = 120, max_iter: int = 
         pass
     x = best['x'] if best['x'] is not None else x0
     ex = unpack(x)
-    q, qd, qdd = ex.sample(t)
-    v = violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd))
+    # the limits held on the optimiser's samples: make sure they hold between them too
+    dense = np.linspace(0.0, start.period_s, DENSE_SAMPLES)
+    for _ in range(50):
+        q, qd, qdd = ex.sample(dense)
+        v = violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd))
+        if v == 0.0:
+            break
+        ex = Fourier(ex.q0, 0.98 * ex.a, 0.98 * ex.b, ex.period_s, ex.periods)
     return ExcitationResult(ex, cond0, condition_number(robot, base, ex, n_samples, reg), v,
                             count[0], time.monotonic() - t0)

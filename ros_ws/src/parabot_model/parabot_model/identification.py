@@ -416,9 +416,6 @@ def identify_arm(robot, base, loaded: Sequence[Prepared], unloaded: Sequence[Pre
         f'record(s)')
     rows = [filtered_rows(p, regressor_loaded) for p in loaded] + \
         [filtered_rows(p, regressor_unloaded) for p in unloaded]
-    delay, rows = estimate_delay(rows)
-    say(f'identification: torque delay {delay * 1e3:+.1f} ms (best fit)')
-    res = identify(rows)
     # the regressor of the base parameters alone decides whether the excitation is enough
     Wb = np.concatenate([f.Wf[..., :r] for f in rows]).reshape(-1, r)
     cond = float(np.linalg.cond(Wb))
@@ -426,6 +423,9 @@ def identify_arm(robot, base, loaded: Sequence[Prepared], unloaded: Sequence[Pre
         raise ValueError(f'too little excitation: cond(W) = {cond:.3g} > {cond_max:g} (the '
                          f'records do not move every joint enough to tell the {r} base '
                          f'parameters apart)')
+    delay, rows = estimate_delay(rows)
+    say(f'identification: torque delay {delay * 1e3:+.1f} ms (best fit)')
+    res = identify(rows)
     if with_unloaded:
         T = np.hstack([np.eye(r), Pp])                             # beta_1 = beta_0 + Pp phi_p
         beta = T @ res.beta
@@ -446,12 +446,17 @@ def validation_rows(robot, base, p: Prepared, delay_s: float = 0.0) -> Filtered:
 
     The predicted torque of base parameters beta is ``rows.Wf @ beta``, to compare with the
     measured ``rows.yf`` (both through the same filter) on the rows where ``rows.mask`` holds
-    (away from the gaps in the stamps).
+    (away from the gaps in the stamps). The Coulomb term of a joint slower than
+    MIN_SPEED_RAD_S is taken proportional to its speed (at rest its measured velocity is
+    noise, whose sign says nothing).
     """
     from .regressor import Regressor
     reg = Regressor(robot)
-    f = filtered_rows(p, lambda q, qd, qdd: base.columns(reg.matrix(q, qd, qdd)), decimate=1,
-                      min_speed_rad_s=0.0)
+
+    def rows_of(q, qd, qdd):
+        return base.columns(reg.matrix(q, qd, qdd, MIN_SPEED_RAD_S))
+
+    f = filtered_rows(p, rows_of, decimate=1, min_speed_rad_s=0.0)
     return delayed(f, delay_s) if delay_s else f
 
 

@@ -146,8 +146,14 @@ class Regressor:
             j = self.rows[j].antecedent
         return out
 
-    def matrix(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
-        """Return W (N, 4, 72) (or (4, 72) for single states), motor rows in MOTOR_JOINTS order."""
+    def matrix(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike,
+               coulomb_zone_rad_s: float = 0.0) -> np.ndarray:
+        """
+        Return W (N, 4, 72) (or (4, 72) for single states), motor rows in MOTOR_JOINTS order.
+
+        coulomb_zone_rad_s > 0: the Coulomb column is clip(qd / zone, -1, 1) instead of
+        sign(qd) (to predict the torque of a measured state at rest, whose velocity is noise).
+        """
         q = as_motor_array(q, 'q')
         single = q.ndim == 1
         q2 = q.reshape(-1, 4)
@@ -178,7 +184,8 @@ class Regressor:
         base = tree.shape[2]
         for k in range(4):
             W[:, k, base + 3 * k] = qdd2[:, k]
-            W[:, k, base + 3 * k + 1] = np.sign(qd2[:, k])
+            W[:, k, base + 3 * k + 1] = (np.clip(qd2[:, k] / coulomb_zone_rad_s, -1.0, 1.0)
+                                         if coulomb_zone_rad_s > 0.0 else np.sign(qd2[:, k]))
             W[:, k, base + 3 * k + 2] = qd2[:, k]
         return W[0] if single else W
 
