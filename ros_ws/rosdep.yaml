@@ -31,3 +31,10 @@ python3-imageio-ffmpeg-pip:
   ubuntu:
     pip:
       packages: [imageio-ffmpeg]
+python3-cvxpy-pip:
+  debian:
+    pip:
+      packages: [cvxpy]
+  ubuntu:
+    pip:
+      packages: [cvxpy]

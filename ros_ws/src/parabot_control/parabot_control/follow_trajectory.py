@@ -126,6 +126,59 @@ def _point(q, qd=None):
     return p
 
 
+def validate_goal(goal, now_ns: int) -> Tuple[int, str, Optional[tuple]]:
+    """
+    Check a FollowTrajectory goal: (error_code, message, checked) with JTC's codes.
+
+    checked = (t (K,), {'positions', 'velocities', 'accelerations': (K, 4) or None},
+    path tolerance (4,), goal tolerance (4,), goal_time_tolerance s) when SUCCESSFUL.
+    """
+    traj = goal.trajectory
+    index, reason = index_joint_names(list(traj.joint_names), 'trajectory.joint_names')
+    if reason:
+        return Result.INVALID_JOINTS, reason, None
+    if len(traj.joint_names) != 4:
+        return Result.INVALID_JOINTS, ('trajectory.joint_names: exactly the motor joints '
+                                       f'{", ".join(MOTOR_JOINTS)} (got '
+                                       f'{list(traj.joint_names)})'), None
+    cols = [index[j] for j in MOTOR_JOINTS]
+    n = len(traj.points)
+    if n == 0:
+        return Result.INVALID_GOAL, 'trajectory.points: empty', None
+    t = np.array([duration_to_ns(p.time_from_start) * 1e-9 for p in traj.points])
+    arrays = {}
+    for field in ('positions', 'velocities', 'accelerations'):
+        lens = {len(getattr(p, field)) for p in traj.points}
+        if lens == {0} and field != 'positions':
+            arrays[field] = None
+            continue
+        if lens != {4}:
+            return Result.INVALID_GOAL, (f'trajectory.points[*].{field}: 4 values per point '
+                                         f'needed (got lengths {sorted(lens)})'), None
+        a = np.array([list(getattr(p, field)) for p in traj.points], dtype=float)[:, cols]
+        if not np.isfinite(a).all():
+            k, j = (int(v[0]) for v in np.nonzero(~np.isfinite(a)))
+            return Result.INVALID_GOAL, (f'trajectory.points[{k}].{field} '
+                                         f'({MOTOR_JOINTS[j]}): not finite'), None
+        arrays[field] = a
+    if (arrays['velocities'] is None) != (arrays['accelerations'] is None):
+        return Result.INVALID_GOAL, ('trajectory.points: give both velocities and '
+                                     'accelerations, or neither'), None
+    stamp_ns = time_to_ns(traj.header.stamp)
+    if stamp_ns and stamp_ns + int(t[-1] * 1e9) < now_ns:
+        return Result.OLD_HEADER_TIMESTAMP, (
+            f'trajectory.header.stamp {stamp_ns * 1e-9:.3f} s: the trajectory ended '
+            f'{(now_ns - stamp_ns) * 1e-9 - t[-1]:.3f} s ago'), None
+    path_tol, reason = tolerances(goal.path_tolerance, 'path_tolerance')
+    if reason:
+        return Result.INVALID_GOAL, reason, None
+    goal_tol, reason = tolerances(goal.goal_tolerance, 'goal_tolerance')
+    if reason:
+        return Result.INVALID_GOAL, reason, None
+    goal_time_s = duration_to_ns(goal.goal_time_tolerance) * 1e-9
+    return Result.SUCCESSFUL, '', (t, arrays, path_tol, goal_tol, goal_time_s)
+
+
 class FollowTrajectoryServer:
     """The action server, on the node's timeline (see the module doc)."""
 
@@ -171,53 +224,6 @@ class FollowTrajectoryServer:
         getattr(goal_handle, status)()
         return result
 
-    def validate(self, goal, now_ns) -> Tuple[int, str, Optional[tuple]]:
-        """Return (error_code, message, (points arrays, tolerances)) for a goal; pure checks."""
-        traj = goal.trajectory
-        index, reason = index_joint_names(list(traj.joint_names), 'trajectory.joint_names')
-        if reason:
-            return Result.INVALID_JOINTS, reason, None
-        if len(traj.joint_names) != 4:
-            return Result.INVALID_JOINTS, ('trajectory.joint_names: exactly the motor joints '
-                                           f'{", ".join(MOTOR_JOINTS)} (got '
-                                           f'{list(traj.joint_names)})'), None
-        cols = [index[j] for j in MOTOR_JOINTS]
-        n = len(traj.points)
-        if n == 0:
-            return Result.INVALID_GOAL, 'trajectory.points: empty', None
-        t = np.array([duration_to_ns(p.time_from_start) * 1e-9 for p in traj.points])
-        arrays = {}
-        for field in ('positions', 'velocities', 'accelerations'):
-            lens = {len(getattr(p, field)) for p in traj.points}
-            if lens == {0} and field != 'positions':
-                arrays[field] = None
-                continue
-            if lens != {4}:
-                return Result.INVALID_GOAL, (f'trajectory.points[*].{field}: 4 values per point '
-                                             f'needed (got lengths {sorted(lens)})'), None
-            a = np.array([list(getattr(p, field)) for p in traj.points], dtype=float)[:, cols]
-            if not np.isfinite(a).all():
-                k, j = (int(v[0]) for v in np.nonzero(~np.isfinite(a)))
-                return Result.INVALID_GOAL, (f'trajectory.points[{k}].{field} '
-                                             f'({MOTOR_JOINTS[j]}): not finite'), None
-            arrays[field] = a
-        if (arrays['velocities'] is None) != (arrays['accelerations'] is None):
-            return Result.INVALID_GOAL, ('trajectory.points: give both velocities and '
-                                         'accelerations, or neither'), None
-        stamp_ns = time_to_ns(traj.header.stamp)
-        if stamp_ns and stamp_ns + int(t[-1] * 1e9) < now_ns:
-            return Result.OLD_HEADER_TIMESTAMP, (
-                f'trajectory.header.stamp {stamp_ns * 1e-9:.3f} s: the trajectory ended '
-                f'{(now_ns - stamp_ns) * 1e-9 - t[-1]:.3f} s ago'), None
-        path_tol, reason = tolerances(goal.path_tolerance, 'path_tolerance')
-        if reason:
-            return Result.INVALID_GOAL, reason, None
-        goal_tol, reason = tolerances(goal.goal_tolerance, 'goal_tolerance')
-        if reason:
-            return Result.INVALID_GOAL, reason, None
-        goal_time_s = duration_to_ns(goal.goal_time_tolerance) * 1e-9
-        return Result.SUCCESSFUL, '', (t, arrays, path_tol, goal_tol, goal_time_s)
-
     def _execute(self, goal_handle):
         try:
             return self._run(goal_handle)
@@ -227,7 +233,7 @@ class FollowTrajectoryServer:
 
     def _run(self, goal_handle):
         now = self.timeline.now_ns()
-        code, text, checked = self.validate(goal_handle.request, now)
+        code, text, checked = validate_goal(goal_handle.request, now)
         if code != Result.SUCCESSFUL:
             return self._end(goal_handle, code, text)
         t, arrays, path_tol, goal_tol, goal_time_s = checked
