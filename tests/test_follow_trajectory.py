@@ -68,7 +68,8 @@ def test_plan_through_points_reproduces_them():
     qs, qds, qdds = plan.sample_arrays(t)
     assert np.abs(qs - q).max() < 1e-12
     assert np.abs(qds - qd).max() < 1e-12
-    assert np.abs(qdds[:-1] - qdd[:-1]).max() < 1e-9
+    # the first point is the start state (at rest: the plan's qdd jumps there, as given)
+    assert np.abs(qdds[1:-1] - qdd[1:-1]).max() < 1e-9
 
 
 def test_positions_only_become_a_c2_spline_at_rest():

@@ -65,6 +65,7 @@ def plan_from_points(t, q, qd=None, qdd=None,
         spline = CubicSpline(tt, qq, axis=0, bc_type=((1, v0), (1, np.zeros(4))))
         t, q = tt, qq
         qd, qdd = spline(t, 1), spline(t, 2)
+        qd[-1] = 0.0        # the clamped end condition: 0 up to rounding
         qdd[-1] = 0.0
     else:
         qd = np.asarray(qd, dtype=float)

@@ -323,8 +323,12 @@ def parse_args(argv):
                    help='end to end: Move speed_scale of the validation cycle (default: '
                         '%(default)g: at 1.0 the example plant, 8.5 N.m of its 9 N.m just to '
                         'hold joint5 at home, saturates throughout)')
-    p.add_argument('--excitation-budget-s', type=float, default=12.0,
-                   help='end to end: time for the excitation optimisation (default: %(default)g)')
+    p.add_argument('--excitation', default=None,
+                   help='end to end: the excitation file (default: config/excitation.yaml, '
+                        'written by python -m parabot_model.excitation)')
+    p.add_argument('--excitation-budget-s', type=float, default=0.0,
+                   help='end to end: > 0 optimises the excitation now for this long instead '
+                        'of reading --excitation (default: %(default)g)')
     p.add_argument('--rate-hz', type=float, default=250.0)
     for name, value in DEFAULT_NOISE.items():
         p.add_argument('--' + name.replace('_', '-'), type=float, default=value,

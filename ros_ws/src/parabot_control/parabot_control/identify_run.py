@@ -18,7 +18,8 @@ import numpy as np
 from parabot_interfaces.action import FollowTrajectory
 from parabot_model import load_robot
 from parabot_model.description import MOTOR_JOINTS
-from parabot_model.excitation import Fourier, initial, optimise
+from parabot_model.excitation import condition_number, Fourier, initial, \
+    load as load_excitation, optimise, violation
 from parabot_model.regressor import base_parameters
 import rclpy
 from rclpy.action import ActionClient
@@ -186,14 +187,27 @@ def run_end_to_end(args, robot, config):
     plant = load_robot(plant_path)
     unloaded = str(unloaded_plant(plant_path, out / 'plant_unloaded.yaml'))
     base = base_parameters(robot)
-    say(f'optimising the excitation ({EXCITATION_PERIOD_S:g} s period, budget '
-        f'{args.excitation_budget_s:g} s) ...')
-    start = initial(robot, period_s=EXCITATION_PERIOD_S)
-    opt = optimise(robot, base, start, time_budget_s=args.excitation_budget_s, progress=say)
-    say(f'excitation cond(W): {opt.cond_initial:.1f} before, {opt.cond_optimised:.1f} after '
-        f'({opt.evaluations} evaluations, {opt.seconds:.1f} s)')
-    ex = Fourier(opt.excitation.q0, opt.excitation.a, opt.excitation.b,
-                 EXCITATION_PERIOD_S, EXCITATION_PERIODS)
+    exc_file = Path(args.excitation) if args.excitation else config_dir() / 'excitation.yaml'
+    if args.excitation_budget_s > 0.0 or not exc_file.is_file():
+        budget = args.excitation_budget_s or 12.0
+        say(f'optimising the excitation ({EXCITATION_PERIOD_S:g} s period, budget '
+            f'{budget:g} s) ...')
+        start = initial(robot, period_s=EXCITATION_PERIOD_S)
+        opt = optimise(robot, base, start, time_budget_s=budget, progress=say)
+        ex0, found = start, opt.excitation
+        how = f'optimised now ({opt.evaluations} evaluations, {opt.seconds:.1f} s)'
+    else:
+        found, raw = load_excitation(exc_file)
+        ex0 = initial(robot, period_s=found.period_s, seed=int(raw.get('seed', 0)))
+        how = f'optimised offline ({exc_file}; python -m parabot_model.excitation)'
+    q, qd, qdd = found.sample(np.linspace(0.0, found.period_s, 1000))
+    if violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd)) > 0.0:
+        raise BagError(f'{exc_file}: the excitation leaves the limits of {config}')
+    cond0 = condition_number(robot, base, ex0)
+    cond1 = condition_number(robot, base, found)
+    say(f'excitation cond(W): {cond0:.1f} before (random start), {cond1:.1f} after, {how}')
+    opt = _Cond(cond0, cond1)
+    ex = Fourier(found.q0, found.a, found.b, found.period_s, EXCITATION_PERIODS)
     plan = ex.plan(POINT_RATE_HZ)
     traj = joint_trajectory_msg(plan.t, plan.q, plan.qd, plan.qdd)
     (out / 'excitation.json').write_text(json.dumps(
@@ -266,6 +280,11 @@ def run_end_to_end(args, robot, config):
         f'({summary["tracking"]["replay_reduction_pct"]:.1f} % less)')
     say(f'done in {time.monotonic() - t_start:.1f} s: {out}')
     return 0
+
+
+class _Cond:
+    def __init__(self, cond_initial, cond_optimised):
+        self.cond_initial, self.cond_optimised = cond_initial, cond_optimised
 
 
 def _rewrite(path, text):

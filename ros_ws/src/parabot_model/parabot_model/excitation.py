@@ -224,3 +224,67 @@ def optimise(robot, base, start: Fourier, n_samples: int = 120, max_iter: int = 
         ex = Fourier(ex.q0, 0.98 * ex.a, 0.98 * ex.b, ex.period_s, ex.periods)
     return ExcitationResult(ex, cond0, condition_number(robot, base, ex, n_samples, reg), v,
                             count[0], time.monotonic() - t0)
+
+
+def save(result: ExcitationResult, path, seed: int) -> None:
+    """Write the optimised excitation as YAML (what make identify plays)."""
+    import yaml
+    ex = result.excitation
+    text = ('# parabot excitation for the identification: a Fourier series per motor joint\n'
+            '# (parabot_model.excitation), q0 = home, a and b in rad/s, motor order joint1,\n'
+            f'# joint2, joint5, joint4. Optimised by `python -m parabot_model.excitation`: cond(W)\n'
+            f'# of the base regressor {result.cond_initial:.1f} (start, seed {seed}) -> '
+            f'{result.cond_optimised:.1f} ({result.evaluations} evaluations).\n')
+    data = {'period_s': float(ex.period_s), 'q0': [float(x) for x in ex.q0],
+            'a': [[float(x) for x in row] for row in ex.a],
+            'b': [[float(x) for x in row] for row in ex.b],
+            'seed': int(seed), 'cond_initial': float(result.cond_initial),
+            'cond_optimised': float(result.cond_optimised)}
+    from pathlib import Path
+    Path(path).write_text(text + yaml.safe_dump(data, sort_keys=False))
+
+
+def load(path, periods: int = 1) -> Tuple[Fourier, dict]:
+    """Read an excitation written by save(): (Fourier, the raw mapping). ValueError if bad."""
+    import yaml
+    from pathlib import Path
+    raw = yaml.safe_load(Path(path).read_text())
+    try:
+        a, b = np.array(raw['a'], dtype=float), np.array(raw['b'], dtype=float)
+        q0 = np.array(raw['q0'], dtype=float)
+        period = float(raw['period_s'])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f'{path}: not an excitation file ({exc!r})') from None
+    if a.shape != b.shape or a.ndim != 2 or a.shape[0] != 4 or q0.shape != (4,) \
+            or not period > 0.0 or not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError(f'{path}: a, b must be 4 x L, q0 4 values, period_s > 0')
+    a, b = at_rest(a, b)
+    return Fourier(q0, a, b, period, periods), raw
+
+
+def main(argv=None):
+    """Optimise an excitation and write it: python -m parabot_model.excitation OUT.yaml."""
+    import argparse
+    from .regressor import base_parameters
+    from .robot import load_robot
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument('out')
+    p.add_argument('--config', default=None)
+    p.add_argument('--period-s', type=float, default=8.0)
+    p.add_argument('--harmonics', type=int, default=5)
+    p.add_argument('--seed', type=int, default=0)
+    p.add_argument('--budget-s', type=float, default=120.0)
+    args = p.parse_args(argv)
+    robot = load_robot(args.config)
+    base = base_parameters(robot)
+    start = initial(robot, args.harmonics, args.period_s, args.seed)
+    res = optimise(robot, base, start, max_iter=200, time_budget_s=args.budget_s,
+                   progress=lambda text: print(text, flush=True))
+    print(f'cond(W) {res.cond_initial:.1f} -> {res.cond_optimised:.1f} ({res.evaluations} '
+          f'evaluations, {res.seconds:.1f} s)')
+    save(res, args.out, args.seed)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
