@@ -1,5 +1,5 @@
 """
-Identification speed: the regressor W(q, qd, qdd), the base-parameter QR, the weighted LS and the SDP.
+Identification speed: the regressor W(q, qd, qdd), base parameters, weighted LS and the SDP.
 
     .venv/bin/python benchmarks/bench_identification.py
 

@@ -34,7 +34,7 @@ R = FollowTrajectory.Result
 
 
 def _points(duration_s=1.5, n=31, amplitude=0.2):
-    """A smooth rest-to-rest motion from home (q = home + A (1 - cos(2 pi t / T)) / 2)."""
+    """Return a smooth motion from home at rest (q = home + A (1 - cos(2 pi t / T)) / 2)."""
     t = np.linspace(0.0, duration_s, n)
     w = 2 * np.pi / duration_s
     shape = np.array([1.0, 0.5, -0.5, 1.0]) * amplitude
@@ -231,4 +231,3 @@ def test_arm_that_does_not_follow_violates_the_path_tolerance(harness):
         th.join()
     assert result.error_code == R.PATH_TOLERANCE_VIOLATED
     assert 'joint1' in result.error_string and 'braked to rest' in result.error_string
-

@@ -232,8 +232,8 @@ def save(result: ExcitationResult, path, seed: int) -> None:
     ex = result.excitation
     text = ('# parabot excitation for the identification: a Fourier series per motor joint\n'
             '# (parabot_model.excitation), q0 = home, a and b in rad/s, motor order joint1,\n'
-            f'# joint2, joint5, joint4. Optimised by `python -m parabot_model.excitation`: cond(W)\n'
-            f'# of the base regressor {result.cond_initial:.1f} (start, seed {seed}) -> '
+            '# joint2, joint5, joint4. Optimised by `python -m parabot_model.excitation`:\n'
+            f'# cond(W) of the base regressor {result.cond_initial:.1f} (start, seed {seed}) -> '
             f'{result.cond_optimised:.1f} ({result.evaluations} evaluations).\n')
     data = {'period_s': float(ex.period_s), 'q0': [float(x) for x in ex.q0],
             'a': [[float(x) for x in row] for row in ex.a],
