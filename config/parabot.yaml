@@ -76,6 +76,13 @@ tool:
 # Gravity in the base frame (z0 up), m/s^2.
 gravity: [0.0, 0.0, -9.81]
 
+# Inverse kinematics (parabot_model.ik). A 4-DOF arm reaches a position and one roll: robot.ik
+# answers orientation_unreachable when the closest reachable orientation is farther than this
+# (rad) from the requested one, as ik_node does (its orientation_tolerance_rad); pass
+# orientation_tolerance=ik.LOOSE to take the closest orientation whatever its residual.
+ik:
+  orientation_tolerance_rad: 1.0e-5
+
 # Design data (owned by parabot_model.inertia; read by the dynamics and the sizing).
 # Thesis §1.4 (material, motors), §4.5–4.6 (tube sections, masses), §4.7.3 (motor peak torque).
 # Each body is a list of parts in its own MDH frame j (Khalil standard parameters are taken about
@@ -127,15 +134,20 @@ design:
   #  coulomb_friction_nm 0.15, viscous_friction_nm_s_rad 0.05: ASSUMED (spur gearbox losses at
   #    the output, a few % of the 9 N.m peak; to be identified on the real arm).
   #  peak_torque_nm 9.0: thesis §4.7.3 ("valeur maximum que donne notre moteur, 9 N.m").
+  #  torque_rate_limit_nm_s 500: ASSUMED from the drive's current loop (no data sheet at
+  #    hand): a first-order loop of 500 Hz bandwidth (time constant 1 / (2 pi 500) = 0.32 ms)
+  #    follows a torque ramp of rate R with a lag of R x 0.32 ms; R = 500 N.m/s keeps that lag
+  #    at 0.16 N.m (1.8 % of the peak, the Coulomb friction's size) and asks at most 0.5 N.m
+  #    per 1 ms control period. Bounds the jerk of the time-optimal profile (time_optimal.py).
   drives:
     joint1: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
     joint2: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
     joint5: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
     joint4: {gear_ratio: 65.5, rotor_inertia_kg_m2: 7.1e-6, coulomb_friction_nm: 0.15,
-             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0}
+             viscous_friction_nm_s_rad: 0.05, peak_torque_nm: 9.0, torque_rate_limit_nm_s: 500.0}
 
 # Sizing (owned by parabot_model.sizing; thesis chapter 4). Material, tube sections, motors and
 # payload are read from `design:` above; only the sizing's own choices live here.
