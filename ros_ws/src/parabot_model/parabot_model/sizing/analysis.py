@@ -15,14 +15,12 @@ from typing import Dict, List, Tuple
 
 import numpy as np
 
-from .beam import batch_stresses
-from .buckling import euler_critical_load_n
 from .config import gravity_m_s2
-from .deflection import Deflection, tool_deflection
+from .deflection import Deflection, tool_deflections
 from .dynamic import dynamic_beams, Move
-from .loads import ArmDesign, BODIES, LoopLoads, pose_grid, solve_loop
+from .loads import ArmDesign, BODIES, LoopLoads, pose_grid
 from .motors import motor_verdicts, MotorVerdict
-from .strength import Allowables, BodyCheck, check_pose
+from .strength import Allowables, batch_ratios, BodyCheck, check_pose, pose_utilisations
 from ..limits import feasible_polygon
 
 
@@ -95,19 +93,21 @@ def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
     loads = static_loads(design, payload_kg, cfg.include_wrist_motor, g)
     poses = grid_poses(desc, pose_grid_n or cfg.pose_grid)
     static_worst = {}
-    static_tau, static_names = [], []
-    worst_defl = None
-    for pose in poses:
-        checks = check_pose(design, *pose, loads, fs, cfg.k_factors)
-        for b, c in checks.items():
-            if b not in static_worst or c.utilisation > static_worst[b][0].utilisation:
-                static_worst[b] = (c, pose)
-        sol = solve_loop(design, *pose, loads)
-        static_tau.append((0.0, sol.tau2_nm, sol.tau5_nm, 0.0))
-        static_names.append(pose_label(pose))
-        d = tool_deflection(design, *pose, loads, n_points=deflection_points)
-        if worst_defl is None or d.magnitude_m > worst_defl[0].magnitude_m:
-            worst_defl = (d, pose)
+    t2 = np.array([p[0] for p in poses])
+    t5 = np.array([p[1] for p in poses])
+    util, sol = pose_utilisations(design, t2, t5, loads, fs, cfg.k_factors)
+    checked = {}
+    for b in BODIES:
+        i = int(np.argmax(util[b]))
+        if i not in checked:
+            checked[i] = check_pose(design, *poses[i], loads, fs, cfg.k_factors)
+        static_worst[b] = (checked[i][b], poses[i])
+    zeros = np.zeros(len(poses))
+    static_tau = np.stack([zeros, sol.tau2_nm, sol.tau5_nm, zeros], axis=1)
+    static_names = [pose_label(p) for p in poses]
+    defl = tool_deflections(design, t2, t5, loads, n_points=deflection_points)
+    i = int(np.argmax(defl.magnitude_m))
+    worst_defl = (defl.pose(i), poses[i])
 
     # dynamics: all moves in one batch
     q = np.concatenate([m.q for m in moves])
@@ -117,22 +117,15 @@ def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
     splits = np.cumsum([len(m.t_s) for m in moves])[:-1]
     taus = np.split(tau, splits)
     motors = motor_verdicts([m.name for m in moves], [m.t_s for m in moves], taus,
-                            np.array(static_tau), static_names, cfg.motor.peak_torque_nm,
+                            static_tau, static_names, cfg.motor.peak_torque_nm,
                             cfg.motor.continuous_torque_nm)
     where = [(m.name, t) for m in moves for t in m.t_s]
     batches = dynamic_beams(robot, design, q, qd, qdd)
     allow = Allowables.from_yield(design.material.yield_strength_pa, fs)
-    E = design.material.youngs_modulus_pa
     dynamic_worst = {}
     for b in BODIES:
-        sec = design.sections[b]
-        sig, tau_s, comp = batch_stresses(batches[b], sec)
-        ratios = {'normal': sig / allow.normal_pa, 'shear': tau_s / allow.shear_pa,
-                  'combined': np.sqrt(sig ** 2 + 3 * tau_s ** 2) / allow.normal_pa}
-        k = cfg.k_factors.get(b)
-        if k is not None:
-            p_cr = euler_critical_load_n(E, sec.second_moment_m4, design.length_m(b), k)
-            ratios['buckling'] = fs * comp / p_cr
+        ratios, (sig, tau_s, comp) = batch_ratios(design, b, batches[b], allow, fs,
+                                                  cfg.k_factors, n_points=61)
         stack = np.stack(list(ratios.values()))
         i = int(np.argmax(stack.max(axis=0)))
         gov = list(ratios)[int(np.argmax(stack[:, i]))]

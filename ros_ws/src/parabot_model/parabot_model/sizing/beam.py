@@ -21,6 +21,8 @@ from typing import List, Tuple
 
 import numpy as np
 
+BATCH_CHUNK = 512            # load sets per chunk in batch_stresses
+
 
 @dataclass
 class BeamLoads:
@@ -143,16 +145,20 @@ def bending_deflection_integral(loads_a: InternalLoads, loads_b: InternalLoads, 
     Compute the unit-load (virtual work) integrals over one beam.
 
     Return the (bending, axial) parts of
-    ``int M_a M_b / (E I) ds + int N_a N_b / (E A) ds``. Both loads on the same grid.
+    ``int M_a M_b / (E I) ds + int N_a N_b / (E A) ds``. Both loads on the same grid; batches
+    of loads (`batch_internal_loads`) give arrays (N,).
     """
     if loads_a.s_m.shape != loads_b.s_m.shape or not np.allclose(loads_a.s_m, loads_b.s_m):
         raise ValueError('loads_a, loads_b: internal loads must be sampled on the same grid')
     s = loads_a.s_m
     EI = youngs_modulus_pa * section.second_moment_m4
     EA = youngs_modulus_pa * section.area_m2
-    mm = np.sum(loads_a.bending_nm * loads_b.bending_nm, axis=1) / EI
+    mm = np.sum(loads_a.bending_nm * loads_b.bending_nm, axis=-1) / EI
     nn = loads_a.axial_n * loads_b.axial_n / EA
-    return float(np.trapezoid(mm, s)), float(np.trapezoid(nn, s))
+    bend, axial = np.trapezoid(mm, s, axis=-1), np.trapezoid(nn, s, axis=-1)
+    if np.ndim(bend) == 0:
+        return float(bend), float(axial)
+    return bend, axial
 
 
 @dataclass(frozen=True)
@@ -170,12 +176,54 @@ class BatchBeam:
     w0_n_m: np.ndarray
     w1_n_m: np.ndarray
 
+    def part(self, rows) -> 'BatchBeam':
+        """Return the load sets `rows` (a slice or index array) as a BatchBeam."""
+        return BatchBeam(self.length_m, self.stations_m, self.forces_n[rows],
+                         self.moments_nm[rows], self.w0_n_m[rows], self.w1_n_m[rows])
+
     def beam(self, i) -> BeamLoads:
         b = BeamLoads(length_m=self.length_m)
         for k, s in enumerate(self.stations_m):
             b.add_point(float(s), self.forces_n[i, k], self.moments_nm[i, k])
         b.add_linear(self.w0_n_m[i], self.w1_n_m[i])
         return b
+
+
+def batch_internal_loads(batch: BatchBeam, s_m) -> InternalLoads:
+    """
+    Compute the internal loads of N load sets on one grid of s (same formulas as internal_loads).
+
+    Returns InternalLoads whose arrays carry the load sets first: axial (N, n), shear (N, n, 2),
+    torsion (N, n), bending (N, n, 2). Every component is a linear combination of the basis
+    functions s, s^2/2, s^3/6, H(s - s_i), s H(s - s_i) of the grid (H: load i on [0, s]), so
+    the whole batch is one matrix product (basis (n, b)) x (coefficients (N, b, 6)).
+    """
+    L = batch.length_m
+    s = np.asarray(s_m, dtype=float)
+    st = np.asarray(batch.stations_m, dtype=float)
+    w0 = batch.w0_n_m
+    k = (batch.w1_n_m - w0) / L
+    f, m = batch.forces_n, batch.moments_nm          # (N, K, 3)
+    on = (st[None, :] <= s[:, None]).astype(float)    # (n, K)
+    basis = np.concatenate([s[:, None], (0.5 * s ** 2)[:, None], (s ** 3 / 6.0)[:, None],
+                            on, on * s[:, None]], axis=1)
+    nk = st.size
+    coef = np.zeros((w0.shape[0], 3 + 2 * nk, 6))
+    coef[:, 0, :3] = w0                                # F = s w0 + s^2/2 k + sum on f
+    coef[:, 1, :3] = k
+    coef[:, 3:3 + nk, :3] = f
+    coef[:, 3:3 + nk, 3] = m[..., 0]                   # M_x = sum on m_x
+    coef[:, 1, 4] = w0[:, 2]                           # M_y = -lever_z + sum on (m_y - r f_z)
+    coef[:, 2, 4] = k[:, 2]
+    coef[:, 3:3 + nk, 4] = m[..., 1] - st[None, :] * f[..., 2]
+    coef[:, 3 + nk:, 4] = f[..., 2]
+    coef[:, 1, 5] = -w0[:, 1]                          # M_z = lever_y + sum on (m_z + r f_y)
+    coef[:, 2, 5] = -k[:, 1]
+    coef[:, 3:3 + nk, 5] = m[..., 2] + st[None, :] * f[..., 1]
+    coef[:, 3 + nk:, 5] = -f[..., 1]
+    out = -np.matmul(basis[None, :, :], coef)          # (N, n, 6), internal = -(loads on [0, s])
+    return InternalLoads(s_m=s, axial_n=out[..., 0], shear_n=out[..., 1:3],
+                         torsion_nm=out[..., 3], bending_nm=out[..., 4:6])
 
 
 def batch_stresses(batch: BatchBeam, section, n_points=61):
@@ -185,28 +233,18 @@ def batch_stresses(batch: BatchBeam, section, n_points=61):
     Per load set: (largest normal stress, largest shear stress, largest compression N)
     over the beam, arrays (N,). Same formulas as `internal_loads` + `stresses`.
     """
-    L = batch.length_m
-    s = sample_grid(L, list(batch.stations_m), n_points)
-    w0, w1 = batch.w0_n_m, batch.w1_n_m
-    k = (w1 - w0) / L
-    s1, s2, s3 = s[None, :, None], (0.5 * s ** 2)[None, :, None], (s ** 3 / 6.0)[None, :, None]
-    F = s1 * w0[:, None, :] + s2 * k[:, None, :]
-    lever = -s2 * w0[:, None, :] - s3 * k[:, None, :]
-    M = np.zeros_like(F)
-    M[..., 1] = -lever[..., 2]
-    M[..., 2] = lever[..., 1]
-    for i, si in enumerate(batch.stations_m):
-        on = (si <= s).astype(float)[None, :, None]
-        f = batch.forces_n[:, i, None, :]
-        r = (si - s)[None, :, None]
-        F = F + on * f
-        cross = np.zeros_like(F)
-        cross[..., 1] = -r[..., 0] * f[..., 2]
-        cross[..., 2] = r[..., 0] * f[..., 1]
-        M = M + on * (batch.moments_nm[:, i, None, :] + cross)
-    N = -F[..., 0]
+    grid = sample_grid(batch.length_m, list(batch.stations_m), n_points)
     A = section.area_m2
-    sig = np.abs(N) / A + section.bending_stress_pa(M[..., 1], M[..., 2])
-    tau = section.shear_factor * np.hypot(F[..., 1], F[..., 2]) / A \
-        + section.torsion_stress_pa(M[..., 0])
-    return sig.max(axis=1), tau.max(axis=1), np.maximum(0.0, -N.min(axis=1))
+    n = batch.forces_n.shape[0]
+    sig_max, tau_max, comp = np.empty(n), np.empty(n), np.empty(n)
+    for i0 in range(0, n, BATCH_CHUNK):           # chunks: the temporaries stay in cache
+        part = slice(i0, min(n, i0 + BATCH_CHUNK))
+        il = batch_internal_loads(batch.part(part), grid)
+        N = il.axial_n
+        sig = section.bending_stress_pa(il.bending_nm[..., 0], il.bending_nm[..., 1])
+        sig += np.abs(N) / A
+        tau = section.torsion_stress_pa(il.torsion_nm)
+        tau += (section.shear_factor / A) * np.hypot(il.shear_n[..., 0], il.shear_n[..., 1])
+        sig_max[part], tau_max[part] = sig.max(axis=1), tau.max(axis=1)
+        comp[part] = np.maximum(0.0, -N.min(axis=1))
+    return sig_max, tau_max, comp

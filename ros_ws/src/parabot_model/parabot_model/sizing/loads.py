@@ -24,7 +24,7 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
-from .beam import BeamLoads
+from .beam import BatchBeam, BeamLoads
 from ..inertia import Material
 
 BODIES = ('body2', 'body3', 'body5', 'body6')
@@ -120,28 +120,79 @@ class LoopSolution:
 
 
 def _cross(r, f):
-    return r[0] * f[1] - r[1] * f[0]
+    return r[..., 0] * f[..., 1] - r[..., 1] * f[..., 0]
 
 
-def solve_loop(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> LoopSolution:
-    pose = plane_pose(design, theta2, theta5)
-    P = pose.points
+@dataclass(frozen=True)
+class LoopBatch:
+    """
+    The loop solved in P poses at once (`solve_loops`).
+
+    pin_forces_n: name -> (P, 2); motor_moment_ccw_nm: body -> (P,); beams: body -> BatchBeam
+    (stations shared by all poses: the load points are fixed on the bodies).
+    """
+
+    points: Dict[str, np.ndarray]          # (P, 2) each
+    axes: Dict[str, np.ndarray]
+    starts: Dict[str, np.ndarray]
+    pin_forces_n: Dict[str, np.ndarray]
+    motor_moment_ccw_nm: Dict[str, np.ndarray]
+    beams: Dict[str, BatchBeam]
+
+    @property
+    def tau2_nm(self):
+        return -self.motor_moment_ccw_nm['body2']
+
+    @property
+    def tau5_nm(self):
+        return -self.motor_moment_ccw_nm['body5']
+
+
+def _plane_points(design: ArmDesign, theta2, theta5):
+    """Points, axes and body starts of the loop for arrays of poses, each (P, 2)."""
+    t2, t5 = np.atleast_1d(np.asarray(theta2, dtype=float)), \
+        np.atleast_1d(np.asarray(theta5, dtype=float))
+    e2 = np.stack([np.cos(t2), -np.sin(t2)], axis=-1)
+    e5 = np.stack([np.cos(t5), -np.sin(t5)], axis=-1)
+    e3 = -e5
+    O2 = np.zeros_like(e2)
+    O3 = design.d2_m * e2
+    C = design.d3_m * e5
+    R = O3 + design.d3_m * e5
+    W = O3 + design.d4_m * e3
+    T = O3 + (design.d4_m + design.tool_z_m) * e3
+    points = {'O2': O2, 'O3': O3, 'C': C, 'R': R, 'W': W, 'T': T}
+    axes = {'body2': e2, 'body3': e3, 'body5': e5, 'body6': e2}
+    starts = {'body2': O2, 'body3': R, 'body5': O2, 'body6': C}
+    return points, axes, starts
+
+
+def solve_loops(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> LoopBatch:
+    """
+    Solve the loop statics in P poses at once (theta2, theta5 arrays (P,)).
+
+    The 12 x 12 system of the module doc per pose, solved as one batch; each body's loads come
+    as a BatchBeam. A point force of ``loads.point_forces`` may give its point as (2,) or per
+    pose (P, 2).
+    """
+    P, axes, starts = _plane_points(design, theta2, theta5)
+    n = P['O2'].shape[0]
     g = np.array([0.0, -loads.gravity_m_s2])
-    # known loads per body: list of (point, force); distributed weight per metre
     known = {b: [] for b in BODIES}
     dist = {b: np.zeros(2) for b in BODIES}
     if loads.own_weight:
         for b in BODIES:
             mu = design.material.density_kg_m3 * design.sections[b].area_m2
             dist[b] = mu * g
-            mid = pose.starts[b] + 0.5 * design.length_m(b) * pose.axes[b]
-            known[b].append((mid, mu * design.length_m(b) * g))
+            mid = starts[b] + 0.5 * design.length_m(b) * axes[b]
+            known[b].append((mid, np.broadcast_to(mu * design.length_m(b) * g, (n, 2))))
     if loads.payload_kg:
-        known['body3'].append((P['T'], loads.payload_kg * g))
+        known['body3'].append((P['T'], np.broadcast_to(loads.payload_kg * g, (n, 2))))
     if loads.include_wrist_mass and design.wrist_mass_kg:
-        known['body3'].append((P['W'], design.wrist_mass_kg * g))
+        known['body3'].append((P['W'], np.broadcast_to(design.wrist_mass_kg * g, (n, 2))))
     for body, point, force in loads.point_forces:
-        known[body].append((np.asarray(point, dtype=float), np.asarray(force, dtype=float)))
+        known[body].append((np.broadcast_to(np.asarray(point, dtype=float), (n, 2)),
+                            np.broadcast_to(np.asarray(force, dtype=float), (n, 2))))
 
     # unknowns: B2 (0,1) M2 (2) B5 (3,4) M5 (5) F23 (6,7) F63 (8,9) F56 (10,11)
     # per body: (unknown force index, sign, application point), moment unknowns, reference
@@ -151,25 +202,26 @@ def solve_loop(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> LoopSolut
         'body6': ([(8, -1.0, P['R']), (10, 1.0, P['C'])], [], P['C']),
         'body5': ([(3, 1.0, P['O2']), (10, -1.0, P['C'])], [5], P['O2']),
     }
-    A = np.zeros((12, 12))
-    rhs = np.zeros(12)
+    A = np.zeros((n, 12, 12))
+    rhs = np.zeros((n, 12))
     for k, body in enumerate(('body2', 'body3', 'body6', 'body5')):
         forces, moments, ref = layout[body]
         row = 3 * k
         for idx, sign, point in forces:
-            A[row, idx] += sign
-            A[row + 1, idx + 1] += sign
+            A[:, row, idx] += sign
+            A[:, row + 1, idx + 1] += sign
             r = point - ref
-            A[row + 2, idx] += sign * -r[1]
-            A[row + 2, idx + 1] += sign * r[0]
+            A[:, row + 2, idx] += sign * -r[:, 1]
+            A[:, row + 2, idx + 1] += sign * r[:, 0]
         for idx in moments:
-            A[row + 2, idx] += 1.0
+            A[:, row + 2, idx] += 1.0
         for point, force in known[body]:
-            rhs[row:row + 2] -= force
-            rhs[row + 2] -= _cross(point - ref, force)
-    x = np.linalg.solve(A, rhs)
-    pins = {'B2': x[0:2], 'B5': x[3:5], 'F23': x[6:8], 'F63': x[8:10], 'F56': x[10:12]}
-    moments = {'body2': float(x[2]), 'body5': float(x[5])}
+            rhs[:, row:row + 2] -= force
+            rhs[:, row + 2] -= _cross(point - ref, force)
+    x = np.linalg.solve(A, rhs[..., None])[..., 0]
+    pins = {'B2': x[:, 0:2], 'B5': x[:, 3:5], 'F23': x[:, 6:8], 'F63': x[:, 8:10],
+            'F56': x[:, 10:12]}
+    moments = {'body2': x[:, 2], 'body5': x[:, 5]}
 
     # beam loads in each body's local frame (x along the body, y = x turned +90 deg in the
     # plane, z out of the plane)
@@ -181,24 +233,43 @@ def solve_loop(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> LoopSolut
     }
     beams = {}
     for b in BODIES:
-        ex = pose.axes[b]
-        ey = np.array([-ex[1], ex[0]])
+        ex = axes[b]
+        ey = np.stack([-ex[:, 1], ex[:, 0]], axis=-1)
         L = design.length_m(b)
-        beam = BeamLoads(length_m=L)
-        pts = applied[b] + [(p, f) for p, f in known[b][(1 if loads.own_weight else 0):]]
+        stations, forces, mom = [], [], []
+        pts = applied[b] + known[b][(1 if loads.own_weight else 0):]
         for point, force in pts:
-            s = float(np.dot(point - pose.starts[b], ex))
+            s = float(np.sum((point[0] - starts[b][0]) * ex[0]))
             off = 0.0
             if s > L:                       # tool point beyond the tube: carry it to the end
                 off, s = s - L, L
-            f = np.array([np.dot(force, ex), np.dot(force, ey), 0.0])
-            beam.add_point(s, f, (0.0, 0.0, off * f[1]))
+            if not -1e-12 <= s <= L + 1e-12:
+                raise ValueError(f's_m: station {s!r} outside the beam [0, {L!r}]')
+            fx, fy = np.sum(force * ex, axis=1), np.sum(force * ey, axis=1)
+            stations.append(min(max(s, 0.0), L))
+            forces.append(np.stack([fx, fy, np.zeros(n)], axis=-1))
+            mom.append(np.stack([np.zeros(n), np.zeros(n), off * fy], axis=-1))
         if b in moments:
-            beam.add_point(0.0, moment_nm=(0.0, 0.0, moments[b]))
+            stations.append(0.0)
+            forces.append(np.zeros((n, 3)))
+            mom.append(np.stack([np.zeros(n), np.zeros(n), moments[b]], axis=-1))
         w = dist[b]
-        beam.add_uniform((np.dot(w, ex), np.dot(w, ey), 0.0))
-        beams[b] = beam
-    return LoopSolution(pose=pose, pin_forces_n=pins, motor_moment_ccw_nm=moments, beams=beams)
+        w_local = np.stack([ex @ w, ey @ w, np.zeros(n)], axis=-1)
+        beams[b] = BatchBeam(length_m=L, stations_m=np.array(stations),
+                             forces_n=np.stack(forces, axis=1), moments_nm=np.stack(mom, axis=1),
+                             w0_n_m=w_local, w1_n_m=w_local)
+    return LoopBatch(points=P, axes=axes, starts=starts, pin_forces_n=pins,
+                     motor_moment_ccw_nm=moments, beams=beams)
+
+
+def solve_loop(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> LoopSolution:
+    """Solve the loop statics in one pose (`solve_loops` with P = 1)."""
+    batch = solve_loops(design, [float(theta2)], [float(theta5)], loads)
+    pose = plane_pose(design, theta2, theta5)
+    return LoopSolution(pose=pose, pin_forces_n={k: v[0] for k, v in batch.pin_forces_n.items()},
+                        motor_moment_ccw_nm={k: float(v[0]) for k, v in
+                                             batch.motor_moment_ccw_nm.items()},
+                        beams={b: batch.beams[b].beam(0) for b in BODIES})
 
 
 def potential_energy_j(design: ArmDesign, theta2, theta5, loads: LoopLoads) -> float:

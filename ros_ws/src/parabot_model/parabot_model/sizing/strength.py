@@ -17,9 +17,11 @@ from dataclasses import dataclass
 import math
 from typing import Dict
 
-from .beam import internal_loads, stresses, StressResult
+import numpy as np
+
+from .beam import batch_stresses, internal_loads, stresses, StressResult
 from .buckling import buckling_utilisation, euler_critical_load_n
-from .loads import ArmDesign, BODIES, LoopLoads, solve_loop
+from .loads import ArmDesign, BODIES, LoopLoads, solve_loop, solve_loops
 from .sections import make_section
 
 
@@ -86,6 +88,44 @@ def check_pose(design: ArmDesign, theta2, theta5, loads: LoopLoads, safety_facto
     """Check the static strength of every body in one pose."""
     sol = solve_loop(design, theta2, theta5, loads)
     return check_beams(design, sol.beams, safety_factor, k_factors)
+
+
+def batch_ratios(design: ArmDesign, body, batch, allow: Allowables, safety_factor,
+                 k_factors, n_points=201):
+    """
+    Return the utilisation ratios of `body` under N load sets (a BatchBeam), arrays (N,).
+
+    (ratios, (sigma max, tau max, compression)): ratios 'normal', 'shear', 'combined' and, for
+    a bar with a buckling factor, 'buckling', the same criteria as check_body, vectorised over
+    the load sets; the stresses those come from (batch_stresses).
+    """
+    sec = design.sections[body]
+    sig, tau, comp = batch_stresses(batch, sec, n_points)
+    ratios = {'normal': sig / allow.normal_pa, 'shear': tau / allow.shear_pa,
+              'combined': np.sqrt(sig ** 2 + 3.0 * tau ** 2) / allow.normal_pa}
+    k = k_factors.get(body)
+    if k is not None:
+        p_cr = euler_critical_load_n(design.material.youngs_modulus_pa, sec.second_moment_m4,
+                                     design.length_m(body), k)
+        ratios['buckling'] = safety_factor * comp / p_cr
+    return ratios, (sig, tau, comp)
+
+
+def pose_utilisations(design: ArmDesign, theta2, theta5, loads: LoopLoads, safety_factor,
+                      k_factors, n_points=201):
+    """
+    Return each body's static utilisation in P poses at once (check_pose, vectorised).
+
+    ({body: (P,)}, the LoopBatch solved).
+    """
+    sol = solve_loops(design, theta2, theta5, loads)
+    allow = Allowables.from_yield(design.material.yield_strength_pa, safety_factor)
+    out = {}
+    for b in BODIES:
+        ratios, _ = batch_ratios(design, b, sol.beams[b], allow, safety_factor, k_factors,
+                                 n_points)
+        out[b] = np.max(np.stack(list(ratios.values())), axis=0)
+    return out, sol
 
 
 def worst_checks(checks_list):
