@@ -817,3 +817,81 @@ def test_zero_rotor_inertia_on_the_roll_axis_is_rejected():
     tau = np.array([0.1, 0.2, 0.3, 0.4])
     qdd = robot.forward_dynamics(ROBOT.home, Z4, tau)
     np.testing.assert_allclose(robot.motor_torques(ROBOT.home, Z4, qdd), tau, atol=1e-12)
+
+
+@pytest.mark.parametrize('seed', range(3))
+def test_thesis_annex_c_second_chain_tree_torques(seed):
+    """
+    Check A3.22 (Gamma5) and A3.23 (Gamma6) term by term, with corrections.
+
+    Chain 0-1-5-6 (MS5, MS6 on x, diagonal J), derived by Lagrange in the arm plane (KE of
+    body 6 about O6 = d3 x5, its rotation theta5 + theta6, the base spin theta1 about the
+    vertical) and compared with the tree Newton-Euler. A3.23 holds as printed in
+    d3 MX6 (C6 theta5dd + S6 theta5d^2) and in d3 C5 MX6 (C5 S6 + C6 S5) theta1d^2 (printed
+    expanded); corrected: +g C56 MX6 (printed -g, against A3.20's own +g C2 MX2), the
+    C56 S56 (YY6 - XX6) term needs theta1d^2 (missing), ZZ6 multiplies theta5dd + theta6dd
+    (printed theta5d + theta6d). A3.22 holds in g (C5 (C6 MX6 + MX5) - S5 S6 MX6), g d3 C5 M6,
+    -C5 S5 (XX5 - YY5) theta1d^2, ZZ5 theta5dd + ZZ6 (theta5dd + theta6dd) and
+    d3 MX6 (C6 (2 theta5dd + theta6dd) - S6 theta6d (2 theta5d + theta6d)); corrected: the
+    M6 term is M6 d3^2 (theta5dd + C5 S5 theta1d^2) (printed without d3^2 and with theta6d),
+    the MX6 centrifugal term is d3 MX6 (S5 C56 + C5 S56) theta1d^2 (printed garbled: C6^3,
+    S6^2 + 1, S5 twice), and -C56 S56 (XX6 - YY6) needs theta1d^2.
+    """
+    pattern = {1: 2, 2: 0, 3: 1, 5: 0, 6: 0}
+    _, b, th, thd, thdd, k = _thesis_robot(pattern, 20 + seed)
+    g, L3 = G_T, ROBOT.geometry.d3
+    S5, C5 = math.sin(th[4]), math.cos(th[4])
+    S6, C6 = math.sin(th[5]), math.cos(th[5])
+    S56, C56 = math.sin(th[4] + th[5]), math.cos(th[4] + th[5])
+    v1, v5, v6 = thd[0], thd[4], thd[5]
+    a5, a6 = thdd[4], thdd[5]
+    _, MX5, _, _, XX5, YY5, ZZ5 = _ms(b, 5)
+    M6, MX6, _, _, XX6, YY6, ZZ6 = _ms(b, 6)
+    a323 = (L3 * MX6 * (C6 * a5 + S6 * v5 ** 2) + ZZ6 * (a5 + a6) + g * C56 * MX6
+            + v1 ** 2 * (L3 * C5 * MX6 * (C5 * S6 + C6 * S5) + C56 * S56 * (YY6 - XX6)))
+    assert k['m'][6][0][2] == pytest.approx(a323, abs=1e-12)
+    a322 = ((ZZ5 + M6 * L3 ** 2) * a5 + ZZ6 * (a5 + a6)
+            + L3 * MX6 * (C6 * (2 * a5 + a6) - S6 * v6 * (2 * v5 + v6))
+            + g * (C5 * (C6 * MX6 + MX5) - MX6 * S6 * S5) + g * L3 * C5 * M6
+            + v1 ** 2 * (-C5 * S5 * (XX5 - YY5) + M6 * L3 ** 2 * C5 * S5
+                         + L3 * MX6 * (S5 * C56 + C5 * S56) - C56 * S56 * (XX6 - YY6)))
+    assert k['m'][5][0][2] == pytest.approx(a322, abs=1e-12)
+    # the printed signs fail: -g C56 MX6 in A3.23, C56 S56 (YY6 - XX6) without theta1d^2
+    printed = a323 - 2 * g * C56 * MX6
+    assert abs(k['m'][6][0][2] - printed) > 1e-6
+
+
+def test_thesis_3_26_gravity_sign_with_chapter_4_positive_g():
+    """
+    Show that the printed V0dot = -g (3.15, 3.16, 3.22, 3.26) makes gravity point up for g > 0.
+
+    Chapter 4 uses a positive g (P = rho g S, g = 9.81). Luh's trick needs V0dot = -gravity =
+    (0, 0, +9.81) with z0 up; the printed 3.26 V1dot = (0, 0, -g) with g = +9.81 is the robot
+    whose gravity vector is (0, 0, +9.81). That robot's holding torques are -dU/dq, U the
+    potential under true gravity from the body poses: gravity pointing up. The corrected
+    reading, V0dot = (0, 0, +g), is ours: holding torques +dU/dq.
+    """
+    from parabot_model.description import default_config_path, parse_description
+    from parabot_model.robot import Robot
+    from parabot_model.sizing.optimise import load_raw_config
+    raw = load_raw_config(default_config_path())
+    g_pos = 9.81
+    raw['gravity'] = [0.0, 0.0, g_pos]          # V0dot = -gravity = (0, 0, -g): as printed
+    printed = Robot(parse_description(raw))
+    assert printed.dynamics.gravity[2] == pytest.approx(g_pos)
+    q, _, _ = random_states(5, seed=11)
+    h = 1e-6
+
+    def potential(x):
+        f = ROBOT.frames(x)
+        return sum(b.mass_kg * g_pos * (f[j][:3, 3] + f[j][:3, :3] @ b.com_m)[2]
+                   for j, b in ROBOT.inertial_model.bodies.items())
+
+    for x in q:
+        dU = np.array([(potential(x + h * e) - potential(x - h * e)) / (2 * h)
+                       for e in np.eye(4)])
+        assert np.abs(dU).max() > 0.5
+        np.testing.assert_allclose(printed.motor_torques(x, Z4, Z4, include_friction=False),
+                                   -dU, atol=1e-6)
+        np.testing.assert_allclose(ROBOT.motor_torques(x, Z4, Z4, include_friction=False),
+                                   dU, atol=1e-6)
