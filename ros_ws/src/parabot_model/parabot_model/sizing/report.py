@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from .analysis import evaluate, grid_poses, pose_label, static_loads
+from .beam import internal_loads
 from .config import arm_design, candidate_config, gravity_m_s2, parse_sizing
 from .deflection import tool_deflection
 from .dynamic import demanding_moves
@@ -137,7 +138,10 @@ def _plots(out, robot, design, payload, cfg, moves, ev, opt=None):
     files['deflection'] = 'deflection.png'
     fig.savefig(out / files['deflection'], dpi=110)
     plt.close(fig)
-    # 4. optimisation history
+    # 4. shear and bending-moment diagrams per body at its worst static pose (thesis Figs.
+    # 4.2/4.3 and their analogues for bodies 2, 5, 6)
+    files['diagrams'] = _diagrams(out, design, loads, ev, plt)
+    # 5. optimisation history
     if opt is not None:
         _, res, ev_opt = opt
         h = np.array(res.history)
@@ -165,6 +169,50 @@ def _plots(out, robot, design, payload, cfg, moves, ev, opt=None):
         fig.savefig(out / files['constraints'], dpi=110)
         plt.close(fig)
     return files
+
+
+def load_diagrams(design, loads, ev):
+    """
+    Return per body (pose, InternalLoads) at the body's worst static pose of the grid.
+
+    Shear V_y and bending M_z in the arm plane are the analogues of thesis Figs. 4.2/4.3.
+    """
+    out = {}
+    for b in BODIES:
+        pose = ev.static_worst[b][1]
+        out[b] = (pose, internal_loads(solve_loop(design, *pose, loads).beams[b], 401))
+    return out
+
+
+def _diagrams(out, design, loads, ev, plt):
+    fig, axes = plt.subplots(2, 4, figsize=(13, 5.5), sharex='col')
+    for k, (b, (pose, il)) in enumerate(load_diagrams(design, loads, ev).items()):
+        axes[0, k].plot(il.s_m, il.shear_n[:, 0], 'C0')
+        axes[0, k].axhline(0.0, color='k', lw=0.5)
+        axes[0, k].set_title(f'{BODY_NAMES[b]}\n{pose_label(pose)}', fontsize=8)
+        axes[1, k].plot(il.s_m, il.bending_nm[:, 1], 'C3')
+        axes[1, k].axhline(0.0, color='k', lw=0.5)
+        axes[1, k].set_xlabel('s along the body (m)')
+    axes[0, 0].set_ylabel('shear V (N)')
+    axes[1, 0].set_ylabel('bending moment M (N.m)')
+    fig.suptitle('Shear and bending-moment diagrams at each body\'s worst static pose '
+                 '(thesis Figs. 4.2/4.3 analogues; load case of section 2)', fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out / 'load_diagrams.png', dpi=110)
+    plt.close(fig)
+    return 'load_diagrams.png'
+
+
+def _diagram_lines(design, loads, ev):
+    rows = []
+    for b, (pose, il) in load_diagrams(design, loads, ev).items():
+        i = int(np.argmax(np.abs(il.bending_nm[:, 1])))
+        k = int(np.argmax(np.abs(il.shear_n[:, 0])))
+        rows.append([BODY_NAMES[b], pose_label(pose), f'{il.bending_nm[i, 1]:+.3f}',
+                     f'{il.s_m[i]:.3f}', f'{il.shear_n[k, 0]:+.2f}', f'{il.s_m[k]:.3f}'])
+    return ['Shear and bending-moment diagrams (`load_diagrams.png`), each body at its worst '
+            'static pose: the extreme values.', '',
+            _table(['body', 'pose', 'M max N.m', 'at s m', 'V max N', 'at s m'], rows), '']
 
 
 def _evaluation_sections(ev, cfg, title):
@@ -282,6 +330,8 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
           f'joint5 {sol.tau5_nm:+.3f} N.m.', '']
     L += ['## 2. The configured design (`design:`), full load case', '']
     L += _evaluation_sections(ev, cfg, 'Strength, deflection, motors')
+    L += _diagram_lines(design, static_loads(design, payload, cfg.include_wrist_motor,
+                                             gravity_m_s2(desc)), ev)
     opt = None
     if optimise:
         raw = load_raw_config(config_path)
