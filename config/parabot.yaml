@@ -175,6 +175,27 @@ sizing:
     source: >-
       ASSUMED: continuous torque of the Ametek Pittman 9233S013 data sheet (0.033 N.m, 9230
       frame) as a conservative stand-in for the 9236; efficiency 0.73 assumed
+  # Materials the optimiser may choose (thesis Table 1.1: density and Young's modulus as
+  # printed; its rho/E column is rho / E in kg m^-3 GPa^-1, printed "m^2/s^2"). The table has no
+  # yield strengths: each yield_strength_pa is the minimum 0.2 % proof stress of the named
+  # standard's temper (handbook value, from the standards' tables as recalled here: to be
+  # checked against the documents before a real design), except the alloy of design.material,
+  # whose 250 MPa is the thesis's own (§4.6). The first entry must be design.material.
+  materials:
+    - {name: EN AW-Al MgSi T6, density_kg_m3: 2700.0, youngs_modulus_pa: 7.0e+10,
+       yield_strength_pa: 2.5e+8, source: "thesis Table 1.1 (rho, E), §4.6 (sigma_e)"}
+    - {name: EN AW-Al 99.5 O, density_kg_m3: 2700.0, youngs_modulus_pa: 6.9e+10,
+       yield_strength_pa: 2.0e+7, source: "Table 1.1; yield: EN 485-2, EN AW-1050A O, Rp0.2 >= 20 MPa"}
+    - {name: X20Cr13, density_kg_m3: 7900.0, youngs_modulus_pa: 2.0e+11,
+       yield_strength_pa: 5.0e+8, source: "Table 1.1; yield: EN 10088-3, 1.4021 +QT700, Rp0.2 >= 500 MPa"}
+    - {name: annealed copper, density_kg_m3: 8900.0, youngs_modulus_pa: 1.2e+11,
+       yield_strength_pa: 6.9e+7, source: "Table 1.1; yield: ASM Handbook vol. 2, C11000 annealed O60, 69 MPa"}
+    - {name: CuZn38Pb2 half-hard, density_kg_m3: 8500.0, youngs_modulus_pa: 8.0e+10,
+       yield_strength_pa: 2.5e+8, source: "Table 1.1; yield: EN 12164, CW608N R430, Rp0.2 >= 250 MPa"}
+    - {name: G-CuSn10, density_kg_m3: 8800.0, youngs_modulus_pa: 9.0e+10,
+       yield_strength_pa: 1.3e+8, source: "Table 1.1; yield: EN 1982, CC480K-GS, Rp0.2 >= 130 MPa"}
+    - {name: rolled zinc, density_kg_m3: 7100.0, youngs_modulus_pa: 8.5e+10,
+       yield_strength_pa: 1.0e+8, source: "Table 1.1; yield: EN 988 (Zn-Cu-Ti sheet), Rp0.2 >= 100 MPa"}
   # Demanding trajectories (dynamic loads and motor check): synchronised quintic moves (thesis
   # 4.45) between the vertices of the joint2/joint5 region (limits x parallelogram range), the
   # duration set so that the governing joint reaches its velocity or acceleration limit

@@ -12,7 +12,7 @@ from typing import Dict, Mapping, Tuple
 from .loads import ArmDesign, BODIES
 from .sections import make_section
 from ..description import config_number, ConfigError, require, RobotDescription
-from ..inertia import parse_design
+from ..inertia import Material, parse_design
 
 TUBE_SHAPES = {'square_tube': 'square', 'hollow_cylinder': 'round'}
 BODY_INDEX = {'body2': 2, 'body3': 3, 'body5': 5, 'body6': 6}
@@ -54,6 +54,8 @@ class SizingConfig:
     length_grid: Dict[str, Tuple[float, float, float]]
     min_reach_m: float
     max_evaluations: int
+    materials: Tuple[Material, ...] = ()      # sizing.materials, design.material first
+    material_sources: Tuple[str, ...] = ()
 
 
 def _int(value, path, minimum):
@@ -136,13 +138,47 @@ def parse_sizing(desc: RobotDescription) -> SizingConfig:
             raise ConfigError(f'{po}.lengths_m.{name}: expected [min, max, step] with '
                               f'min <= max, got {list(v)!r}')
         lengths[name] = v
+    materials, sources = _materials(raw, model.material)
     return SizingConfig(
+        materials=materials, material_sources=sources,
         safety_factor=fs, include_wrist_motor=wrist, pose_grid=grid, k_factors=k,
         deflection_limit_m=defl, motor=motor, samples_per_move=samples, tubes=tubes,
         length_grid=lengths,
         min_reach_m=config_number(require(opt, 'min_reach_m', po), f'{po}.min_reach_m',
                                   positive=True),
         max_evaluations=_int(require(opt, 'max_evaluations', po), f'{po}.max_evaluations', 1))
+
+
+def _materials(raw, configured: Material):
+    """Return (Materials, sources) of sizing.materials; the first must be design.material."""
+    p = 'sizing.materials'
+    items = raw.get('materials')
+    if items is None:
+        return (configured,), ('design.material',)
+    if not isinstance(items, (list, tuple)) or not items:
+        raise ConfigError(f'{p}: expected a non-empty list of materials, got {items!r}')
+    out, sources = [], []
+    for i, m in enumerate(items):
+        q = f'{p}[{i}]'
+        if not isinstance(m, Mapping):
+            raise ConfigError(f'{q}: expected a mapping, got {m!r}')
+        out.append(Material(
+            name=str(require(m, 'name', q)),
+            density_kg_m3=config_number(require(m, 'density_kg_m3', q), f'{q}.density_kg_m3',
+                                        positive=True),
+            youngs_modulus_pa=config_number(require(m, 'youngs_modulus_pa', q),
+                                            f'{q}.youngs_modulus_pa', positive=True),
+            yield_strength_pa=config_number(require(m, 'yield_strength_pa', q),
+                                            f'{q}.yield_strength_pa', positive=True)))
+        sources.append(str(require(m, 'source', q)))
+    first = out[0]
+    if (first.density_kg_m3, first.youngs_modulus_pa, first.yield_strength_pa) != \
+            (configured.density_kg_m3, configured.youngs_modulus_pa,
+             configured.yield_strength_pa):
+        raise ConfigError(f'{p}[0]: must be design.material ({configured.name}: '
+                          f'{configured.density_kg_m3!r} kg/m^3, {configured.youngs_modulus_pa!r}'
+                          f' Pa, {configured.yield_strength_pa!r} Pa), got {first!r}')
+    return tuple(out), tuple(sources)
 
 
 def gravity_m_s2(desc: RobotDescription) -> float:
@@ -195,13 +231,17 @@ def arm_design(desc: RobotDescription) -> Tuple[ArmDesign, float]:
 
 def candidate_config(raw: dict, design: ArmDesign) -> dict:
     """
-    Return a copy of the raw YAML document with the lengths and tube sections of `design`.
+    Return a copy of the raw YAML document with the lengths, tubes and material of `design`.
 
     Used to build the candidate's robot and dynamics in the optimiser.
     """
     import copy
     out = copy.deepcopy(raw)
     out['lengths_m'].update({'d2': design.d2_m, 'd3': design.d3_m, 'd4': design.d4_m})
+    m = design.material
+    out['design']['material'] = {'name': m.name, 'density_kg_m3': float(m.density_kg_m3),
+                                 'youngs_modulus_pa': float(m.youngs_modulus_pa),
+                                 'yield_strength_pa': float(m.yield_strength_pa)}
     for body in BODIES:
         sec = design.sections[body]
         for part in out['design']['bodies'][body]['parts']:

@@ -180,6 +180,7 @@ class ArmProblem:
     kinds: Dict[str, str]
     length_values: Dict[str, List[float]]
     min_reach_m: float
+    materials: Tuple = ()          # candidate Materials (sizing.materials); () = design's only
 
     @property
     def sizes(self):
@@ -188,7 +189,12 @@ class ArmProblem:
             s[f'{b}.outer'] = len(self.outer_values[b])
             s[f'{b}.wall'] = len(self.wall_values[b])
         s.update({n: len(v) for n, v in self.length_values.items()})
+        if len(self.materials) > 1:
+            s['material'] = len(self.materials)
         return s
+
+    def material(self, x):
+        return self.materials[x['material']] if 'material' in x else self.base.material
 
     def tube(self, x, b):
         return self.outer_values[b][x[f'{b}.outer']], self.wall_values[b][x[f'{b}.wall']]
@@ -205,7 +211,8 @@ class ArmProblem:
         secs = {b: with_wall(self.kinds[b], *self.tube(x, b)) for b in BODIES}
         return self.base.replace(sections=secs, d2_m=self.length_values['d2'][x['d2']],
                                  d3_m=self.length_values['d3'][x['d3']],
-                                 d4_m=self.length_values['d4'][x['d4']])
+                                 d4_m=self.length_values['d4'][x['d4']],
+                                 material=self.material(x))
 
     def mass(self, x):
         if not self.allowed(x):
@@ -223,11 +230,16 @@ class ArmProblem:
             x[f'{b}.wall'] = closest(self.wall_values[b], sec.wall_m)
         for n, v in (('d2', design.d2_m), ('d3', design.d3_m), ('d4', design.d4_m)):
             x[n] = closest(self.length_values[n], v)
+        if len(self.materials) > 1:
+            x['material'] = next((i for i, m in enumerate(self.materials)
+                                  if m.name == design.material.name), 0)
         return x
 
 
-def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
+def arm_problem(design: ArmDesign, cfg, with_material=False) -> ArmProblem:
+    """Return the problem; with_material adds the material (sizing.materials) as a variable."""
     return ArmProblem(
+        materials=tuple(cfg.materials) if with_material else (),
         base=design, outer_values={b: sorted(cfg.tubes[b].outer_m) for b in BODIES},
         wall_values={b: sorted(cfg.tubes[b].wall_m) for b in BODIES},
         kinds={b: cfg.tubes[b].kind for b in BODIES},
@@ -257,14 +269,14 @@ def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, move
 
 def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
                  max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
-                 include_motors=True):
+                 include_motors=True, with_material=False):
     """
     Run the search from the thesis design (snapped to the catalogue).
 
     Candidates are evaluated on a coarser pose grid than the final report (re-evaluated there).
     include_motors=False leaves the peak motor torques out (the structural optimum).
     """
-    problem = arm_problem(design, cfg)
+    problem = arm_problem(design, cfg, with_material)
     progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
     constraints = arm_constraints(raw_config, problem, payload_kg, cfg, moves, pose_grid_n,
                                   deflection_points, include_motors)
@@ -287,4 +299,6 @@ def describe_x(problem: ArmProblem, x) -> Dict[str, str]:
     d = problem.design(x)
     out = {b: d.sections[b].label() for b in BODIES}
     out.update({'d2': f'{d.d2_m:.3f} m', 'd3': f'{d.d3_m:.3f} m', 'd4': f'{d.d4_m:.3f} m'})
+    if 'material' in x:
+        out['material'] = d.material.name
     return out
