@@ -196,6 +196,30 @@ sizing:
        yield_strength_pa: 1.3e+8, source: "Table 1.1; yield: EN 1982, CC480K-GS, Rp0.2 >= 130 MPa"}
     - {name: rolled zinc, density_kg_m3: 7100.0, youngs_modulus_pa: 8.5e+10,
        yield_strength_pa: 1.0e+8, source: "Table 1.1; yield: EN 988 (Zn-Cu-Ti sheet), Rp0.2 >= 100 MPa"}
+  # Drive-train sizing (drive.py, thesis §4.7.3 "size the reducers"). The motor's own line at
+  # the supply voltage: stall torque and no-load speed at the motor shaft. The thesis gives the
+  # GM9236's ratio (65.5, design.drives) and its output peak (9 N.m, design.drives), no motor
+  # data: the motor stall torque is taken as that peak / (65.5 x sizing.motor.gear_efficiency)
+  # = 0.188 N.m (ASSUMED: the thesis's 9 N.m read as the stall torque at the supply voltage);
+  # the no-load speed is ASSUMED from the limits' comment above (85 rpm at the output at 24 V,
+  # 65.5:1: 5567 rpm = 583 rad/s at the motor). Output for a ratio N and efficiency eta: stall
+  # eta N Tm, no-load speed w0 / N; the joint velocity limits of `limits:` scale with 65.5 / N
+  # (a fixed share of the no-load speed). Catalogue ratios of the GM9000 gearbox family:
+  # ASSUMED (the Pittman catalogue [25] is not in the thesis text; standard GM9000 ratios as
+  # recalled, 65.5 among them).
+  drive_train:
+    supply_voltage_v: 24.0
+    motor_no_load_speed_rad_s: 583.0
+    catalogue_ratios: [5.9, 11.5, 19.7, 38.3, 65.5, 127.8, 218.4, 425.9, 728.1]
+    # the demo's pick-and-place cycle (parabot_control/demo.py POSES and CYCLE): tool
+    # positions (m, base_link) and wrist roll (rad), from home and back to home
+    demo_cycle:
+      - {name: above_pick, xyz: [0.35, -0.30, 0.30], roll: 0.0}
+      - {name: pick, xyz: [0.35, -0.30, 0.12], roll: 0.0}
+      - {name: above_pick, xyz: [0.35, -0.30, 0.30], roll: 0.0}
+      - {name: above_place, xyz: [0.35, 0.30, 0.30], roll: 1.5707963267948966}
+      - {name: place, xyz: [0.35, 0.30, 0.12], roll: 1.5707963267948966}
+      - {name: above_place, xyz: [0.35, 0.30, 0.30], roll: 1.5707963267948966}
   # Demanding trajectories (dynamic loads and motor check): synchronised quintic moves (thesis
   # 4.45) between the vertices of the joint2/joint5 region (limits x parallelogram range), the
   # duration set so that the governing joint reaches its velocity or acceleration limit
