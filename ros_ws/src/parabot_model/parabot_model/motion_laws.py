@@ -45,8 +45,9 @@ from typing import Callable, Dict, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .trajectory import (_vec, HoldPlan, KinematicLimits, MotionState, quintic_profile,
-                         QUINTIC_PEAK_ACCELERATION, QUINTIC_PEAK_JERK, QUINTIC_PEAK_VELOCITY)
+from .trajectory import (_vec, HoldPlan, KinematicLimits, MotionState,
+                         QUINTIC_PEAK_ACCELERATION, QUINTIC_PEAK_JERK, QUINTIC_PEAK_VELOCITY,
+                         quintic_profile)
 
 LAW_QUINTIC = 'quintic'
 LAW_TRAPEZOIDAL = 'trapezoidal'
@@ -96,7 +97,7 @@ def sinusoidal_jerk_profile(s: ArrayLike) -> Tuple[np.ndarray, ...]:
 
 
 def trapezoidal_profile(a: float) -> Callable[[np.ndarray], Tuple[np.ndarray, ...]]:
-    """Return the trapezoid with acceleration fraction a in (0, 1/2] (jerk: 0, impulses left out)."""
+    """Return the trapezoid with acceleration fraction a in (0, 1/2] (jerk 0 between steps)."""
     if not 0.0 < a <= 0.5:
         raise ValueError(f'a: the acceleration fraction must be in (0, 1/2], got {a!r}')
     V = 1.0 / (1.0 - a)

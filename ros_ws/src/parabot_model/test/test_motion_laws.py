@@ -11,7 +11,7 @@ one-joint textbook case D/v + v/a and the triangle 2 sqrt(D/a).
 import math
 
 import numpy as np
-from parabot_model.motion_laws import law, LAWS, LawPlan, plan_law, shortest_duration
+from parabot_model.motion_laws import law, LawPlan, LAWS, plan_law, shortest_duration
 from parabot_model.trajectory import KinematicLimits, LawPlan as ReExported
 import pytest
 from scipy.optimize import minimize_scalar
@@ -79,7 +79,7 @@ def test_peak_factors_match_numeric_maxima(name, shape):
 
 
 def test_hand_values_of_the_factors():
-    """By hand: cycloidal 2, 2 pi, 4 pi^2; sine jerk 2, 8, 16 pi; triangle 2, 4; a = 1/3: 1.5, 4.5."""
+    """Check by hand: cycloidal 2, 2 pi, 4 pi^2; sine jerk 2, 8, 16 pi; triangle 2, 4."""
     assert (law('cycloidal').velocity_factor, law('cycloidal').acceleration_factor,
             law('cycloidal').jerk_factor) == pytest.approx((2, 2 * math.pi, 4 * math.pi ** 2))
     assert (law('sinusoidal_jerk').velocity_factor, law('sinusoidal_jerk').acceleration_factor,

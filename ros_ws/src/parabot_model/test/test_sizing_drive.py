@@ -19,7 +19,8 @@ from parabot_model.sizing.config import arm_design, parse_sizing
 from parabot_model.sizing.drive import demo_cycle, parse_drive_train, ratio_study, \
     robot_at_ratio, time_move, total
 from parabot_model.sizing.optimise import load_raw_config
-from parabot_model.time_optimal import DEFAULT_TORQUE_MARGIN, parameterize_path, straight_path
+from parabot_model.time_optimal import DEFAULT_TORQUE_MARGIN, parameterize_path, \
+    straight_path
 import pytest
 
 PATH = default_config_path()
@@ -67,6 +68,7 @@ def test_line_plan_respects_the_line_and_binds_at_a_low_no_load_speed():
     t = np.linspace(0.0, plan.duration_s, 3001)
     q, qd, qdd = plan.sample_arrays(t)
     tau = robot.motor_torques(q, qd, qdd)
-    line = DEFAULT_TORQUE_MARGIN * slow.stall_nm(DRIVE.ratio_cfg) * (1 - np.abs(qd) / slow.no_load_rad_s(65.5))
+    line = DEFAULT_TORQUE_MARGIN * slow.stall_nm(DRIVE.ratio_cfg) \
+        * (1 - np.abs(qd) / slow.no_load_rad_s(65.5))
     motoring = tau * qd > 0
     assert np.all(np.abs(tau)[motoring] <= line[motoring] + 1e-9)

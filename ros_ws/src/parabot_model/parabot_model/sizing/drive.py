@@ -320,7 +320,7 @@ def build(out, config_path=None, progress=print):
              '`parabot_model/sizing/drive.py` (the model, the torque-speed line as a planner '
              'constraint and how it is linearised: module doc).', '',
              f'- motor line at {drive.supply_voltage_v:g} V: stall {tm:.4f} N.m (= the '
-             f'thesis\'s {drive.peak_cfg_nm[0]:g} N.m at {drive.ratio_cfg:g}:1 / (ratio x '
+             f"thesis's {drive.peak_cfg_nm[0]:g} N.m at {drive.ratio_cfg:g}:1 / (ratio x "
              f'efficiency {drive.efficiency:g}), ASSUMED reading), no-load '
              f'{drive.motor_no_load_rad_s:g} rad/s at the motor (ASSUMED); catalogue ratios '
              f'{", ".join(f"{r:g}" for r in drive.ratios)} (ASSUMED)',
@@ -343,10 +343,10 @@ def build(out, config_path=None, progress=print):
               'proportion to N, because the moves become speed-bound: the joint velocity '
               'limits and the no-load speed both fall as 1/N while the extra torque only '
               'shortens the (already short) acceleration phases. So the best catalogue ratio '
-              'is the smallest that holds the arm with the planner\'s margin. The line '
+              "is the smallest that holds the arm with the planner's margin. The line "
               'changes little: the time-optimal moves spend most of their time near the speed '
-              'limit, where the planner\'s torque is already low (the line plan can come out '
-              'a few ms shorter than the peak-only one: the planner\'s re-planning rounds '
+              "limit, where the planner's torque is already low (the line plan can come out "
+              "a few ms shorter than the peak-only one: the planner's re-planning rounds "
               'differ); the last column checks the line plans against the exact line at every '
               'sample (1 kHz and the knots): '
               + ('<= 1 on every plan.' if line_ok else 'ABOVE 1 on some plan (see the table).'),

@@ -171,13 +171,13 @@ def law_tables(rows_47: Dict[str, LawRow], rows_set: Dict[str, LawRow]) -> List[
         s = r.same_duration[0]
         lines.append(f'| {r.law} | {s.acceleration_factor / ref_a:.3f} | '
                      f'{_fmt3(s.inertial_peak_nm / ref_i)} | {_fmt3(s.peak_nm)} |')
-    same = max(rows_47.values(), key=lambda r: float(np.mean(r.same_duration[0].inertial_peak_nm
-                                                                / ref_i)))
+    same = max(rows_47.values(),
+               key=lambda r: float(np.mean(r.same_duration[0].inertial_peak_nm / ref_i)))
     fast = max(rows_47.values(), key=lambda r: float(np.max(r.kinematic[0].peak_nm)))
     k = fast.kinematic[0]
     j = int(np.argmax(k.peak_nm))
     out += ['### Same duration: the peak-acceleration factor', '',
-            f'Every law on the §4.7 path in the quintic\'s T_kin '
+            f"Every law on the §4.7 path in the quintic's T_kin "
             f'({q.kinematic[0].duration_s:.3f} s): the motion part of the torque (total minus '
             'the gravity torque at rest) against the ratio of the peak-acceleration factors:',
             '', *lines, '',
@@ -189,7 +189,7 @@ def law_tables(rows_47: Dict[str, LawRow], rows_set: Dict[str, LawRow]) -> List[
             f'{CHECKED_MOTORS[j]}): every acceleration-bound law then reaches the same peak '
             'acceleration, so C_a turns into duration instead (T_kin ~ sqrt(C_a)); the '
             'trapezoid is the shortest move and holds the peak acceleration longest, up to '
-            'its peak velocity, with torque steps (infinite jerk: the thesis\'s objection). '
+            "its peak velocity, with torque steps (infinite jerk: the thesis's objection). "
             'T_mot, the shortest duration the motors allow, is set by the total torque '
             '(gravity included) where the acceleration peaks, so it does not follow C_a '
             'alone (tables above).', '']
@@ -240,7 +240,7 @@ def build(out, config_path=None, n_samples=201, set_samples=81, progress=print):
              f'({", ".join(f"{v:g}" for v in np.asarray(robot.dynamics.peak_torque)[IDX])} N.m, '
              'design.drives). T_kin: the shortest synchronised duration within the joint '
              'velocity/acceleration limits; T_mot: the shortest with every motor within its '
-             'peak (the law\'s shape kept); none when gravity alone exceeds the rating on the '
+             "peak (the law's shape kept); none when gravity alone exceeds the rating on the "
              f'path. The §4.7 move: ({deg(a)}) -> ({deg(b)}) deg (docs/dynamics_report); the '
              f'worst-move set: the {len(worst_move_set(robot.description))} moves of the '
              f'sizing (docs/sizing/README.md); {n_samples} and {set_samples} samples per move.',

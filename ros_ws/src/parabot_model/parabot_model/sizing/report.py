@@ -19,6 +19,7 @@ from .analysis import evaluate, grid_poses, pose_label, static_loads
 from .beam import internal_loads
 from .config import arm_design, candidate_config, gravity_m_s2, parse_sizing
 from .deflection import tool_deflection
+from .drive import parse_drive_train, robot_at_ratio
 from .dynamic import demanding_moves
 from .loads import BODIES, solve_loop
 from .motors import acceleration_scale, CHECKED_MOTORS
@@ -171,6 +172,74 @@ def _plots(out, robot, design, payload, cfg, moves, ev, opt=None):
     return files
 
 
+def _assumed_lines(desc, cfg):
+    """Return the one table of every ASSUMED value the sizing and its companions use."""
+    drives = desc.sections['design']['drives']['joint2']
+    dt = desc.sections['sizing'].get('drive_train', {})
+    lim = ', '.join(f'{j} {desc.limits[j].velocity:g} rad/s, {desc.limits[j].acceleration:g} '
+                    f'rad/s^2, {desc.limits[j].jerk:g} rad/s^3' for j in MOTOR_JOINTS)
+    rows = [
+        ['joint velocity, acceleration, jerk limits (`limits:`)', lim,
+         'a third of the GM9236 no-load speed (85 rpm at the output, 24 V), derated for load '
+         'and safety; the thesis gives none'],
+        ['shoulder motors 0.07 m off the arm plane (design.bodies.body1)', '0.07 m',
+         'beside the 74 mm tube; not in the thesis'],
+        ['turntable structure (design.bodies.body1)', 'massless', 'not sized in the thesis'],
+        ['rotor inertia (design.drives)', f'{drives["rotor_inertia_kg_m2"]:g} kg.m^2',
+         'order of magnitude of a 52 mm brushed DC armature; catalogue [25] not in the text'],
+        ['Coulomb / viscous gearbox friction (design.drives)',
+         f'{drives["coulomb_friction_nm"]:g} N.m / {drives["viscous_friction_nm_s_rad"]:g} '
+         'N.m.s/rad', 'a few % of the 9 N.m peak; to be identified'],
+        ['torque-rate limit (design.drives)',
+         f'{drives.get("torque_rate_limit_nm_s", float("nan")):g} N.m/s',
+         "the drive's current loop; no data sheet (time-optimal planner)"],
+        ['tool deflection limit (sizing.deflection_limit_m)',
+         f'{cfg.deflection_limit_m * 1e3:g} mm', 'the thesis states no precision'],
+        ['motor continuous torque (sizing.motor)', f'{cfg.motor.motor_continuous_torque_nm} N.m',
+         "Ametek Pittman 9233S013 sheet, the 9236's shorter sibling (conservative)"],
+        ['gear efficiency (sizing.motor)', f'{cfg.motor.gear_efficiency}',
+         'multi-stage spur gearbox'],
+        ['motor stall torque (sizing.drive_train)',
+         f'{9.0 / (cfg.motor.gear_ratio["joint2"] * cfg.motor.gear_efficiency):.4f} N.m',
+         "the thesis's 9 N.m output peak read as the stall torque at the supply voltage"],
+        ['supply voltage, motor no-load speed (sizing.drive_train)',
+         f'{dt.get("supply_voltage_v", float("nan")):g} V, '
+         f'{dt.get("motor_no_load_speed_rad_s", float("nan")):g} rad/s',
+         '85 rpm at the 65.5:1 output = 5567 rpm at the motor'],
+        ['catalogue gear ratios (sizing.drive_train)',
+         ', '.join(f'{r:g}' for r in dt.get('catalogue_ratios', ())),
+         'GM9000 family as recalled; the catalogue [25] is not in the thesis text'],
+        ['yield strengths of the Table 1.1 materials (sizing.materials)',
+         ', '.join(f'{m.name} {m.yield_strength_pa / 1e6:g} MPa' for m in cfg.materials[1:]),
+         'handbook minima of the standards named in the config (from their tables as '
+         'recalled): sourced, to be checked'],
+        ['sinusoidal-jerk law (motion_laws.py)', "r'' = +-8 sin^2(2 pi s)",
+         'the thesis names the law without a formula: our definition'],
+    ]
+    return ['### Every ASSUMED value', '',
+            _table(['value', 'used', 'source or reason'], rows), '']
+
+
+def _material_lines(cfg, runs):
+    rows = []
+    for m in cfg.materials:
+        rows.append([m.name, f'{m.density_kg_m3:g}', f'{m.youngs_modulus_pa / 1e9:g}',
+                     f'{m.yield_strength_pa / 1e6:g}',
+                     f'{m.youngs_modulus_pa / m.density_kg_m3 / 1e6:.2f}',
+                     f'{m.yield_strength_pa / m.density_kg_m3 / 1e3:.1f}'])
+    picks = ', '.join(f'{k}: **{v[2].design.material.name}**' for k, v in runs.items())
+    return ['Materials (thesis Table 1.1; specific stiffness E/rho and specific strength '
+            'sigma_e/rho; yield strengths sourced in config/parabot.yaml):', '',
+            _table(['material', 'rho kg/m^3', 'E GPa', 'sigma_e MPa', 'E/rho (MN.m/kg)',
+                    'sigma_e/rho (kN.m/kg)'], rows), '',
+            f'Material picked by the optimiser: {picks}. The tool deflection (stiffness) '
+            'governs both optima and strength is far from binding, so the pick follows the '
+            'specific stiffness E/rho of the thin catalogue tubes; at equal E/rho the lighter '
+            "material wins on the catalogue's smallest walls (a steel tube cannot be made "
+            'thinner than the 1 mm minimum wall, so it carries 3 times the mass of an '
+            'aluminium one for the same stiffness need).', '']
+
+
 def load_diagrams(design, loads, ev):
     """
     Return per body (pose, InternalLoads) at the body's worst static pose of the grid.
@@ -195,7 +264,7 @@ def _diagrams(out, design, loads, ev, plt):
         axes[1, k].set_xlabel('s along the body (m)')
     axes[0, 0].set_ylabel('shear V (N)')
     axes[1, 0].set_ylabel('bending moment M (N.m)')
-    fig.suptitle('Shear and bending-moment diagrams at each body\'s worst static pose '
+    fig.suptitle("Shear and bending-moment diagrams at each body's worst static pose "
                  '(thesis Figs. 4.2/4.3 analogues; load case of section 2)', fontsize=9)
     fig.tight_layout()
     fig.savefig(out / 'load_diagrams.png', dpi=110)
@@ -303,6 +372,10 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
          '4 over their range); durations ' + ', '.join(sorted({f'{m.t_s[-1]:.2f}'
                                                               for m in moves})) + ' s',
          '']
+    L += _assumed_lines(desc, cfg)
+    L += ['Companion reports (same folder): [motor check by motion law](motion_laws.md) '
+          '(`python -m parabot_model.sizing.laws`), [drive-train sizing, the gear '
+          'ratio](drive_train.md) (`python -m parabot_model.sizing.drive`).', '']
     # thesis comparison
     rows = [[r.quantity, r.equation, r.thesis, _fmt(r.ours, r.unit), r.status, r.note]
             for r in comparison(cfg.safety_factor, cfg.k_factors)]
@@ -335,6 +408,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
     opt = None
     if optimise:
         raw = load_raw_config(config_path)
+        drive = parse_drive_train(desc, cfg)
         runs = {}
         for label, with_motors in (('structural optimum', False), ('full optimum', True)):
             t1 = time.time()
@@ -342,7 +416,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
                      + (', peak motor torque' if with_motors else ''))
             problem, res = optimise_arm(raw, design, payload, cfg, moves,
                                         max_evaluations=budget, progress=progress,
-                                        include_motors=with_motors)
+                                        include_motors=with_motors, with_material=True)
             progress(f'  {label}: {res.evaluations} evaluations in {time.time() - t1:.1f} s; '
                      f'{res.stop_text(budget or cfg.max_evaluations)}')
             d_opt = problem.design(res.x)
@@ -365,7 +439,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
             head.append(name)
             descs.append({b: d_.sections[b].label() for b in BODIES})
             descs[-1].update({'d2': f'{d_.d2_m:.3f} m', 'd3': f'{d_.d3_m:.3f} m',
-                              'd4': f'{d_.d4_m:.3f} m'})
+                              'd4': f'{d_.d4_m:.3f} m', 'material': d_.material.name})
         rows = [[k] + [dd[k] for dd in descs] for k in descs[0]]
         rows.append(['moving tube mass'] + [f'{c[1].moving_tube_mass_kg:.4f} kg'
                                             for c in cols])
@@ -395,6 +469,15 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
                        for c in cols])
         rows.append(['acceleration limits within the motor peak (x configured; 0: static)']
                     + [f'{c[3]:.3f}' for c in cols])
+        for ratio in [r for r in drive.ratios if r >= drive.ratio_cfg][:3]:
+            # the gravity torques do not depend on the ratio; the rating is the output stall
+            rating = {j: float(drive.stall_nm(ratio)[MOTOR_JOINTS.index(j)])
+                      for j in CHECKED_MOTORS}
+            vals = [acceleration_scale(robot_at_ratio(raw, c[1], drive, ratio), moves,
+                                       {j: v.static_peak_nm for j, v in c[2].motors.items()},
+                                       rating) for c in cols]
+            rows.append([f'acceleration factor within the motor peak at ratio {ratio:g} '
+                         '(reflected rotor inertia x N^2)'] + [f'{v:.3f}' for v in vals])
         rows.append(['evaluations'] + ['-'] + [str(c[4].evaluations) for c in cols[1:]])
         rows.append(['search stopped'] + ['-'] + [
             'converged (local optimum)' if c[4].converged else
@@ -428,6 +511,7 @@ def build_report(out, config_path=None, budget=None, optimise=True, progress=Non
                       'design shown, worst constraint above. This does not show that none '
                       'exists.', '']
             L += _evaluation_sections(ev_opt, cfg, f'The {label} in full')
+        L += _material_lines(cfg, runs)
         opt = (runs['full optimum'][0], runs['structural optimum'][1],
                runs['structural optimum'][2])
     files = _plots(out, robot, design, payload, cfg, moves, ev, opt)
