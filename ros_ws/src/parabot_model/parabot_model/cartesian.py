@@ -53,7 +53,7 @@ from .geometry import bad_value_message
 from .ik import (IkSolver, REASON_INVALID_INPUT, REASON_JOINT_LIMITS, REASON_ORIENTATION,
                  REASON_OUT_OF_REACH, REASON_PARALLELOGRAM, REASON_SINGULAR)
 from .limits import check_limits, within_limits
-from .time_optimal import GeometricPath, parameterize_path
+from .time_optimal import GeometricPath, parameterize_path, torque_limits
 from .trajectory import check_path, KinematicLimits, MotionState, PlanResult, \
     QuinticHermite, SampledPlan, stop_plan
 
@@ -78,7 +78,7 @@ REVERSAL_COS = -0.999        # a blended corner turning more than ~177 deg: refu
 AXIS_JUMP_RAD = 0.5 * math.pi  # joint1 jumping more than this between samples: rho = 0 crossed
 STOP_TANGENT_SIN = 1e-6      # corners whose tangents differ less than this are not stops
 REFINE_POINTS = 200          # points per dense refinement of a failing interval (twice)
-ENTRY_MIN_M = 0.01           # shortest entry blend of a moving start, m
+ENTRY_MIN_M = 0.02           # shortest entry blend of a moving start, m (then x 4)
 POLYGON_COS = math.cos(math.pi / 12.0)   # inscribed 12-gon of the acceleration disc
 
 
@@ -168,7 +168,9 @@ class _Line:
         return p, np.broadcast_to(self.t, p.shape), np.zeros_like(p)
 
     def u_at_distance(self, r, from_end):
-        """Parameter of the point at distance r from the end (or the start)."""
+        """Parameter of the point at distance r from the end (or the start); NaN if none."""
+        if r >= self.length:
+            return math.nan
         return self.length - r if from_end else r
 
 
@@ -357,14 +359,17 @@ def _end_derivs(piece, u):
     return p[0], dp[0], ddp[0]
 
 
-def build_runs(p_start, rolls, waypoints, field_name='waypoints', entry=None):
+def build_runs(p_start, rolls, waypoints, field_name='waypoints', entry=None,
+               roll_free=()):
     """
     Return (runs, '') or (None, reason): the path as runs of spans (module docstring).
 
     p_start (3,): the tool point at the start; rolls: joint4 at the start and at each
     waypoint (len(waypoints) + 1); entry: None, or (unit tangent (3,), dr/ds, length m) of a
     moving start, which then begins with an entry blend joining the first segment that far
-    along it (at most half of it).
+    along it (at most half of it); roll_free (bool per waypoint): a waypoint without an
+    orientation. With an entry, the leading free waypoints take the roll where the current
+    roll rate, brought to 0 at a constant rate over the entry, leaves it.
     """
     pieces, reason = _segment_pieces(p_start, waypoints, field_name)
     if pieces is None:
@@ -384,10 +389,23 @@ def build_runs(p_start, rolls, waypoints, field_name='waypoints', entry=None):
         if not (math.isfinite(ua) and math.isfinite(ub)):
             return None, f'{name}: {r:g} m is larger than a segment at this corner'
         hi[k], lo[k + 1] = ua, ub
-    for k in range(n):
+    for k in range(1, n):
         if lo[k] > hi[k] - MIN_SEGMENT_M:
-            return None, (f'{field_name}[{k}]: the blends at both ends of this segment overlap '
-                          f'(blend radii too large for its {pieces[k].length:.4g} m)')
+            return None, (f'{field_name}[{k - 1}].blend_radius: the blends at both ends of '
+                          f'segment {field_name}[{k}] overlap (radii {radii[k - 1]:g} m and '
+                          f'{radii[k]:g} m, segment {pieces[k].length:.4g} m)')
+    d_entry = None
+    if entry is not None:
+        d_entry = lo[0] + min(max(ENTRY_MIN_M, entry[2]), 0.5 * (hi[0] - lo[0]))
+        chord = float(np.linalg.norm(_end_derivs(pieces[0], d_entry)[0] - p_start))
+        rolls = list(rolls)
+        r_start = rolls[0]
+        if len(roll_free) and roll_free[0]:
+            rolls[0] = r_start + 0.5 * entry[1] * chord
+        k = 0
+        while k < n and k < len(roll_free) and roll_free[k]:
+            rolls[k + 1] = rolls[0]
+            k += 1
     # roll: linear in u along each piece, from rolls[k] to rolls[k + 1]
     slopes = [(rolls[k + 1] - rolls[k]) / pieces[k].length for k in range(n)]
 
@@ -396,13 +414,13 @@ def build_runs(p_start, rolls, waypoints, field_name='waypoints', entry=None):
 
     runs, run, s = [], TaskRun(), 0.0
     if entry is not None:
-        tangent, droll0, d = entry
+        tangent, droll0, _ = entry
         first = pieces[0]
-        d = lo[0] + min(max(ENTRY_MIN_M, d), 0.5 * (hi[0] - lo[0]))
+        d = d_entry
         p1, t1, k1 = _end_derivs(first, d)
         blend = _Blend(np.asarray(p_start, float), tangent, np.zeros(3), p1, t1, k1, 0)
         run.spans.append(_Span(blend, 0.0, blend.length, 0.0,
-                               (rolls[0], roll_at(0, d), droll0, slopes[0])))
+                               (r_start, roll_at(0, d), droll0, slopes[0])))
         s = blend.length
         lo[0] = d
     for k, piece in enumerate(pieces):
@@ -532,6 +550,55 @@ def timing_constraints(jp: JointPath, limits: CartesianLimits):
     return sd_max, (A, B, -hi, hi)
 
 
+CHECK_DT_S = 1e-3            # the kinematic check of a timed run: every sample at 1 kHz
+STRETCH_MARGIN = 0.99        # a run over its limits is slowed to this share of the limit
+JERK_SHARE = 0.5             # of each joint's jerk limit for the d3q/ds3 sd^3 term
+LOCAL_ROUNDS = 4             # re-timings with the speed capped where the limits were exceeded
+LOCAL_MARGIN = 0.97          # ... to this share of the speed there over the excess
+
+
+def limit_factors(robot, plan, limits: CartesianLimits, speed_scale: float):
+    """
+    Return (q, qd, f) at 1 kHz: f (n,) the time-scale factor by which each sample exceeds.
+
+    f = max of |qd| / v, sqrt(|qdd| / a), cbrt(|jerk| / j) per joint (jerk by differences of
+    qdd, on both samples), tool speed |J_p qd| / v_max and sqrt(tool acceleration / a_max)
+    (second differences of the fk points), all at speed_scale; f <= 1 within the limits. A
+    plan slowed by max f (velocities / f, accelerations / f^2, jerk / f^3) is within them.
+    """
+    lim = KinematicLimits.from_description(robot.description, speed_scale)
+    t = np.append(np.arange(0.0, plan.duration_s, CHECK_DT_S), plan.duration_s)
+    q, qd, qdd = plan.sample_arrays(t)
+    dt = np.diff(t)[:, None]
+    f = np.maximum(np.max(np.abs(qd) / lim.velocity, axis=1),
+                   np.sqrt(np.max(np.abs(qdd) / lim.acceleration, axis=1)))
+    v_tool = np.linalg.norm(np.einsum('nij,nj->ni', robot.jacobian(q)[:, :3], qd), axis=1)
+    f = np.maximum(f, v_tool / (limits.max_speed_m_s * speed_scale))
+    if t.size > 1:
+        fj = np.cbrt(np.max(np.abs(np.diff(qdd, axis=0)) / dt / lim.jerk, axis=1))
+        f[1:] = np.maximum(f[1:], fj)
+        f[:-1] = np.maximum(f[:-1], fj)
+    if t.size > 2:
+        p = robot.fk(q)[:, :3, 3]
+        h0, h1 = dt[:-1, 0], dt[1:, 0]
+        acc = 2.0 * ((p[2:] - p[1:-1]) / h1[:, None] - (p[1:-1] - p[:-2]) / h0[:, None]) \
+            / (h0 + h1)[:, None]
+        f[1:-1] = np.maximum(f[1:-1], np.sqrt(np.linalg.norm(acc, axis=1)
+                                              / (limits.max_accel_m_s2 * speed_scale ** 2)))
+    return q, qd, f
+
+
+def limit_excess(robot, plan, limits: CartesianLimits, speed_scale: float) -> float:
+    """The largest factor of :func:`limit_factors` (<= 1: the plan is within its limits)."""
+    return float(np.max(limit_factors(robot, plan, limits, speed_scale)[2]))
+
+
+def stretched(plan: SampledPlan, factor: float) -> SampledPlan:
+    """The plan slowed by factor >= 1: t x f, qd / f, qdd / f^2 (the same path)."""
+    return SampledPlan(plan.t * factor, plan.q, plan.qd / factor, plan.qdd / factor ** 2,
+                       profile=plan.profile)
+
+
 def _concatenate(plans):
     """One SampledPlan of plans run one after the other (each ends at rest)."""
     if len(plans) == 1:
@@ -549,9 +616,15 @@ def _concatenate(plans):
 
 
 def _as_samples(plan):
-    """A braking plan as a SampledPlan (its values every PLAN_KNOT_DT_S and at its end)."""
+    """
+    Return a braking (ruckig) plan as a SampledPlan.
+
+    Its values every PLAN_KNOT_DT_S and at its phase switches, so that the quintic Hermite
+    between knots reproduces its piecewise cubic exactly.
+    """
     n = max(1, int(math.ceil(plan.duration_s / PLAN_KNOT_DT_S)))
-    t = np.linspace(0.0, plan.duration_s, n + 1)
+    t = np.union1d(np.linspace(0.0, plan.duration_s, n + 1), plan.breakpoints())
+    t = t[np.concatenate(([True], np.diff(t) > 1e-9))]
     q, qd, qdd = plan.sample_arrays(t)
     qd[-1], qdd[-1] = 0.0, 0.0
     return SampledPlan(t, q, qd, qdd, profile=PROFILE_CARTESIAN)
@@ -717,7 +790,8 @@ class CartesianPlanner:
                                  orientation_tolerance, field_name)
         if msg:
             return _fail(REASON_ORIENTATION, msg)
-        runs, msg = build_runs(p_start, rolls, waypoints, field_name, entry)
+        free = [position_only or w.rotation is None for w in waypoints]
+        runs, msg = build_runs(p_start, rolls, waypoints, field_name, entry, free)
         if runs is None:
             return _fail(REASON_INVALID_INPUT, msg)
         total = sum(r.length for r in runs)
@@ -798,15 +872,73 @@ class CartesianPlanner:
 
     def time_run(self, jp: JointPath, limits: CartesianLimits, speed_scale: float,
                  sd_start: float = 0.0, torque_margin: Optional[float] = None) -> PlanResult:
-        """Time one run: time_optimal.parameterize_path with the tool limits."""
+        """
+        Time one run: time_optimal.parameterize_path with the tool limits, checked at 1 kHz.
+
+        The timing is second order (it bounds sd and sdd); the jerk of a path followed at
+        constant speed is d3q/ds3 sd^3, so where the joint path's third derivative is large
+        (on a tight blend, near a singularity) sd is also bounded by (jerk limit /
+        |d3q/ds3|)^(1/3) per joint, from differences of d2q/ds2 on the dense samples (the
+        smallest over the samples next to each grid point). A run still above a limit at
+        1 kHz (:func:`limit_excess`) is slowed down as a whole.
+        """
+        klim = KinematicLimits.from_description(self.desc)
+        share = JERK_SHARE * klim.jerk
+        with np.errstate(divide='ignore', invalid='ignore'):
+            dddq = np.gradient(jp.ddq, jp.s, axis=0) if jp.s.size > 2 else np.zeros_like(jp.q)
+            sd_jerk = np.min(np.cbrt(share / np.abs(dddq)), axis=1)
         idx = self.timing_grid(jp)
+        # the smallest bound between each grid point and its neighbours
+        lo_win = np.minimum.reduceat(sd_jerk, idx)
+        sd_j = np.minimum(lo_win, np.append(np.inf, lo_win[:-1]))
         jp = JointPath(*(getattr(jp, f)[idx] for f in ('s', 'q', 'dq', 'ddq', 'p', 'dp',
                                                         'ddp')))
         sd_max, rows = timing_constraints(jp, limits)
+        sd_max = np.minimum(sd_max, sd_j)
         path = GeometricPath(jp.s - jp.s[0], jp.q, jp.dq, jp.ddq)
-        return parameterize_path(self.robot, path, speed_scale=speed_scale,
-                                 torque_margin=torque_margin, respect_kinematic_limits=True,
-                                 sd_max=sd_max, accel_rows=rows, sd_start=sd_start)
+        scale = float(speed_scale)
+        cap = sd_max.copy()
+        for k in range(LOCAL_ROUNDS + 1):
+            res = parameterize_path(self.robot, path, speed_scale=scale,
+                                    torque_margin=torque_margin, respect_kinematic_limits=True,
+                                    sd_max=cap, accel_rows=rows, sd_start=sd_start)
+            if not res.success:
+                return res
+            # the timing bounds sd and sdd on its grid; checked at 1 kHz, where a sample is
+            # above a limit (jerk on a tight blend, averaging by the torque-rate filter) the
+            # path speed at the nearest grid points is capped and the run re-timed
+            q, qd, f = limit_factors(self.robot, res.plan, limits, speed_scale)
+            excess = float(np.max(f))
+            if excess <= 1.0:
+                return res
+            if excess <= 1.0 + 5e-2 or k == LOCAL_ROUNDS:
+                break
+            over = np.flatnonzero(f > 1.0)
+            d = np.linalg.norm(q[over, None, :] - path.q[None, :, :], axis=2)
+            g = np.argmin(d, axis=1)
+            with np.errstate(divide='ignore', invalid='ignore'):
+                sd_now = np.linalg.norm(qd[over], axis=1) / np.linalg.norm(path.dq[g], axis=1)
+            want = sd_now / scale / f[over] * LOCAL_MARGIN
+            for shift in (-1, 0, 1):
+                gi = np.clip(g + shift, 0, cap.size - 1)
+                np.minimum.at(cap, gi, np.where(np.isfinite(want), want, np.inf))
+        # what is left over: the whole run slowed down, stretched when it starts at rest,
+        # else re-timed at a lower speed scale (a stretch would change the start velocity)
+        for _ in range(3):
+            if sd_start == 0.0:
+                plan = stretched(res.plan, excess / STRETCH_MARGIN)
+                return PlanResult(True, REASON_OK, res.message, plan)
+            scale *= STRETCH_MARGIN / excess
+            res = parameterize_path(self.robot, path, speed_scale=scale,
+                                    torque_margin=torque_margin, respect_kinematic_limits=True,
+                                    sd_max=cap, accel_rows=rows, sd_start=sd_start)
+            if not res.success:
+                return res
+            excess = limit_excess(self.robot, res.plan, limits, speed_scale)
+            if excess <= 1.0:
+                return res
+        return PlanResult(False, REASON_TIMING, f'the timing stays above the limits at 1 kHz '
+                                                f'(by a factor {excess:.4g})')
 
     def plan(self, start: MotionState, waypoints: Sequence[Waypoint],
              limits: CartesianLimits, *, speed_scale: float = 1.0, max_step_m: float = 0.0,
@@ -831,13 +963,14 @@ class CartesianPlanner:
         speed = float(np.linalg.norm(v0))
         if speed > MOVING_SPEED_M_S:
             scale = float(speed_scale)
-            join = 3.0 * speed * speed / (limits.max_accel_m_s2 * scale * scale)
-            entry = (v0 / speed, float(start.qd[3]) / speed, join)
-            res = self._plan_from(q0, entry, speed, waypoints, limits, speed_scale,
-                                  max_step_m, position_only, orientation_tolerance,
-                                  torque_margin, field_name, allow_partial)
-            if res.success or res.reason != REASON_TIMING:
-                return res
+            join = max(ENTRY_MIN_M, 3.0 * speed * speed / (limits.max_accel_m_s2 * scale ** 2))
+            for length in (join, 4.0 * join):
+                entry = (v0 / speed, float(start.qd[3]) / speed, length)
+                res = self._plan_from(q0, entry, speed, waypoints, limits, speed_scale,
+                                      max_step_m, position_only, orientation_tolerance,
+                                      torque_margin, field_name, allow_partial)
+                if res.success or res.reason != REASON_TIMING:
+                    return res
         # brake to rest within the limits, then the path from there
         stop = stop_plan(start, KinematicLimits.from_description(self.desc))
         if not stop.success:
@@ -961,3 +1094,52 @@ def _cut(run, s_end):
                                (sp.roll[0], float(r_end[0][0]), sp.roll[2],
                                 float(r_end[1][0]))))
     return out
+
+
+def random_lin_segments(planner: CartesianPlanner, rng: np.random.Generator, n: int,
+                        margin_rad: float = 0.05, axis_margin_m: float = 0.05,
+                        torque_share: float = 0.8,
+                        scan_points: int = 200) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return n random LIN moves inside the workspace by a margin (for tests and benchmarks).
+
+    (q_start (n, 4), T_goal (n, 4, 4)): both ends drawn uniformly in the joint box, every
+    point of the segment (scan_points of them) on the start's shoulder branch at least
+    margin_rad inside each joint window and the parallelogram range, and at least
+    axis_margin_m from the base axis (rho = 0), and where the motors hold the arm at rest
+    with at most torque_share of the torque the timing may use (the arm's static workspace:
+    beyond it no speed profile exists); the goal orientation is the goal configuration's.
+    """
+    hold = torque_share * torque_limits(planner.robot)
+    desc = planner.desc
+    lo = np.array([desc.limits[j].lower for j in MOTOR_JOINTS]) + margin_rad
+    hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS]) - margin_rad
+    pmin, pmax = desc.parallelogram_range
+    u = np.linspace(0.0, 1.0, scan_points)
+    starts, goals = [], []
+    while len(starts) < n:
+        q = rng.uniform(lo, hi, size=(2, 4))
+        psi = q[:, 1] - q[:, 2]
+        if np.any(psi < pmin + margin_rad) or np.any(psi > pmax - margin_rad):
+            continue
+        T = planner.robot.fk(q)
+        rho = planner.d2 * np.cos(q[:, 1]) - planner.L * np.cos(q[:, 2])
+        if rho[0] * rho[1] <= 0.0:
+            continue
+        pts = T[0, :3, 3] + u[:, None] * (T[1, :3, 3] - T[0, :3, 3])
+        if np.min(np.hypot(pts[:, 0], pts[:, 1])) < axis_margin_m:
+            continue
+        qs, ok, _ = planner._branch_q(pts, 1.0 if rho[0] > 0 else -1.0)
+        if not ok.all() or np.any(qs[:, :3] < lo[:3]) or np.any(qs[:, :3] > hi[:3]):
+            continue
+        ps = qs[:, 1] - qs[:, 2]
+        if np.any(ps < pmin + margin_rad) or np.any(ps > pmax - margin_rad):
+            continue
+        qs[:, 3] = 0.0
+        zero = np.zeros_like(qs)
+        if np.any(np.abs(planner.robot.motor_torques(qs, zero, zero, include_friction=False))
+                  > hold):
+            continue
+        starts.append(q[0])
+        goals.append(T[1])
+    return np.array(starts), np.array(goals)
