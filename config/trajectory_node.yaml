@@ -15,3 +15,7 @@ trajectory_node:
     gil_switch_interval_s: 0.0001     # sys.setswitchinterval of the node process, s
     realtime_priority: 20             # SCHED_FIFO priority of the reference thread (0 = normal scheduling)
     executor_priority: 10             # SCHED_FIFO priority of the executor threads (0 = normal; below realtime_priority)
+    max_cartesian_speed_m_s: 0.5      # LIN / CIRC: tool-point speed limit at speed scale 1, m/s (x speed_scale)
+    max_cartesian_accel_m_s2: 2.5     # LIN / CIRC: tool-point acceleration limit at speed scale 1, m/s^2 (x speed_scale^2)
+    cartesian_orientation_tolerance_rad: 1.0e-5  # LIN / CIRC: largest distance of a waypoint orientation to the closest reachable one
+    cartesian_solution_rate_hz: 100.0 # compute_cartesian_path: point rate of the solution, Hz

@@ -8,7 +8,10 @@
 2. Runs a pick-and-place cycle between tool positions: each pose is solved by the IK service
    (/parabot/solve_ik, seeded with the previous solution) and reached with the Move action
    (/parabot/move) on the motor-joint solution; the wrist turns the part by 90 degrees between
-   pick and place. The cycle runs once with the quintic profile and once jerk-limited.
+   pick and place. The cycle runs once with the quintic profile and once jerk-limited; the
+   approach and retreat are vertical LIN moves and the transfer a blended LIN sequence
+   (Cartesian, time-optimal: the same in both passes), and the summary prints the tool's
+   largest deviation from those lines.
 3. Stops everything (SIGINT to each PID, recorder first so the bag is finished).
 4. Reads the bag back and prints, per motor: peak and RMS torque against the motor's peak
    torque, peak velocity against its limit, maximum tracking error (reference - simulated
@@ -36,6 +39,7 @@ from typing import Tuple
 from geometry_msgs.msg import PoseStamped
 import numpy as np
 from parabot_interfaces.action import Move as MoveAction
+from parabot_interfaces.msg import CartesianWaypoint
 from parabot_interfaces.srv import SolveIK
 from parabot_model import load_robot
 from parabot_model.description import MOTOR_JOINTS
@@ -46,7 +50,7 @@ from sensor_msgs.msg import JointState
 
 from . import render
 from .client_util import call, spin_until
-from .conversions import joint_state_motors
+from .conversions import joint_state_motors, matrix_to_pose, pose_stamped
 from .demo_analysis import cycle_window, Move, print_summary, read_run, Run, say, summarise
 from .demo_plots import plot
 from .node_util import installed_robot_config
@@ -63,6 +67,13 @@ POSES = {
     'place': ((0.35, 0.30, 0.12), math.pi / 2),
 }
 CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_place', 'home')
+# Cartesian steps of the cycle (issue 12): vertical LIN approach and retreat; the transfer is a
+# blended sequence of two LIN segments over TRANSFER_VIA (blend radius TRANSFER_BLEND_M there)
+LIN_STEPS = {('above_pick', 'pick'), ('pick', 'above_pick'), ('above_place', 'place'),
+             ('place', 'above_place')}
+TRANSFER = ('above_pick', 'above_place')
+TRANSFER_VIA = (0.45, 0.0, 0.36)
+TRANSFER_BLEND_M = 0.05
 # The configs' rate. Measured here: with the sim, dynamics and trajectory nodes at SCHED_FIFO
 # (their config files), 250 Hz tracks within 3.5 mrad and the applied torque follows the
 # feedforward. Before those priorities, a loaded machine (load average 6-7) made the Python sim
@@ -154,6 +165,25 @@ class DemoClient:
         goal.joint_target = joint_state_motors(q)
         goal.profile = profile
         goal.speed_scale = float(speed_scale)
+        return self.send(goal, timeout_s)
+
+    def move_cartesian(self, points, speed_scale, timeout_s=30.0):
+        """LIN to one pose (4x4), or a blended LIN sequence through several."""
+        goal = MoveAction.Goal(speed_scale=float(speed_scale))
+        if len(points) == 1:
+            goal.target_type = MoveAction.Goal.TARGET_POSE
+            goal.path_type = MoveAction.Goal.PATH_LIN
+            goal.pose_target = pose_stamped(points[0])
+        else:
+            goal.target_type = MoveAction.Goal.TARGET_SEQUENCE
+            goal.waypoints_frame_id = 'base_link'
+            for k, T in enumerate(points):
+                goal.waypoints.append(CartesianWaypoint(
+                    pose=matrix_to_pose(T), path_type=CartesianWaypoint.PATH_LIN,
+                    blend_radius=TRANSFER_BLEND_M if k < len(points) - 1 else 0.0))
+        return self.send(goal, timeout_s)
+
+    def send(self, goal, timeout_s):
         send = self.move.send_goal_async(goal)
         if not spin_until(self.executor, send, 10.0):
             return False, 'the Move goal was not answered within 10 s'
@@ -175,7 +205,8 @@ def run_cycles(client, robot, cycles, speed_scale) -> Tuple[Run, str]:
     run = Run()
     total = len(PROFILES) * cycles * len(CYCLE)
     q = np.asarray(robot.home, dtype=float)
-    k = 0
+    k, prev = 0, 'home'
+    run.lines = []          # (move, programmed points) of the Cartesian steps
     for profile in PROFILES:
         for _ in range(cycles):
             for target in CYCLE:
@@ -189,7 +220,22 @@ def run_cycles(client, robot, cycles, speed_scale) -> Tuple[Run, str]:
                         return run, f'{target}: {reason}'
                     q_target[3] = roll
                 move = Move(profile, target, time.time_ns())
-                ok, message = client.move_to(q_target, profile, speed_scale)
+                step = (prev, target)
+                if step in LIN_STEPS or step == TRANSFER:
+                    # the tool's programmed line(s): from fk of where it is to the target
+                    T_goal = robot.fk(q_target)
+                    points = [T_goal]
+                    if step == TRANSFER:
+                        # an orientation the arm reaches there: the roll half-way
+                        q_via, reason = client.solve(TRANSFER_VIA, q)
+                        if q_via is None:
+                            return run, f'{target}: via point: {reason}'
+                        q_via[3] = 0.5 * (q[3] + q_target[3])
+                        points = [robot.fk(q_via), T_goal]
+                    run.lines.append((move, [robot.fk(q)[:3, 3]] + [T[:3, 3] for T in points]))
+                    ok, message = client.move_cartesian(points, speed_scale)
+                else:
+                    ok, message = client.move_to(q_target, profile, speed_scale)
                 move.end_ns, move.ok, move.message = time.time_ns(), ok, message
                 run.moves.append(move)
                 say(f'[{k:2d}/{total}] {profile:12s} -> {target:12s} '
@@ -197,12 +243,42 @@ def run_cycles(client, robot, cycles, speed_scale) -> Tuple[Run, str]:
                     f'{"ok" if ok else "FAILED: " + message}')
                 if not ok:
                     return run, f'move to {target} ({profile}) failed: {message}'
-                q = q_target
+                q, prev = q_target, target
     client.spin_for(0.5)     # let the arm settle on the recording
     return run, ''
 
 
 # --------------------------------------------------------------------------------------------
+
+
+def print_line_deviation(series, robot, run):
+    """
+    Print the tool's largest deviation from the programmed lines (issue 12).
+
+    From /joint_states (the simulated arm) through fk, over each Cartesian move's time window:
+    the distance to its polyline, outside the blend sphere of the transfer's corner.
+    """
+    worst = {'LIN approach/retreat': 0.0, 'blended transfer': 0.0}
+    for move, pts in getattr(run, 'lines', []):
+        t0, t1 = ((move.start_ns - series.t0_ns) / 1e9, (move.end_ns - series.t0_ns) / 1e9)
+        rows = (series.t_s >= t0) & (series.t_s <= t1)
+        if not rows.any():
+            continue
+        p = robot.fk(series.q[rows])[:, :3, 3]
+        dist = np.full(len(p), np.inf)
+        for a, b in zip(pts[:-1], pts[1:]):
+            d = b - a
+            u = np.clip((p - a) @ d / (d @ d), 0.0, 1.0)
+            dist = np.minimum(dist, np.linalg.norm(p - (a + u[:, None] * d), axis=1))
+        for corner in pts[1:-1]:
+            dist[np.linalg.norm(p - corner, axis=1) < TRANSFER_BLEND_M] = 0.0
+        key = 'blended transfer' if len(pts) > 2 else 'LIN approach/retreat'
+        worst[key] = max(worst[key], float(dist.max()))
+    if getattr(run, 'lines', None):
+        print('  Cartesian moves: largest tool deviation from the programmed lines '
+              '(/joint_states through fk, dynamic sim): '
+              + ', '.join(f'{k} {v * 1e3:.3f} mm' for k, v in worst.items())
+              + f' (transfer outside its {TRANSFER_BLEND_M * 1e3:g} mm blend sphere)')
 
 
 def parse_args(argv):
@@ -322,6 +398,7 @@ def main(argv=None):
         return 1
     motors, margin, per_profile = summarise(series, robot, run)
     print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run))
+    print_line_deviation(series, robot, run)
     for path in plot(series, motors, run, bag_dir):
         say(f'wrote {path}')
     gif = bag_dir / 'arm.gif'

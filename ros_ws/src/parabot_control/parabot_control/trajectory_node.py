@@ -33,6 +33,9 @@ Topics:
                                header.stamp = the plan's start time; at most
                                planned_trajectory_max_points points (a long plan at a lower
                                rate: converting the message holds the GIL ~6 us per point)
+Cartesian goals (path_type LIN / CIRC, target_type TARGET_SEQUENCE) and the service
+/parabot/compute_cartesian_path: cartesian_goals.py (parabot_model.cartesian), on the same
+timeline.
 The timeline (install, preempt, brake, retry rule) is parabot_model.timeline, the planners and
 their checks parabot_model.trajectory; this node turns goals into installs and the timeline
 into messages. Planning runs in executor threads, never in the reference thread, which reads
@@ -55,6 +58,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
+from .cartesian_goals import CartesianGoals
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
@@ -173,6 +177,8 @@ class TrajectoryNode(Node):
         self.timeline = tl.Timeline(self._desc, self.robot.home, self._now_ns,
                                     start_lead_s=self.params.start_lead_s,
                                     guard_s=2.0 / self.params.rate_hz)
+        # LIN / CIRC / sequence goals and /parabot/compute_cartesian_path (cartesian_goals.py)
+        self._cartesian = CartesianGoals(self, self.robot, self.timeline)
         self._tickets = {}           # goal id -> _Ticket, from acceptance to execution
         self._admit_lock = threading.Lock()
         self._arrivals = 0
@@ -328,6 +334,9 @@ class TrajectoryNode(Node):
         duration_s = duration_to_ns(goal.duration) / NS or None
 
         def make_plan(state):
+            if self._cartesian.handles(goal):
+                return self._cartesian.plan_goal(goal, state, speed_scale, duration_s,
+                                                 self.params.max_duration_s)
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)

@@ -264,7 +264,7 @@ class TaskRun:
         return p, dp, ddp, r, dr, ddr
 
     def span_index(self, s: float) -> int:
-        """The waypoint index of the segment (or blend) at s."""
+        """Return the waypoint index of the segment (or blend) at s."""
         starts = [sp.s0 for sp in self.spans]
         k = max(0, min(len(starts) - 1, int(np.searchsorted(starts, s, side='right')) - 1))
         return self.spans[k].piece.index
@@ -472,6 +472,9 @@ class JointPath:
     ddp: np.ndarray
 
 
+JOINT_PATH_FIELDS = ('s', 'q', 'dq', 'ddq', 'p', 'dp', 'ddp')
+
+
 @dataclass(frozen=True)
 class JointPathResult:
     """
@@ -523,7 +526,7 @@ class CartesianPlanResult:
     note: str = ''
 
     def plan_result(self) -> PlanResult:
-        """The trajectory.PlanResult of this plan (what a timeline installs)."""
+        """Return the trajectory.PlanResult of this plan (what a timeline installs)."""
         return PlanResult(self.success, self.reason, self.message if not self.success
                           else self.note, self.plan if self.success else None)
 
@@ -589,12 +592,12 @@ def limit_factors(robot, plan, limits: CartesianLimits, speed_scale: float):
 
 
 def limit_excess(robot, plan, limits: CartesianLimits, speed_scale: float) -> float:
-    """The largest factor of :func:`limit_factors` (<= 1: the plan is within its limits)."""
+    """Return the largest factor of :func:`limit_factors` (<= 1: within the limits)."""
     return float(np.max(limit_factors(robot, plan, limits, speed_scale)[2]))
 
 
 def stretched(plan: SampledPlan, factor: float) -> SampledPlan:
-    """The plan slowed by factor >= 1: t x f, qd / f, qdd / f^2 (the same path)."""
+    """Return the plan slowed by factor >= 1: t x f, qd / f, qdd / f^2 (the same path)."""
     return SampledPlan(plan.t * factor, plan.q, plan.qd / factor, plan.qdd / factor ** 2,
                        profile=plan.profile)
 
@@ -700,7 +703,7 @@ class CartesianPlanner:
         return s_good, s_fail, reason, q_good
 
     def _explain(self, run, s_fail, reason, branch, field_name):
-        """The failure message: the segment, s, the pose and why."""
+        """Return the failure message: the segment, s, the pose and why."""
         p, _, _, r, _, _ = run.evaluate(np.array([s_fail]))
         p = p[0]
         where = (f'{field_name}[{run.span_index(s_fail)}]: at s = {s_fail:.4f} m, tool point '
@@ -836,7 +839,7 @@ class CartesianPlanner:
 
     def timing_grid(self, jp: JointPath) -> np.ndarray:
         """
-        Indices of the samples the timing works on (a subset: its cost grows with their number).
+        Return the indices of the samples the timing works on (a subset: cheaper timing).
 
         At most TIMING_STEP_M apart, closer where |dq/ds| or the path curvature |d2p/ds2|
         change by more than TIMING_CHANGE (near a singularity, on blends); then each interval
@@ -891,8 +894,7 @@ class CartesianPlanner:
         # the smallest bound between each grid point and its neighbours
         lo_win = np.minimum.reduceat(sd_jerk, idx)
         sd_j = np.minimum(lo_win, np.append(np.inf, lo_win[:-1]))
-        jp = JointPath(*(getattr(jp, f)[idx] for f in ('s', 'q', 'dq', 'ddq', 'p', 'dp',
-                                                        'ddp')))
+        jp = JointPath(*(getattr(jp, f)[idx] for f in JOINT_PATH_FIELDS))
         sd_max, rows = timing_constraints(jp, limits)
         sd_max = np.minimum(sd_max, sd_j)
         path = GeometricPath(jp.s - jp.s[0], jp.q, jp.dq, jp.ddq)
@@ -1083,7 +1085,7 @@ def _subdivide(s, n_sub):
 
 
 def _cut(run, s_end):
-    """The run up to s_end (the spans before it, the last one shortened)."""
+    """Return the run up to s_end (the spans before it, the last one shortened)."""
     out = TaskRun()
     for sp in run.spans:
         if sp.s0 >= s_end:
