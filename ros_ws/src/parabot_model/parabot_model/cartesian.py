@@ -555,7 +555,7 @@ def timing_constraints(jp: JointPath, limits: CartesianLimits):
 
 CHECK_DT_S = 1e-3            # the kinematic check of a timed run: every sample at 1 kHz
 STRETCH_MARGIN = 0.99        # a run over its limits is slowed to this share of the limit
-JERK_SHARE = 0.5             # of each joint's jerk limit for the d3q/ds3 sd^3 term
+JERK_SHARE = 0.25            # of each joint's jerk limit for each of the path's jerk terms
 LOCAL_ROUNDS = 4             # re-timings with the speed capped where the limits were exceeded
 LOCAL_MARGIN = 0.97          # ... to this share of the speed there over the excess
 
@@ -897,6 +897,16 @@ class CartesianPlanner:
         jp = JointPath(*(getattr(jp, f)[idx] for f in JOINT_PATH_FIELDS))
         sd_max, rows = timing_constraints(jp, limits)
         sd_max = np.minimum(sd_max, sd_j)
+        if sd_start == 0.0:
+            # the cross term 3 d2q/ds2 sd sdd of the jerk, with sd <= its bound sd_ub:
+            # |sdd| <= share / (3 |d2q/ds2| sd_ub) (from rest only: with a given start speed
+            # the bound may leave no way to slow down in time)
+            with np.errstate(divide='ignore', invalid='ignore'):
+                sd_ub = np.minimum(sd_max, np.min(klim.velocity / np.abs(jp.dq), axis=1))
+                sdd_ub = np.min(share / (3.0 * np.abs(jp.ddq) * sd_ub[:, None]), axis=1)
+            sdd_ub = np.where(np.isfinite(sdd_ub), np.minimum(sdd_ub, 1e6), 1e6)[:, None]
+            rows = tuple(np.hstack([r, x]) for r, x in zip(
+                rows, (np.ones_like(sdd_ub), np.zeros_like(sdd_ub), -sdd_ub, sdd_ub)))
         path = GeometricPath(jp.s - jp.s[0], jp.q, jp.dq, jp.ddq)
         scale = float(speed_scale)
         cap = sd_max.copy()
@@ -921,9 +931,13 @@ class CartesianPlanner:
             with np.errstate(divide='ignore', invalid='ignore'):
                 sd_now = np.linalg.norm(qd[over], axis=1) / np.linalg.norm(path.dq[g], axis=1)
             want = sd_now / scale / f[over] * LOCAL_MARGIN
+            # only where the path moves (near rest a speed cap changes nothing)
+            want = np.where(np.isfinite(want) & (sd_now / scale > 0.1 * cap[g]), want, np.inf)
+            if not np.isfinite(want).any():
+                break
             for shift in (-1, 0, 1):
                 gi = np.clip(g + shift, 0, cap.size - 1)
-                np.minimum.at(cap, gi, np.where(np.isfinite(want), want, np.inf))
+                np.minimum.at(cap, gi, want)
         # what is left over: the whole run slowed down, stretched when it starts at rest,
         # else re-timed at a lower speed scale (a stretch would change the start velocity)
         for _ in range(3):
