@@ -168,6 +168,7 @@ def test_compute_cartesian_path_refusals_name_the_field(harness):
     cases.append((framed, SRV.FRAME_TRANSFORM_FAILURE, 'header.frame_id'))
     unit = request([P_HOME + [0, 0.1, 0]])
     unit.position_only = False          # an all-zero quaternion is not a rotation
+    unit.waypoints[0].orientation.w = 0.0
     cases.append((unit, SRV.INVALID_REQUEST, 'waypoints[0].pose.orientation'))
     for req, code, field in cases:
         res = harness.compute(req)
@@ -177,7 +178,7 @@ def test_compute_cartesian_path_refusals_name_the_field(harness):
 
 def test_compute_cartesian_path_through_the_axis_answers_the_achieved_part(harness):
     # a line through the base axis (its xy shrinks from p0 to -0.6 p0)
-    start = ROBOT.ik(np.array([0.4, 0.1, 0.4]), position_only=True).q
+    start = ROBOT.ik(np.array([0.3, 0.08, 0.5]), position_only=True).q
     p0 = ROBOT.fk(start)[:3, 3]
     goal = np.array([-0.6 * p0[0], -0.6 * p0[1], p0[2]])
     req = request([goal])
@@ -191,8 +192,10 @@ def test_compute_cartesian_path_through_the_axis_answers_the_achieved_part(harne
     t, q, qd, effort = solution_arrays(res.solution)
     p = ROBOT.fk(q)[:, :3, 3]
     assert segment_distance(p, p0, goal).max() <= 1e-4
-    assert np.linalg.norm(p[-1] - p0) == pytest.approx(res.fraction * np.linalg.norm(goal - p0),
-                                                       abs=1e-6)
+    # the achieved part ends before the crossing, 2 cm from the axis (no speed exists at it)
+    assert len(p) > 10
+    assert np.linalg.norm(p[-1] - p0) < res.fraction * np.linalg.norm(goal - p0)
+    assert np.hypot(p[-1, 0], p[-1, 1]) == pytest.approx(0.02, abs=0.005)
 
 
 def lin_goal(target, path_type=Move.Goal.PATH_LIN, **fields):
@@ -241,8 +244,9 @@ def test_bad_cartesian_goals_are_rejected_and_the_running_move_goes_on(harness):
     assert wait_for(lambda: np.abs(harness.references()[-1] - HOME).max() > 1e-3, 5.0)
     nan_circ = lin_goal(P_HOME + [0, 0.1, 0], Move.Goal.PATH_CIRC,
                         circ_point=Point(x=math.nan))
-    collinear = lin_goal(P_HOME + [0, 0.1, 0], Move.Goal.PATH_CIRC,
-                         circ_point=Point(x=P_HOME[0], y=P_HOME[1] + 0.05, z=P_HOME[2]))
+    target = P_HOME + [0, 0.1, 0]     # a VIA point on the goal: no circle, wherever the start
+    collinear = lin_goal(target, Move.Goal.PATH_CIRC,
+                         circ_point=Point(x=target[0], y=target[1], z=target[2]))
     framed = lin_goal(P_HOME + [0, 0.1, 0])
     framed.pose_target.header.frame_id = 'tool0'
     bad_type = lin_goal(P_HOME + [0, 0.1, 0], 7)

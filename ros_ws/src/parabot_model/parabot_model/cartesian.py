@@ -77,6 +77,7 @@ HALF_CIRCLE_SIN = 1e-6       # CIRC CENTER: |sin(angle)| below this: half circle
 REVERSAL_COS = -0.999        # a blended corner turning more than ~177 deg: refused
 AXIS_JUMP_RAD = 0.5 * math.pi  # joint1 jumping more than this between samples: rho = 0 crossed
 STOP_TANGENT_SIN = 1e-6      # corners whose tangents differ less than this are not stops
+PARTIAL_AXIS_MARGIN_M = 0.02  # the achieved part of a path through rho = 0 ends this far away
 REFINE_POINTS = 200          # points per dense refinement of a failing interval (twice)
 ENTRY_MIN_M = 0.02           # shortest entry blend of a moving start, m (then x 4)
 POLYGON_COS = math.cos(math.pi / 12.0)   # inscribed 12-gon of the acceleration disc
@@ -602,6 +603,20 @@ def stretched(plan: SampledPlan, factor: float) -> SampledPlan:
                        profile=plan.profile)
 
 
+def _parameterize(robot, path, **kwargs) -> PlanResult:
+    """
+    Call time_optimal.parameterize_path; an exception it raises becomes a failed result.
+
+    The boundary to another planner (as for ruckig's RuntimeError): a goal or a service
+    request gets an answer, and a moving start falls back to braking first.
+    """
+    try:
+        return parameterize_path(robot, path, **kwargs)
+    except Exception as exc:      # noqa: B902 (any error of the parameterisation)
+        return PlanResult(False, REASON_TIMING, f'time_optimal.parameterize_path raised '
+                                                f'{exc!r}')
+
+
 def _concatenate(plans):
     """One SampledPlan of plans run one after the other (each ends at rest)."""
     if len(plans) == 1:
@@ -911,9 +926,9 @@ class CartesianPlanner:
         scale = float(speed_scale)
         cap = sd_max.copy()
         for k in range(LOCAL_ROUNDS + 1):
-            res = parameterize_path(self.robot, path, speed_scale=scale,
-                                    torque_margin=torque_margin, respect_kinematic_limits=True,
-                                    sd_max=cap, accel_rows=rows, sd_start=sd_start)
+            res = _parameterize(self.robot, path, speed_scale=scale,
+                                torque_margin=torque_margin, respect_kinematic_limits=True,
+                                sd_max=cap, accel_rows=rows, sd_start=sd_start)
             if not res.success:
                 return res
             # the timing bounds sd and sdd on its grid; checked at 1 kHz, where a sample is
@@ -945,9 +960,9 @@ class CartesianPlanner:
                 plan = stretched(res.plan, excess / STRETCH_MARGIN)
                 return PlanResult(True, REASON_OK, res.message, plan)
             scale *= STRETCH_MARGIN / excess
-            res = parameterize_path(self.robot, path, speed_scale=scale,
-                                    torque_margin=torque_margin, respect_kinematic_limits=True,
-                                    sd_max=cap, accel_rows=rows, sd_start=sd_start)
+            res = _parameterize(self.robot, path, speed_scale=scale,
+                                torque_margin=torque_margin, respect_kinematic_limits=True,
+                                sd_max=cap, accel_rows=rows, sd_start=sd_start)
             if not res.success:
                 return res
             excess = limit_excess(self.robot, res.plan, limits, speed_scale)
@@ -1020,6 +1035,10 @@ class CartesianPlanner:
             res = self.time_run(run, limits, speed_scale, sd_start if k == 0 else 0.0,
                                 torque_margin)
             if not res.success:
+                if not jp.success:      # the achieved part of a refused path
+                    return CartesianPlanResult(False, jp.reason, (
+                        f'{jp.message}; the part before it could not be timed: '
+                        f'{res.message}'), jp.fraction, None, jp)
                 return CartesianPlanResult(False, REASON_TIMING, f'timing: {res.message}',
                                            jp.fraction, None, jp)
             plans.append(res.plan)
@@ -1055,9 +1074,15 @@ class CartesianPlanner:
                 if found is not None:
                     s_good, s_fail, why, _ = found
                     message = self._explain(run, s_fail, why, branch, field_name)
-                    part = None
-                    if s_good > 0.0:
-                        part, _ = self.sample_run(_cut(run, s_good), q_start, branch,
+                    part, s_cut = None, s_good
+                    if why == REASON_SINGULAR:
+                        # the achieved part ends where the arm is still well away from the
+                        # axis (at the crossing itself no speed is possible)
+                        rho = self.d2 * np.cos(q[:i, 1]) - self.L * np.cos(q[:i, 2])
+                        far = np.flatnonzero(np.abs(rho) >= PARTIAL_AXIS_MARGIN_M)
+                        s_cut = float(s[far[-1]]) if far.size else 0.0
+                    if s_cut > 0.0:
+                        part, _ = self.sample_run(_cut(run, s_cut), q_start, branch,
                                                   max_step_m, field_name)
                     return part, (s_good, s_fail, why, message)
                 # the jump was resolved by the dense points: sample finer there

@@ -215,9 +215,15 @@ def test_refusal_fraction_matches_brute_force_scan(goal, reason):
     assert expected < 1.0
     assert res.fraction == pytest.approx(expected, abs=0.01)
     assert 'waypoints[0]: at s = ' in res.message and 'tool point (' in res.message
-    # the achieved part is returned, ending before the failure
+    # the achieved part is returned, ending at the failure (2 cm away from the base axis
+    # for a crossing of rho = 0)
     if res.runs:
-        assert res.runs[0].s[-1] == pytest.approx(res.fraction * res.s_total, abs=1e-9)
+        end = res.runs[0].s[-1]
+        if reason == ca.REASON_SINGULAR:
+            assert end < res.fraction * res.s_total
+            assert abs(rho_of(res.runs[0].q[-1])[0]) >= ca.PARTIAL_AXIS_MARGIN_M - 1e-9
+        else:
+            assert end == pytest.approx(res.fraction * res.s_total, abs=1e-9)
 
 
 @pytest.mark.parametrize('waypoints, field', [
