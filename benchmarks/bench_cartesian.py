@@ -127,6 +127,7 @@ def main(argv=None):
     ap.add_argument('--pairs', type=int, default=10000)
     ap.add_argument('--quick', action='store_true', help='1000 pairs, fewer of the rest')
     ap.add_argument('--seed', type=int, default=12)
+    ap.add_argument('--parts', default='1234', help='which parts to run (default: %(default)s)')
     args = ap.parse_args(argv)
     n_pairs = 1000 if args.quick else args.pairs
     robot = load_robot()
@@ -137,7 +138,18 @@ def main(argv=None):
     tau_lim = to.torque_limits(robot)
     print(f'limits: tool {limits.max_speed_m_s} m/s, {limits.max_accel_m_s2} m/s^2')
 
-    # 1. random LIN pairs
+    if '1' in args.parts:
+        lin_pairs(robot, planner, limits, rng, n_pairs, klim, tau_lim)
+    if '2' in args.parts:
+        refusals(robot, planner, rng, 20 if args.quick else 100)
+    if '3' in args.parts:
+        planning_time(robot, planner, limits, rng, 20 if args.quick else 50)
+    if '4' in args.parts:
+        corners(robot, planner, limits)
+
+
+def lin_pairs(robot, planner, limits, rng, n_pairs, klim, tau_lim):
+    """Part 1: random LIN pairs checked at 1 kHz."""
     t0 = time.perf_counter()
     starts, goals = ca.random_lin_segments(planner, rng, n_pairs)
     worst, failures = {}, []
@@ -155,8 +167,9 @@ def main(argv=None):
     for i, f in failures[:10]:
         print(f'   pair {i}: {f}')
 
-    # 2. refusals against the brute-force scan
-    n_ref = 20 if args.quick else 100
+
+def refusals(robot, planner, rng, n_ref):
+    """Part 2: fraction of refused segments against a dense brute-force scan."""
     lo = np.array([robot.description.limits[j].lower for j in robot.motor_joints])
     hi = np.array([robot.description.limits[j].upper for j in robot.motor_joints])
     diffs, reasons = [], {}
@@ -178,8 +191,9 @@ def main(argv=None):
           f'median {statistics.median(diffs):.2e} (bound 0.01); over 0.01: '
           f'{sum(d > 0.01 for d in diffs)}')
 
-    # 3. planning time of 0.5 m LINs vs the joint-space plan of the same ends
-    n_seg = 20 if args.quick else 50
+
+def planning_time(robot, planner, limits, rng, n_seg):
+    """Part 3: planning time of 0.5 m LINs against the joint-space plan of the same ends."""
     segs = []
     while len(segs) < n_seg:
         s, g = ca.random_lin_segments(planner, rng, 1)
@@ -187,25 +201,30 @@ def main(argv=None):
         if length >= 0.5:
             # cut to 0.5 m along the line (same direction, same goal orientation)
             a = robot.fk(s[0])[:3, 3]
-            T = g[0].copy()
-            T[:3, 3] = a + 0.5 * (g[0, :3, 3] - a) / length
-            res = robot.ik(T, seed=s[0])
+            res = robot.ik(a + 0.5 * (g[0, :3, 3] - a) / length, seed=s[0], position_only=True)
             if res.success:
-                segs.append((s[0], T, res.q))
+                q1 = res.q.copy()
+                q1[3] = s[0][3] + rng.uniform(-1.0, 1.0)     # and a roll to turn
+                segs.append((s[0], robot.fk(q1), q1))
+    refused = []
     times = {'cartesian LIN 0.5 m': [], 'joint-space time-optimal': [],
              'joint-space jerk-limited (plan_move)': []}
     for _ in range(5):
         for q0, T, q1 in segs:
             st = tj.MotionState.at_rest(q0)
             c = time.perf_counter()
-            planner.plan(st, [ca.Waypoint(T[:3, 3], T[:3, :3])], limits)
+            res = planner.plan(st, [ca.Waypoint(T[:3, 3], T[:3, :3])], limits)
             times['cartesian LIN 0.5 m'].append(time.perf_counter() - c)
+            if not res.success:
+                refused.append(res.message)
             c = time.perf_counter()
             to.parameterize_path(robot, to.straight_path(q0, q1), respect_kinematic_limits=True)
             times['joint-space time-optimal'].append(time.perf_counter() - c)
             c = time.perf_counter()
             tj.plan_move(robot.description, st, q1, tj.PROFILE_JERK_LIMITED)
             times['joint-space jerk-limited (plan_move)'].append(time.perf_counter() - c)
+    if refused:
+        print(f'   {len(refused)} LIN plans refused (bench error): {refused[0]}')
     ref = percentiles(times['joint-space time-optimal'])[0]
     print('3. planning time, ms (p50 / p90; ratio of p50 to the joint-space time-optimal):')
     for k, v in times.items():
@@ -217,7 +236,9 @@ def main(argv=None):
     print(f'   of which the joint path (geometry + IK + refinement): '
           f'{(time.perf_counter() - c) / len(segs) * 1e3:.2f} ms mean')
 
-    # 4. blended corners
+
+def corners(robot, planner, limits):
+    """Part 4: the slowest speed at blended right-angle corners."""
     q_home = np.array(robot.home)
     print('4. right-angle corner, 0.2 m legs, slowest speed in the blend sphere / programmed:')
     for scale in (0.4, 1.0):
