@@ -255,94 +255,158 @@ def _place(q, W, out):
 
 
 @njit(cache=True)
-def _clearance_kernel(Q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R, box_h,
-                      box_bound, horizon, stop_below, out_d, out_k):
+def _clear_one(q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R, box_h,
+               box_bound, horizon, stop_below, P, cen, ext, br):
     """
-    Smallest distance (lower bound above `horizon`) and its pair index, per configuration.
+    Smallest distance (lower bound above `horizon`) and its pair index, one configuration.
 
     Pair indices: 0..n_self-1 the self pairs, then (object m, capsule i) = n_self + m C + i for
-    the capsule-like objects, then the boxes likewise. A configuration stops at the first pair
-    closer than stop_below (in_collision).
+    the capsule-like objects, then the boxes likewise. Stops at the first pair closer than
+    stop_below (in_collision). P, cen, ext, br: work arrays.
     """
     C = radius.shape[0]
     M = cap_r.shape[0]
     K = box_h.shape[0]
+    _place(q, W, P)
+    for i in range(C):
+        ax, ay, az = P[2 * i, 0], P[2 * i, 1], P[2 * i, 2]
+        bx, by, bz = P[2 * i + 1, 0], P[2 * i + 1, 1], P[2 * i + 1, 2]
+        cen[i, 0] = 0.5 * (ax + bx)
+        cen[i, 1] = 0.5 * (ay + by)
+        cen[i, 2] = 0.5 * (az + bz)
+        ext[i] = 0.5 * math.sqrt((bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2) \
+            + radius[i]
+    best = math.inf
+    best_k = -1
+    done = False
+    for s in range(n_self):
+        i, j = pairs[s, 0], pairs[s, 1]
+        gap = math.sqrt((cen[i, 0] - cen[j, 0]) ** 2 + (cen[i, 1] - cen[j, 1]) ** 2
+                        + (cen[i, 2] - cen[j, 2]) ** 2) - ext[i] - ext[j]
+        if gap < horizon:
+            gap = _seg_seg(P[2 * i, 0], P[2 * i, 1], P[2 * i, 2], P[2 * i + 1, 0],
+                           P[2 * i + 1, 1], P[2 * i + 1, 2], P[2 * j, 0], P[2 * j, 1],
+                           P[2 * j, 2], P[2 * j + 1, 0], P[2 * j + 1, 1],
+                           P[2 * j + 1, 2]) - radius[i] - radius[j]
+        if gap < best:
+            best = gap
+            best_k = s
+            if best < stop_below:
+                done = True
+                break
+    if not done:
+        for m in range(M):
+            mx = 0.5 * (cap_a[m, 0] + cap_b[m, 0])
+            my = 0.5 * (cap_a[m, 1] + cap_b[m, 1])
+            mz = 0.5 * (cap_a[m, 2] + cap_b[m, 2])
+            me = 0.5 * math.sqrt((cap_b[m, 0] - cap_a[m, 0]) ** 2
+                                 + (cap_b[m, 1] - cap_a[m, 1]) ** 2
+                                 + (cap_b[m, 2] - cap_a[m, 2]) ** 2) + cap_r[m]
+            for i in range(C):
+                gap = math.sqrt((cen[i, 0] - mx) ** 2 + (cen[i, 1] - my) ** 2
+                                + (cen[i, 2] - mz) ** 2) - ext[i] - me
+                if gap < horizon:
+                    gap = _seg_seg(P[2 * i, 0], P[2 * i, 1], P[2 * i, 2],
+                                   P[2 * i + 1, 0], P[2 * i + 1, 1], P[2 * i + 1, 2],
+                                   cap_a[m, 0], cap_a[m, 1], cap_a[m, 2], cap_b[m, 0],
+                                   cap_b[m, 1], cap_b[m, 2]) - radius[i] - cap_r[m]
+                if gap < best:
+                    best = gap
+                    best_k = n_self + m * C + i
+                    if best < stop_below:
+                        done = True
+                        break
+            if done:
+                break
+    if not done:
+        for m in range(K):
+            for i in range(C):
+                gap = math.sqrt((cen[i, 0] - box_c[m, 0]) ** 2
+                                + (cen[i, 1] - box_c[m, 1]) ** 2
+                                + (cen[i, 2] - box_c[m, 2]) ** 2) - ext[i] - box_bound[m]
+                if gap < horizon:
+                    gap = _seg_box(P[2 * i, 0], P[2 * i, 1], P[2 * i, 2],
+                                   P[2 * i + 1, 0], P[2 * i + 1, 1], P[2 * i + 1, 2],
+                                   box_c, box_R, box_h, m, br) - radius[i]
+                if gap < best:
+                    best = gap
+                    best_k = n_self + M * C + m * C + i
+                    if best < stop_below:
+                        done = True
+                        break
+            if done:
+                break
+    return best, best_k
+
+
+@njit(cache=True)
+def _clearance_kernel(Q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R, box_h,
+                      box_bound, horizon, stop_below, out_d, out_k):
+    """_clear_one for each configuration of Q (N, 4)."""
+    C = radius.shape[0]
     P = np.empty((2 * C, 3))
     cen = np.empty((C, 3))
     ext = np.empty(C)
     br = np.empty(8)
     for n in range(Q.shape[0]):
-        _place(Q[n], W, P)
-        for i in range(C):
-            ax, ay, az = P[2 * i, 0], P[2 * i, 1], P[2 * i, 2]
-            bx, by, bz = P[2 * i + 1, 0], P[2 * i + 1, 1], P[2 * i + 1, 2]
-            cen[i, 0] = 0.5 * (ax + bx)
-            cen[i, 1] = 0.5 * (ay + by)
-            cen[i, 2] = 0.5 * (az + bz)
-            ext[i] = 0.5 * math.sqrt((bx - ax) ** 2 + (by - ay) ** 2 + (bz - az) ** 2) \
-                + radius[i]
-        best = math.inf
-        best_k = -1
-        done = False
-        for s in range(n_self):
-            i, j = pairs[s, 0], pairs[s, 1]
-            gap = math.sqrt((cen[i, 0] - cen[j, 0]) ** 2 + (cen[i, 1] - cen[j, 1]) ** 2
-                            + (cen[i, 2] - cen[j, 2]) ** 2) - ext[i] - ext[j]
-            if gap < horizon:
-                gap = _seg_seg(P[2 * i, 0], P[2 * i, 1], P[2 * i, 2], P[2 * i + 1, 0],
-                               P[2 * i + 1, 1], P[2 * i + 1, 2], P[2 * j, 0], P[2 * j, 1],
-                               P[2 * j, 2], P[2 * j + 1, 0], P[2 * j + 1, 1],
-                               P[2 * j + 1, 2]) - radius[i] - radius[j]
-            if gap < best:
-                best = gap
-                best_k = s
-                if best < stop_below:
-                    done = True
-                    break
-        if not done:
-            for m in range(M):
-                mx = 0.5 * (cap_a[m, 0] + cap_b[m, 0])
-                my = 0.5 * (cap_a[m, 1] + cap_b[m, 1])
-                mz = 0.5 * (cap_a[m, 2] + cap_b[m, 2])
-                me = 0.5 * math.sqrt((cap_b[m, 0] - cap_a[m, 0]) ** 2
-                                     + (cap_b[m, 1] - cap_a[m, 1]) ** 2
-                                     + (cap_b[m, 2] - cap_a[m, 2]) ** 2) + cap_r[m]
-                for i in range(C):
-                    gap = math.sqrt((cen[i, 0] - mx) ** 2 + (cen[i, 1] - my) ** 2
-                                    + (cen[i, 2] - mz) ** 2) - ext[i] - me
-                    if gap < horizon:
-                        gap = _seg_seg(P[2 * i, 0], P[2 * i, 1], P[2 * i, 2],
-                                       P[2 * i + 1, 0], P[2 * i + 1, 1], P[2 * i + 1, 2],
-                                       cap_a[m, 0], cap_a[m, 1], cap_a[m, 2], cap_b[m, 0],
-                                       cap_b[m, 1], cap_b[m, 2]) - radius[i] - cap_r[m]
-                    if gap < best:
-                        best = gap
-                        best_k = n_self + m * C + i
-                        if best < stop_below:
-                            done = True
-                            break
-                if done:
-                    break
-        if not done:
-            for m in range(K):
-                for i in range(C):
-                    gap = math.sqrt((cen[i, 0] - box_c[m, 0]) ** 2
-                                    + (cen[i, 1] - box_c[m, 1]) ** 2
-                                    + (cen[i, 2] - box_c[m, 2]) ** 2) - ext[i] - box_bound[m]
-                    if gap < horizon:
-                        gap = _seg_box(P[2 * i, 0], P[2 * i, 1], P[2 * i, 2],
-                                       P[2 * i + 1, 0], P[2 * i + 1, 1], P[2 * i + 1, 2],
-                                       box_c, box_R, box_h, m, br) - radius[i]
-                    if gap < best:
-                        best = gap
-                        best_k = n_self + M * C + m * C + i
-                        if best < stop_below:
-                            done = True
-                            break
-                if done:
-                    break
-        out_d[n] = best
-        out_k[n] = best_k
+        out_d[n], out_k[n] = _clear_one(Q[n], W, radius, pairs, n_self, cap_a, cap_b, cap_r,
+                                        box_c, box_R, box_h, box_bound, horizon, stop_below,
+                                        P, cen, ext, br)
+
+
+@njit(cache=True)
+def _path_kernel(Q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R, box_h,
+                 box_bound, lipschitz, margin, contact_tol, max_steps, out):
+    """
+    Conservative advancement along the polyline Q (K, 4); out = (index, u, distance, pair,
+    evaluations) of the first contact (index -1: none).
+
+    From a configuration of clearance c = distance - margin at pair k, every end point moves
+    at most sum_j L_j |dq_j| per unit of the segment parameter; a move of c (scene pair) or
+    c / 2 (self pair: both capsules move) cannot reach a contact.
+    """
+    C = radius.shape[0]
+    P = np.empty((2 * C, 3))
+    cen = np.empty((C, 3))
+    ext = np.empty(C)
+    br = np.empty(8)
+    q = np.empty(4)
+    evals = 0
+    smallest = math.inf
+    for i in range(Q.shape[0]):
+        d, k = _clear_one(Q[i], W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R,
+                          box_h, box_bound, math.inf, -math.inf, P, cen, ext, br)
+        evals += 1
+        smallest = min(smallest, d)
+        if d - margin < contact_tol:
+            out[0], out[1], out[2], out[3], out[4] = i, 0.0, d, k, evals
+            return
+        if i + 1 == Q.shape[0]:
+            break
+        speed = 0.0
+        for j in range(4):
+            speed += lipschitz[j] * abs(Q[i + 1, j] - Q[i, j])
+        u = 0.0
+        steps = 0
+        while True:
+            c = d - margin
+            step = 0.5 * c if k < n_self else c
+            if speed * (1.0 - u) <= step:
+                break
+            u += step / speed
+            for j in range(4):
+                q[j] = Q[i, j] + u * (Q[i + 1, j] - Q[i, j])
+            d, k = _clear_one(q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R,
+                              box_h, box_bound, math.inf, -math.inf, P, cen, ext, br)
+            evals += 1
+            steps += 1
+            smallest = min(smallest, d)
+            if d - margin < contact_tol or steps >= max_steps:
+                out[0], out[1], out[2], out[3], out[4] = i, u, d, k, evals
+                return
+    out[0], out[1], out[2], out[3], out[4] = -1.0, 0.0, smallest, -1.0, evals
+
+
 
 
 # ----------------------------------------------------------------------------- robot model
@@ -610,60 +674,38 @@ class CollisionModel:
 
         Conservative advancement (module docstring): from each configuration the next one
         checked is as far as the clearance allows given the Lipschitz bounds of the capsule
-        end points. Returns the first sample index i such that the segment from sample i to
-        i + 1 (or sample i itself) collides, the configuration and the pair.
+        end points; a clearance below CONTACT_TOL_M is a contact. Returns the first sample
+        index i such that sample i, or the segment from it to sample i + 1, collides, with the
+        configuration and the pair (PathCheck.ok False), or ok True and the smallest
+        clearance met.
         """
         margin = self.margin_m if margin_m is None else float(margin_m)
-        Q = np.asarray(q_samples, dtype=float)
+        Q = np.ascontiguousarray(np.asarray(q_samples, dtype=float))
         if Q.ndim != 2 or Q.shape[1] != 4 or Q.shape[0] < 1:
             raise ValueError(f'q_samples: expected shape (K, 4) in motor order {MOTOR_JOINTS}, '
                              f'got {Q.shape}')
         if not np.all(np.isfinite(Q)):
             raise ValueError('q_samples: non-finite value')
+        geo = scene_geometry(scene) or _EMPTY_SCENE
+        n_self = self.self_pairs.shape[0] if include_self else 0
+        out = np.zeros(5)
+        _path_kernel(Q, self._W, self.radius, self.self_pairs, n_self, geo.cap_a, geo.cap_b,
+                     geo.cap_r, geo.box_c, geo.box_R, geo.box_h, geo.box_bound,
+                     self.lipschitz_max, margin, CONTACT_TOL_M, MAX_ADVANCE_STEPS, out)
+        index, u, dist, k, evals = int(out[0]), float(out[1]), float(out[2]), int(out[3]), \
+            int(out[4])
+        if index < 0:
+            return PathCheck(True, -1, None, ('', ''), dist, '', evals)
+        if not include_self:
+            k += self.self_pairs.shape[0]
         labels = self._pair_labels(scene)
-        S = self.self_pairs.shape[0] if include_self else 0
-        L = self.lipschitz_max
-        evaluations = 0
-        # the samples themselves, in one batch (most paths end here when clear)
-        d, k = self._clearance(Q, scene, math.inf, include_self)
-        evaluations += Q.shape[0]
-        bad = np.nonzero(d - margin < CONTACT_TOL_M)[0]
-        first_bad = int(bad[0]) if bad.size else Q.shape[0]
-        for i in range(min(first_bad, Q.shape[0] - 1)):
-            q0, q1 = Q[i], Q[i + 1]
-            dq = q1 - q0
-            speed = float(L @ np.abs(dq))     # m per unit of the segment parameter
-            u, di, ki = 0.0, d[i], k[i]
-            steps = 0
-            while True:
-                step_m = self._safe_move(di, ki, S, margin)
-                if speed * (1.0 - u) <= step_m:
-                    break
-                u += step_m / speed
-                qu = q0 + u * dq
-                dd, kk = self._clearance(qu, scene, math.inf, include_self)
-                di, ki = float(dd[0]), int(kk[0])
-                evaluations += 1
-                steps += 1
-                if di - margin < CONTACT_TOL_M or steps >= MAX_ADVANCE_STEPS:
-                    return PathCheck(False, i, qu, labels[ki], di,
-                                     f'path: collision between samples {i} and {i + 1} '
-                                     f'(u = {u:.4f}): {labels[ki][0]} - {labels[ki][1]} at '
-                                     f'{di:.4g} m (margin {margin:g} m)', evaluations)
-        if bad.size:
-            i = first_bad
-            return PathCheck(False, i, Q[i].copy(), labels[k[i]], float(d[i]),
-                             f'path: collision at sample {i}: {labels[k[i]][0]} - '
-                             f'{labels[k[i]][1]} at {float(d[i]):.4g} m (margin {margin:g} m)',
-                             evaluations)
-        return PathCheck(True, -1, None, ('', ''), float(d.min()), '', evaluations)
-
-    @staticmethod
-    def _safe_move(d, k, n_self, margin):
-        """How far (m) any end point may move from a configuration of clearance d at pair k."""
-        c = d - margin
-        # a self pair has both capsules moving: half the gap each
-        return 0.5 * c if k < n_self else c
+        pair = labels[k] if k >= 0 else ('', '')
+        q = Q[index] if index + 1 == Q.shape[0] else Q[index] + u * (Q[index + 1] - Q[index])
+        where = f'sample {index}' if u == 0.0 else \
+            f'between samples {index} and {index + 1} (u = {u:.4f})'
+        return PathCheck(False, index, q.copy(), pair, dist,
+                         f'path: collision at {where}: {pair[0]} - {pair[1]} at {dist:.4g} m '
+                         f'(margin {margin:g} m), q = {np.round(q, 4).tolist()}', evals)
 
     def check_plan(self, plan, scene=None, margin_m: Optional[float] = None, rate_hz=1000.0):
         """Check a timed plan (trajectory.SampledPlan, ...) continuously through its samples."""

@@ -1,0 +1,278 @@
+"""
+Collision-free joint-space motion: OMPL planning in the motor joint space, then timing.
+
+The state space is the motor joint box (MOTOR_JOINTS order, the position limits); a state is
+valid when it is within limits.within_limits (the parallelogram range psi = joint2 - joint5)
+and not in collision (collision.CollisionModel.in_collision: enabled self pairs and the
+planning scene, padded by ``margin_m``). Motions between states are checked by a
+MotionValidator of our own: the conservative advancement of CollisionModel.check_joint_path
+(the joint box and the psi range are convex, so a straight motion between two valid states
+stays within limits). Planners: RRT-Connect (default) and others of OMPL by name (PLANNERS;
+benchmarks/bench_collision.py compares two). A straight motion that is already free is taken
+as it is, without planning.
+
+Then OMPL's path simplifier (shortcuts, B-spline smoothing, each step checked by the motion
+validator), and the time-optimal parameterisation under the motor torque limits
+(``time_optimal.parameterize_path(robot, time_optimal.path_through(waypoints))`` with the
+joint velocity, acceleration and jerk limits). The timed path (a spline through the
+waypoints) is checked again, continuously through its 1 kHz samples, with the smaller
+``check_margin_m``; if the spline cut a corner into an obstacle the polyline is subdivided
+(the spline then hugs it closer) and timed again, at most MAX_DENSIFY times.
+
+Answers are data (:class:`MotionPlanResult`), never exceptions for a bad goal: reasons
+START_IN_COLLISION / GOAL_IN_COLLISION (with the pair), PLANNING_FAILED (the time budget ran
+out, or the timing failed: with the reason), or the limit reasons of limits.check_limits.
+"""
+
+from dataclasses import dataclass
+import math
+import time
+from typing import Optional, Tuple
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .collision import CollisionModel
+from .description import MOTOR_JOINTS
+from .limits import check_limits, REASON_INVALID_INPUT
+
+REASON_OK = ''
+REASON_START_IN_COLLISION = 'start_in_collision'
+REASON_GOAL_IN_COLLISION = 'goal_in_collision'
+REASON_PLANNING_FAILED = 'planning_failed'
+PLANNERS = ('rrt_connect', 'rrt', 'bkpiece', 'lbkpiece', 'kpiece', 'prm', 'aorrtc')
+DEFAULT_PLANNER = 'rrt_connect'
+DEFAULT_TIME_BUDGET_S = 1.0
+DEFAULT_MARGIN_M = 0.01        # padding of every distance while planning
+DEFAULT_CHECK_MARGIN_M = 0.005  # padding of the final check of the timed plan
+MAX_DENSIFY = 3                # subdivisions of the polyline when the timed spline collides
+DENSIFY_STEP_RAD = 0.1         # first subdivision: points at most this far apart (then / 2)
+MAX_WAYPOINTS = 400
+
+
+@dataclass(frozen=True)
+class MotionPlanResult:
+    """A planned, timed, checked motion, or why not."""
+
+    success: bool
+    reason: str
+    message: str
+    waypoints: Optional[np.ndarray] = None   # (W, 4) the collision-free polyline
+    plan: Optional[object] = None            # trajectory.SampledPlan (time-optimal)
+    pair: Tuple[str, str] = ('', '')         # the colliding pair of a *_IN_COLLISION
+    planner: str = ''
+    planning_time_s: float = 0.0             # OMPL solve + simplification
+    timing_time_s: float = 0.0               # time-optimal parameterisation + final check
+    clearance_m: float = math.nan            # smallest distance on the timed plan
+    straight: bool = False                   # the straight joint move was free
+
+
+def _fail(reason, message, **kw):
+    return MotionPlanResult(False, reason, message, **kw)
+
+
+def _allocate(og, name, si):
+    makers = {'rrt_connect': og.RRTConnect, 'rrt': og.RRT, 'bkpiece': og.BKPIECE1,
+              'lbkpiece': og.LBKPIECE1, 'kpiece': og.KPIECE1, 'prm': og.PRM,
+              'aorrtc': og.AORRTC}
+    if name not in makers:
+        raise ValueError(f'planner: unknown {name!r} (expected one of {", ".join(PLANNERS)})')
+    return makers[name](si)
+
+
+class MotionPlanner:
+    """OMPL set up once for a robot and its collision model; the scene can change."""
+
+    def __init__(self, robot, model: CollisionModel, scene=None,
+                 planner: str = DEFAULT_PLANNER, margin_m: float = DEFAULT_MARGIN_M,
+                 check_margin_m: float = DEFAULT_CHECK_MARGIN_M, seed: Optional[int] = None):
+        from ompl import base as ob, geometric as og, util as ou
+        self._ob, self._og = ob, og
+        if seed is not None:
+            ou.RNG.setSeed(int(seed))
+        ou.setLogLevel(ou.LOG_WARN)
+        self.robot = robot
+        self.desc = robot.description
+        self.model = model
+        self.scene = scene
+        self.margin_m = float(margin_m)
+        self.check_margin_m = float(check_margin_m)
+        self.planner_name = planner
+        space = ob.RealVectorStateSpace(4)
+        bounds = ob.RealVectorBounds(4)
+        for i, j in enumerate(MOTOR_JOINTS):
+            bounds.setLow(i, self.desc.limits[j].lower)
+            bounds.setHigh(i, self.desc.limits[j].upper)
+        space.setBounds(bounds)
+        self.space = space
+        self.ss = og.SimpleSetup(space)
+        self.si = self.ss.getSpaceInformation()
+        self.ss.setStateValidityChecker(self._valid)
+        planner_self = self
+
+        class _Motion(ob.MotionValidator):
+            """Conservative advancement between two states (collision.check_joint_path)."""
+
+            def checkMotion(self, s1, s2, *rest):
+                return planner_self._motion_free(s1, s2)
+
+        self._motion_validator = _Motion(self.si)
+        self.si.setMotionValidator(self._motion_validator)
+        self.ss.setPlanner(_allocate(og, planner, self.si))
+        self.ss.setup()
+        self.checks = 0
+        self.motion_checks = 0
+
+    def set_scene(self, scene) -> None:
+        """Plan against another scene (planning_scene.PlanningScene or None)."""
+        self.scene = scene
+
+    # --- what OMPL calls -----------------------------------------------------------------
+    def _q(self, s):
+        return np.array([s[0], s[1], s[2], s[3]])
+
+    def _valid(self, s):
+        self.checks += 1
+        q = self._q(s)
+        pmin, pmax = self.desc.parallelogram_range
+        psi = q[1] - q[2]
+        if not pmin <= psi <= pmax:
+            return False
+        return not self.model.in_collision(q, self.scene, self.margin_m)
+
+    def _motion_free(self, s1, s2):
+        self.motion_checks += 1
+        q1, q2 = self._q(s1), self._q(s2)
+        if not self._valid(s2):
+            return False
+        return self.model.check_joint_path(np.stack([q1, q2]), self.scene, self.margin_m).ok
+
+    # --- queries -----------------------------------------------------------------------------
+    def check_state(self, q, which: str):
+        """
+        Return ('', '', ('', '')) when q may start or end a motion, else (reason, message, pair).
+
+        Limits first (limits.check_limits), then collisions (the pair named).
+        """
+        reason, message = check_limits(self.desc, q)
+        if reason:
+            return reason, f'{which}: {message}', ('', '')
+        d, pair = self.model.distance(q, self.scene)
+        if d < self.margin_m:
+            code = REASON_START_IN_COLLISION if which == 'start' else REASON_GOAL_IN_COLLISION
+            kind = 'self-collision' if pair[1] in self.model.names else 'collision'
+            return code, (f'{which} in {kind}: {pair[0]} - {pair[1]} at {d:.4g} m (margin '
+                          f'{self.margin_m:g} m)'), pair
+        return '', '', ('', '')
+
+    def plan_path(self, q_start: ArrayLike, q_goal: ArrayLike,
+                  time_budget_s: float = DEFAULT_TIME_BUDGET_S) -> MotionPlanResult:
+        """
+        Return a collision-free polyline from q_start to q_goal (waypoints), not yet timed.
+
+        The straight motion when it is free; else OMPL within time_budget_s (solve and
+        simplification together).
+        """
+        t0 = time.perf_counter()
+        qs = np.asarray(q_start, dtype=float)
+        qg = np.asarray(q_goal, dtype=float)
+        if qs.shape != (4,) or qg.shape != (4,):
+            return _fail(REASON_INVALID_INPUT, f'q_start, q_goal: expected shape (4,) in motor '
+                                               f'order {MOTOR_JOINTS}, got {qs.shape}, '
+                                               f'{qg.shape}')
+        budget = float(time_budget_s)
+        if not math.isfinite(budget) or budget <= 0.0:
+            return _fail(REASON_INVALID_INPUT, f'time_budget_s: {budget!r} must be finite and '
+                                               f'> 0')
+        for q, which in ((qs, 'start'), (qg, 'goal')):
+            reason, message, pair = self.check_state(q, which)
+            if reason:
+                return _fail(reason, message, pair=pair, planner=self.planner_name)
+        if self.model.check_joint_path(np.stack([qs, qg]), self.scene, self.margin_m).ok:
+            return MotionPlanResult(True, REASON_OK, 'straight joint move is free',
+                                    np.stack([qs, qg]), planner=self.planner_name,
+                                    planning_time_s=time.perf_counter() - t0, straight=True)
+        ss = self.ss
+        ss.clear()
+        start, goal = self.space.allocState(), self.space.allocState()
+        for i in range(4):
+            start[i] = float(qs[i])
+            goal[i] = float(qg[i])
+        ss.setStartAndGoalStates(start, goal)
+        status = ss.solve(budget)
+        if not ss.haveExactSolutionPath():
+            return _fail(REASON_PLANNING_FAILED,
+                         f'no collision-free path found within the planning time budget '
+                         f'{budget:g} s ({self.planner_name}, status {status})',
+                         planner=self.planner_name,
+                         planning_time_s=time.perf_counter() - t0)
+        left = budget - (time.perf_counter() - t0)
+        if left > 0.0:
+            ss.simplifySolution(left)
+        path = ss.getSolutionPath()
+        W = np.array([self._q(path.getState(i)) for i in range(path.getStateCount())])
+        W[0], W[-1] = qs, qg
+        check = self.model.check_joint_path(W, self.scene, self.margin_m)
+        if not check.ok:     # the simplifier checks each change; this is a safety net
+            return _fail(REASON_PLANNING_FAILED, f'the simplified path collides: '
+                                                 f'{check.message}', planner=self.planner_name,
+                         planning_time_s=time.perf_counter() - t0)
+        return MotionPlanResult(True, REASON_OK, f'{self.planner_name}: {W.shape[0]} waypoints',
+                                W, planner=self.planner_name,
+                                planning_time_s=time.perf_counter() - t0)
+
+    def plan(self, q_start: ArrayLike, q_goal: ArrayLike,
+             time_budget_s: float = DEFAULT_TIME_BUDGET_S, speed_scale: float = 1.0,
+             torque_margin: Optional[float] = None) -> MotionPlanResult:
+        """
+        Plan a collision-free path, time it (time-optimal, torque limits) and check it.
+
+        The MotionPlanResult carries the waypoints, the plan (trajectory.SampledPlan) and the
+        smallest clearance on the timed plan (continuous check, check_margin_m).
+        """
+        res = self.plan_path(q_start, q_goal, time_budget_s)
+        if not res.success:
+            return res
+        t0 = time.perf_counter()
+        W = res.waypoints
+        last = None
+        for attempt in range(MAX_DENSIFY + 1):
+            timed = _time_path(self.robot, W, speed_scale, torque_margin)
+            if not timed.success:
+                return _fail(REASON_PLANNING_FAILED, f'time parameterisation: {timed.message}',
+                             waypoints=W, planner=res.planner,
+                             planning_time_s=res.planning_time_s)
+            check = self.model.check_plan(timed.plan, self.scene, self.check_margin_m)
+            if check.ok:
+                return MotionPlanResult(
+                    True, REASON_OK, f'{res.message}; {timed.plan.duration_s:.3f} s',
+                    W, timed.plan, planner=res.planner, planning_time_s=res.planning_time_s,
+                    timing_time_s=time.perf_counter() - t0, clearance_m=check.distance_m,
+                    straight=res.straight)
+            last = check
+            W = densify(W, DENSIFY_STEP_RAD / 2 ** attempt)
+        return _fail(REASON_PLANNING_FAILED, f'the timed path leaves the free space '
+                                             f'{last.message}', waypoints=W,
+                     planner=res.planner, planning_time_s=res.planning_time_s)
+
+
+def densify(W: np.ndarray, step_rad: float) -> np.ndarray:
+    """The polyline W (K, 4) with points inserted so that none are farther than step_rad."""
+    out = [W[:1]]
+    for a, b in zip(W[:-1], W[1:]):
+        n = max(1, int(math.ceil(np.max(np.abs(b - a)) / step_rad)))
+        out.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    D = np.concatenate(out)
+    if D.shape[0] > MAX_WAYPOINTS:
+        return W
+    return D
+
+
+def _time_path(robot, W, speed_scale, torque_margin):
+    """Time-optimal plan along the polyline W: path_through (C2 spline), parameterize_path."""
+    from . import time_optimal
+    path = time_optimal.straight_path(W[0], W[-1]) if W.shape[0] == 2 else \
+        time_optimal.path_through(W)
+    return time_optimal.parameterize_path(robot, path, speed_scale=speed_scale,
+                                          torque_margin=torque_margin,
+                                          respect_kinematic_limits=True)
