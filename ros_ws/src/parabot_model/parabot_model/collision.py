@@ -676,8 +676,9 @@ class CollisionModel:
         checked is as far as the clearance allows given the Lipschitz bounds of the capsule
         end points; a clearance below CONTACT_TOL_M is a contact. Returns the first sample
         index i such that sample i, or the segment from it to sample i + 1, collides, with the
-        configuration and the pair (PathCheck.ok False), or ok True and the smallest
-        clearance met.
+        configuration and the pair (PathCheck.ok False), or ok True and the smallest distance
+        at the configurations it evaluated (not a bound of the minimum in between: that one
+        is only known to be above the margin).
         """
         margin = self.margin_m if margin_m is None else float(margin_m)
         Q = np.ascontiguousarray(np.asarray(q_samples, dtype=float))
