@@ -31,3 +31,17 @@ python3-imageio-ffmpeg-pip:
   ubuntu:
     pip:
       packages: [imageio-ffmpeg]
+python3-numba-pip:
+  debian:
+    pip:
+      packages: [numba]
+  ubuntu:
+    pip:
+      packages: [numba]
+python3-ompl-pip:
+  debian:
+    pip:
+      packages: [ompl]
+  ubuntu:
+    pip:
+      packages: [ompl]

@@ -38,6 +38,8 @@ PYTHON_KEYS = {
     'PIL': 'python3-pil',
     'foxglove': 'python3-foxglove-sdk-pip',
     'imageio_ffmpeg': 'python3-imageio-ffmpeg-pip',
+    'numba': 'python3-numba-pip',
+    'ompl': 'python3-ompl-pip',
 }
 RUN_DEPENDS = ('exec_depend', 'depend', 'build_export_depend')
 

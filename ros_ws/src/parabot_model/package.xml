@@ -14,6 +14,8 @@
   <exec_depend>python3-sympy</exec_depend>  <!-- codegen_dynamics: regenerates the fast path -->
   <!-- pip keys, defined in ros_ws/rosdep.yaml (rosdistro has none) -->
   <exec_depend>python3-ruckig-pip</exec_depend>
+  <exec_depend>python3-numba-pip</exec_depend>  <!-- collision: compiled distance kernels -->
+  <exec_depend>python3-ompl-pip</exec_depend>  <!-- motion_planning: OMPL planners -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -214,8 +214,11 @@ def segment_segment_distance(p1, q1, p2, q2):
 
 
 def segment_box_distance(p, q, center, R, half):
-    """Distance from segments [p, q] (..., 3) to boxes (centre (..., 3), axes as columns of
-    R (..., 3, 3), half extents (..., 3)), exact: -> (...)."""
+    """
+    Return the distance from segments [p, q] (..., 3) to solid boxes, exact: -> (...).
+
+    Boxes: centre (..., 3), axes as the columns of R (..., 3, 3), half extents (..., 3).
+    """
     shape = np.broadcast_shapes(np.shape(p), np.shape(q), np.shape(center),
                                 np.shape(half), np.shape(R)[:-1])[:-1]
     n = int(np.prod(shape))
@@ -358,8 +361,9 @@ def _clearance_kernel(Q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, b
 def _path_kernel(Q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R, box_h,
                  box_bound, lipschitz, margin, contact_tol, max_steps, out):
     """
-    Conservative advancement along the polyline Q (K, 4); out = (index, u, distance, pair,
-    evaluations) of the first contact (index -1: none).
+    Advance conservatively along the polyline Q (K, 4).
+
+    out = (index, u, distance, pair, evaluations) of the first contact (index -1: none).
 
     From a configuration of clearance c = distance - margin at pair k, every end point moves
     at most sum_j L_j |dq_j| per unit of the segment parameter; a move of c (scene pair) or
@@ -405,8 +409,6 @@ def _path_kernel(Q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R,
                 out[0], out[1], out[2], out[3], out[4] = i, u, d, k, evals
                 return
     out[0], out[1], out[2], out[3], out[4] = -1.0, 0.0, smallest, -1.0, evals
-
-
 
 
 # ----------------------------------------------------------------------------- robot model
@@ -587,8 +589,8 @@ class CollisionModel:
         else:
             listed = set(matrix.enabled) | set(matrix.never) | set(matrix.always)
             known = {_pair_key(self.names[i], self.names[j]) for i, j in self.all_pairs()}
-            unknown = sorted(set(map(lambda p: _pair_key(*p), listed)) - known)
-            missing = sorted(known - set(map(lambda p: _pair_key(*p), listed)))
+            unknown = sorted({_pair_key(*p) for p in listed} - known)
+            missing = sorted(known - {_pair_key(*p) for p in listed})
             if unknown or missing:
                 raise ConfigError(f'collision.self_collision: the matrix does not match the '
                                   f'robot capsules {list(self.names)} (unknown pairs '
@@ -732,7 +734,9 @@ class SceneGeometry:
 
 def build_scene_geometry(objects) -> SceneGeometry:
     """
-    Arrays of objects with .id, .type ('box', 'sphere', 'cylinder'), .dimensions, .T (4, 4).
+    Return the arrays of objects with .name, .kind, .dimensions, .T (4, 4).
+
+    kind 'box', 'sphere' or 'cylinder'.
 
     box dimensions (x, y, z) extents; sphere (radius,); cylinder (radius, height) along z.
     """
@@ -740,16 +744,16 @@ def build_scene_geometry(objects) -> SceneGeometry:
     for o in objects:
         T = np.asarray(o.T, dtype=float)
         c, z = T[:3, 3], T[:3, 2]
-        if o.type == 'sphere':
-            caps.append((o.id, c, c, o.dimensions[0]))
-        elif o.type == 'cylinder':
+        if o.kind == 'sphere':
+            caps.append((o.name, c, c, o.dimensions[0]))
+        elif o.kind == 'cylinder':
             half = 0.5 * o.dimensions[1]
-            caps.append((o.id, c - half * z, c + half * z, o.dimensions[0]))
-        elif o.type == 'box':
+            caps.append((o.name, c - half * z, c + half * z, o.dimensions[0]))
+        elif o.kind == 'box':
             h = 0.5 * np.asarray(o.dimensions, dtype=float)
-            boxes.append((o.id, c, T[:3, :3], h))
+            boxes.append((o.name, c, T[:3, :3], h))
         else:
-            raise ValueError(f'scene object {o.id!r}: unknown type {o.type!r}')
+            raise ValueError(f'scene object {o.name!r}: unknown type {o.kind!r}')
     return SceneGeometry(
         tuple(x[0] for x in caps), np.array([x[1] for x in caps]).reshape(-1, 3),
         np.array([x[2] for x in caps]).reshape(-1, 3), np.array([x[3] for x in caps]),
@@ -763,7 +767,7 @@ _EMPTY_SCENE = build_scene_geometry(())
 
 
 def scene_geometry(scene) -> Optional[SceneGeometry]:
-    """The arrays of a scene (planning_scene.PlanningScene, built once and kept), or None."""
+    """Return the arrays of a scene (planning_scene.PlanningScene; built once, kept) or None."""
     if scene is None:
         return None
     if isinstance(scene, SceneGeometry):
@@ -867,7 +871,7 @@ def load_collision_model(robot, path=None, payload_radius_m: Optional[float] = N
 
 
 def matrix_yaml(model: CollisionModel, matrix: SelfCollisionMatrix) -> str:
-    """The text of config/collision.yaml for a model and its matrix."""
+    """Return the text of config/collision.yaml for a model and its matrix."""
     def block(pairs):
         return ''.join(f'      - [{a}, {b}]\n' for a, b in pairs) if pairs else '      []\n'
     return (

@@ -48,6 +48,7 @@ DEFAULT_CHECK_MARGIN_M = 0.005  # padding of the final check of the timed plan
 MAX_DENSIFY = 3                # subdivisions of the polyline when the timed spline collides
 DENSIFY_STEP_RAD = 0.1         # first subdivision: points at most this far apart (then / 2)
 MAX_WAYPOINTS = 400
+_SEEDED = False
 
 
 @dataclass(frozen=True)
@@ -88,8 +89,11 @@ class MotionPlanner:
                  check_margin_m: float = DEFAULT_CHECK_MARGIN_M, seed: Optional[int] = None):
         from ompl import base as ob, geometric as og, util as ou
         self._ob, self._og = ob, og
-        if seed is not None:
+        global _SEEDED
+        if seed is not None and not _SEEDED:
+            # OMPL takes one seed per process, before its first random number
             ou.RNG.setSeed(int(seed))
+            _SEEDED = True
         ou.setLogLevel(ou.LOG_WARN)
         self.robot = robot
         self.desc = robot.description
@@ -257,7 +261,7 @@ class MotionPlanner:
 
 
 def densify(W: np.ndarray, step_rad: float) -> np.ndarray:
-    """The polyline W (K, 4) with points inserted so that none are farther than step_rad."""
+    """Return the polyline W (K, 4) with points inserted no farther apart than step_rad."""
     out = [W[:1]]
     for a, b in zip(W[:-1], W[1:]):
         n = max(1, int(math.ceil(np.max(np.abs(b - a)) / step_rad)))

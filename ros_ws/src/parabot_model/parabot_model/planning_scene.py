@@ -41,8 +41,8 @@ class SceneError(ConfigError):
 class SceneObject:
     """One primitive: dimensions (box: x, y, z; sphere: r; cylinder: r, h), pose in base_link."""
 
-    id: str
-    type: str
+    name: str              # the id of the YAML and of the service
+    kind: str              # the type: box, sphere, cylinder
     dimensions: Tuple[float, ...]
     xyz: Tuple[float, float, float]
     rpy: Tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -55,12 +55,12 @@ class SceneObject:
         return T
 
     def as_dict(self) -> dict:
-        out = {'id': self.id, 'type': self.type}
-        if self.type == 'box':
+        out = {'id': self.name, 'type': self.kind}
+        if self.kind == 'box':
             out['size'] = list(self.dimensions)
         else:
             out['radius'] = self.dimensions[0]
-            if self.type == 'cylinder':
+            if self.kind == 'cylinder':
                 out['height'] = self.dimensions[1]
         out['xyz'] = list(self.xyz)
         out['rpy'] = list(self.rpy)
@@ -108,7 +108,7 @@ def make_object(id_, type_, dimensions, xyz, rpy=(0.0, 0.0, 0.0), path='object')
 
 
 def object_from_dict(raw: Mapping, path: str) -> SceneObject:
-    """A SceneObject from its YAML mapping (module docstring), checked."""
+    """Return the SceneObject of a YAML mapping (module docstring), checked."""
     if not isinstance(raw, Mapping):
         raise SceneError(f'{path}: expected a mapping, got {raw!r}')
     type_ = raw.get('type')
@@ -154,23 +154,23 @@ class PlanningScene:
     objects: Tuple[SceneObject, ...] = ()
 
     def __post_init__(self):
-        ids = [o.id for o in self.objects]
+        ids = [o.name for o in self.objects]
         dup = sorted({i for i in ids if ids.count(i) > 1})
         if dup:
             raise SceneError(f'objects: duplicate id {dup[0]!r}')
 
     @property
     def ids(self) -> Tuple[str, ...]:
-        return tuple(o.id for o in self.objects)
+        return tuple(o.name for o in self.objects)
 
     def get(self, object_id: str) -> Optional[SceneObject]:
-        return next((o for o in self.objects if o.id == object_id), None)
+        return next((o for o in self.objects if o.name == object_id), None)
 
     def apply(self, operations: Iterable[Operation]) -> 'PlanningScene':
         """Return the scene after all operations, or raise SceneError (nothing applied)."""
         objects = list(self.objects)
         for k, op in enumerate(operations):
-            ids = [o.id for o in objects]
+            ids = [o.name for o in objects]
             where = f'objects[{k}] {op.object_id!r}'
             if op.op == OP_ADD:
                 if op.object_id in ids:
@@ -186,7 +186,7 @@ class PlanningScene:
                     objects.pop(i)
                 else:
                     old = objects[i]
-                    objects[i] = make_object(old.id, old.type, old.dimensions, op.xyz,
+                    objects[i] = make_object(old.name, old.kind, old.dimensions, op.xyz,
                                              op.rpy, f'objects[{k}]')
             else:
                 raise SceneError(f'{where}: operation: unknown {op.op!r} (expected '
@@ -198,7 +198,7 @@ class PlanningScene:
 
 
 def parse_scene(data: Any, source: str = '<scene>') -> PlanningScene:
-    """A PlanningScene from a parsed scene YAML document, or SceneError naming the field."""
+    """Return the PlanningScene of a parsed scene YAML document (SceneError names the field)."""
     if data is None:
         return PlanningScene()
     if not isinstance(data, Mapping) or set(data) - {'objects'}:
@@ -235,7 +235,7 @@ def default_scene_path() -> Path:
 
 
 def scene_clearance_summary(model, scene: PlanningScene, q: Sequence) -> Tuple[float, tuple]:
-    """The smallest distance over configurations q (K, 4) and its pair (demo summary)."""
+    """Return the smallest distance over configurations q (K, 4) and its pair (demo)."""
     c = model.clearance(np.asarray(q, dtype=float), scene)
     k = int(np.argmin(c.distance_m))
     return float(c.distance_m[k]), c.pair[k]

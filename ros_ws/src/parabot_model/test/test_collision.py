@@ -148,7 +148,7 @@ def test_box_distance_against_coal_random():
 
 
 def _z_to(axis):
-    """A rotation whose z column is along axis."""
+    """Return a rotation whose z column is along axis."""
     z = np.asarray(axis, float)
     n = np.linalg.norm(z)
     z = z / n if n > 0 else np.array([0.0, 0.0, 1.0])
@@ -232,9 +232,9 @@ def _coal_robot_scene_distance(model, q, scene):
         tf = _coal_tf(0.5 * (a + b), _z_to(b - a))
         for o in scene.objects:
             T = o.T
-            if o.type == 'box':
+            if o.kind == 'box':
                 other = coal.Box(*o.dimensions)
-            elif o.type == 'sphere':
+            elif o.kind == 'sphere':
                 other = coal.Sphere(o.dimensions[0])
             else:   # our model of a cylinder: the capsule containing it
                 other = coal.Capsule(o.dimensions[0], o.dimensions[1])
