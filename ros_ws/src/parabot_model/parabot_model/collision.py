@@ -324,9 +324,18 @@ def _clear_one(q, W, radius, pairs, n_self, cap_a, cap_b, cap_r, box_c, box_R, b
     if not done:
         for m in range(K):
             for i in range(C):
-                gap = math.sqrt((cen[i, 0] - box_c[m, 0]) ** 2
-                                + (cen[i, 1] - box_c[m, 1]) ** 2
-                                + (cen[i, 2] - box_c[m, 2]) ** 2) - ext[i] - box_bound[m]
+                # broad phase: the bounding sphere's centre to the box (box frame), a lower
+                # bound of the capsule's distance once the sphere's radius is taken off
+                ux = cen[i, 0] - box_c[m, 0]
+                uy = cen[i, 1] - box_c[m, 1]
+                uz = cen[i, 2] - box_c[m, 2]
+                g2 = 0.0
+                for a in range(3):
+                    x = abs(box_R[m, 0, a] * ux + box_R[m, 1, a] * uy + box_R[m, 2, a] * uz) \
+                        - box_h[m, a]
+                    if x > 0.0:
+                        g2 += x * x
+                gap = math.sqrt(g2) - ext[i]
                 if gap < horizon:
                     gap = _seg_box(P[2 * i, 0], P[2 * i, 1], P[2 * i, 2],
                                    P[2 * i + 1, 0], P[2 * i + 1, 1], P[2 * i + 1, 2],
