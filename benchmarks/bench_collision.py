@@ -13,7 +13,9 @@ Part 2, planning: the benchmark cell (a table, a wall, two posts between pick an
 N random collision-free start/goal pairs (default 200) drawn uniformly in the joint box among
 the configurations whose tool point is above the table top and on the robot's side of the
 wall (the cell: a configuration under the table or behind the wall is in another connected
-component of the free space, which no planner can join). For each pair: RRT-Connect within a
+component of the free space, which no planner can join), and where the motors can hold the
+arm at rest (MotionPlanner.check_state: near the ends of the joint2 range gravity alone needs
+more than the torque bound of the timing, and no plan can start or end there). For each pair: RRT-Connect within a
 1 s budget, the time-optimal timing, then an independent re-check of the timed plan: the
 smallest distance at its 1 kHz samples against the check margin, and the motor torques at those
 samples against the drives' peak torque. A second planner (PRM) plans the same pairs (paths
@@ -217,12 +219,14 @@ def part_planning(robot, n_pairs, quick):
     Q = Q[~model.in_collision(Q, scene, margin)]
     tool = robot.fk(Q)[:, :3, 3]
     Q = Q[(tool[:, 2] > 0.0) & (tool[:, 1] > -0.55)]
+    planner = mp.MotionPlanner(robot, model, scene, planner='rrt_connect', seed=1)
+    # only configurations the motors can hold at rest (a plan starts and ends there)
+    Q = Q[[planner.check_state(q, 'start')[0] == '' for q in Q[:4 * n_pairs]]]
     starts, goals = Q[0:2 * n_pairs:2], Q[1:2 * n_pairs:2]
     peak = np.asarray(robot.dynamics.peak_torque, float)
     print(f'\n## planning: {starts.shape[0]} random collision-free pairs in the cell (table, '
           f'wall, two posts), budget 1 s, planning margin {margin} m, re-check margin '
           f'{check_margin} m\n')
-    planner = mp.MotionPlanner(robot, model, scene, planner='rrt_connect', seed=1)
     stats = {'solved': 0, 'straight': 0, 'collide': 0, 'torque_bad': 0, 'timing_failed': 0}
     plan_t, detour_t, timing_t, ratios, clear = [], [], [], [], []
     t_start = time.perf_counter()

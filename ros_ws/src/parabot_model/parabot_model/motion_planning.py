@@ -2,9 +2,12 @@
 Collision-free joint-space motion: OMPL planning in the motor joint space, then timing.
 
 The state space is the motor joint box (MOTOR_JOINTS order, the position limits); a state is
-valid when it is within limits.within_limits (the parallelogram range psi = joint2 - joint5)
-and not in collision (collision.CollisionModel.in_collision: enabled self pairs and the
-planning scene, padded by ``margin_m``). Motions between states are checked by a
+valid when it is within limits.within_limits (the parallelogram range psi = joint2 - joint5),
+not in collision (collision.CollisionModel.in_collision: enabled self pairs and the planning
+scene, padded by ``margin_m``), and the motors can hold the arm there: gravity plus Coulomb
+friction within HOLD_FRACTION of the torque bound of the timing (near the ends of the joint2
+range the upper arm's weight needs more than the drives give; a path through there cannot
+be timed). Motions between states are checked by a
 MotionValidator of our own: the conservative advancement of CollisionModel.check_joint_path
 (the joint box and the psi range are convex, so a straight motion between two valid states
 stays within limits). Planners: RRT-Connect (default) and others of OMPL by name (PLANNERS;
@@ -48,6 +51,8 @@ DEFAULT_CHECK_MARGIN_M = 0.005  # padding of the final check of the timed plan
 MAX_DENSIFY = 3                # subdivisions of the polyline when the timed spline collides
 DENSIFY_STEP_RAD = 0.1         # first subdivision: points at most this far apart (then / 2)
 MAX_WAYPOINTS = 400
+HOLD_FRACTION = 0.97           # static torque of a valid state: <= this x the timing's bound
+REASON_STATIC_TORQUE = 'static_torque'
 _SEEDED = False
 
 
@@ -86,7 +91,8 @@ class MotionPlanner:
 
     def __init__(self, robot, model: CollisionModel, scene=None,
                  planner: str = DEFAULT_PLANNER, margin_m: float = DEFAULT_MARGIN_M,
-                 check_margin_m: float = DEFAULT_CHECK_MARGIN_M, seed: Optional[int] = None):
+                 check_margin_m: float = DEFAULT_CHECK_MARGIN_M, seed: Optional[int] = None,
+                 torque_margin: Optional[float] = None):
         from ompl import base as ob, geometric as og, util as ou
         self._ob, self._og = ob, og
         global _SEEDED
@@ -126,6 +132,11 @@ class MotionPlanner:
         self.ss.setup()
         self.checks = 0
         self.motion_checks = 0
+        self._zero = np.zeros(4)
+        self.torque_margin = torque_margin
+        from .time_optimal import torque_limits
+        self._hold_nm = HOLD_FRACTION * torque_limits(robot, torque_margin) \
+            - np.asarray(robot.dynamics.Fs, dtype=float)
 
     def set_scene(self, scene) -> None:
         """Plan against another scene (planning_scene.PlanningScene or None)."""
@@ -142,14 +153,29 @@ class MotionPlanner:
         psi = q[1] - q[2]
         if not pmin <= psi <= pmax:
             return False
-        return not self.model.in_collision(q, self.scene, self.margin_m)
+        if self.model.in_collision(q, self.scene, self.margin_m):
+            return False
+        return self._holds(q)
+
+    def _holds(self, q):
+        g = self.robot.motor_torques(q, self._zero, self._zero, include_friction=False)
+        return bool(np.all(np.abs(g) <= self._hold_nm))
 
     def _motion_free(self, s1, s2):
         self.motion_checks += 1
         q1, q2 = self._q(s1), self._q(s2)
         if not self._valid(s2):
             return False
-        return self.model.check_joint_path(np.stack([q1, q2]), self.scene, self.margin_m).ok
+        if not self.model.check_joint_path(np.stack([q1, q2]), self.scene, self.margin_m).ok:
+            return False
+        return self.holds_along(np.stack([q1, q2]))
+
+    def holds_along(self, W, step_rad: float = 0.05) -> bool:
+        """Return whether the motors hold the arm at points of the polyline W every step_rad."""
+        D = densify(W, step_rad)
+        g = self.robot.motor_torques(D, np.zeros_like(D), np.zeros_like(D),
+                                     include_friction=False)
+        return bool(np.all(np.abs(g) <= self._hold_nm))
 
     # --- queries -----------------------------------------------------------------------------
     def check_state(self, q, which: str):
@@ -161,6 +187,12 @@ class MotionPlanner:
         reason, message = check_limits(self.desc, q)
         if reason:
             return reason, f'{which}: {message}', ('', '')
+        if not self._holds(q):
+            g = self.robot.motor_torques(q, self._zero, self._zero, include_friction=False)
+            j = int(np.argmax(np.abs(g) - self._hold_nm))
+            return REASON_STATIC_TORQUE, (f'{which}: {MOTOR_JOINTS[j]} needs {g[j]:.3g} N.m '
+                                          f'(+ Coulomb friction) to hold the arm there, more '
+                                          f'than {HOLD_FRACTION:g} x its bound'), ('', '')
         d, pair = self.model.distance(q, self.scene)
         if d < self.margin_m:
             code = REASON_START_IN_COLLISION if which == 'start' else REASON_GOAL_IN_COLLISION
@@ -192,7 +224,8 @@ class MotionPlanner:
             reason, message, pair = self.check_state(q, which)
             if reason:
                 return _fail(reason, message, pair=pair, planner=self.planner_name)
-        if self.model.check_joint_path(np.stack([qs, qg]), self.scene, self.margin_m).ok:
+        if self.model.check_joint_path(np.stack([qs, qg]), self.scene, self.margin_m).ok \
+                and self.holds_along(np.stack([qs, qg])):
             return MotionPlanResult(True, REASON_OK, 'straight joint move is free',
                                     np.stack([qs, qg]), planner=self.planner_name,
                                     planning_time_s=time.perf_counter() - t0, straight=True)
@@ -240,6 +273,7 @@ class MotionPlanner:
         t0 = time.perf_counter()
         W = res.waypoints
         last = None
+        torque_margin = self.torque_margin if torque_margin is None else torque_margin
         for attempt in range(MAX_DENSIFY + 1):
             timed = _time_path(self.robot, W, speed_scale, torque_margin)
             if not timed.success:
@@ -254,7 +288,10 @@ class MotionPlanner:
                     timing_time_s=time.perf_counter() - t0, clearance_m=check.distance_m,
                     straight=res.straight)
             last = check
-            W = densify(W, DENSIFY_STEP_RAD / 2 ** attempt)
+            D = densify(W, DENSIFY_STEP_RAD / 2 ** attempt)
+            if D.shape[0] > MAX_WAYPOINTS:
+                break
+            W = D
         return _fail(REASON_PLANNING_FAILED, f'the timed path leaves the free space '
                                              f'{last.message}', waypoints=W,
                      planner=res.planner, planning_time_s=res.planning_time_s)
@@ -266,10 +303,7 @@ def densify(W: np.ndarray, step_rad: float) -> np.ndarray:
     for a, b in zip(W[:-1], W[1:]):
         n = max(1, int(math.ceil(np.max(np.abs(b - a)) / step_rad)))
         out.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
-    D = np.concatenate(out)
-    if D.shape[0] > MAX_WAYPOINTS:
-        return W
-    return D
+    return np.concatenate(out)
 
 
 def _time_path(robot, W, speed_scale, torque_margin):

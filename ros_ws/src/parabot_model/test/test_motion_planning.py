@@ -125,7 +125,8 @@ def test_random_plans_never_self_collide(robot, model):
     rng = np.random.default_rng(5)
     q = rng.uniform(lo, hi, size=(4000, 4))
     q = q[robot.within_limits(q) & (q[:, 1] - q[:, 2] < 0.6)]
-    free = q[~model.in_collision(q, None, planner.margin_m)]
+    # free and holdable at rest (MotionPlanner.check_state), so that a plan can start and end
+    free = q[[planner.check_state(x, 'start')[0] == '' for x in q]]
     assert free.shape[0] >= 40
     names = model.names
     req, res_c = coal.DistanceRequest(), coal.DistanceResult()
@@ -141,3 +142,21 @@ def test_random_plans_never_self_collide(robot, model):
                 gj, tj = _coal_capsule(model.capsules[j], row[2 * j], row[2 * j + 1])
                 res_c.clear()
                 assert coal.distance(gi, ti, gj, tj, req, res_c) > 0.0
+
+
+def test_timed_plan_is_free_and_within_the_torques(planner, robot, model, scene):
+    """The time-optimal plan around the fixture: at 1 kHz, clear and within peak torque."""
+    above_pick = robot.ik(np.array([0.35, -0.30, 0.30]), position_only=True).q
+    above_place = robot.ik(np.array([0.35, 0.30, 0.30]), position_only=True).q
+    res = planner.plan(above_pick, above_place, time_budget_s=1.0)
+    assert res.success, res.message
+    plan = res.plan
+    np.testing.assert_allclose(plan.q_start, above_pick, atol=1e-9)
+    np.testing.assert_allclose(plan.q_goal, above_place, atol=1e-9)
+    t = np.linspace(0.0, plan.duration_s, int(plan.duration_s * 1000) + 1)
+    q, qd, qdd = plan.sample_arrays(t)
+    assert model.distances(q, scene).distance_m.min() > planner.check_margin_m
+    tau = np.abs(robot.motor_torques(q, qd, qdd))
+    assert np.all(tau <= np.asarray(robot.dynamics.peak_torque)[None, :])
+    for i, joint in enumerate(MOTOR_JOINTS):
+        assert np.abs(qd[:, i]).max() <= robot.description.limits[joint].velocity * (1 + 1e-6)
