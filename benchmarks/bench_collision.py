@@ -221,7 +221,8 @@ def part_planning(robot, n_pairs, quick):
     Q = Q[(tool[:, 2] > 0.0) & (tool[:, 1] > -0.55)]
     planner = mp.MotionPlanner(robot, model, scene, planner='rrt_connect', seed=1)
     # only configurations the motors can hold at rest (a plan starts and ends there)
-    Q = Q[[planner.check_state(q, 'start')[0] == '' for q in Q[:4 * n_pairs]]]
+    Q = Q[:4 * n_pairs]
+    Q = Q[[planner.check_state(q, 'start')[0] == '' for q in Q]]
     starts, goals = Q[0:2 * n_pairs:2], Q[1:2 * n_pairs:2]
     peak = np.asarray(robot.dynamics.peak_torque, float)
     print(f'\n## planning: {starts.shape[0]} random collision-free pairs in the cell (table, '

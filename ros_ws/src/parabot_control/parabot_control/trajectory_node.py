@@ -33,6 +33,10 @@ Topics:
                                header.stamp = the plan's start time; at most
                                planned_trajectory_max_points points (a long plan at a lower
                                rate: converting the message holds the GIL ~6 us per point)
+Planning scene (scene_service.py): parameter scene_config, service /parabot/apply_scene, topic
+/parabot/scene; a goal with avoid_collisions (default: on when a scene is loaded) is planned
+by parabot_model.motion_planning (OMPL, then time-optimal) and may end START_IN_COLLISION,
+GOAL_IN_COLLISION or PLANNING_FAILED naming the pair or the reason.
 The timeline (install, preempt, brake, retry rule) is parabot_model.timeline, the planners and
 their checks parabot_model.trajectory; this node turns goals into installs and the timeline
 into messages. Planning runs in executor threads, never in the reference thread, which reads
@@ -61,6 +65,7 @@ from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_ms
 from .node_util import declare, load_node_robot, node_main, refuse, robot_config_parameter, \
     warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
+from .scene_service import ERROR_CODES as COLLISION_ERROR_CODES, SceneService
 
 NS = tl.NS
 SPARE_THREADS = 4     # executor threads beyond max_pending_goals (action server, active goal)
@@ -162,6 +167,8 @@ class TrajectoryNode(Node):
         self.robot = load_node_robot('trajectory_node', self.params.robot_config,
                                      lambda robot: robot.dynamics)
         warn_if_slow_dynamics(self, self.robot)
+        # planning scene, /parabot/apply_scene, /parabot/scene; avoid_collisions goals
+        self.scene_service = SceneService(self, self.robot)
         self._desc = self.robot.description
         # build the dynamic model and the IK solver now, not on the first goal
         self.robot.motor_torques(np.array([self.robot.home]), np.zeros((1, 4)),
@@ -331,6 +338,8 @@ class TrajectoryNode(Node):
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
+            if self.scene_service.avoid(goal.avoid_collisions):
+                return self.scene_service.plan(state, q_goal, speed_scale)
             return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s,
                                 max_duration_s=self.params.max_duration_s,
                                 lowest_speed_scale=self._lowest_speed_scale)
@@ -340,6 +349,9 @@ class TrajectoryNode(Node):
         res = done.result
         if res.reason == tl.REASON_SUPERSEDED:
             return self._result(goal_handle, Move.Result.PREEMPTED, res.message,
+                                self.timeline.state().q, 'abort')
+        if not res.success and res.reason in COLLISION_ERROR_CODES:
+            return self._result(goal_handle, COLLISION_ERROR_CODES[res.reason], res.message,
                                 self.timeline.state().q, 'abort')
         if not res.success:
             return self._reject(goal_handle, res.message)

@@ -5,12 +5,15 @@ Topics (subscribed):
   /joint_states                 sensor_msgs/JointState (the sim, the real arm or player_node)
   /parabot/planned_trajectory   trajectory_msgs/JointTrajectory (trajectory_node's plans)
   /parabot/reference            trajectory_msgs/JointTrajectory, one point (tracking error)
+  /parabot/scene                visualization_msgs/MarkerArray, transient local: the planning
+                                scene's objects (trajectory_node, scene_service.py)
 Foxglove channels (served on ws://host:port, subprotocol foxglove.websocket.v1):
   /parabot/viz/tf               foxglove.FrameTransforms: base_link, link1..link6, tool0 and the
                                 cut joint7 on both of its bodies (joint7_link6, joint7_link3),
                                 from the closed-loop model (parabot_model.scene)
   /parabot/viz/scene            foxglove.SceneUpdate: the design's tubes and motors, each
-                                locked to its frame; the planned tool path; the tool's trail
+                                locked to its frame; the planned tool path; the tool's trail;
+                                the planning scene's objects
   /parabot/viz/motor_torques    JSON: effort (N.m) of joint1, joint2, joint5, joint4 and the
                                 peak torque of each, + and - (design.drives), as plot lines
   /parabot/viz/singularity      JSON: robot.singularity_measure (0 on a singularity)
@@ -29,14 +32,16 @@ import foxglove
 from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 from foxglove.messages import Color, CubePrimitive, CylinderPrimitive, Duration, \
     FrameTransform, FrameTransforms, LinePrimitive, Point3, Pose, Quaternion, SceneEntity, \
-    SceneUpdate, Timestamp, Vector3
+    SceneUpdate, SpherePrimitive, Timestamp, Vector3
 import numpy as np
 from parabot_model.description import MOTOR_JOINTS
 from parabot_model.scene import BASE_FRAME, Scene
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import Marker, MarkerArray
 
 from .conversions import motor_positions_from_trajectory, motor_vector_from_joint_state, \
     MotorReferenceReader, quaternion_from_matrix, time_to_ns
@@ -49,7 +54,8 @@ TORQUE_TOPIC = '/parabot/viz/motor_torques'
 SINGULARITY_TOPIC = '/parabot/viz/singularity'
 TRACKING_TOPIC = '/parabot/viz/tracking_error'
 COLORS = {'cylinder': (0.75, 0.77, 0.80, 1.0), 'box': (0.20, 0.22, 0.25, 1.0),
-          'trail': (0.95, 0.45, 0.10, 1.0), 'plan': (0.15, 0.55, 0.95, 1.0)}
+          'trail': (0.95, 0.45, 0.10, 1.0), 'plan': (0.15, 0.55, 0.95, 1.0),
+          'obstacle': (0.55, 0.60, 0.65, 0.6)}
 LINE_THICKNESS_PX = 3.0
 
 
@@ -152,6 +158,10 @@ class VizNode(Node):
         self.create_subscription(JointTrajectory, '/parabot/planned_trajectory',
                                  self._on_planned_trajectory, 10)
         self.create_subscription(JointTrajectory, '/parabot/reference', self._on_reference, 10)
+        self.obstacles = []                # markers of /parabot/scene
+        self.create_subscription(MarkerArray, '/parabot/scene', self._on_planning_scene,
+                                 QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                            durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.create_timer(1.0 / p.rate_hz, self._on_tick)
         self.create_timer(1.0 / p.plot_rate_hz, self._on_plot_tick)
         self.create_timer(1.0 / p.scene_rate_hz, self._on_scene_tick)
@@ -174,6 +184,10 @@ class VizNode(Node):
             return
         P = self.robot.fk(Q)[:, :3, 3] if len(Q) else np.zeros((0, 3))
         self.plan_points = [Point3(x=float(x), y=float(y), z=float(z)) for x, y, z in P]
+        self._on_scene_tick()
+
+    def _on_planning_scene(self, msg):
+        self.obstacles = [m for m in msg.markers if m.action == Marker.ADD]
         self._on_scene_tick()
 
     def _on_reference(self, msg):
@@ -264,6 +278,18 @@ class VizNode(Node):
                                  scale_invariant=True, points=points, color=_color(kind))
             entities.append(SceneEntity(timestamp=stamp, frame_id=BASE_FRAME, id=name,
                                         lines=[line]))
+        for m in self.obstacles:
+            p, o = m.pose.position, m.pose.orientation
+            shape = {'pose': Pose(position=Vector3(x=p.x, y=p.y, z=p.z),
+                                  orientation=Quaternion(x=o.x, y=o.y, z=o.z, w=o.w)),
+                     'size': Vector3(x=m.scale.x, y=m.scale.y, z=m.scale.z),
+                     'color': _color('obstacle')}
+            kw = {Marker.CUBE: {'cubes': [CubePrimitive(**shape)]},
+                  Marker.SPHERE: {'spheres': [SpherePrimitive(**shape)]}}.get(
+                m.type, {'cylinders': [CylinderPrimitive(bottom_scale=1.0, top_scale=1.0,
+                                                         **shape)]})
+            entities.append(SceneEntity(timestamp=stamp, frame_id=BASE_FRAME,
+                                        id=f'obstacle_{m.text}', **kw))
         self.scene_channel.log(SceneUpdate(entities=entities))
 
 
