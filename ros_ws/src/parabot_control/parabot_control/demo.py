@@ -38,7 +38,9 @@ import numpy as np
 from parabot_interfaces.action import Move as MoveAction
 from parabot_interfaces.srv import SolveIK
 from parabot_model import load_robot
+from parabot_model.collision import load_collision_model
 from parabot_model.description import MOTOR_JOINTS
+from parabot_model.planning_scene import load_scene, scene_clearance_summary
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -62,6 +64,8 @@ POSES = {
     'above_place': ((0.35, 0.30, 0.30), math.pi / 2),
     'place': ((0.35, 0.30, 0.12), math.pi / 2),
 }
+# The cell: a table and a fixture between pick and place (trajectory_node plans around it)
+SCENE_CONFIG = 'scene.yaml'      # in config_dir()
 CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_place', 'home')
 # The configs' rate. Measured here: with the sim, dynamics and trajectory nodes at SCHED_FIFO
 # (their config files), 250 Hz tracks within 3.5 mrad and the applied torque follows the
@@ -269,7 +273,8 @@ def main(argv=None):
     rclpy.init()
     try:
         for node, extra in (('robot_sim_node', ['-p', 'mode:=dynamic'] + rate),
-                            ('ik_node', []), ('trajectory_node', rate),
+                            ('ik_node', []),
+                            ('trajectory_node', rate + ['-p', f'scene_config:={cfg / SCENE_CONFIG}']),
                             ('dynamics_node', period)):
             procs.append(NodeProcess(node, None, [
                 '--params-file', str(cfg / f'{node}.yaml')] + extra,
@@ -322,6 +327,10 @@ def main(argv=None):
         return 1
     motors, margin, per_profile = summarise(series, robot, run)
     print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run))
+    clearance, pair = scene_clearance_summary(load_collision_model(robot),
+                                              load_scene(cfg / SCENE_CONFIG), series.q)
+    print(f'  smallest clearance to the scene ({SCENE_CONFIG}) and self-collision over '
+          f'the run, from /joint_states: {clearance * 1e3:.1f} mm ({pair[0]} - {pair[1]})')
     for path in plot(series, motors, run, bag_dir):
         say(f'wrote {path}')
     gif = bag_dir / 'arm.gif'

@@ -182,15 +182,31 @@ class SceneService:
             return False
         return self.loaded
 
-    def plan(self, state, q_goal, speed_scale) -> PlanResult:
-        """Return a time-optimal collision-free plan from a state at rest (trajectory.PlanResult)."""
+    def plan(self, state, q_goal, speed_scale, plan_direct) -> PlanResult:
+        """
+        Return a collision-free plan as a trajectory.PlanResult.
+
+        The goal's own profile (plan_direct(): the plan without the scene) when it is clear of
+        the scene and of self-collisions, checked through its 1 kHz samples; else, from a
+        state at rest, OMPL and the time-optimal timing (motion_planning.MotionPlanner.plan).
+        """
+        planner = self.planner
+        for q, which in ((state.q, 'start'), (q_goal, 'goal')):
+            reason, message, _ = planner.check_state(q, which)
+            if reason in ERROR_CODES:
+                return PlanResult(False, reason, message)
+        direct = plan_direct()
+        if not direct.success:
+            return direct
+        check = self.model.check_plan(direct.plan, planner.scene, planner.check_margin_m)
+        if check.ok:
+            return direct
         if not state.is_at_rest():
             return PlanResult(False, mp.REASON_PLANNING_FAILED,
-                              'avoid_collisions: the arm is moving; a collision-free plan '
-                              'starts at rest (wait for the running goal, or set '
-                              'avoid_collisions to COLLISIONS_IGNORE)')
-        res = self.planner.plan(state.q, q_goal, self.time_budget_s, speed_scale)
+                              f'avoid_collisions: the direct move collides ({check.message}) '
+                              f'and the arm is moving; a planned detour starts at rest')
+        res = planner.plan(state.q, q_goal, self.time_budget_s, speed_scale)
         if not res.success:
             return PlanResult(False, res.reason, res.message)
-        return PlanResult(True, '', f'collision-free: {res.message}, clearance '
+        return PlanResult(True, '', f'collision-free detour: {res.message}, clearance '
                                     f'{res.clearance_m:.3f} m', res.plan)

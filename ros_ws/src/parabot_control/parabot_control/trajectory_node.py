@@ -338,11 +338,13 @@ class TrajectoryNode(Node):
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
+            def plan_direct():
+                return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s,
+                                    max_duration_s=self.params.max_duration_s,
+                                    lowest_speed_scale=self._lowest_speed_scale)
             if self.scene_service.avoid(goal.avoid_collisions):
-                return self.scene_service.plan(state, q_goal, speed_scale)
-            return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s,
-                                max_duration_s=self.params.max_duration_s,
-                                lowest_speed_scale=self._lowest_speed_scale)
+                return self.scene_service.plan(state, q_goal, speed_scale, plan_direct)
+            return plan_direct()
 
         done = self.timeline.install(make_plan, key, ticket.order)
         self._done_planning(ticket)

@@ -495,6 +495,11 @@ def robot_capsules(robot, payload_radius_m: float = DEFAULT_PAYLOAD_RADIUS_M):
     return tuple(out)
 
 
+def feature_vector(q):
+    """Return the features f(q2, q5, q4) (..., 11) of FEATURES for motor angles q (..., 4)."""
+    return _features(q)[0]
+
+
 def _features(q):
     """Return f(q2, q5, q4) (..., 11) and (c1, s1) for motor angles q (..., 4)."""
     q = np.asarray(q, dtype=float)

@@ -19,8 +19,9 @@ validator), and the time-optimal parameterisation under the motor torque limits
 (``time_optimal.parameterize_path(robot, time_optimal.path_through(waypoints))`` with the
 joint velocity, acceleration and jerk limits). The timed path (a spline through the
 waypoints) is checked again, continuously through its 1 kHz samples, with the smaller
-``check_margin_m``; if the spline cut a corner into an obstacle the polyline is subdivided
-(the spline then hugs it closer) and timed again, at most MAX_DENSIFY times.
+``check_margin_m``; if the spline cut a corner into an obstacle, or the timing failed (the
+spline left the psi range, or passed where the torques do not suffice), the polyline is
+subdivided (the spline then hugs it closer) and timed again, at most MAX_DENSIFY times.
 
 Answers are data (:class:`MotionPlanResult`), never exceptions for a bad goal: reasons
 START_IN_COLLISION / GOAL_IN_COLLISION (with the pair), PLANNING_FAILED (the time budget ran
@@ -35,7 +36,7 @@ from typing import Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .collision import CollisionModel
+from .collision import CollisionModel, FEATURES, feature_vector
 from .description import MOTOR_JOINTS
 from .limits import check_limits, REASON_INVALID_INPUT
 
@@ -132,11 +133,11 @@ class MotionPlanner:
         self.ss.setup()
         self.checks = 0
         self.motion_checks = 0
-        self._zero = np.zeros(4)
+        self.holding = HoldingTorque(robot)
         self.torque_margin = torque_margin
         from .time_optimal import torque_limits
-        self._hold_nm = HOLD_FRACTION * torque_limits(robot, torque_margin) \
-            - np.asarray(robot.dynamics.Fs, dtype=float)
+        self._hold_nm = (HOLD_FRACTION * torque_limits(robot, torque_margin)
+                         - np.asarray(robot.dynamics.Fs, dtype=float)).tolist()
 
     def set_scene(self, scene) -> None:
         """Plan against another scene (planning_scene.PlanningScene or None)."""
@@ -158,8 +159,7 @@ class MotionPlanner:
         return self._holds(q)
 
     def _holds(self, q):
-        g = self.robot.motor_torques(q, self._zero, self._zero, include_friction=False)
-        return bool(np.all(np.abs(g) <= self._hold_nm))
+        return self.holding.holds(q, self._hold_nm)
 
     def _motion_free(self, s1, s2):
         self.motion_checks += 1
@@ -168,14 +168,14 @@ class MotionPlanner:
             return False
         if not self.model.check_joint_path(np.stack([q1, q2]), self.scene, self.margin_m).ok:
             return False
-        return self.holds_along(np.stack([q1, q2]))
+        # holding torque inside the motion: at three points (the whole polyline is checked
+        # densely before timing)
+        dq = q2 - q1
+        return all(self._holds(q1 + u * dq) for u in (0.25, 0.5, 0.75))
 
     def holds_along(self, W, step_rad: float = 0.05) -> bool:
         """Return whether the motors hold the arm at points of the polyline W every step_rad."""
-        D = densify(W, step_rad)
-        g = self.robot.motor_torques(D, np.zeros_like(D), np.zeros_like(D),
-                                     include_friction=False)
-        return bool(np.all(np.abs(g) <= self._hold_nm))
+        return bool(np.all(np.abs(self.holding(densify(W, step_rad))) <= self._hold_nm))
 
     # --- queries -----------------------------------------------------------------------------
     def check_state(self, q, which: str):
@@ -188,7 +188,7 @@ class MotionPlanner:
         if reason:
             return reason, f'{which}: {message}', ('', '')
         if not self._holds(q):
-            g = self.robot.motor_torques(q, self._zero, self._zero, include_friction=False)
+            g = self.holding(q)
             j = int(np.argmax(np.abs(g) - self._hold_nm))
             return REASON_STATIC_TORQUE, (f'{which}: {MOTOR_JOINTS[j]} needs {g[j]:.3g} N.m '
                                           f'(+ Coulomb friction) to hold the arm there, more '
@@ -254,6 +254,10 @@ class MotionPlanner:
             return _fail(REASON_PLANNING_FAILED, f'the simplified path collides: '
                                                  f'{check.message}', planner=self.planner_name,
                          planning_time_s=time.perf_counter() - t0)
+        if not self.holds_along(W):
+            return _fail(REASON_PLANNING_FAILED, 'the path passes where the motors cannot '
+                                                 'hold the arm (static torque)',
+                         planner=self.planner_name, planning_time_s=time.perf_counter() - t0)
         return MotionPlanResult(True, REASON_OK, f'{self.planner_name}: {W.shape[0]} waypoints',
                                 W, planner=self.planner_name,
                                 planning_time_s=time.perf_counter() - t0)
@@ -272,29 +276,82 @@ class MotionPlanner:
             return res
         t0 = time.perf_counter()
         W = res.waypoints
-        last = None
+        last = ''
         torque_margin = self.torque_margin if torque_margin is None else torque_margin
         for attempt in range(MAX_DENSIFY + 1):
             timed = _time_path(self.robot, W, speed_scale, torque_margin)
-            if not timed.success:
-                return _fail(REASON_PLANNING_FAILED, f'time parameterisation: {timed.message}',
-                             waypoints=W, planner=res.planner,
-                             planning_time_s=res.planning_time_s)
-            check = self.model.check_plan(timed.plan, self.scene, self.check_margin_m)
-            if check.ok:
+            check = self.model.check_plan(timed.plan, self.scene, self.check_margin_m) \
+                if timed.success else None
+            if timed.success and check.ok:
                 return MotionPlanResult(
                     True, REASON_OK, f'{res.message}; {timed.plan.duration_s:.3f} s',
                     W, timed.plan, planner=res.planner, planning_time_s=res.planning_time_s,
                     timing_time_s=time.perf_counter() - t0, clearance_m=check.distance_m,
                     straight=res.straight)
-            last = check
+            # the spline through the waypoints cut into an obstacle, or left the limits
+            # (psi range, torques) between them: hug the polyline closer
+            last = f'time parameterisation: {timed.message}' if not timed.success else \
+                f'the timed path leaves the free space: {check.message}'
             D = densify(W, DENSIFY_STEP_RAD / 2 ** attempt)
             if D.shape[0] > MAX_WAYPOINTS:
                 break
             W = D
-        return _fail(REASON_PLANNING_FAILED, f'the timed path leaves the free space '
-                                             f'{last.message}', waypoints=W,
-                     planner=res.planner, planning_time_s=res.planning_time_s)
+        return _fail(REASON_PLANNING_FAILED, last, waypoints=W, planner=res.planner,
+                     planning_time_s=res.planning_time_s)
+
+
+class HoldingTorque:
+    """
+    Return the motor torques that hold the arm at rest, fast: the gradient of the potential.
+
+    The potential energy is a sum of masses times heights of points fixed on the bodies, so
+    it is linear in the features of collision.FEATURES (heights do not depend on joint1):
+    V(q) = v . f(q). v is fitted to dynamics.potential_energy on random configurations and
+    the gradient checked against robot.motor_torques(q, 0, 0) without friction (ValueError
+    beyond 1e-9 N.m); the holding torque is then dV/dq in closed form.
+    """
+
+    def __init__(self, robot):
+        rng = np.random.default_rng(2024)
+        q = rng.uniform(-math.pi, math.pi, size=(64, 4))
+        v, *_ = np.linalg.lstsq(feature_vector(q), robot.potential_energy(q), rcond=None)
+        self.v = v
+        self._v = v.tolist()
+        check = rng.uniform(-math.pi, math.pi, size=(32, 4))
+        want = robot.motor_torques(check, np.zeros_like(check), np.zeros_like(check),
+                                   include_friction=False)
+        err = float(np.abs(self(check) - want).max())
+        if not err <= 1e-9:
+            raise ValueError(f'HoldingTorque: the potential gradient differs from the '
+                             f'dynamics by {err:.3g} N.m (features {FEATURES})')
+
+    def holds(self, q, limit_nm) -> bool:
+        """Return whether |holding torque| <= limit_nm (4,) at one configuration q (4,)."""
+        v = self._v
+        c2, s2 = math.cos(q[1]), math.sin(q[1])
+        c5, s5 = math.cos(q[2]), math.sin(q[2])
+        c4, s4 = math.cos(q[3]), math.sin(q[3])
+        t2 = -v[1] * s2 + v[2] * c2
+        a, b = c5 * c4, c5 * s4
+        c, d = s5 * c4, s5 * s4
+        t5 = -v[3] * s5 + v[4] * c5 - v[7] * c - v[8] * d + v[9] * a + v[10] * b
+        t4 = -v[5] * s4 + v[6] * c4 - v[7] * b + v[8] * a - v[9] * d + v[10] * c
+        return abs(t2) <= limit_nm[1] and abs(t5) <= limit_nm[2] and abs(t4) <= limit_nm[3]
+
+    def __call__(self, q):
+        """Return the holding torques (..., 4) in MOTOR_JOINTS order for q (..., 4)."""
+        q = np.asarray(q, dtype=float)
+        v = self.v.tolist()
+        c2, s2 = np.cos(q[..., 1]), np.sin(q[..., 1])
+        c5, s5 = np.cos(q[..., 2]), np.sin(q[..., 2])
+        c4, s4 = np.cos(q[..., 3]), np.sin(q[..., 3])
+        # f = (1, c2, s2, c5, s5, c4, s4, c5c4, c5s4, s5c4, s5s4)
+        t2 = -v[1] * s2 + v[2] * c2
+        t5 = -v[3] * s5 + v[4] * c5 - v[7] * s5 * c4 - v[8] * s5 * s4 + v[9] * c5 * c4 \
+            + v[10] * c5 * s4
+        t4 = -v[5] * s4 + v[6] * c4 - v[7] * c5 * s4 + v[8] * c5 * c4 - v[9] * s5 * s4 \
+            + v[10] * s5 * c4
+        return np.stack([np.zeros_like(t2), t2, t5, t4], axis=-1)
 
 
 def densify(W: np.ndarray, step_rad: float) -> np.ndarray:
