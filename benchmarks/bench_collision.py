@@ -15,17 +15,16 @@ the configurations whose tool point is above the table top and on the robot's si
 wall (the cell: a configuration under the table or behind the wall is in another connected
 component of the free space, which no planner can join), and where the motors can hold the
 arm at rest (MotionPlanner.check_state: near the ends of the joint2 range gravity alone needs
-more than the torque bound of the timing, and no plan can start or end there). For each pair: RRT-Connect within a
-1 s budget, the time-optimal timing, then an independent re-check of the timed plan: the
-smallest distance at its 1 kHz samples against the check margin, and the motor torques at those
-samples against the drives' peak torque. A second planner (PRM) plans the same pairs (paths
-only). Cycle time: the plan's duration against the time-optimal straight joint move, for the
+more than the torque bound of the timing, and no plan can start or end there). For each
+pair: RRT-Connect within a 1 s budget, the time-optimal timing, then an independent re-check
+of the timed plan: the smallest distance at its 1 kHz samples against the check margin, and
+the motor torques at those samples against the drives' peak torque. Two other planners (PRM,
+BKPIECE) plan the same pairs (paths only). Cycle time: the plan's duration against the time-optimal straight joint move, for the
 pairs whose straight move collides (where it is free, the planner takes it as it is).
 Not a test: no assertion on time.
 """
 
 import argparse
-import math
 from pathlib import Path
 import statistics
 import sys

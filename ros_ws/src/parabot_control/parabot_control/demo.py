@@ -274,7 +274,8 @@ def main(argv=None):
     try:
         for node, extra in (('robot_sim_node', ['-p', 'mode:=dynamic'] + rate),
                             ('ik_node', []),
-                            ('trajectory_node', rate + ['-p', f'scene_config:={cfg / SCENE_CONFIG}']),
+                            ('trajectory_node',
+                             rate + ['-p', f'scene_config:={cfg / SCENE_CONFIG}']),
                             ('dynamics_node', period)):
             procs.append(NodeProcess(node, None, [
                 '--params-file', str(cfg / f'{node}.yaml')] + extra,

@@ -150,7 +150,7 @@ class SceneService:
 
     @property
     def loaded(self) -> bool:
-        """Whether a scene is loaded (scene_config, or objects applied through the service)."""
+        """Return True once there is a scene (from scene_config or from the service)."""
         return self.scene is not None
 
     def publish(self):

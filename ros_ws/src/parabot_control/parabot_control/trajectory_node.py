@@ -338,6 +338,7 @@ class TrajectoryNode(Node):
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
+
             def plan_direct():
                 return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s,
                                     max_duration_s=self.params.max_duration_s,

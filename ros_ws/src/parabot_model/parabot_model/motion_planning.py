@@ -36,7 +36,7 @@ from typing import Optional, Tuple
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .collision import CollisionModel, FEATURES, feature_vector
+from .collision import CollisionModel, feature_vector, FEATURES
 from .description import MOTOR_JOINTS
 from .limits import check_limits, REASON_INVALID_INPUT
 
