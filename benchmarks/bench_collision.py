@@ -19,8 +19,9 @@ more than the torque bound of the timing, and no plan can start or end there). F
 pair: RRT-Connect within a 1 s budget, the time-optimal timing, then an independent re-check
 of the timed plan: the smallest distance at its 1 kHz samples against the check margin, and
 the motor torques at those samples against the drives' peak torque. Two other planners (PRM,
-BKPIECE) plan the same pairs (paths only). Cycle time: the plan's duration against the time-optimal straight joint move, for the
-pairs whose straight move collides (where it is free, the planner takes it as it is).
+BKPIECE) plan the same pairs (paths only). Cycle time: the plan's duration against the
+time-optimal straight joint move, for the pairs whose straight move collides (where it is
+free, the planner takes it as it is).
 Not a test: no assertion on time.
 """
 
