@@ -26,6 +26,7 @@ Not a test: no assertion on time.
 """
 
 import argparse
+import os
 from pathlib import Path
 import statistics
 import sys
@@ -164,6 +165,7 @@ def part_checking(robot, quick):
     single = Q[:n_single]
     model.in_collision(single[0], scene)          # compile / load the kernels
     model.distance(single[0], scene)
+    print(f'\n(load average {os.getloadavg()[0]:.1f} on 2 cores)')
     print(f'\n## checking: one configuration and batches of {Q.shape[0]} against '
           f'{len(scene.objects)} objects ({len(model.capsules)} robot capsules, '
           f'{model.self_pairs.shape[0]} enabled self pairs); in collision: '
@@ -228,11 +230,13 @@ def part_planning(robot, n_pairs, quick):
     print(f'\n## planning: {starts.shape[0]} random collision-free pairs in the cell (table, '
           f'wall, two posts), budget 1 s, planning margin {margin} m, re-check margin '
           f'{check_margin} m\n')
-    stats = {'solved': 0, 'straight': 0, 'collide': 0, 'torque_bad': 0, 'timing_failed': 0}
-    plan_t, detour_t, timing_t, ratios, clear = [], [], [], [], []
+    stats = {'solved': 0, 'within': 0, 'straight': 0, 'collide': 0, 'torque_bad': 0, 'timing_failed': 0}
+    plan_t, detour_t, timing_t, ratios, clear, cpu, detour_cpu = [], [], [], [], [], [], []
     t_start = time.perf_counter()
     for k, (a, b) in enumerate(zip(starts, goals)):
+        c0 = time.process_time()
         res = planner.plan(a, b, time_budget_s=1.0)
+        cpu.append(time.process_time() - c0)
         if res.waypoints is not None or res.success:
             plan_t.append(res.planning_time_s)
         if not res.success:
@@ -240,12 +244,13 @@ def part_planning(robot, n_pairs, quick):
                 stats['timing_failed'] += 1
                 print(f'  pair {k}: {res.message}')
             continue
-        within = res.planning_time_s <= 1.0
-        stats['solved'] += within
+        stats['solved'] += 1
+        stats['within'] += res.planning_time_s <= 1.0
         stats['straight'] += res.straight
         timing_t.append(res.timing_time_s)
         if not res.straight:
             detour_t.append(res.planning_time_s)
+            detour_cpu.append(cpu[-1])
             straight = to.parameterize_path(robot, to.straight_path(a, b),
                                             respect_kinematic_limits=True)
             if straight.success:
@@ -261,8 +266,10 @@ def part_planning(robot, n_pairs, quick):
     n = starts.shape[0]
     print(f'\n| RRT-Connect, {n} pairs | value |')
     print('|---|---|')
-    print(f'| solved within 1 s (and timed) | **{stats["solved"]} / {n} = '
+    print(f'| solved (OMPL within its 1 s budget) and timed | **{stats["solved"]} / {n} = '
           f'{stats["solved"] / n:.1%}** |')
+    print(f'| ... with the whole planning (checks, solve, simplification) within 1 s wall-clock'
+          f' | {stats["within"]} / {n} |')
     print(f'| straight joint move already free (no planning needed) | {stats["straight"]} |')
     print(f'| planning time (OMPL solve + simplification, or the straight check), median | '
           f'**{1e3 * np.median(plan_t):.1f} ms** |')
@@ -272,6 +279,10 @@ def part_planning(robot, n_pairs, quick):
               f' / {1e3 * np.max(detour_t):.1f} ms |')
     print(f'| time-optimal timing + 1 kHz re-check, median | {1e3 * np.median(timing_t):.0f} '
           f'ms |')
+    print(f'| CPU time of the whole plan() (planning + timing + check), median; detours: '
+          f'median / p90 | {1e3 * np.median(cpu):.0f} ms; {1e3 * np.median(detour_cpu):.0f} / '
+          f'{1e3 * np.percentile(detour_cpu, 90):.0f} ms |')
+    print(f'| load average during the run | {os.getloadavg()[0]:.1f} (2 cores) |')
     print(f'| timed plans in collision at 1 kHz samples (distance < {check_margin} m) | '
           f'**{stats["collide"]}** (smallest distance over all plans {min(clear):.4f} m) |')
     print(f'| timed plans over a motor peak torque at 1 kHz samples | **{stats["torque_bad"]}**'
