@@ -38,3 +38,17 @@ python3-cvxpy-pip:
   ubuntu:
     pip:
       packages: [cvxpy]
+python3-numba-pip:
+  debian:
+    pip:
+      packages: [numba]
+  ubuntu:
+    pip:
+      packages: [numba]
+python3-ompl-pip:
+  debian:
+    pip:
+      packages: [ompl]
+  ubuntu:
+    pip:
+      packages: [ompl]

@@ -9,6 +9,7 @@ find_package(sensor_msgs REQUIRED)
 find_package(trajectory_msgs REQUIRED)
 find_package(action_msgs REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(shape_msgs REQUIRED)
 
 rosidl_generate_interfaces(${PROJECT_NAME}
   "srv/SolveIK.srv"
@@ -18,7 +19,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "action/FollowTrajectory.action"
   "msg/CartesianWaypoint.msg"
   "srv/ComputeCartesianPath.srv"
+  "msg/SceneObject.msg"
+  "srv/ApplyScene.srv"
   DEPENDENCIES builtin_interfaces geometry_msgs sensor_msgs trajectory_msgs action_msgs std_msgs
+    shape_msgs
 )
 
 ament_export_dependencies(rosidl_default_runtime)

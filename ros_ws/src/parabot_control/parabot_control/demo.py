@@ -44,7 +44,9 @@ from parabot_interfaces.action import Move as MoveAction
 from parabot_interfaces.msg import CartesianWaypoint
 from parabot_interfaces.srv import SolveIK
 from parabot_model import load_robot
+from parabot_model.collision import load_collision_model
 from parabot_model.description import MOTOR_JOINTS
+from parabot_model.planning_scene import load_scene, scene_clearance_summary
 from parabot_model.torque_check import torque_limits
 import rclpy
 from rclpy.action import ActionClient
@@ -70,6 +72,8 @@ POSES = {
     'above_place': ((0.35, 0.30, 0.30), math.pi / 2),
     'place': ((0.35, 0.30, 0.12), math.pi / 2),
 }
+# The cell: a table and a fixture between pick and place (trajectory_node plans around it)
+SCENE_CONFIG = 'scene.yaml'      # in config_dir()
 CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_place', 'home')
 # Cartesian steps of the cycle (issue 12): vertical LIN approach and retreat; the transfer is a
 # blended sequence of two LIN segments over TRANSFER_VIA (blend radius TRANSFER_BLEND_M there)
@@ -359,7 +363,9 @@ def main(argv=None):
     rclpy.init()
     try:
         for node, extra in (('robot_sim_node', ['-p', 'mode:=dynamic'] + rate),
-                            ('ik_node', []), ('trajectory_node', rate),
+                            ('ik_node', []),
+                            ('trajectory_node',
+                             rate + ['-p', f'scene_config:={cfg / SCENE_CONFIG}']),
                             ('dynamics_node', period)):
             procs.append(NodeProcess(node, None, [
                 '--params-file', str(cfg / f'{node}.yaml')] + extra
@@ -415,6 +421,10 @@ def main(argv=None):
     print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run),
                   torque_limits(robot))
     print_line_deviation(series, robot, run)
+    clearance, pair = scene_clearance_summary(load_collision_model(robot),
+                                              load_scene(cfg / SCENE_CONFIG), series.q)
+    print(f'  smallest clearance to the scene ({SCENE_CONFIG}) and self-collision over '
+          f'the run, from /joint_states: {clearance * 1e3:.1f} mm ({pair[0]} - {pair[1]})')
     for path in plot(series, motors, run, bag_dir):
         say(f'wrote {path}')
     gif = bag_dir / 'arm.gif'
