@@ -26,6 +26,9 @@ Action (default name, remappable):
       8 goals pending'). Nothing is dropped silently: the action's services queue
       action_queue_depth requests each, and the executor has max_pending_goals + 4 threads,
       so goals waiting to be planned never keep the server from taking the next request.
+  /parabot/follow_trajectory  parabot_interfaces/action/FollowTrajectory (follow_trajectory.py):
+      a given trajectory (after control_msgs/FollowJointTrajectory, JTC's error codes) as a
+      trajectory.SampledPlan on the same timeline; sub /joint_states for its tolerances.
 Topics:
   /parabot/reference           trajectory_msgs/JointTrajectory, ONE point (positions,
                                velocities, accelerations of the motor joints), header.stamp =
@@ -38,6 +41,13 @@ Topics:
                                header.stamp = the plan's start time; at most
                                planned_trajectory_max_points points (a long plan at a lower
                                rate: converting the message holds the GIL ~6 us per point)
+Cartesian goals (path_type LIN / CIRC, target_type TARGET_SEQUENCE) and the service
+/parabot/compute_cartesian_path: cartesian_goals.py (parabot_model.cartesian), on the same
+timeline.
+Planning scene (scene_service.py): parameter scene_config, service /parabot/apply_scene, topic
+/parabot/scene; a goal with avoid_collisions (default: on when a scene is loaded) is planned
+by parabot_model.motion_planning (OMPL, then time-optimal) and may end START_IN_COLLISION,
+GOAL_IN_COLLISION or PLANNING_FAILED naming the pair or the reason.
 The timeline (install, preempt, brake, retry rule) is parabot_model.timeline, the planners and
 their checks parabot_model.trajectory; this node turns goals into installs and the timeline
 into messages. Planning runs in executor threads, never in the reference thread, which reads
@@ -61,12 +71,15 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
+from .cartesian_goals import CartesianGoals
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
+from .follow_trajectory import FollowTrajectoryServer
 from .node_util import declare, init_with_stop_flag, load_node_robot, node_main, refuse, \
     robot_config_parameter, warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
+from .scene_service import ERROR_CODES as COLLISION_ERROR_CODES, SceneService
 
 NS = tl.NS
 SPARE_THREADS = 4     # executor threads beyond max_pending_goals (action server, active goal)
@@ -177,6 +190,8 @@ class TrajectoryNode(Node):
         self.robot = load_node_robot('trajectory_node', self.params.robot_config,
                                      lambda robot: robot.dynamics)
         warn_if_slow_dynamics(self, self.robot)
+        # planning scene, /parabot/apply_scene, /parabot/scene; avoid_collisions goals
+        self.scene_service = SceneService(self, self.robot)
         self._desc = self.robot.description
         # build the dynamic model and the IK solver now, not on the first goal
         self.robot.motor_torques(np.array([self.robot.home]), np.zeros((1, 4)),
@@ -188,6 +203,8 @@ class TrajectoryNode(Node):
         self.timeline = tl.Timeline(self._desc, self.robot.home, self._now_ns,
                                     start_lead_s=self.params.start_lead_s,
                                     guard_s=2.0 / self.params.rate_hz)
+        # LIN / CIRC / sequence goals and /parabot/compute_cartesian_path (cartesian_goals.py)
+        self._cartesian = CartesianGoals(self, self.robot, self.timeline)
         self._tickets = {}           # goal id -> _Ticket, from acceptance to execution
         self._admit_lock = threading.Lock()
         self._arrivals = 0
@@ -210,6 +227,9 @@ class TrajectoryNode(Node):
             handle_accepted_callback=self._on_accepted,
             goal_service_qos_profile=requests, result_service_qos_profile=requests,
             cancel_service_qos_profile=requests, callback_group=ReentrantCallbackGroup())
+        # /parabot/follow_trajectory (FollowTrajectory.action): a given trajectory, same timeline
+        self._follow_server = FollowTrajectoryServer(self, self.timeline, self._desc,
+                                                     self.params.feedback_rate_hz)
         self._stream_errors = 0
         self._stream = DeadlineLoop(1.0 / self.params.rate_hz, self._publish_reference,
                                     self.params.busy_wait_s, name='reference_stream',
@@ -345,19 +365,30 @@ class TrajectoryNode(Node):
         duration_s = duration_to_ns(goal.duration) / NS or None
 
         def make_plan(state):
+            if self._cartesian.handles(goal):
+                return self._cartesian.plan_goal(goal, state, speed_scale, duration_s,
+                                                 self.params.max_duration_s)
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
-            return self.robot.plan_move(state, q_goal, profile, speed_scale, duration_s,
-                                        self.params.torque_policy,
-                                        max_duration_s=self.params.max_duration_s,
-                                        lowest_speed_scale=self._lowest_speed_scale)
+
+            def plan_direct():
+                return self.robot.plan_move(state, q_goal, profile, speed_scale, duration_s,
+                                            self.params.torque_policy,
+                                            max_duration_s=self.params.max_duration_s,
+                                            lowest_speed_scale=self._lowest_speed_scale)
+            if self.scene_service.avoid(goal.avoid_collisions):
+                return self.scene_service.plan(state, q_goal, speed_scale, plan_direct)
+            return plan_direct()
 
         done = self.timeline.install(make_plan, key, ticket.order)
         self._done_planning(ticket)
         res = done.result
         if res.reason == tl.REASON_SUPERSEDED:
             return self._result(goal_handle, Move.Result.PREEMPTED, res.message,
+                                self.timeline.state().q, 'abort')
+        if not res.success and res.reason in COLLISION_ERROR_CODES:
+            return self._result(goal_handle, COLLISION_ERROR_CODES[res.reason], res.message,
                                 self.timeline.state().q, 'abort')
         if not res.success:
             return self._reject(goal_handle, res.message)
@@ -450,6 +481,7 @@ class TrajectoryNode(Node):
             f'{stats["max_late_s"] * 1e3:.3f} ms, {stats["slow_callbacks"]} publishes longer '
             f'than half a period (max {stats["max_callback_s"] * 1e3:.3f} ms)')
         self._action.destroy()
+        self._follow_server.destroy()
         return super().destroy_node()
 
 

@@ -105,16 +105,19 @@ class Simulator:
     the peak), as a powered drive holding the arm would, instead of none (gravity pulled the
     arm down while the nodes started: joint5 at -9 N.m for about 0.2 s in the demo). A
     reference that moves before any feedforward came ends it (the PD alone, as without
-    dynamics_node). hold_start=False starts without it.
+    dynamics_node). hold_start=False starts without it. ``plant``: the robot whose forward
+    dynamics is integrated (default ``robot``: the model is the plant); ``robot`` stays the
+    controller's model (limits, saturation, the holding and the wrist feedforward).
     """
 
     def __init__(self, robot, params: SimulationParams = SimulationParams(), q0=None,
-                 t_ns: int = 0, hold_start: bool = True):
+                 t_ns: int = 0, hold_start: bool = True, plant=None):
         bad = params.violation()
         if bad:
             name, value, allowed = bad
             raise ValueError(f'{name}={value!r}: allowed {allowed}')
         self.robot = robot
+        self.plant = robot if plant is None else plant
         self.params = params
         self.peak_torque_nm = peak_torques(robot)
         self._kp = np.array(params.kp_nm_rad, dtype=float)
@@ -259,7 +262,7 @@ class Simulator:
     def _integrate(self, n: int, tau_ff) -> bool:
         # Unrolled Python floats for the 4-vectors: numpy's per-call cost dominates at this
         # size. The dynamics and the saturation are the model's own functions.
-        fd = self.robot.forward_dynamics
+        fd = self.plant.forward_dynamics
         array = np.array
         friction = self.params.include_friction
         peak = self.peak_torque_nm.tolist()
@@ -357,7 +360,7 @@ class SimulationResult:
 
 def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
                   reference_rate_hz: float = 250.0, feedforward: bool = True,
-                  settle_s: float = 0.5, q0=None) -> SimulationResult:
+                  settle_s: float = 0.5, q0=None, plant=None) -> SimulationResult:
     """
     Simulate the product's closed loop on a whole plan, without ROS.
 
@@ -370,7 +373,7 @@ def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
     params.wrist_feedforward), the state recorded at every reference sample (before that
     sample is taken). The reference period must be a whole number of integration steps.
     Starts at the plan's start at rest (or q0), runs settle_s past the end holding the target.
-    At most MAX_SIMULATED_S in all (ValueError).
+    At most MAX_SIMULATED_S in all (ValueError). ``plant``: as for :class:`Simulator`.
     """
     rate = float(reference_rate_hz)
     dt_ns = int(round(params.integration_dt_s * 1e9))
@@ -391,7 +394,7 @@ def simulate_plan(robot, plan, params: SimulationParams = SimulationParams(),
     if feedforward:
         tau_ff = saturate(robot.motor_torques(q_ref, qd_ref, qdd_ref), peak_torques(robot))
     sim = Simulator(robot, params, q_ref[0] if q0 is None else q0, t_ns=0,
-                    hold_start=feedforward)
+                    hold_start=feedforward, plant=plant)
     q, qd, tau, applied_ff = (np.empty_like(q_ref) for _ in range(4))
     diverged = False
     for k in range(k_all + 1):
