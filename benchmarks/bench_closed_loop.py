@@ -129,7 +129,16 @@ def analyse(client, spans, peak):
     k = np.clip(np.searchsorted(ref_ns, ns, side='right') - 1, 0, len(ref_ns) - 1)
     h = ((ns - ref_ns[k]) * 1e-9)[:, None]
     q_ref = rq[k] + rv[k] * h + 0.5 * ra[k] * h * h
-    err = np.max(np.abs(q_ref - q)[inside], axis=0)
+    # a state more than 10 ms after the last reference this client received: not compared
+    # (the client missed references; the extrapolation would measure the gap)
+    near = inside & (h[:, 0] <= 0.01)
+    err = np.max(np.abs(q_ref - q)[near], axis=0) if near.any() else np.full(4, np.nan)
+    gaps = np.diff(ns[inside]) * 1e-9 if inside.sum() > 1 else np.zeros(1)
+    ref_gaps = np.diff(ref_ns) * 1e-9 if ref_ns.size > 1 else np.zeros(1)
+    print(f'    states received: {inside.sum()} over the moves, largest gap '
+          f'{1e3 * gaps.max():.1f} ms; references: largest gap {1e3 * ref_gaps.max():.1f} ms; '
+          f'{int((inside & ~near).sum())} states not compared (> 10 ms after a reference)',
+          flush=True)
     saturated = np.any(np.abs(tau[inside]) >= peak - 1e-9, axis=1)
     ff_ns = np.array([f[0] for f in client.ff], dtype=np.int64)
     ff = np.array([f[1] for f in client.ff])
