@@ -14,7 +14,8 @@ profile and policy. Per run: the /joint_states samples during the moves whose ap
 (effort) is at a drive's peak (|tau| >= peak - 1e-9: the sim clipped it), and the maximum
 tracking error |q_ref - q| per motor, q_ref the /parabot/reference sample before each state
 extrapolated to its stamp (q + qd h + qdd h^2 / 2), plus the largest feedback torque
-|tau - tau_ff| (the share torque_margin leaves to the PD). Each bring-up is fresh.
+|tau - tau_ff| (the share torque_margin leaves to the PD). Each profile gets a fresh bring-up
+(in the simulation an arm that fell where its motors cannot lift it stays there).
 --offline runs the same chain through simulation.simulate_plan (the sim's own closed loop,
 faster than real time): on a loaded machine the processes miss ticks and measure the load.
 Not a test.
@@ -155,13 +156,13 @@ def run(policy, profiles, chain, rate_hz, log_dir, robot):
     procs = [
         NodeProcess('robot_sim_node', None, ['--params-file', str(cfg / 'robot_sim_node.yaml'),
                                              '-p', 'mode:=dynamic'] + rate,
-                    log_path=log_dir / f'sim_{policy}.log'),
+                    log_path=log_dir / f'sim_{policy}_{profiles[0]}.log'),
         NodeProcess('dynamics_node', None, ['--params-file', str(cfg / 'dynamics_node.yaml'),
                                             '-p', f'expected_period_s:={1.0 / rate_hz}'],
-                    log_path=log_dir / f'dynamics_{policy}.log'),
+                    log_path=log_dir / f'dynamics_{policy}_{profiles[0]}.log'),
         NodeProcess('trajectory_node', None, ['--params-file', str(cfg / 'trajectory_node.yaml'),
                                               '-p', f'torque_policy:={policy}'] + rate,
-                    log_path=log_dir / f'trajectory_{policy}.log')]
+                    log_path=log_dir / f'trajectory_{policy}_{profiles[0]}.log')]
     rclpy.init()
     client = Client(rclpy)
     results = {}
@@ -262,8 +263,9 @@ def main(argv=None):
             profiles = [x for x in profiles if x != 'time_optimal']
         if profiles and args.offline:
             offline(policy, profiles, chain, robot, args.rate_hz)
-        elif profiles:
-            run(policy, profiles, chain, args.rate_hz, log_dir, robot)
+        else:
+            for profile in profiles:        # a fresh bring-up each: a fallen arm stays fallen
+                run(policy, [profile], chain, args.rate_hz, log_dir, robot)
     return 0
 
 
