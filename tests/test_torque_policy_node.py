@@ -130,6 +130,9 @@ def test_payload_it_cannot_hold_is_rejected_and_nothing_moves(ros_context, tmp_p
     raw['design']['bodies']['body4']['parts'][0]['mass_kg'] = 3.0
     path = tmp_path / 'heavy.yaml'
     path.write_text(yaml.safe_dump(raw))
+    # trajectory_node reads the collision settings beside its robot config (same geometry)
+    collision = default_config_path().with_name('collision.yaml')
+    (tmp_path / collision.name).write_text(collision.read_text())
     h = PolicyHarness(ros_context, robot_config=str(path))
     try:
         res = h.move(joint_goal(HOME + [0.0, 0.57, 0.54, 0.0], 'quintic'))
