@@ -405,8 +405,9 @@ class TrajectoryNode(Node):
         torques = _torque_fields(res)
         for name, value in torques.items():
             setattr(feedback, name, value)
-        slowed = f', slowed down {res.slowed_by:.3f}x to fit the motors' \
-            if res.slowed_by > 1.0 else ''
+        # a Cartesian or collision-free plan is a plain PlanResult (torque-limited as planned)
+        slowed = f', slowed down {torques["slowed_by"]:.3f}x to fit the motors' \
+            if torques['slowed_by'] > 1.0 else ''
         version = None
         while True:
             now = self._now_ns()
