@@ -864,7 +864,7 @@ def _law_samples(law, width, evaluator):
     near = np.minimum(np.abs(grid - kinks[i - 1]), np.abs(grid - kinks[i]))
     keep = (near > KNOT_GRID_GAP_S) | (grid == 0.0) | (grid == T)
     is_knot = (np.arange(grid.size) % every == 0) | (grid == T)
-    inner = kinks[(kinks > 0.0) & (kinks < T)]
+    inner = kinks[(kinks > KNOT_GRID_GAP_S) & (kinks < T - KNOT_GRID_GAP_S)]
     t = np.concatenate([grid[keep], inner])
     order = np.argsort(t, kind='stable')
     t = t[order]
