@@ -566,10 +566,13 @@ def check_samples(robot, t, q, qd, qdd, kinematic: bool = True) -> DenseCheck:
     mag = np.abs(tau)
     dt = np.diff(t)[:, None]
     # the rate of the commanded torque without the Coulomb step when a joint starts or stops
-    smooth = tau - robot.dynamics.Fs * np.sign(qd)
-    rate = np.max(np.abs(np.diff(smooth, axis=0)) / dt, axis=0)
-    i = np.argmax(mag, axis=0)
-    vel = np.max(np.abs(qd), axis=0)
+    d = np.diff(tau, axis=0)
+    d -= np.diff(np.sign(qd), axis=0) * robot.dynamics.Fs
+    np.abs(d, out=d)
+    d /= dt
+    rate = d.max(axis=0)
+    i = mag.argmax(axis=0)
+    vel = np.abs(qd).max(axis=0)
     if not kinematic:
         return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.zeros(N), np.zeros(N))
     return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.max(np.abs(qdd), axis=0),
@@ -865,10 +868,10 @@ def _law_samples(law, width, evaluator):
     keep = (near > KNOT_GRID_GAP_S) | (grid == 0.0) | (grid == T)
     is_knot = (np.arange(grid.size) % every == 0) | (grid == T)
     inner = kinks[(kinks > KNOT_GRID_GAP_S) & (kinks < T - KNOT_GRID_GAP_S)]
-    t = np.concatenate([grid[keep], inner])
-    order = np.argsort(t, kind='stable')
-    t = t[order]
-    knot = np.concatenate([is_knot[keep], np.ones(inner.size, dtype=bool)])[order]
+    kept = grid[keep]
+    at = np.searchsorted(kept, inner)         # both sorted: insert the kinks in place
+    t = np.insert(kept, at, inner)
+    knot = np.insert(is_knot[keep], at, True)
     s, sd, sdd = _filtered(law, width, t)
     q, dq, ddq = evaluator(s)
     qd = dq * sd[:, None]
