@@ -6,6 +6,7 @@ shipped config is checked against its documented degrees.
 """
 
 import math
+import re
 from types import SimpleNamespace
 
 import numpy as np
@@ -166,3 +167,24 @@ def test_the_shipped_config_in_degrees():
     q = (0.0, math.radians(-20.0), math.radians(-190.0), 0.0)
     assert robot.check_limits(q).reason == limits.REASON_PARALLELOGRAM
     assert robot.within_limits(np.array([home, q])).tolist() == [True, False]
+
+
+def test_messages_print_the_fewest_digits_that_show_the_value_outside():
+    """
+    Check the digits of a limit message (issue 15: limits printed with 16 digits).
+
+    The README's example: joint2 = 0.429 against [-160, -20] deg prints three digits; a value
+    1e-9 beyond a limit prints the digits that show it (the printed value parsed back still
+    lies outside the printed bounds); a round value keeps its '.0'.
+    """
+    robot = load_robot()
+    assert robot.check_limits([0.0, 0.429, -3.0, 0.0]).message == \
+        'joint2 = 0.429 outside its limits [-2.79, -0.349]'
+    assert robot.check_limits([10.0, -1.5, -3.0, 0.0]).message == \
+        'joint1 = 10.0 outside its limits [-2.97, 2.97]'
+    hi = robot.description.limits['joint2'].upper
+    message = robot.check_limits([0.0, hi + 1e-9, -3.0, 0.0]).message
+    v, lo_s, hi_s = re.match(r'joint2 = (\S+) outside its limits \[(\S+), (\S+)\]',
+                             message).groups()
+    assert float(v) > float(hi_s) and len(v.lstrip('-').replace('.', '')) <= 12, message
+    assert limits.format_outside(5.0, 0.0, 1.0) == ('5.0', '0.0', '1.0')
