@@ -146,11 +146,14 @@ class Judge:
             return f'parallelogram angle {psi!r} outside [{self.psi_lo}, {self.psi_hi}]'
         return ''
 
-    def solve_ik(self, req, js) -> str:
+    def solve_ik(self, req, js, closest=None, first=False) -> str:
         """
         Check a SolveIK solution.
 
         '' if the JointState `js` is a correct SolveIK solution of `req`, else what is wrong.
+        closest: for a configuration listed with ORIENTATION_UNREACHABLE, the residual (rad)
+        the service reported: the position must be reached and the orientation beyond the
+        tolerance, at least that far (exactly that far for the `first` one).
         """
         if list(js.name) != ALL or len(js.position) != 7:
             return f'solution names {list(js.name)} / {len(js.position)} positions'
@@ -170,7 +173,12 @@ class Judge:
             n = math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w)
             err = angle_between(T[:3, :3], quaternion_matrix(o.x / n, o.y / n, o.z / n,
                                                              o.w / n))
-            if err > ORIENTATION_TOLERANCE_RAD + 1e-9:
+            if closest is not None:
+                if err <= ORIENTATION_TOLERANCE_RAD or err < closest - 1e-6 \
+                        or (first and abs(err - closest) > 1e-6):
+                    return (f'closest configuration: tool orientation {err:.9g} rad from the '
+                            f'request, the service said {closest:.9g} rad')
+            elif err > ORIENTATION_TOLERANCE_RAD + 1e-9:
                 return f'tool orientation {err:.3g} rad from the request'
         return ''
 
@@ -463,6 +471,15 @@ def judge_solve(judge, case, resp) -> str:
             wrong = judge.solve_ik(case.req, js)
             if wrong:
                 return f'wrong solution: {wrong}'
+        return ''
+    if resp.error_code == R.ORIENTATION_UNREACHABLE and not case.req.position_only:
+        # the closest configurations are listed (issue 15), closest orientation first
+        if not resp.message or not resp.solutions:
+            return f'ORIENTATION_UNREACHABLE without closest configurations: {resp.message!r}'
+        for k, js in enumerate(resp.solutions):
+            wrong = judge.solve_ik(case.req, js, closest=resp.orientation_error, first=k == 0)
+            if wrong:
+                return f'wrong closest configuration {k}: {wrong}'
         return ''
     if resp.error_code == R.SUCCESS or not resp.message or resp.solutions:
         return f'failure with error_code {resp.error_code}, message {resp.message!r}'
