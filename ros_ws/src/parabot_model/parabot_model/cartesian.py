@@ -563,7 +563,9 @@ LOCAL_MARGIN = 0.97          # ... to this share of the speed there over the exc
 
 def limit_factors(robot, plan, limits: CartesianLimits, speed_scale: float):
     """
-    Return (q, qd, f) at 1 kHz: f (n,) the time-scale factor by which each sample exceeds.
+    Return (q, qd, f): f (n,) the factor by which each sample exceeds its limits.
+
+    At 1 kHz, or at the plan's own knots when they are at most 2 ms apart.
 
     f = max of |qd| / v, sqrt(|qdd| / a), cbrt(|jerk| / j) per joint (jerk by differences of
     qdd, on both samples), tool speed |J_p qd| / v_max and sqrt(tool acceleration / a_max)
@@ -571,8 +573,14 @@ def limit_factors(robot, plan, limits: CartesianLimits, speed_scale: float):
     plan slowed by max f (velocities / f, accelerations / f^2, jerk / f^3) is within them.
     """
     lim = KinematicLimits.from_description(robot.description, speed_scale)
-    t = np.append(np.arange(0.0, plan.duration_s, CHECK_DT_S), plan.duration_s)
-    q, qd, qdd = plan.sample_arrays(t)
+    knots = getattr(plan, 't', None)
+    if knots is not None and np.max(np.diff(knots)) <= 2.0 * CHECK_DT_S + 1e-12:
+        # a sampled plan with knots at least every 2 ms: its own values (the
+        # parameterisation checks its joints at 1 kHz itself)
+        t, q, qd, qdd = knots, plan.q, plan.qd, plan.qdd
+    else:
+        t = np.append(np.arange(0.0, plan.duration_s, CHECK_DT_S), plan.duration_s)
+        q, qd, qdd = plan.sample_arrays(t)
     dt = np.diff(t)[:, None]
     f = np.maximum(np.max(np.abs(qd) / lim.velocity, axis=1),
                    np.sqrt(np.max(np.abs(qdd) / lim.acceleration, axis=1)))
