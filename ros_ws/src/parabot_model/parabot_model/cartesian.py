@@ -9,9 +9,9 @@ What this module owns (pure, no ROS):
   radius r is replaced by a quintic Hermite curve from where the path enters the sphere of
   radius r about the corner to where it leaves it, matching position, tangent and curvature
   of both segments (G2: no stop, the velocity stays continuous). The path parameter s is the
-  arc length on lines and arcs, and the Hermite parameter (chord-scaled, unit speed at both
-  ends) on blends. A corner without a blend stops the tool there (the path is split into
-  runs, each timed from rest to rest).
+  arc length on lines and arcs, and the Hermite parameter (unit speed at both ends, tangents
+  BLEND_TANGENT x the chord) on blends. A corner without a blend stops the tool there (the
+  path is split into runs, each timed from rest to rest).
 * **The roll.** At a given tool position this 4-DOF arm has one orientation freedom, the roll
   joint4 about the tool axis z4 (R_0_4 = Rz(t1) B(t5) Rz(t4), see ik.py): the roll is
   interpolated linearly in s along each segment, between the roll that reaches each
@@ -74,6 +74,7 @@ MIN_SEGMENT_M = 1e-6         # a segment shorter than this is a zero-length segm
 COLLINEAR_SIN = 1e-6         # CIRC VIA: sin of the angle at the start below this: collinear
 CIRC_RADIUS_TOL_M = 1e-4     # CIRC CENTER: |start - c| and |goal - c| must agree this well
 HALF_CIRCLE_SIN = 1e-6       # CIRC CENTER: |sin(angle)| below this: half circle (or none)
+BLEND_TANGENT = 1.3          # blend tangent length over its chord (fastest corners of 0.8..1.6)
 REVERSAL_COS = -0.999        # a blended corner turning more than ~177 deg: refused
 AXIS_JUMP_RAD = 0.5 * math.pi  # joint1 jumping more than this between samples: rho = 0 crossed
 STOP_TANGENT_SIN = 1e-6      # corners whose tangents differ less than this are not stops
@@ -202,7 +203,7 @@ class _Blend:
     """Quintic Hermite p(tau), tau = u / length, G2 with both neighbours."""
 
     def __init__(self, p0, t0, k0, p1, t1, k1, index):
-        ell = float(np.linalg.norm(p1 - p0))
+        ell = BLEND_TANGENT * float(np.linalg.norm(p1 - p0))
         self.length, self.index = ell, index
         V0, V1, A0, A1 = ell * t0, ell * t1, ell * ell * k0, ell * ell * k1
         D = p1 - p0
