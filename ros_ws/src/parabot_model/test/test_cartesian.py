@@ -296,7 +296,7 @@ def check_plan(plan, scale=1.0, limits=LIMITS):
 
 def test_timed_random_lins_deviation_limits_and_ends():
     rng = np.random.default_rng(121)
-    starts, goals = ca.random_lin_segments(PLANNER, rng, 40)
+    starts, goals = ca.random_lin_segments(PLANNER, rng, 100)
     worst = 0.0
     for q0, T in zip(starts, goals):
         res = PLANNER.plan(tj.MotionState.at_rest(q0), [ca.Waypoint(T[:3, 3], T[:3, :3])],
