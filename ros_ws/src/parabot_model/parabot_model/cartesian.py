@@ -1126,10 +1126,12 @@ class CartesianPlanner:
 
 def _subdivide(s, n_sub):
     """Insert n_sub - 1 evenly spaced points into each interval of s."""
-    pieces = [s[:1]]
-    for a, b, n in zip(s[:-1], s[1:], n_sub):
-        pieces.append(np.linspace(a, b, int(n) + 1)[1:])
-    return np.concatenate(pieces)
+    n_sub = np.asarray(n_sub, dtype=np.int64)
+    i = np.repeat(np.arange(n_sub.size), n_sub)            # the interval of each new point
+    k = np.arange(i.size) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub) + 1   # 1 .. n_i
+    out = s[i] + (k / n_sub[i]) * (s[i + 1] - s[i])
+    out[np.cumsum(n_sub) - 1] = s[1:]                      # the interval ends exactly
+    return np.concatenate((s[:1], out))
 
 
 def _cut(run, s_end):
