@@ -8,14 +8,16 @@
 2. Runs a pick-and-place cycle between tool positions: each pose is solved by the IK service
    (/parabot/solve_ik, seeded with the previous solution) and reached with the Move action
    (/parabot/move) on the motor-joint solution; the wrist turns the part by 90 degrees between
-   pick and place. The cycle runs once with the quintic profile and once jerk-limited; the
-   approach and retreat are vertical LIN moves and the transfer a blended LIN sequence
-   (Cartesian, time-optimal: the same in both passes), and the summary prints the tool's
-   largest deviation from those lines.
+   pick and place. The cycle runs once with the quintic profile, once jerk-limited and once
+   time-optimal (each torque-checked by trajectory_node: slowed down where a motor would
+   exceed peak x torque_margin); the approach and retreat are vertical LIN moves and the
+   transfer a blended LIN sequence (Cartesian, time-optimal: the same in every pass), and the
+   summary prints the tool's largest deviation from those lines.
 3. Stops everything (SIGINT to each PID, recorder first so the bag is finished).
 4. Reads the bag back and prints, per motor: peak and RMS torque against the motor's peak
    torque, peak velocity against its limit, maximum tracking error (reference - simulated
-   state); and the smallest singularity margin on the way (demo_analysis.py); writes
+   state); per profile its cycle time and peak torques against the limit (peak x
+   torque_margin); and the smallest singularity margin on the way (demo_analysis.py); writes
    torques.png, velocities.png and tracking_error.png (the analogue of the thesis's Fig. 4.8)
    beside the bag, in the bag directory (demo_plots.py), and the animation arm.gif
    (render.py). --viz also starts viz_node, to watch the run live in Foxglove.
@@ -42,7 +44,10 @@ from parabot_interfaces.action import Move as MoveAction
 from parabot_interfaces.msg import CartesianWaypoint
 from parabot_interfaces.srv import SolveIK
 from parabot_model import load_robot
+from parabot_model.collision import load_collision_model
 from parabot_model.description import MOTOR_JOINTS
+from parabot_model.planning_scene import load_scene, scene_clearance_summary
+from parabot_model.torque_check import torque_limits
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -58,7 +63,7 @@ from .node_util import installed_robot_config
 from .processes import config_dir, NodeProcess, stop_all
 
 NODES = ('robot_sim_node', 'ik_node', 'trajectory_node', 'dynamics_node')
-PROFILES = ('quintic', 'jerk_limited')
+PROFILES = ('quintic', 'jerk_limited', 'time_optimal')
 # Tool positions in base_link (m) and the wrist roll (rad) held at each; 'home' is the robot
 # config's home configuration (joint target, no IK).
 POSES = {
@@ -67,6 +72,8 @@ POSES = {
     'above_place': ((0.35, 0.30, 0.30), math.pi / 2),
     'place': ((0.35, 0.30, 0.12), math.pi / 2),
 }
+# The cell: a table and a fixture between pick and place (trajectory_node plans around it)
+SCENE_CONFIG = 'scene.yaml'      # in config_dir()
 CYCLE = ('above_pick', 'pick', 'above_pick', 'above_place', 'place', 'above_place', 'home')
 # Cartesian steps of the cycle (issue 12): vertical LIN approach and retreat; the transfer is a
 # blended sequence of two LIN segments over TRANSFER_VIA (blend radius TRANSFER_BLEND_M there)
@@ -356,7 +363,9 @@ def main(argv=None):
     rclpy.init()
     try:
         for node, extra in (('robot_sim_node', ['-p', 'mode:=dynamic'] + rate),
-                            ('ik_node', []), ('trajectory_node', rate),
+                            ('ik_node', []),
+                            ('trajectory_node',
+                             rate + ['-p', f'scene_config:={cfg / SCENE_CONFIG}']),
                             ('dynamics_node', period)):
             procs.append(NodeProcess(node, None, [
                 '--params-file', str(cfg / f'{node}.yaml')] + extra
@@ -409,8 +418,13 @@ def main(argv=None):
         say('the bag holds no /joint_states: nothing to summarise')
         return 1
     motors, margin, per_profile = summarise(series, robot, run)
-    print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run))
+    print_summary(motors, margin, per_profile, series, bag_dir, cycle_window(series, run),
+                  torque_limits(robot))
     print_line_deviation(series, robot, run)
+    clearance, pair = scene_clearance_summary(load_collision_model(robot),
+                                              load_scene(cfg / SCENE_CONFIG), series.q)
+    print(f'  smallest clearance to the scene ({SCENE_CONFIG}) and self-collision over '
+          f'the run, from /joint_states: {clearance * 1e3:.1f} mm ({pair[0]} - {pair[1]})')
     for path in plot(series, motors, run, bag_dir):
         say(f'wrote {path}')
     gif = bag_dir / 'arm.gif'

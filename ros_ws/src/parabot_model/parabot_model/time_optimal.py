@@ -44,8 +44,8 @@ from numpy.typing import ArrayLike
 from .description import ANGLE_BOUND_RAD, MAGNITUDE_BOUND, MOTOR_JOINTS
 from .geometry import bad_value_message
 from .limits import check_limits, REASON_INVALID_INPUT, within_limits
-from .trajectory import (KinematicLimits, PlanResult, PROFILE_QUINTIC, QuinticHermite,
-                         REASON_OK, SampledPlan, validate_speed_scale)
+from .trajectory import (KinematicLimits, PlanResult, QuinticHermite, REASON_OK, SampledPlan,
+                         validate_speed_scale)
 
 PROFILE_TIME_OPTIMAL = 'time_optimal'
 REASON_STATIC_TORQUE = 'static_torque'       # a motor cannot hold the arm somewhere on the path
@@ -53,22 +53,23 @@ REASON_INFEASIBLE = 'path_infeasible'        # no speed profile within the limit
 
 N = len(MOTOR_JOINTS)
 DEFAULT_GRID_POINTS = 101      # straight_path / path_through grid (docs/time-optimal.md)
+MIN_GRID_POINTS = 21           # a coarser path is resampled (one interval cannot start and stop)
 # torque_margin until the config carries it (issue 11, the torque-check helper adds
 # `torque_margin` to the description): the feedback's share of the peak torque
 DEFAULT_TORQUE_MARGIN = 0.9
 VISCOUS_PASSES = 1             # passes of the viscous-friction iteration (module docstring)
 SD_FLOOR_FRACTION = 0.05       # tangent points of the viscous bound >= this x the speed bound
 X_CAP = 1e12                   # (rad/s)^2 cap of x where nothing bounds the path speed
-PLAN_DT_S = 1e-3               # knots of the returned SampledPlan (at most this far apart)
+PLAN_DT_S = 2e-3               # knots of the returned SampledPlan (at most this far apart)
 KNOT_MIN_GAP_S = 1e-6         # kinks of the filtered sdd closer than this are merged
 KNOT_GRID_GAP_S = 1e-4        # and a grid knot closer than this to a kink left out
-MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound (4 knots)
+MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound
 # what TOPP-RA is given first, below the true limits: room for the plan's interpolation
 # between its knots and for a check sampled at other instants (measured: < 2e-4 of the torque
 # limit at 5 kHz, ~1e-6 of the velocity limit)
 TORQUE_RESERVE = 1e-3
 KINEMATIC_RESERVE = 1e-5
-PLAN_CHECK_RATE_HZ = 1000.0    # dense check of the final plan (its knots): >= 1 kHz
+PLAN_CHECK_RATE_HZ = 1000.0    # dense check of every plan: >= 1 kHz (and at the kinks)
 MAX_REPLANS = 6                # tightening rounds after a dense-check violation
 TIGHTEN = 1.0 - 1e-4           # ... each sets the bound to bound x limit / peak x this
 FILTER_WIDTH_GROWTH = 1.25     # torque-rate over the bound: widen the filter by at least this
@@ -565,10 +566,13 @@ def check_samples(robot, t, q, qd, qdd, kinematic: bool = True) -> DenseCheck:
     mag = np.abs(tau)
     dt = np.diff(t)[:, None]
     # the rate of the commanded torque without the Coulomb step when a joint starts or stops
-    smooth = tau - robot.dynamics.Fs * np.sign(qd)
-    rate = np.max(np.abs(np.diff(smooth, axis=0)) / dt, axis=0)
-    i = np.argmax(mag, axis=0)
-    vel = np.max(np.abs(qd), axis=0)
+    d = np.diff(tau, axis=0)
+    d -= np.diff(np.sign(qd), axis=0) * robot.dynamics.Fs
+    np.abs(d, out=d)
+    d /= dt
+    rate = d.max(axis=0)
+    i = mag.argmax(axis=0)
+    vel = np.abs(qd).max(axis=0)
     if not kinematic:
         return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.zeros(N), np.zeros(N))
     return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.max(np.abs(qdd), axis=0),
@@ -762,19 +766,30 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
                     f'(length {float(path.s[-1]):.6g})'))
             sub, sub_extra, sub_sd_max = _restricted(path, evaluator, shift, extra, sd_max)
             coeffs = full_coeffs if sub is path else path_dynamics(robot, sub)
+            if sub is not path:
+                failure = _static_failure(robot, sub, limit, coeffs[2])
+                if failure is not None:
+                    return failure
         rows = _kinematic_rows(sub, sub_extra, klim.acceleration * acc_scale) if kinematic \
             else sub_extra
         x_ub = _velocity_bound(sub, klim.velocity * vel_scale, sub_sd_max)
         prof = _solve(sub, *coeffs, bound, x_ub, rows, sd_start)
         if not prof.ok:
             return _infeasible(sub, prof, sd0 * scale, limit, coeffs[2], shift)
+        stops = np.flatnonzero((prof.x[:-1] <= 0.0) & (prof.x[1:] <= 0.0))
+        if stops.size:
+            i = int(stops[0])
+            return _fail(REASON_INFEASIBLE, (
+                f'path: the fastest profile within the limits stands still between s = '
+                f'{float(sub.s[i] + shift):.6g} and {float(sub.s[i + 1] + shift):.6g} (a motor '
+                f'at its limit at rest there)'))
         needed = _filter_width(sub, prof, coeffs[0], rate_limit, klim if kinematic else None)
         if needed > width:
             width = needed
             if sd0 > 0.0 or sdd0 != 0.0:
                 continue            # the shift depends on the width
         law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start, sdd0)
-        t, q, qd, qdd = _law_samples(law, width, evaluator)
+        t, q, qd, qdd, knot = _law_samples(law, width, evaluator)
         check = check_samples(robot, t, q, qd, qdd, kinematic)
         over = check.peak_torque_nm > limit
         rate_over = check.peak_rate_nm_s > rate_limit
@@ -783,8 +798,8 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
         jerk_over = kinematic & (check.peak_jerk > klim.jerk)
         if not (over.any() or rate_over.any() or vel_over.any() or acc_over.any()
                 or jerk_over.any()):
-            plan = SampledPlan(t / scale, q, qd * scale, qdd * scale * scale,
-                               profile=PROFILE_TIME_OPTIMAL)
+            plan = SampledPlan(t[knot] / scale, q[knot], qd[knot] * scale,
+                               qdd[knot] * scale * scale, profile=PROFILE_TIME_OPTIMAL)
             return PlanResult(True, REASON_OK, '', plan)
         with np.errstate(divide='ignore', invalid='ignore'):
             bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
@@ -806,10 +821,15 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
 
 
 def _restricted(path, evaluator, shift, extra, sd_max):
-    """Return the path from s = shift (itself when shift = 0) and its per-gridpoint bounds."""
-    if shift == 0.0:
+    """
+    Return the path from s = shift (itself when shift = 0) and its per-gridpoint bounds.
+
+    On at least MIN_GRID_POINTS gridpoints (a coarser grid is refined).
+    """
+    n = max(path.s.size, MIN_GRID_POINTS)
+    if shift == 0.0 and n == path.s.size:
         return path, extra, sd_max
-    sub = evaluator.subpath(shift, path.s.size)
+    sub = evaluator.subpath(shift, n)
     s_abs = sub.s + shift
 
     def resample(v):
@@ -829,29 +849,36 @@ def _kinematic_rows(path, extra, acceleration):
 
 def _law_samples(law, width, evaluator):
     """
-    Sample the filtered law: the plan's knots t, q, qd, qdd.
+    Sample the filtered law every <= 1 / PLAN_CHECK_RATE_HZ and at its kinks: t, q, qd, qdd, knot.
 
-    Every <= PLAN_DT_S, and where the filtered sdd has a kink (a TOPP-RA gridpoint's time, and
-    that time + width): between kinks a straight path's q(t) is a cubic, which the plan's
-    quintic Hermite interpolation reproduces exactly.
+    The kinks of the filtered sdd are at each TOPP-RA gridpoint's time and that time + width;
+    `knot` marks the plan's knots: the kinks and every <= PLAN_DT_S. Between kinks a straight
+    path's q(t) is a cubic, which the plan's quintic Hermite interpolation reproduces exactly,
+    so the plan between its knots is the law the check sampled.
     """
     T = law.duration + width
-    m = max(1, int(math.ceil(T / PLAN_DT_S - 1e-9)))
-    kinks = np.sort(np.concatenate([law.t[1:-1], law.t[1:-1] + width, [law.duration]]))
+    m = max(1, int(math.ceil(T * PLAN_CHECK_RATE_HZ - 1e-9)))
+    every = max(1, int(round(PLAN_DT_S * PLAN_CHECK_RATE_HZ)))
+    kinks = np.sort(np.concatenate([law.t[1:], law.t[:-1] + width]))
     kinks = kinks[np.concatenate([[True], np.diff(kinks) > KNOT_MIN_GAP_S])]
     grid = np.linspace(0.0, T, m + 1)
     # a grid point close to a kink gives way to it (a tiny interval amplifies rounding)
     i = np.clip(np.searchsorted(kinks, grid), 1, kinks.size - 1)
     near = np.minimum(np.abs(grid - kinks[i - 1]), np.abs(grid - kinks[i]))
     keep = (near > KNOT_GRID_GAP_S) | (grid == 0.0) | (grid == T)
-    t = np.sort(np.concatenate([grid[keep], kinks[(kinks > 0.0) & (kinks < T)]]))
+    is_knot = (np.arange(grid.size) % every == 0) | (grid == T)
+    inner = kinks[(kinks > KNOT_GRID_GAP_S) & (kinks < T - KNOT_GRID_GAP_S)]
+    kept = grid[keep]
+    at = np.searchsorted(kept, inner)         # both sorted: insert the kinks in place
+    t = np.insert(kept, at, inner)
+    knot = np.insert(is_knot[keep], at, True)
     s, sd, sdd = _filtered(law, width, t)
     q, dq, ddq = evaluator(s)
     qd = dq * sd[:, None]
     qdd = dq * sdd[:, None] + ddq * (sd * sd)[:, None]
     qd[-1] = 0.0
     qdd[-1] = 0.0
-    return t, q, qd, qdd
+    return t, q, qd, qdd, knot
 
 
 def _solve(path, a, b, c, f, bound, x_ub, rows, sd_start):
@@ -922,5 +949,6 @@ def _infeasible(path, prof, sd_start, limit, c, shift):
 
 
 __all__ = ['GeometricPath', 'straight_path', 'path_through', 'parameterize_path',
-           'path_dynamics', 'torque_limits', 'dense_check', 'PROFILE_TIME_OPTIMAL',
-           'PROFILE_QUINTIC']
+           'topp_ra_profile', 'TimeOptimalProfile', 'path_dynamics', 'torque_limits',
+           'torque_rate_limits', 'dense_check', 'check_samples', 'DenseCheck', 'validate_path',
+           'PROFILE_TIME_OPTIMAL', 'REASON_STATIC_TORQUE', 'REASON_INFEASIBLE']
