@@ -33,6 +33,7 @@ PYTHON_KEYS = {
     'matplotlib': 'python3-matplotlib',
     'sympy': 'python3-sympy',
     'scipy': 'python3-scipy',
+    'cvxpy': 'python3-cvxpy-pip',
     'ruckig': 'python3-ruckig-pip',
     'mcap': 'python3-mcap-pip',
     'PIL': 'python3-pil',
