@@ -27,3 +27,4 @@ robot_sim_node:
     position_noise_rad: 0.0
     velocity_noise_rad_s: 0.0
     noise_seed: 0
+    publish_every_period: false   # dynamic: a late tick publishes each period it integrates

@@ -17,7 +17,6 @@ measured position must come within goal_tolerance within goal_time_tolerance
 """
 
 import math
-import threading
 from typing import Optional, Tuple
 
 import numpy as np
@@ -188,8 +187,7 @@ class FollowTrajectoryServer:
         self.timeline = timeline
         self.desc = desc
         self.feedback_rate_hz = feedback_rate_hz
-        self._measured = None          # (q, qd) of the last /joint_states
-        self._lock = threading.Lock()
+        self._last_js = None           # the last /joint_states message
         group = ReentrantCallbackGroup()
         self._sub = node.create_subscription(JointState, '/joint_states', self._on_joint_states,
                                              QoSProfile(depth=10), callback_group=group)
@@ -202,14 +200,21 @@ class FollowTrajectoryServer:
         self._action.destroy()
 
     def _on_joint_states(self, msg):
+        # kept as is (this runs at the sim's rate beside the reference thread): read when used
+        self._last_js = msg
+
+    def _measured_state(self):
+        """(q, qd or None) of the last /joint_states naming the motor joints, or None."""
+        msg = self._last_js
+        if msg is None:
+            return None
         q, reason = motor_vector_from_joint_state(msg, '/joint_states')
         if reason:
-            return
+            return None
         qd = None
         if len(msg.velocity) == len(msg.name):
             qd = np.array([msg.velocity[list(msg.name).index(j)] for j in MOTOR_JOINTS])
-        with self._lock:
-            self._measured = (q, qd)
+        return q, qd
 
     def _on_cancel(self, goal_handle):
         self.timeline.notify()
@@ -275,8 +280,7 @@ class FollowTrajectoryServer:
             if now >= done.end_ns:
                 break
             st = self.timeline.state_at(now)
-            with self._lock:
-                measured = self._measured
+            measured = self._measured_state()
             if measured is not None:
                 err = st.q - measured[0]
                 over = (path_tol > 0.0) & (np.abs(err) > path_tol)
@@ -296,8 +300,7 @@ class FollowTrajectoryServer:
         settle_s = goal_time_s if goal_time_s > 0.0 else GOAL_SETTLE_DEFAULT_S
         deadline = done.end_ns + int(settle_s * tl.NS)
         while True:
-            with self._lock:
-                measured = self._measured
+            measured = self._measured_state()
             err = np.zeros(4) if measured is None else plan.q_goal - measured[0]
             bad = (goal_tol > 0.0) & (np.abs(err) > goal_tol)
             if not bad.any():

@@ -95,7 +95,8 @@ def run_phase(name, out, plant_cfg, model_cfg, nominal_cfg, args, motion):
     noise = ['-p', f'effort_noise_nm:={args.effort_noise_nm}',
              '-p', f'position_noise_rad:={args.position_noise_rad}',
              '-p', f'velocity_noise_rad_s:={args.velocity_noise_rad_s}',
-             '-p', f'noise_seed:={args.noise_seed + len(list(out.iterdir()))}']
+             '-p', f'noise_seed:={args.noise_seed + len(list(out.iterdir()))}',
+             '-p', 'publish_every_period:=true']
     nodes = (('robot_sim_node', ['-p', 'mode:=dynamic', '-p', f'plant_config:={plant_cfg}',
                                  '-p', f'robot_config:={model_cfg}'] + rate + noise),
              ('ik_node', ['-p', f'robot_config:={nominal_cfg}']),

@@ -41,6 +41,8 @@ Plant and measurement (the identification's "real arm", make identify):
                 noise added to the published motor effort, position and velocity (passive
                 joints from the noisy motor angles); the state integrated is not touched.
                 noise_seed seeds it (reproducible runs). Defaults 0: exact measurements.
+  publish_every_period  (dynamic) a tick that comes late publishes every period it integrates
+                at its own stamp, not only the last state (default false).
 Both modes start at the robot config's home configuration, at rest. /joint_states is stamped
 with the simulation time of the state (dynamic) or the publish time (kinematic).
 Scheduling: realtime_priority > 0 (10 in config/robot_sim_node.yaml) puts the spinning thread
@@ -84,6 +86,7 @@ class RobotSimParams:
     position_noise_rad: float = 0.0
     velocity_noise_rad_s: float = 0.0
     noise_seed: int = 0
+    publish_every_period: bool = False
 
 
 def _build_model(robot):
@@ -155,8 +158,12 @@ class RobotSimNode(Node):
                       'velocities, rad/s (0 = exact)', 1.0))]
         noise_seed = declare(self, 'noise_seed', 0, 'Seed of the measurement noise',
                              read_only=True, low=0, high=2**31 - 1)
+        every = declare(self, 'publish_every_period', False,
+                        'dynamic mode: a late tick publishes every period it integrates, each '
+                        'at its own stamp (a complete record for the identification), instead '
+                        'of the last state only', read_only=True)
         self.params = p = RobotSimParams(robot_config, mode, rate_hz, realtime_priority,
-                                         simulation, plant_config, *noise, noise_seed)
+                                         simulation, plant_config, *noise, noise_seed, every)
         self.mode = mode
         self.realtime_error = set_realtime_priority(self, realtime_priority)
         self.robot = load_node_robot(NODE, robot_config, _build_model)
@@ -173,6 +180,7 @@ class RobotSimNode(Node):
         self.sim = Simulator(self.robot, p.simulation, t_ns=self.get_clock().now().nanoseconds,
                              plant=self.plant)
         self._reader = MotorReferenceReader('reference')
+        self._published_ns = None
         self._msg = JointState(name=list(ALL_JOINTS))
         self._lag_s = 0.0
         qos = QoSProfile(depth=10)
@@ -240,12 +248,24 @@ class RobotSimNode(Node):
                 self._advance(now_ns)
             else:
                 self.sim.follow(now_ns)
-            self._publish()
+            if self.sim.t_ns != self._published_ns:
+                self._publish()
         except Exception as exc:
             self.get_logger().error(f'simulation step failed: {exc!r}',
                                     throttle_duration_sec=1.0)
 
     def _advance(self, t_ns):
+        if self.params.publish_every_period:
+            # a late tick (the process was not scheduled): the states it integrates are
+            # published one period apart, each at its own stamp, instead of the last one only
+            period_ns = int(round(1e9 / self.params.rate_hz))
+            while self._published_ns is not None and \
+                    self._published_ns + 2 * period_ns <= t_ns:
+                self._advance_to(self._published_ns + period_ns)
+                self._publish()
+        self._advance_to(t_ns)
+
+    def _advance_to(self, t_ns):
         report = self.sim.advance_to(t_ns, max_steps=MAX_SUBSTEPS)
         if report.dropped_s:    # could not keep up (or the process was stopped)
             self._lag_s += report.dropped_s
@@ -258,6 +278,7 @@ class RobotSimNode(Node):
 
     def _publish(self):
         sim, msg = self.sim, self._msg
+        self._published_ns = sim.t_ns
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.t_ns, 1_000_000_000)
         q, qd, tau = sim.q, sim.qd, sim.tau
         if self._noise.any():
