@@ -9,12 +9,12 @@ not follow gives PATH_TOLERANCE_VIOLATED; a goal outside the limits INVALID_GOAL
 """
 
 import threading
-import time
 
 import numpy as np
 from parabot_control.client_util import ExecutorThread
 from parabot_control.conversions import joint_trajectory_msg
 from parabot_control.follow_trajectory import plan_from_points, validate_goal
+from parabot_control.processes import wait_until as wait_for
 from parabot_control.trajectory_node import TrajectoryNode
 from parabot_interfaces.action import FollowTrajectory
 from parabot_interfaces.msg import JointTolerance
@@ -162,15 +162,6 @@ class Harness:
         self.node_spinner.stop()
         self.node.destroy_node()
         self.client.destroy_node()
-
-
-def wait_for(predicate, timeout_s):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
-    return bool(predicate())
 
 
 @pytest.fixture

@@ -38,8 +38,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .description import MOTOR_JOINTS
-from .dynamics import MOTOR_NAMES, STD_NAMES, TREE_JOINTS
-from .geometry import as_motor_array, mdh_matrix
+from .dynamics import MOTOR_NAMES, STD_NAMES
+from .geometry import as_motor_array
 from .inertia import BODIES, InertialModel
 
 DRIVE_NAMES = ('Ia', 'Fs', 'Fv')
@@ -160,14 +160,9 @@ class Regressor:
         n = q2.shape[0]
         qd2 = np.broadcast_to(as_motor_array(qd, 'qd').reshape(-1, 4), (n, 4))
         qdd2 = np.broadcast_to(as_motor_array(qdd, 'qdd').reshape(-1, 4), (n, 4))
-        theta = self.geometry.joint_angles(q2)
+        theta, A, P = self.dynamics._kinematics(q2)     # the one MDH pass of dynamics.py
         thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
         keep = self.dynamics.tree_newton_euler(theta, thd, thdd)
-        A, P = {}, {}
-        for j in TREE_JOINTS:
-            row = self.rows[j]
-            T = mdh_matrix(row.alpha, row.d, theta[:, j - 1] + row.theta_offset, row.r)
-            A[j], P[j] = T[:, :3, :3], T[:, :3, 3]
         tree = np.zeros((n, 7, 10 * len(BODIES)))
         for b, j in enumerate(BODIES):
             f, m = body_wrench_basis(keep['w'][j], keep['wd'][j], keep['vd'][j])
