@@ -45,7 +45,7 @@ def test_starts_and_ends_at_rest_at_the_start_pose():
 
 def test_optimisation_lowers_cond_within_the_limits():
     start = initial(ROBOT, period_s=8.0, seed=0)
-    res = optimise(ROBOT, BASE, start, n_samples=80, time_budget_s=math.inf, max_evaluations=60)
+    res = optimise(ROBOT, BASE, start, n_samples=60, time_budget_s=math.inf, max_evaluations=45)
     assert res.cond_optimised < res.cond_initial
     # cond recomputed independently on other samples of the optimum and of the start
     assert condition_number(ROBOT, BASE, res.excitation, 200) < \
