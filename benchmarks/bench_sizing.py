@@ -7,14 +7,16 @@ The sizing evaluation against a baseline commit, in the same run: time per evalu
 Both sides run in their own subprocess, one after the other, on the same machine: the
 baseline is this repository's ``parabot_model`` at COMMIT (default 7e5f2b5, before the
 vectorisation of issue 17), extracted with ``git archive`` into a temporary folder; the
-current side is this checkout. Each side
+current side is this checkout; each side reads its own config/parabot.yaml (the same robot;
+later configs add keys an older parser refuses). Each side
 
 1. evaluates N catalogue candidates (the thesis design snapped to the catalogue and N - 1
    random ones, seed 0) with the optimiser's settings (``optimise.arm_constraints``: pose
    grid 5, every demanding move at the config's samples_per_move, 101 deflection points, motors
    included): median wall and CPU time per evaluation, and the constraint values (compared
    between the sides: largest relative difference);
-2. runs the structural ``discrete_search`` on the coarse problem of bench_optimise.py --quick
+2. runs the structural ``discrete_search`` (with the static lower bound ``cheap`` where the
+   side has it) on the coarse problem of bench_optimise.py --quick
    (3 x 3 pose grid, 4 moves of 11 samples, 51 deflection points) with a budget of B
    evaluations on the old variables (tubes and lengths): the optimum found, its mass and the
    number of evaluations must be the same on both sides.
@@ -41,7 +43,7 @@ def worker(src, candidates, budget):
     from parabot_model.sizing.dynamic import demanding_moves
     from parabot_model.sizing.optimise import arm_constraints, arm_problem, discrete_search, \
         load_raw_config
-    path = ROOT / 'config' / 'parabot.yaml'
+    path = Path(src) / 'config' / 'parabot.yaml'      # each side with its own config
     if not path.exists():
         path = default_config_path()
     desc = load_description(path)
@@ -72,9 +74,13 @@ def worker(src, candidates, budget):
     qcon = arm_constraints(raw, problem, payload, cfg, quick, pose_grid_n=3,
                            deflection_points=51, include_motors=False)
     w = time.perf_counter()
-    res = discrete_search(sizes, lambda x: problem.mass({**x0, **x}),
-                          lambda x: qcon({**x0, **x}), {n: x0[n] for n in names},
-                          max_evaluations=budget)
+    def sub(x):
+        return qcon({**x0, **x})
+
+    if hasattr(qcon, 'cheap'):              # the static lower bound (issue 17), if there
+        sub.cheap = lambda x: qcon.cheap({**x0, **x})
+    res = discrete_search(sizes, lambda x: problem.mass({**x0, **x}), sub,
+                          {n: x0[n] for n in names}, max_evaluations=budget)
     search_s = time.perf_counter() - w
     print(json.dumps({'wall_ms': 1e3 * statistics.median(wall),
                       'cpu_ms': 1e3 * statistics.median(cpu), 'values': values,
@@ -100,7 +106,8 @@ def main(argv=None):
         worker(args.worker, args.candidates, args.budget)
         return 0
     with tempfile.TemporaryDirectory() as tmp:
-        archive = subprocess.run(['git', '-C', str(ROOT), 'archive', args.baseline, PKG],
+        archive = subprocess.run(['git', '-C', str(ROOT), 'archive', args.baseline, PKG,
+                                  'config'],
                                  check=True, capture_output=True).stdout
         subprocess.run(['tar', '-x', '-C', tmp], input=archive, check=True)
         print(f'# sizing evaluation: baseline {args.baseline} vs this checkout, '

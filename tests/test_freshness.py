@@ -10,10 +10,13 @@ bytes), and no committed file records a machine's path.
 - the workspace figures (`python -m parabot_model.workspace`): the numbers the README quotes
   for docs/workspace.png;
 - docs/sizing/README.md: the sections the generator writes without the optimisation (inputs,
-  the thesis's figures, the configured design), regenerated with `--no-optimise` (about 10 s;
-  the optimisation itself takes about 15 min and is not rerun here).
+  the ASSUMED table, the thesis's figures, the configured design, the load diagrams),
+  regenerated with `--no-optimise` (about 10 s; the optimisation is not rerun here);
+- docs/sizing/motion_laws.md (the whole Markdown) and the 65.5 and 127.8 rows of
+  docs/sizing/drive_train.md, recomputed.
 """
 
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -108,6 +111,43 @@ def test_sizing_tables_without_the_optimisation_are_fresh(tmp_path, monkeypatch)
         'docs/sizing/README.md is stale (sections 1-2): regenerate it with '
         'scripts/with_env.sh python -m parabot_model.sizing --out docs/sizing (15 min)\n'
         + '\n'.join(diff[:10]))
+
+
+def test_motion_law_report_is_fresh(tmp_path):
+    """docs/sizing/motion_laws.md: the whole Markdown (tables, verdict), regenerated."""
+    from parabot_model.sizing.laws import build
+    build(tmp_path, CONFIG, progress=lambda message: None)
+    assert (tmp_path / 'motion_laws.md').read_text() == \
+        (DOCS / 'sizing' / 'motion_laws.md').read_text(), (
+        'docs/sizing/motion_laws.md is stale: regenerate it with scripts/with_env.sh python -m '
+        'parabot_model.sizing.laws --out docs/sizing')
+
+
+def test_drive_train_report_rows_are_fresh():
+    """docs/sizing/drive_train.md: the rows of ratios 65.5 and 127.8, recomputed."""
+    from parabot_model.sizing.config import arm_design, parse_sizing
+    from parabot_model.sizing.drive import build, demo_cycle, drive_tables, parse_drive_train, \
+        ratio_study, robot_at_ratio
+    from parabot_model.sizing.laws import worst_move_set
+    from parabot_model.sizing.optimise import load_raw_config
+    assert build                                     # the generator of the committed file
+    desc = load_description(CONFIG)
+    raw = load_raw_config(CONFIG)
+    cfg = parse_sizing(desc)
+    design, _ = arm_design(desc)
+    drive = parse_drive_train(desc, cfg)
+    ratios = (65.5, 127.8)
+    robot = robot_at_ratio(raw, design, drive, drive.ratio_cfg)
+    sets = {'demo cycle': demo_cycle(robot, drive),
+            'worst-move set': [m for m in worst_move_set(desc) if '+sweep' not in m[0]]}
+    study = ratio_study(raw, design, drive, sets, ratios=ratios, progress=lambda m: None)
+    sub = dataclasses.replace(drive, ratios=ratios)
+    fresh = drive_tables(sub, study)[2:]
+    committed = (DOCS / 'sizing' / 'drive_train.md').read_text().splitlines()
+    for row in fresh:
+        assert row in committed, (
+            f'docs/sizing/drive_train.md is stale (row {row!r}): regenerate it with '
+            'scripts/with_env.sh python -m parabot_model.sizing.drive --out docs/sizing')
 
 
 def test_sizing_report_records_no_machine_path(tmp_path, monkeypatch):

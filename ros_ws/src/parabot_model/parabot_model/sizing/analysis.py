@@ -85,9 +85,20 @@ def pose_label(pose):
     return f'(q2, q5) = ({math.degrees(pose[0]):.0f}, {math.degrees(pose[1]):.0f}) deg'
 
 
-def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
-             pose_grid_n=None, deflection_points=201) -> Evaluation:
-    desc = robot.description
+@dataclass(frozen=True)
+class StaticPart:
+    """The static half of an evaluation: it needs no robot, only the design and the limits."""
+
+    static_worst: Dict[str, Tuple[BodyCheck, Tuple[float, float]]]
+    static_tau: np.ndarray
+    static_names: List[str]
+    deflection_worst: Tuple[Deflection, Tuple[float, float]]
+    constraints: Dict[str, float]
+
+
+def static_part(desc, design: ArmDesign, payload_kg, cfg, pose_grid_n=None,
+                deflection_points=201) -> StaticPart:
+    """Static strength over the pose grid and the worst tool deflection (vectorised)."""
     g = gravity_m_s2(desc)
     fs = cfg.safety_factor
     loads = static_loads(design, payload_kg, cfg.include_wrist_motor, g)
@@ -108,6 +119,19 @@ def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
     defl = tool_deflections(design, t2, t5, loads, n_points=deflection_points)
     i = int(np.argmax(defl.magnitude_m))
     worst_defl = (defl.pose(i), poses[i])
+    constraints = {f'static strength {b}': static_worst[b][0].utilisation for b in BODIES}
+    constraints['tool deflection'] = worst_defl[0].magnitude_m / cfg.deflection_limit_m
+    return StaticPart(static_worst, static_tau, static_names, worst_defl, constraints)
+
+
+def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
+             pose_grid_n=None, deflection_points=201, static=None) -> Evaluation:
+    """Evaluate a design in full; `static` (static_part of the same settings) is reused."""
+    desc = robot.description
+    fs = cfg.safety_factor
+    st = static or static_part(desc, design, payload_kg, cfg, pose_grid_n, deflection_points)
+    static_worst, static_tau, static_names = st.static_worst, st.static_tau, st.static_names
+    worst_defl = st.deflection_worst
 
     # dynamics: all moves in one batch
     q = np.concatenate([m.q for m in moves])

@@ -28,7 +28,7 @@ import math
 import sys
 from typing import Callable, Dict, List, Tuple
 
-from .analysis import evaluate
+from .analysis import evaluate, static_part
 from .config import candidate_config
 from .loads import ArmDesign, BODIES
 from .sections import with_wall
@@ -71,7 +71,11 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
     Minimise mass(x) s.t.
 
     constraints(x)[k] <= 1, x[name] in range(sizes[name]). mass(x) may return inf for a candidate
-    that is not allowed (never evaluated).
+    that is not allowed (never evaluated). If `constraints` has an attribute ``cheap`` (a
+    function giving a subset of the constraints, fast), a candidate whose mass plus the
+    penalty of that subset already reaches the best objective is rejected without the full
+    evaluation: the subset's penalty is a lower bound, so the search path, the evaluations
+    counted and the optimum are those of the full evaluation.
     """
     if progress_every is not None and progress_every < 1:
         raise ValueError(f'progress_every: must be >= 1 or None, got {progress_every!r}')
@@ -88,13 +92,21 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
             if state['evals'] >= max_evaluations:
                 state['refused'] += 1          # a candidate left unevaluated: not converged
                 return math.inf, None
-            c = constraints(x)
             state['evals'] += 1
-            viol = sum(max(0.0, v - 1.0) for v in c.values())
-            cache[k] = (mass(x) + penalty * viol, c)
             if progress_every and state['evals'] % progress_every == 0 and best_c is not None:
                 say(f'  eval {state["evals"]:4d} of {max_evaluations}: best f = {best_f:.4f} '
                     f'mass = {mass(best):.4f}')
+            cheap = getattr(constraints, 'cheap', None)
+            if cheap is not None:
+                # a subset of the constraints: its penalty is a lower bound of the full one
+                c0 = cheap(x)
+                f0 = mass(x) + penalty * sum(max(0.0, v - 1.0) for v in c0.values())
+                if f0 >= best_f - 1e-12:       # cannot improve: the full evaluation is moot
+                    cache[k] = (f0, c0)
+                    return cache[k]
+            c = constraints(x)
+            viol = sum(max(0.0, v - 1.0) for v in c.values())
+            cache[k] = (mass(x) + penalty * viol, c)
         return cache[k]
 
     def say(msg):
@@ -256,14 +268,31 @@ def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, move
     config and evaluated by analysis.evaluate. include_motors=False leaves the peak motor
     torques out.
     """
+    desc = parse_description(raw_config)
+    statics = {}
+
+    def static(x):
+        k = tuple(sorted(x.items()))
+        if k not in statics:
+            statics.clear()                      # one at a time: cheap() then constraints()
+            statics[k] = static_part(desc, problem.design(x), payload_kg, cfg, pose_grid_n,
+                                     deflection_points)
+        return statics[k]
+
     def constraints(x):
         d = problem.design(x)
         robot = Robot(parse_description(candidate_config(raw_config, d)))
         ev = evaluate(robot, d, payload_kg, cfg, moves, pose_grid_n=pose_grid_n,
-                      deflection_points=deflection_points)
+                      deflection_points=deflection_points, static=static(x))
         if include_motors:
             return ev.constraints
         return {k: v for k, v in ev.constraints.items() if not k.startswith('peak torque')}
+
+    def cheap(x):
+        """The static constraints alone (a subset of constraints(x), no robot built)."""
+        return dict(static(x).constraints)
+
+    constraints.cheap = cheap
     return constraints
 
 
