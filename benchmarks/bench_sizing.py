@@ -73,12 +73,13 @@ def worker(src, candidates, budget):
     quick = demanding_moves(desc, 11)[::12][:4]
     qcon = arm_constraints(raw, problem, payload, cfg, quick, pose_grid_n=3,
                            deflection_points=51, include_motors=False)
-    w = time.perf_counter()
+
     def sub(x):
         return qcon({**x0, **x})
 
     if hasattr(qcon, 'cheap'):              # the static lower bound (issue 17), if there
         sub.cheap = lambda x: qcon.cheap({**x0, **x})
+    w = time.perf_counter()
     res = discrete_search(sizes, lambda x: problem.mass({**x0, **x}), sub,
                           {n: x0[n] for n in names}, max_evaluations=budget)
     search_s = time.perf_counter() - w

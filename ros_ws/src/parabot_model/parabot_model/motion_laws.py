@@ -81,7 +81,7 @@ def cycloidal_profile(s: ArrayLike) -> Tuple[np.ndarray, ...]:
 
 
 def sinusoidal_jerk_profile(s: ArrayLike) -> Tuple[np.ndarray, ...]:
-    """r'' = +-8 sin^2(2 pi s) on each half; r, r' in closed form, mirrored about s = 1/2."""
+    """Return the sinusoidal-jerk law: r'' = +-8 sin^2(2 pi s) on each half, mirrored."""
     s = np.asarray(s, dtype=float)
     first = s <= 0.5
     u = np.where(first, s, 1.0 - s)              # distance from the nearer end

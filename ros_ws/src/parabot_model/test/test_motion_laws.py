@@ -24,7 +24,7 @@ def _fd(f, s, h):
 
 
 def _numeric_peak(g, lo=0.0, hi=1.0, n=20001):
-    """max |g| on [lo, hi]: a grid, then each of the three best cells refined."""
+    """Return max |g| on [lo, hi]: a grid, then each of the three best cells refined."""
     s = np.linspace(lo, hi, n)
     v = np.abs(g(s))
     best = float(v.max())

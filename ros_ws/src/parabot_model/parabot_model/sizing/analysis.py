@@ -98,7 +98,7 @@ class StaticPart:
 
 def static_part(desc, design: ArmDesign, payload_kg, cfg, pose_grid_n=None,
                 deflection_points=201) -> StaticPart:
-    """Static strength over the pose grid and the worst tool deflection (vectorised)."""
+    """Check the static strength over the pose grid and find the worst tool deflection."""
     g = gravity_m_s2(desc)
     fs = cfg.safety_factor
     loads = static_loads(design, payload_kg, cfg.include_wrist_motor, g)

@@ -147,7 +147,7 @@ def _speed_on_grid(plan, path):
 
 
 def line_rows(robot, path, drive: DriveTrain, ratio, sd0, margin):
-    """The torque-speed line as planner rows (A, B, lo, hi), tangent at sd0 (module doc)."""
+    """Return the torque-speed line as planner rows (A, B, lo, hi), tangent at sd0."""
     a, b, c, f = path_dynamics(robot, path)
     sigma = np.sign(path.dq)
     sigma[sigma == 0.0] = 1.0
@@ -243,7 +243,7 @@ def total(times: List[MoveTime]) -> float:
 
 
 def best_ratio(study_set) -> Optional[float]:
-    """The catalogue ratio of the shortest finite cycle (peak-torque planner), or None."""
+    """Return the catalogue ratio of the shortest finite cycle (peak-torque planner), or None."""
     finite = {r: total(v['peak']) for r, v in study_set.items() if math.isfinite(total(v['peak']))}
     return min(finite, key=finite.get) if finite else None
 

@@ -289,7 +289,7 @@ def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, move
         return {k: v for k, v in ev.constraints.items() if not k.startswith('peak torque')}
 
     def cheap(x):
-        """The static constraints alone (a subset of constraints(x), no robot built)."""
+        """Return the static constraints alone (a subset of constraints(x), no robot built)."""
         return dict(static(x).constraints)
 
     constraints.cheap = cheap
