@@ -137,6 +137,7 @@ def test_make_demo_style_run_exits_0(tmp_path):
     for joint in MOTOR_JOINTS:
         assert f'\n  {joint} ' in out
     assert 'smallest singularity margin' in out
+    assert 'smallest clearance to the scene (scene.yaml)' in out     # issue 18
     for name in ('torques.png', 'velocities.png', 'tracking_error.png'):
         assert (tmp_path / 'run' / name).is_file()
     assert 0 < (tmp_path / 'run' / 'arm.gif').stat().st_size <= 2_000_000
