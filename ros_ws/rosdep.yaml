@@ -31,6 +31,13 @@ python3-imageio-ffmpeg-pip:
   ubuntu:
     pip:
       packages: [imageio-ffmpeg]
+python3-cvxpy-pip:
+  debian:
+    pip:
+      packages: [cvxpy]
+  ubuntu:
+    pip:
+      packages: [cvxpy]
 python3-numba-pip:
   debian:
     pip:

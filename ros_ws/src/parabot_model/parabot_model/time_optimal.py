@@ -11,10 +11,14 @@ path speed x = sd^2 at the gridpoints and a constant path acceleration u = sdd o
 with a = M q', b = M q'' + C(q, q') q', c = g(q) + Fs sign(q'), f = Fv q': read off
 ``robot.motor_torques`` at (qd, qdd) = (0, q') and (q', q'') (no friction) minus the static
 torque at (0, 0); Coulomb friction through sign(dq/ds), since sd > 0 on the way. Viscous
-friction (linear in sd, not in x) is handled exactly by iteration: each pass replaces f sd by a
-linear bound in x that holds for every x (the tangent of sqrt at the previous pass's speed
-where the term can only hurt, the chord from 0 to the velocity bound where it helps), so each
-pass is feasible and the last is exact at its own solution (a convex-concave procedure).
+friction (linear in sd, not in x) is replaced by a linear bound in x that holds for every x:
+the tangent of sd = sqrt(x) at a chosen speed where the term can only hurt, the chord from 0 to
+the velocity bound where it helps. The first pass takes the tangent at the velocity bound, so
+the bound is exact at top speed and conservative by at most Fv |q'| sd_max / 2 when slow (0.075
+N.m here, 0.9 % of the bound); more passes (VISCOUS_PASSES, by iteration: each takes the
+tangent at the previous pass's speed, a convex-concave procedure) converge to the exact
+optimum, and each pass is feasible. One pass is the default: a second shortens moves by
+about 0.1 % for twice the work (docs/time-optimal.md).
 
 Constraints are written at both ends of every interval with that interval's u (TOPP-RA's
 "interpolation" discretisation): each is a half-plane in (x_i, x_{i+1}), and the per-gridpoint
@@ -40,8 +44,8 @@ from numpy.typing import ArrayLike
 from .description import ANGLE_BOUND_RAD, MAGNITUDE_BOUND, MOTOR_JOINTS
 from .geometry import bad_value_message
 from .limits import check_limits, REASON_INVALID_INPUT, within_limits
-from .trajectory import (KinematicLimits, PlanResult, PROFILE_QUINTIC, QuinticHermite,
-                         REASON_OK, SampledPlan, validate_speed_scale)
+from .trajectory import (KinematicLimits, PlanResult, QuinticHermite, REASON_OK, SampledPlan,
+                         validate_speed_scale)
 
 PROFILE_TIME_OPTIMAL = 'time_optimal'
 REASON_STATIC_TORQUE = 'static_torque'       # a motor cannot hold the arm somewhere on the path
@@ -49,17 +53,25 @@ REASON_INFEASIBLE = 'path_infeasible'        # no speed profile within the limit
 
 N = len(MOTOR_JOINTS)
 DEFAULT_GRID_POINTS = 101      # straight_path / path_through grid (docs/time-optimal.md)
+MIN_GRID_POINTS = 21           # a coarser path is resampled (one interval cannot start and stop)
 # torque_margin until the config carries it (issue 11, the torque-check helper adds
 # `torque_margin` to the description): the feedback's share of the peak torque
 DEFAULT_TORQUE_MARGIN = 0.9
-VISCOUS_PASSES = 2             # passes of the viscous-friction iteration
+VISCOUS_PASSES = 1             # passes of the viscous-friction iteration (module docstring)
 SD_FLOOR_FRACTION = 0.05       # tangent points of the viscous bound >= this x the speed bound
 X_CAP = 1e12                   # (rad/s)^2 cap of x where nothing bounds the path speed
 PLAN_DT_S = 2e-3               # knots of the returned SampledPlan (at most this far apart)
-MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound (2 knots)
-PLAN_CHECK_RATE_HZ = 1000.0    # dense torque check of the final plan (>= 1 kHz)
+KNOT_MIN_GAP_S = 1e-6         # kinks of the filtered sdd closer than this are merged
+KNOT_GRID_GAP_S = 1e-4        # and a grid knot closer than this to a kink left out
+MIN_FILTER_WIDTH_S = 4e-3      # smoothing of sdd even without a torque-rate bound
+# what TOPP-RA is given first, below the true limits: room for the plan's interpolation
+# between its knots and for a check sampled at other instants (measured: < 2e-4 of the torque
+# limit at 5 kHz, ~1e-6 of the velocity limit)
+TORQUE_RESERVE = 1e-3
+KINEMATIC_RESERVE = 1e-5
+PLAN_CHECK_RATE_HZ = 1000.0    # dense check of every plan: >= 1 kHz (and at the kinks)
 MAX_REPLANS = 6                # tightening rounds after a dense-check violation
-TIGHTEN = 1.0 - 2e-3           # ... each sets the bound to limit^2 / peak x this
+TIGHTEN = 1.0 - 1e-4           # ... each sets the bound to bound x limit / peak x this
 FILTER_WIDTH_GROWTH = 1.25     # torque-rate over the bound: widen the filter by at least this
 
 
@@ -211,10 +223,13 @@ def path_dynamics(robot, path: GeometricPath) -> Tuple[np.ndarray, ...]:
     """
     q, dq, ddq = path.q, path.dq, path.ddq
     zero = np.zeros_like(q)
-    mt = robot.motor_torques
-    g = mt(q, zero, zero, include_friction=False)
-    a = mt(q, zero, dq, include_friction=False) - g
-    b = mt(q, dq, ddq, include_friction=False) - g
+    k = q.shape[0]
+    # one batch call for the three evaluations
+    tau = robot.motor_torques(np.vstack([q, q, q]), np.vstack([zero, zero, dq]),
+                              np.vstack([zero, dq, ddq]), include_friction=False)
+    g = tau[:k]
+    a = tau[k:2 * k] - g
+    b = tau[2 * k:] - g
     dyn = robot.dynamics
     return a, b, g + dyn.Fs * np.sign(dq), dyn.Fv * dq
 
@@ -359,11 +374,14 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
     y_cap_lo = np.max(np.where((alpha == 0.0) & (beta < 0.0), d1, -np.inf), axis=1)
     apos, aneg = alpha > 0.0, alpha < 0.0
     bneg, bpos = beta < 0.0, beta > 0.0
-    # backward: four groups by the signs of alpha and beta (flat lists, slices per interval)
-    g_hi_lo = _ragged(apos & ~bneg, c1, c2)
+    # backward: four groups by the signs of alpha and beta (flat lists, slices per interval);
+    # the rows with beta >= 0 meet kmin_{i+1}, which is 0 on most paths: their bound at 0 is
+    # precomputed, the lists are built when some kmin > 0 needs them
     g_hi_hi = _ragged(apos & bneg, c1, c2)
-    g_lo_lo = _ragged(aneg & ~bneg, c1, c2)
     g_lo_hi = _ragged(aneg & bneg, c1, c2)
+    hi_at0 = np.min(np.where(apos & ~bneg, c1, np.inf), axis=1).tolist()
+    lo_at0 = np.max(np.where(aneg & ~bneg, c1, -np.inf), axis=1).tolist()
+    g_hi_lo = g_lo_lo = None
     kmin = [0.0] * (n + 1)
     kmax = [0.0] * (n + 1)
     lo_l, hi_l = lo.tolist(), hi.tolist()
@@ -377,21 +395,27 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
         x_lo, x_hi = lo_l[i], hi_l[i]
         if y_lo > y_hi:
             x_hi = -1.0
-        cs, ds, ks = g_hi_lo
-        for k in range(ks[i], ks[i + 1]):
-            v = cs[k] - ds[k] * y_lo
-            if v < x_hi:
-                x_hi = v
+        if y_lo == 0.0:
+            if hi_at0[i] < x_hi:
+                x_hi = hi_at0[i]
+            if lo_at0[i] > x_lo:
+                x_lo = lo_at0[i]
+        else:
+            if g_hi_lo is None:
+                g_hi_lo = _ragged(apos & ~bneg, c1, c2)
+                g_lo_lo = _ragged(aneg & ~bneg, c1, c2)
+            for (cs, ds, ks), up in ((g_hi_lo, True), (g_lo_lo, False)):
+                for k in range(ks[i], ks[i + 1]):
+                    v = cs[k] - ds[k] * y_lo
+                    if up and v < x_hi:
+                        x_hi = v
+                    elif not up and v > x_lo:
+                        x_lo = v
         cs, ds, ks = g_hi_hi
         for k in range(ks[i], ks[i + 1]):
             v = cs[k] - ds[k] * y_hi
             if v < x_hi:
                 x_hi = v
-        cs, ds, ks = g_lo_lo
-        for k in range(ks[i], ks[i + 1]):
-            v = cs[k] - ds[k] * y_lo
-            if v > x_lo:
-                x_lo = v
         cs, ds, ks = g_lo_hi
         for k in range(ks[i], ks[i + 1]):
             v = cs[k] - ds[k] * y_hi
@@ -407,9 +431,8 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
         return _Profile(False, np.zeros(n + 1), np.zeros(n), fail_index=-1, k0_max=kmax[0])
     if x_start < kmin[0] * (1.0 - 1e-9) - 1e-12:
         return _Profile(False, np.zeros(n + 1), np.zeros(n), fail_index=-2, k0_max=kmin[0])
-    # forward: the largest x_{i+1}
+    # forward: the largest x_{i+1} (the rows' lower bounds on it hold: x_i is controllable)
     fc, fd, fk = _ragged(bpos, d1, d2)
-    lc, ld, lk = _ragged(bneg, d1, d2)
     x = [0.0] * (n + 1)
     xi = max(min(x_start, kmax[0]), kmin[0])
     x[0] = xi
@@ -423,10 +446,6 @@ def _topp_ra(alpha, beta, h, x_ub, x_start):
             v = fc[k] - fd[k] * xi
             if v < y_hi:
                 y_hi = v
-        for k in range(lk[i], lk[i + 1]):
-            v = lc[k] - ld[k] * xi
-            if v > y_lo:
-                y_lo = v
         # y_hi < y_lo only by rounding (x_i is controllable)
         xi = y_hi if y_hi > y_lo else y_lo
         x[i + 1] = xi
@@ -453,7 +472,7 @@ def _velocity_bound(path, velocity, sd_max):
 class _TimeLaw:
     """s(t) of the TOPP-RA profile (piecewise quadratic) with its integral, extended in time."""
 
-    def __init__(self, s, x, u, s_pre, sd_pre):
+    def __init__(self, s, x, u, s_pre, sd_pre, sdd_pre=0.0):
         sd = np.sqrt(np.maximum(x, 0.0))
         ds = np.diff(s)
         with np.errstate(divide='ignore'):
@@ -464,25 +483,31 @@ class _TimeLaw:
         self.S1 = np.concatenate([[0.0], np.cumsum(s[:-1] * dt + sd[:-1] * dt ** 2 / 2.0
                                                    + u * dt ** 3 / 6.0)])
         self.duration = float(self.t[-1])
-        self.s_pre, self.sd_pre = s_pre, sd_pre   # t < 0: s = s_pre + sd_pre t
+        # t < 0: s = s_pre + sd_pre t + sdd_pre t^2 / 2
+        self.s_pre, self.sd_pre, self.sdd_pre = s_pre, sd_pre, sdd_pre
 
     def __call__(self, t):
-        """(S1, s, sd) at times t (any real): S1 = integral of s from 0."""
+        """(S1, s, sd) at sorted times t (any real): S1 = integral of s from 0."""
         t = np.asarray(t, dtype=float)
         i = np.clip(np.searchsorted(self.t, t, side='right') - 1, 0, self.u.size - 1)
         tau = t - self.t[i]
         s0, v0, a = self.s[i], self.sd[i], self.u[i]
-        s = s0 + v0 * tau + a * tau * tau / 2.0
         v = v0 + a * tau
-        S1 = self.S1[i] + s0 * tau + v0 * tau * tau / 2.0 + a * tau ** 3 / 6.0
-        before, after = t < 0.0, t > self.duration
-        s = np.where(before, self.s_pre + self.sd_pre * t, s)
-        v = np.where(before, self.sd_pre, v)
-        S1 = np.where(before, self.s_pre * t + self.sd_pre * t * t / 2.0, S1)
-        T, S = self.duration, self.s[-1]
-        s = np.where(after, S, s)
-        v = np.where(after, 0.0, v)
-        S1 = np.where(after, self.S1[-1] + S * (t - T), S1)
+        s = s0 + (v0 + v) * (tau / 2.0)
+        S1 = self.S1[i] + tau * (s0 + tau * (v0 / 2.0 + a * tau / 6.0))
+        # t is sorted: the times before the start and after the end are a prefix and a suffix
+        nb = int(np.searchsorted(t, 0.0, side='left'))
+        na = int(np.searchsorted(t, self.duration, side='right'))
+        if nb:
+            tb = t[:nb]
+            a0 = self.sdd_pre
+            s[:nb] = self.s_pre + tb * (self.sd_pre + a0 * tb / 2.0)
+            v[:nb] = self.sd_pre + a0 * tb
+            S1[:nb] = tb * (self.s_pre + tb * (self.sd_pre / 2.0 + a0 * tb / 6.0))
+        if na < t.size:
+            s[na:] = self.s[-1]
+            v[na:] = 0.0
+            S1[na:] = self.S1[-1] + self.s[-1] * (t[na:] - self.duration)
         return S1, s, v
 
 
@@ -531,16 +556,23 @@ class DenseCheck:
     peak_jerk: np.ndarray           # (4,) |dqdd/dt| rad/s^3 (finite differences)
 
 
-def check_samples(robot, t, q, qd, qdd) -> DenseCheck:
-    """Evaluate motor_torques (batch) on samples (t (n,), q, qd, qdd (n, 4)) and their peaks."""
+def check_samples(robot, t, q, qd, qdd, kinematic: bool = True) -> DenseCheck:
+    """
+    Evaluate motor_torques (batch) on samples (t (n,), q, qd, qdd (n, 4)) and their peaks.
+
+    kinematic False leaves the acceleration and jerk peaks out (zeros).
+    """
     tau = robot.motor_torques(q, qd, qdd)
     mag = np.abs(tau)
     dt = np.diff(t)[:, None]
     # the rate of the commanded torque without the Coulomb step when a joint starts or stops
     smooth = tau - robot.dynamics.Fs * np.sign(qd)
-    return DenseCheck(np.max(mag, axis=0), np.max(np.abs(np.diff(smooth, axis=0)) / dt, axis=0),
-                      t[np.argmax(mag, axis=0)], np.max(np.abs(qd), axis=0),
-                      np.max(np.abs(qdd), axis=0),
+    rate = np.max(np.abs(np.diff(smooth, axis=0)) / dt, axis=0)
+    i = np.argmax(mag, axis=0)
+    vel = np.max(np.abs(qd), axis=0)
+    if not kinematic:
+        return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.zeros(N), np.zeros(N))
+    return DenseCheck(mag[i, np.arange(N)], rate, t[i], vel, np.max(np.abs(qdd), axis=0),
                       np.max(np.abs(np.diff(qdd, axis=0)) / dt, axis=0))
 
 
@@ -559,6 +591,7 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
                       sd_max: Optional[ArrayLike] = None,
                       accel_rows: Optional[Sequence[ArrayLike]] = None,
                       sd_start: float = 0.0,
+                      sdd_start: float = 0.0,
                       torque_rate_limit: bool = True) -> PlanResult:
     """
     Time-optimal timing of `path` under the motor torque and joint velocity limits.
@@ -568,7 +601,9 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
     description's torque_margin, else DEFAULT_TORQUE_MARGIN). respect_kinematic_limits adds
     the configured acceleration and jerk limits. sd_max (K,): an extra bound on ds/dt per
     gridpoint; accel_rows (A, B, lo, hi), each (K, m): lo <= A sdd + B sd^2 <= hi per
-    gridpoint. sd_start: the path speed at s = 0 (a path started while moving, > 0). A speed
+    gridpoint. sd_start, sdd_start: the path speed and acceleration at s = 0 (a path started
+    while moving: the plan starts with exactly these, so a preemption keeps q, qd and qdd
+    continuous). A speed
     scale s < 1 stretches the time-optimal plan by 1/s (velocities x s, accelerations x s^2).
     """
     message = validate_path(path)
@@ -585,6 +620,16 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
     if not (0.0 <= sd_start <= MAGNITUDE_BOUND):
         return _fail(REASON_INVALID_INPUT, f'sd_start: {sd_start!r} is not in [0, '
                                            f'{MAGNITUDE_BOUND:g}]')
+    try:
+        sdd_start = float(sdd_start)
+    except (TypeError, ValueError):
+        return _fail(REASON_INVALID_INPUT, f'sdd_start: expected a number, got {sdd_start!r}')
+    if not abs(sdd_start) <= MAGNITUDE_BOUND:
+        return _fail(REASON_INVALID_INPUT, f'sdd_start: {sdd_start!r} is not in '
+                                           f'[-{MAGNITUDE_BOUND:g}, {MAGNITUDE_BOUND:g}]')
+    if sd_start == 0.0 and sdd_start < 0.0:
+        return _fail(REASON_INVALID_INPUT, f'sdd_start: {sdd_start!r} < 0 at rest would leave '
+                                           f'the path backwards')
     if torque_margin is not None:
         try:
             torque_margin = float(torque_margin)
@@ -614,15 +659,61 @@ def parameterize_path(robot, path: GeometricPath, *, speed_scale: float = 1.0,
         return _fail(reason, f'path.q[{i}] (s = {float(path.s[i]):.6g}): {message}')
     scale = float(speed_scale)
     return _plan(robot, path, scale, torque_limits(robot, torque_margin),
-                 bool(respect_kinematic_limits), sd_max, extra, sd_start / scale,
+                 bool(respect_kinematic_limits), sd_max, extra,
+                 (sd_start / scale, sdd_start / (scale * scale)),
                  bool(torque_rate_limit))
 
 
-def _static_failure(robot, path, limit):
-    """Return the failure at the first gridpoint where a motor cannot hold the arm, or None."""
-    zero = np.zeros_like(path.q)
-    g = robot.motor_torques(path.q, zero, zero, include_friction=False)
-    creep = g + robot.dynamics.Fs * np.sign(path.dq)
+@dataclass(frozen=True)
+class TimeOptimalProfile:
+    """TOPP-RA's own output, before smoothing: path speed at the gridpoints, sdd per interval."""
+
+    success: bool
+    message: str
+    s: np.ndarray              # (K,) the path's grid
+    sd: np.ndarray             # (K,) ds/dt at the gridpoints
+    sdd: np.ndarray            # (K-1,) d2s/dt2 on each interval (constant)
+    duration_s: float          # sum of 2 ds / (sd_i + sd_{i+1})
+
+
+def topp_ra_profile(robot, path: GeometricPath, *, torque_margin: Optional[float] = None,
+                    viscous: bool = True) -> TimeOptimalProfile:
+    """
+    Return the bare TOPP-RA profile of `path` under the torque and joint velocity limits.
+
+    The time-optimal profile of the discretised problem, without the torque-rate smoothing or
+    the dense check of :func:`parameterize_path` (for comparisons with other solvers and the
+    benchmark); viscous False leaves the viscous friction out (a solver that cannot model
+    it gets the same problem).
+    """
+    message = validate_path(path)
+    if message:
+        return TimeOptimalProfile(False, message, path.s, path.s * 0.0, path.s[1:] * 0.0, 0.0)
+    limit = torque_limits(robot, torque_margin)
+    a, b, c, f = path_dynamics(robot, path)
+    if not viscous:
+        f = np.zeros_like(f)
+    klim = KinematicLimits.from_description(robot.description)
+    x_ub = _velocity_bound(path, klim.velocity, None)
+    prof = _solve(path, a, b, c, f, limit, x_ub, None, 0.0)
+    if not prof.ok:
+        res = _infeasible(path, prof, 0.0, limit, c, 0.0)
+        return TimeOptimalProfile(False, res.message, path.s, path.s * 0.0, path.s[1:] * 0.0,
+                                  0.0)
+    sd = np.sqrt(prof.x)
+    with np.errstate(divide='ignore'):
+        duration = float(np.sum(2.0 * np.diff(path.s) / (sd[:-1] + sd[1:])))
+    return TimeOptimalProfile(True, '', path.s, sd, prof.u, duration)
+
+
+def _static_failure(robot, path, limit, c):
+    """
+    Return the failure at the first gridpoint where a motor cannot hold the arm, or None.
+
+    c: the static torque with Coulomb friction along the path (path_dynamics).
+    """
+    creep = c
+    g = c - robot.dynamics.Fs * np.sign(path.dq)
     creeping = 'move at creeping speed (gravity + Coulomb friction)'
     for what, tau in (('hold the arm at rest', g), (creeping, creep)):
         over = np.abs(tau) > limit
@@ -635,8 +726,9 @@ def _static_failure(robot, path, limit):
     return None
 
 
-def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_limited):
-    failure = _static_failure(robot, path, limit)
+def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limited):
+    full_coeffs = path_dynamics(robot, path)
+    failure = _static_failure(robot, path, limit, full_coeffs[2])
     if failure is not None:
         return failure
     if not np.any(path.dq):
@@ -648,52 +740,70 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_li
     rate_limit = torque_rate_limits(robot) if rate_limited else np.full(N, math.inf)
     evaluator = _PathEval(path)
     # what TOPP-RA is given, shrunk from the true limits where the dense check finds excess
-    bound = limit.copy()
-    vel_scale = np.ones(N)
-    acc_scale = np.ones(N)
+    bound = limit * (1.0 - TORQUE_RESERVE)
+    vel_scale = np.full(N, 1.0 - KINEMATIC_RESERVE)
+    acc_scale = np.full(N, 1.0 - KINEMATIC_RESERVE)
     width = MIN_FILTER_WIDTH_S
     shift = -1.0
+    sd0, sdd0 = start
     for _ in range(MAX_REPLANS + 1):
-        # a path started while moving: TOPP-RA from s = shift = sd_start T_f / 2 on, the
-        # constant speed before it averaged in by the filter, so the filtered start is s = 0
-        if sd_start * width / 2.0 != shift:
-            shift = sd_start * width / 2.0
+        # a path started while moving (docs/time-optimal.md): the filter's history is the
+        # motion at constant acceleration sdd0, TOPP-RA starts at s = shift with speed
+        # sd_start, chosen so that the filtered start is s = 0 at speed sd0 and acceleration sdd0
+        sd_start = sd0 + sdd0 * width / 2.0
+        if sd_start < 0.0:
+            return _fail(REASON_INFEASIBLE, (
+                f'sdd_start: {sdd0 * scale * scale!r} brakes too hard for the smoothing (the '
+                f'path speed {sd0 * scale!r} would reverse within {width:.3g} s)'))
+        if sd0 * width / 2.0 + sdd0 * width * width / 12.0 != shift:
+            shift = sd0 * width / 2.0 + sdd0 * width * width / 12.0
             if shift >= path.s[-1]:
                 return _fail(REASON_INFEASIBLE, (
-                    f'sd_start: {sd_start * scale!r} (ds/dt) is too fast to stop on this path '
+                    f'sd_start: {sd0 * scale!r} (ds/dt) is too fast to stop on this path '
                     f'(length {float(path.s[-1]):.6g})'))
             sub, sub_extra, sub_sd_max = _restricted(path, evaluator, shift, extra, sd_max)
-            coeffs = path_dynamics(robot, sub)
+            coeffs = full_coeffs if sub is path else path_dynamics(robot, sub)
+            if sub is not path:
+                failure = _static_failure(robot, sub, limit, coeffs[2])
+                if failure is not None:
+                    return failure
         rows = _kinematic_rows(sub, sub_extra, klim.acceleration * acc_scale) if kinematic \
             else sub_extra
         x_ub = _velocity_bound(sub, klim.velocity * vel_scale, sub_sd_max)
         prof = _solve(sub, *coeffs, bound, x_ub, rows, sd_start)
         if not prof.ok:
-            return _infeasible(sub, prof, sd_start * scale, limit, coeffs[2], shift)
+            return _infeasible(sub, prof, sd0 * scale, limit, coeffs[2], shift)
+        stops = np.flatnonzero((prof.x[:-1] <= 0.0) & (prof.x[1:] <= 0.0))
+        if stops.size:
+            i = int(stops[0])
+            return _fail(REASON_INFEASIBLE, (
+                f'path: the fastest profile within the limits stands still between s = '
+                f'{float(sub.s[i] + shift):.6g} and {float(sub.s[i + 1] + shift):.6g} (a motor '
+                f'at its limit at rest there)'))
         needed = _filter_width(sub, prof, coeffs[0], rate_limit, klim if kinematic else None)
         if needed > width:
             width = needed
-            if sd_start > 0.0:
+            if sd0 > 0.0 or sdd0 != 0.0:
                 continue            # the shift depends on the width
-        law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start)
-        t, q, qd, qdd = _law_samples(law, width, evaluator)
-        check = check_samples(robot, t, q, qd, qdd)
+        law = _TimeLaw(sub.s + shift, prof.x, prof.u, shift, sd_start, sdd0)
+        t, q, qd, qdd, knot = _law_samples(law, width, evaluator)
+        check = check_samples(robot, t, q, qd, qdd, kinematic)
         over = check.peak_torque_nm > limit
         rate_over = check.peak_rate_nm_s > rate_limit
-        vel_over = check.peak_velocity > klim.velocity * (1.0 + 1e-9)
-        acc_over = kinematic & (check.peak_acceleration > klim.acceleration * (1.0 + 1e-9))
-        jerk_over = kinematic & (check.peak_jerk > klim.jerk * (1.0 + 1e-9))
+        vel_over = check.peak_velocity > klim.velocity
+        acc_over = kinematic & (check.peak_acceleration > klim.acceleration)
+        jerk_over = kinematic & (check.peak_jerk > klim.jerk)
         if not (over.any() or rate_over.any() or vel_over.any() or acc_over.any()
                 or jerk_over.any()):
-            knots = slice(None, None, 2)
-            plan = SampledPlan(t[knots] / scale, q[knots], qd[knots] * scale,
-                               qdd[knots] * scale * scale, profile=PROFILE_TIME_OPTIMAL)
+            plan = SampledPlan(t[knot] / scale, q[knot], qd[knot] * scale,
+                               qdd[knot] * scale * scale, profile=PROFILE_TIME_OPTIMAL)
             return PlanResult(True, REASON_OK, '', plan)
-        bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
-        vel_scale = np.where(vel_over, vel_scale * klim.velocity / check.peak_velocity * TIGHTEN,
-                             vel_scale)
-        acc_scale = np.where(acc_over, acc_scale * klim.acceleration / check.peak_acceleration
-                             * TIGHTEN, acc_scale)
+        with np.errstate(divide='ignore', invalid='ignore'):
+            bound = np.where(over, bound * limit / check.peak_torque_nm * TIGHTEN, bound)
+            vel_scale = np.where(vel_over, vel_scale * klim.velocity / check.peak_velocity
+                                 * TIGHTEN, vel_scale)
+            acc_scale = np.where(acc_over, acc_scale * klim.acceleration
+                                 / check.peak_acceleration * TIGHTEN, acc_scale)
         if rate_over.any() or jerk_over.any():
             growth = max(float(np.max(check.peak_rate_nm_s / rate_limit)),
                          float(np.max(np.where(jerk_over, check.peak_jerk / klim.jerk, 0.0))))
@@ -708,10 +818,15 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, sd_start, rate_li
 
 
 def _restricted(path, evaluator, shift, extra, sd_max):
-    """Return the path from s = shift (itself when shift = 0) and its per-gridpoint bounds."""
-    if shift == 0.0:
+    """
+    Return the path from s = shift (itself when shift = 0) and its per-gridpoint bounds.
+
+    On at least MIN_GRID_POINTS gridpoints (a coarser grid is refined).
+    """
+    n = max(path.s.size, MIN_GRID_POINTS)
+    if shift == 0.0 and n == path.s.size:
         return path, extra, sd_max
-    sub = evaluator.subpath(shift, path.s.size)
+    sub = evaluator.subpath(shift, n)
     s_abs = sub.s + shift
 
     def resample(v):
@@ -731,35 +846,67 @@ def _kinematic_rows(path, extra, acceleration):
 
 def _law_samples(law, width, evaluator):
     """
-    Sample the filtered law every <= 1 / PLAN_CHECK_RATE_HZ: t, q, qd, qdd (odd count).
+    Sample the filtered law every <= 1 / PLAN_CHECK_RATE_HZ and at its kinks: t, q, qd, qdd, knot.
 
-    The plan's knots are every other sample (<= PLAN_DT_S apart); the last is at rest.
+    The kinks of the filtered sdd are at each TOPP-RA gridpoint's time and that time + width;
+    `knot` marks the plan's knots: the kinks and every <= PLAN_DT_S. Between kinks a straight
+    path's q(t) is a cubic, which the plan's quintic Hermite interpolation reproduces exactly,
+    so the plan between its knots is the law the check sampled.
     """
     T = law.duration + width
-    m = max(1, int(math.ceil(T * PLAN_CHECK_RATE_HZ / 2.0 - 1e-9)))
-    t = np.linspace(0.0, T, 2 * m + 1)
+    m = max(1, int(math.ceil(T * PLAN_CHECK_RATE_HZ - 1e-9)))
+    every = max(1, int(round(PLAN_DT_S * PLAN_CHECK_RATE_HZ)))
+    kinks = np.sort(np.concatenate([law.t[1:], law.t[:-1] + width]))
+    kinks = kinks[np.concatenate([[True], np.diff(kinks) > KNOT_MIN_GAP_S])]
+    grid = np.linspace(0.0, T, m + 1)
+    # a grid point close to a kink gives way to it (a tiny interval amplifies rounding)
+    i = np.clip(np.searchsorted(kinks, grid), 1, kinks.size - 1)
+    near = np.minimum(np.abs(grid - kinks[i - 1]), np.abs(grid - kinks[i]))
+    keep = (near > KNOT_GRID_GAP_S) | (grid == 0.0) | (grid == T)
+    is_knot = (np.arange(grid.size) % every == 0) | (grid == T)
+    inner = kinks[(kinks > 0.0) & (kinks < T)]
+    t = np.concatenate([grid[keep], inner])
+    order = np.argsort(t, kind='stable')
+    t = t[order]
+    knot = np.concatenate([is_knot[keep], np.ones(inner.size, dtype=bool)])[order]
     s, sd, sdd = _filtered(law, width, t)
     q, dq, ddq = evaluator(s)
     qd = dq * sd[:, None]
     qdd = dq * sdd[:, None] + ddq * (sd * sd)[:, None]
     qd[-1] = 0.0
     qdd[-1] = 0.0
-    return t, q, qd, qdd
+    return t, q, qd, qdd, knot
 
 
 def _solve(path, a, b, c, f, bound, x_ub, rows, sd_start):
-    """TOPP-RA with the viscous-friction iteration (VISCOUS_PASSES passes)."""
+    """
+    TOPP-RA with the viscous-friction iteration (VISCOUS_PASSES passes).
+
+    The first pass takes the tangent of the viscous bound at the velocity bound; it
+    overestimates the friction of a slow motion by up to Fv |q'| sd_max / 2, which can leave
+    a path whose static torque is that close to a limit without a way to start or stop. Then
+    the pass is repeated with the tangent at SD_FLOOR_FRACTION of the velocity bound (nearly
+    exact when slow), and iterated from its solution.
+    """
     sd_ub = np.sqrt(x_ub)
     sd0 = sd_ub.copy()
     ds = np.diff(path.s)
     prof = None
-    for _ in range(VISCOUS_PASSES):
+    viscous = bool(np.any(f))
+    passes = VISCOUS_PASSES if viscous else 1
+    k = 0
+    while k < passes:
         A, B, H = _gridpoint_rows(a, b, c, f, bound, sd0, sd_ub, rows)
         alpha, beta, h = _interval_rows(A, B, H, ds)
         prof = _topp_ra(alpha, beta, h, x_ub, sd_start * sd_start)
         if not prof.ok:
-            return prof
+            if not viscous or k > 0 or passes > VISCOUS_PASSES:
+                return prof
+            sd0 = SD_FLOOR_FRACTION * sd_ub     # the slow end exact, then one more pass
+            passes += 1
+            continue
         sd0 = np.maximum(np.sqrt(prof.x), SD_FLOOR_FRACTION * sd_ub)
+        k += 1
     u = np.diff(prof.x) / (2.0 * ds)
     return _Profile(True, prof.x, u, k0_max=prof.k0_max)
 
@@ -799,5 +946,6 @@ def _infeasible(path, prof, sd_start, limit, c, shift):
 
 
 __all__ = ['GeometricPath', 'straight_path', 'path_through', 'parameterize_path',
-           'path_dynamics', 'torque_limits', 'dense_check', 'PROFILE_TIME_OPTIMAL',
-           'PROFILE_QUINTIC']
+           'topp_ra_profile', 'TimeOptimalProfile', 'path_dynamics', 'torque_limits',
+           'torque_rate_limits', 'dense_check', 'check_samples', 'DenseCheck', 'validate_path',
+           'PROFILE_TIME_OPTIMAL', 'REASON_STATIC_TORQUE', 'REASON_INFEASIBLE']
