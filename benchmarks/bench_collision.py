@@ -41,6 +41,7 @@ from parabot_model import collision as co  # noqa: E402
 from parabot_model import load_robot, MOTOR_JOINTS  # noqa: E402
 from parabot_model import motion_planning as mp, planning_scene as ps  # noqa: E402
 from parabot_model import time_optimal as to  # noqa: E402
+from parabot_model.torque_check import check_torques  # noqa: E402
 from parabot_model.trajectory import sample  # noqa: E402
 
 
@@ -230,7 +231,8 @@ def part_planning(robot, n_pairs, quick):
     print(f'\n## planning: {starts.shape[0]} random collision-free pairs in the cell (table, '
           f'wall, two posts), budget 1 s, planning margin {margin} m, re-check margin '
           f'{check_margin} m\n')
-    stats = {'solved': 0, 'within': 0, 'straight': 0, 'collide': 0, 'torque_bad': 0, 'timing_failed': 0}
+    stats = {'check_torques_bad': 0, 'solved': 0, 'within': 0, 'straight': 0, 'collide': 0,
+             'torque_bad': 0, 'timing_failed': 0}
     plan_t, detour_t, timing_t, ratios, clear, cpu, detour_cpu = [], [], [], [], [], [], []
     t_start = time.perf_counter()
     for k, (a, b) in enumerate(zip(starts, goals)):
@@ -261,6 +263,10 @@ def part_planning(robot, n_pairs, quick):
         stats['collide'] += d < check_margin
         tau = np.abs(robot.motor_torques(s.q, s.qd, s.qdd))
         stats['torque_bad'] += bool(np.any(tau > peak[None, :] * (1 + 1e-9)))
+        verdict = check_torques(robot, res.plan)
+        stats['check_torques_bad'] += not verdict.ok
+        if not verdict.ok:
+            print(f'  pair {k}: check_torques: {verdict.message}')
         if (k + 1) % 50 == 0:
             print(f'  ... {k + 1} pairs, {time.perf_counter() - t_start:.0f} s', flush=True)
     n = starts.shape[0]
@@ -286,7 +292,9 @@ def part_planning(robot, n_pairs, quick):
     print(f'| timed plans in collision at 1 kHz samples (distance < {check_margin} m) | '
           f'**{stats["collide"]}** (smallest distance over all plans {min(clear):.4f} m) |')
     print(f'| timed plans over a motor peak torque at 1 kHz samples | **{stats["torque_bad"]}**'
-          f' |')
+    print(f'| timed plans refused by torque_check.check_torques (peak x the torque_margin '
+    print(f'| timed plans refused by torque_check.check_torques (peak x the config\'s '
+          f'torque_margin, between-sample bound) | **{stats["check_torques_bad"]}** |')
     print(f'| timing failed | {stats["timing_failed"]} |')
     if ratios:
         print(f'| cycle time, detour / straight joint move (straight one collides), median / '
