@@ -292,9 +292,9 @@ def part_planning(robot, n_pairs, quick):
     print(f'| timed plans in collision at 1 kHz samples (distance < {check_margin} m) | '
           f'**{stats["collide"]}** (smallest distance over all plans {min(clear):.4f} m) |')
     print(f'| timed plans over a motor peak torque at 1 kHz samples | **{stats["torque_bad"]}**'
+          f' |')
     print(f'| timed plans refused by torque_check.check_torques (peak x the torque_margin '
-    print(f'| timed plans refused by torque_check.check_torques (peak x the config\'s '
-          f'torque_margin, between-sample bound) | **{stats["check_torques_bad"]}** |')
+          f'of the config, between-sample bound) | **{stats["check_torques_bad"]}** |')
     print(f'| timing failed | {stats["timing_failed"]} |')
     if ratios:
         print(f'| cycle time, detour / straight joint move (straight one collides), median / '
