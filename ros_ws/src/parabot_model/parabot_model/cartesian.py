@@ -9,9 +9,9 @@ What this module owns (pure, no ROS):
   radius r is replaced by a quintic Hermite curve from where the path enters the sphere of
   radius r about the corner to where it leaves it, matching position, tangent and curvature
   of both segments (G2: no stop, the velocity stays continuous). The path parameter s is the
-  arc length on lines and arcs, and the Hermite parameter (chord-scaled, unit speed at both
-  ends) on blends. A corner without a blend stops the tool there (the path is split into
-  runs, each timed from rest to rest).
+  arc length on lines and arcs, and the Hermite parameter (unit speed at both ends, tangents
+  BLEND_TANGENT x the chord) on blends. A corner without a blend stops the tool there (the
+  path is split into runs, each timed from rest to rest).
 * **The roll.** At a given tool position this 4-DOF arm has one orientation freedom, the roll
   joint4 about the tool axis z4 (R_0_4 = Rz(t1) B(t5) Rz(t4), see ik.py): the roll is
   interpolated linearly in s along each segment, between the roll that reaches each
@@ -74,6 +74,7 @@ MIN_SEGMENT_M = 1e-6         # a segment shorter than this is a zero-length segm
 COLLINEAR_SIN = 1e-6         # CIRC VIA: sin of the angle at the start below this: collinear
 CIRC_RADIUS_TOL_M = 1e-4     # CIRC CENTER: |start - c| and |goal - c| must agree this well
 HALF_CIRCLE_SIN = 1e-6       # CIRC CENTER: |sin(angle)| below this: half circle (or none)
+BLEND_TANGENT = 1.3          # blend tangent length over its chord (fastest corners of 0.8..1.6)
 REVERSAL_COS = -0.999        # a blended corner turning more than ~177 deg: refused
 AXIS_JUMP_RAD = 0.5 * math.pi  # joint1 jumping more than this between samples: rho = 0 crossed
 STOP_TANGENT_SIN = 1e-6      # corners whose tangents differ less than this are not stops
@@ -202,7 +203,7 @@ class _Blend:
     """Quintic Hermite p(tau), tau = u / length, G2 with both neighbours."""
 
     def __init__(self, p0, t0, k0, p1, t1, k1, index):
-        ell = float(np.linalg.norm(p1 - p0))
+        ell = BLEND_TANGENT * float(np.linalg.norm(p1 - p0))
         self.length, self.index = ell, index
         V0, V1, A0, A1 = ell * t0, ell * t1, ell * ell * k0, ell * ell * k1
         D = p1 - p0
@@ -563,7 +564,9 @@ LOCAL_MARGIN = 0.97          # ... to this share of the speed there over the exc
 
 def limit_factors(robot, plan, limits: CartesianLimits, speed_scale: float):
     """
-    Return (q, qd, f) at 1 kHz: f (n,) the time-scale factor by which each sample exceeds.
+    Return (q, qd, f): f (n,) the factor by which each sample exceeds its limits.
+
+    At 1 kHz, or at the plan's own knots when they are at most 2 ms apart.
 
     f = max of |qd| / v, sqrt(|qdd| / a), cbrt(|jerk| / j) per joint (jerk by differences of
     qdd, on both samples), tool speed |J_p qd| / v_max and sqrt(tool acceleration / a_max)
@@ -571,8 +574,14 @@ def limit_factors(robot, plan, limits: CartesianLimits, speed_scale: float):
     plan slowed by max f (velocities / f, accelerations / f^2, jerk / f^3) is within them.
     """
     lim = KinematicLimits.from_description(robot.description, speed_scale)
-    t = np.append(np.arange(0.0, plan.duration_s, CHECK_DT_S), plan.duration_s)
-    q, qd, qdd = plan.sample_arrays(t)
+    knots = getattr(plan, 't', None)
+    if knots is not None and np.max(np.diff(knots)) <= 2.0 * CHECK_DT_S + 1e-12:
+        # a sampled plan with knots at least every 2 ms: its own values (the
+        # parameterisation checks its joints at 1 kHz itself)
+        t, q, qd, qdd = knots, plan.q, plan.qd, plan.qdd
+    else:
+        t = np.append(np.arange(0.0, plan.duration_s, CHECK_DT_S), plan.duration_s)
+        q, qd, qdd = plan.sample_arrays(t)
     dt = np.diff(t)[:, None]
     f = np.maximum(np.max(np.abs(qd) / lim.velocity, axis=1),
                    np.sqrt(np.max(np.abs(qdd) / lim.acceleration, axis=1)))
@@ -1117,10 +1126,12 @@ class CartesianPlanner:
 
 def _subdivide(s, n_sub):
     """Insert n_sub - 1 evenly spaced points into each interval of s."""
-    pieces = [s[:1]]
-    for a, b, n in zip(s[:-1], s[1:], n_sub):
-        pieces.append(np.linspace(a, b, int(n) + 1)[1:])
-    return np.concatenate(pieces)
+    n_sub = np.asarray(n_sub, dtype=np.int64)
+    i = np.repeat(np.arange(n_sub.size), n_sub)            # the interval of each new point
+    k = np.arange(i.size) - np.repeat(np.cumsum(n_sub) - n_sub, n_sub) + 1   # 1 .. n_i
+    out = s[i] + (k / n_sub[i]) * (s[i + 1] - s[i])
+    out[np.cumsum(n_sub) - 1] = s[1:]                      # the interval ends exactly
+    return np.concatenate((s[:1], out))
 
 
 def _cut(run, s_end):
