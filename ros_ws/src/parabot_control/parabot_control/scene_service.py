@@ -30,6 +30,8 @@ from parabot_model import motion_planning as mp
 from parabot_model import planning_scene as ps
 from parabot_model.collision import load_collision_model
 from parabot_model.geometry import rpy_from_matrix
+from parabot_model.motion import MoveResult
+from parabot_model.torque_check import check_torques
 from parabot_model.trajectory import PlanResult
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from shape_msgs.msg import SolidPrimitive
@@ -208,5 +210,13 @@ class SceneService:
         res = planner.plan(state.q, q_goal, self.time_budget_s, speed_scale)
         if not res.success:
             return PlanResult(False, res.reason, res.message)
-        return PlanResult(True, '', f'collision-free detour: {res.message}, clearance '
-                                    f'{res.clearance_m:.3f} m', res.plan)
+        # the node reports the torques of every plan (motion.MoveResult): the detour's own
+        check = check_torques(planner.robot, res.plan)
+        if not check.ok:
+            return PlanResult(False, mp.REASON_PLANNING_FAILED,
+                              f'the collision-free detour fails the torque check: '
+                              f'{check.message}')
+        return MoveResult(True, '', f'collision-free detour: {res.message}, clearance '
+                                    f'{res.clearance_m:.3f} m', res.plan,
+                          peak_motor_torques_nm=check.peaks_nm, limits_nm=check.limits_nm,
+                          torque_check=check)
