@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 from parabot_control.client_util import ExecutorThread, joint_goal
+from parabot_control.conversions import pose_stamped
 from parabot_control.trajectory_node import TrajectoryNode
 from parabot_interfaces.action import Move
 from parabot_interfaces.msg import SceneObject
@@ -90,8 +91,9 @@ class Harness:
         assert _done(fut, 10.0), 'apply_scene not answered'
         return fut.result()
 
-    def move(self, q, timeout_s=30.0):
-        fut = self.spinner.call(lambda: self.action.send_goal_async(joint_goal(q)))
+    def move(self, q, timeout_s=30.0, goal=None):
+        goal = joint_goal(q) if goal is None else goal
+        fut = self.spinner.call(lambda: self.action.send_goal_async(goal))
         assert _done(fut, 10.0)
         handle = fut.result()
         res = self.spinner.call(handle.get_result_async)
@@ -164,6 +166,15 @@ def test_move_around_the_fixture_and_goals_in_collision(harness):
     assert np.abs(streamed[-1] - above_place).max() < 1e-6
     # measured on what was streamed: never closer to the scene than 0
     assert model.distances(streamed, scene).distance_m.min() > 0.0
+    # a LIN move straight back over the fixture: refused, naming the point and the pair
+    goal = Move.Goal(target_type=Move.Goal.TARGET_POSE, path_type=Move.Goal.PATH_LIN,
+                     position_only=True)
+    T = np.eye(4)
+    T[:3, 3] = [0.35, -0.30, 0.30]
+    goal.pose_target = pose_stamped(T)
+    res = harness.move(None, goal=goal)
+    assert res.error_code == Move.Result.PLANNING_FAILED, res.message
+    assert 'Cartesian path collides' in res.message and 'fixture' in res.message
     # a goal inside the fixture, and one in self-collision (coupler against the upper arm)
     inside = ROBOT.ik(np.array(scene.get('fixture').xyz) + [0.0, 0.0, 0.1],
                       position_only=True).q

@@ -184,6 +184,26 @@ class SceneService:
             return False
         return self.loaded
 
+    def check_path(self, res):
+        """
+        Return res (a planned LIN / CIRC / sequence move) if its path is clear, else a refusal.
+
+        Checked through the plan's 1 kHz samples (collision.check_plan, continuous between
+        them); the refusal (PLANNING_FAILED) names the first colliding point (time, tool
+        position) and the pair.
+        """
+        planner = self.planner
+        check = self.model.check_plan(res.plan, planner.scene, planner.check_margin_m)
+        if check.ok:
+            return res
+        t = check.index / 1000.0
+        p = planner.robot.fk(check.q)[:3, 3]
+        return PlanResult(False, mp.REASON_PLANNING_FAILED,
+                          f'avoid_collisions: the Cartesian path collides at t = {t:.3f} s, '
+                          f'tool at [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m: {check.pair[0]} - '
+                          f'{check.pair[1]} (at {check.distance_m:.4g} m, margin '
+                          f'{planner.check_margin_m:g} m)')
+
     def plan(self, state, q_goal, speed_scale, plan_direct) -> PlanResult:
         """
         Return a collision-free plan as a trajectory.PlanResult.

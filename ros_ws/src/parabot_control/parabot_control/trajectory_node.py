@@ -366,8 +366,11 @@ class TrajectoryNode(Node):
 
         def make_plan(state):
             if self._cartesian.handles(goal):
-                return self._cartesian.plan_goal(goal, state, speed_scale, duration_s,
-                                                 self.params.max_duration_s)
+                res = self._cartesian.plan_goal(goal, state, speed_scale, duration_s,
+                                                self.params.max_duration_s)
+                if res.success and self.scene_service.avoid(goal.avoid_collisions):
+                    return self.scene_service.check_path(res)    # LIN / CIRC: no detour
+                return res
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
@@ -405,8 +408,9 @@ class TrajectoryNode(Node):
         torques = _torque_fields(res)
         for name, value in torques.items():
             setattr(feedback, name, value)
-        slowed = f', slowed down {res.slowed_by:.3f}x to fit the motors' \
-            if res.slowed_by > 1.0 else ''
+        slowed_by = getattr(res, 'slowed_by', 1.0)     # a LIN / CIRC PlanResult has none
+        slowed = f', slowed down {slowed_by:.3f}x to fit the motors' \
+            if slowed_by > 1.0 else ''
         version = None
         while True:
             now = self._now_ns()
