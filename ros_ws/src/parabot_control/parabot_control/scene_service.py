@@ -30,6 +30,8 @@ from parabot_model import motion_planning as mp
 from parabot_model import planning_scene as ps
 from parabot_model.collision import load_collision_model
 from parabot_model.geometry import rpy_from_matrix
+from parabot_model.motion import MoveResult
+from parabot_model.torque_check import check_torques
 from parabot_model.trajectory import PlanResult
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from shape_msgs.msg import SolidPrimitive
@@ -182,6 +184,26 @@ class SceneService:
             return False
         return self.loaded
 
+    def check_path(self, res):
+        """
+        Return res (a planned LIN / CIRC / sequence move) if its path is clear, else a refusal.
+
+        Checked through the plan's 1 kHz samples (collision.check_plan, continuous between
+        them); the refusal (PLANNING_FAILED) names the first colliding point (time, tool
+        position) and the pair.
+        """
+        planner = self.planner
+        check = self.model.check_plan(res.plan, planner.scene, planner.check_margin_m)
+        if check.ok:
+            return res
+        t = check.index / 1000.0
+        p = planner.robot.fk(check.q)[:3, 3]
+        return PlanResult(False, mp.REASON_PLANNING_FAILED,
+                          f'avoid_collisions: the Cartesian path collides at t = {t:.3f} s, '
+                          f'tool at [{p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}] m: {check.pair[0]} - '
+                          f'{check.pair[1]} (at {check.distance_m:.4g} m, margin '
+                          f'{planner.check_margin_m:g} m)')
+
     def plan(self, state, q_goal, speed_scale, plan_direct) -> PlanResult:
         """
         Return a collision-free plan as a trajectory.PlanResult.
@@ -208,5 +230,13 @@ class SceneService:
         res = planner.plan(state.q, q_goal, self.time_budget_s, speed_scale)
         if not res.success:
             return PlanResult(False, res.reason, res.message)
-        return PlanResult(True, '', f'collision-free detour: {res.message}, clearance '
-                                    f'{res.clearance_m:.3f} m', res.plan)
+        # the node reports the torques of every plan (motion.MoveResult): the detour's own
+        check = check_torques(planner.robot, res.plan)
+        if not check.ok:
+            return PlanResult(False, mp.REASON_PLANNING_FAILED,
+                              f'the collision-free detour fails the torque check: '
+                              f'{check.message}')
+        return MoveResult(True, '', f'collision-free detour: {res.message}, clearance '
+                                    f'{res.clearance_m:.3f} m', res.plan,
+                          peak_motor_torques_nm=check.peaks_nm, limits_nm=check.limits_nm,
+                          torque_check=check)

@@ -366,8 +366,11 @@ class TrajectoryNode(Node):
 
         def make_plan(state):
             if self._cartesian.handles(goal):
-                return self._cartesian.plan_goal(goal, state, speed_scale, duration_s,
-                                                 self.params.max_duration_s)
+                res = self._cartesian.plan_goal(goal, state, speed_scale, duration_s,
+                                                self.params.max_duration_s)
+                if res.success and self.scene_service.avoid(goal.avoid_collisions):
+                    return self.scene_service.check_path(res)    # LIN / CIRC: no detour
+                return res
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
