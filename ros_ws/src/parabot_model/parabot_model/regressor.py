@@ -39,7 +39,6 @@ from numpy.typing import ArrayLike
 
 from .description import MOTOR_JOINTS
 from .dynamics import MOTOR_NAMES, STD_NAMES
-from .geometry import as_motor_array
 from .inertia import BODIES, InertialModel
 
 DRIVE_NAMES = ('Ia', 'Fs', 'Fv')
@@ -154,13 +153,10 @@ class Regressor:
         coulomb_zone_rad_s > 0: the Coulomb column is clip(qd / zone, -1, 1) instead of
         sign(qd) (to predict the torque of a measured state at rest, whose velocity is noise).
         """
-        q = as_motor_array(q, 'q')
-        single = q.ndim == 1
-        q2 = q.reshape(-1, 4)
+        # the state checks and the MDH pass of dynamics.py (one owner each)
+        single, q2, qd2, qdd2 = self.dynamics._states(q, qd, qdd)
         n = q2.shape[0]
-        qd2 = np.broadcast_to(as_motor_array(qd, 'qd').reshape(-1, 4), (n, 4))
-        qdd2 = np.broadcast_to(as_motor_array(qdd, 'qdd').reshape(-1, 4), (n, 4))
-        theta, A, P = self.dynamics._kinematics(q2)     # the one MDH pass of dynamics.py
+        theta, A, P = self.dynamics._kinematics(q2)
         thd, thdd = qd2 @ self.G.T, qdd2 @ self.G.T
         keep = self.dynamics.tree_newton_euler(theta, thd, thdd)
         tree = np.zeros((n, 7, 10 * len(BODIES)))
