@@ -76,6 +76,16 @@ tool:
 # Gravity in the base frame (z0 up), m/s^2.
 gravity: [0.0, 0.0, -9.81]
 
+# Torque margin, in (0, 1]: a plan may ask each motor for at most design.drives.<joint>.
+# peak_torque_nm x torque_margin (checked along every plan, parabot_model/torque_check.py). The
+# rest of the peak is the feedback's: the drives' PD corrects the tracking error on top of the
+# feedforward, and the model is not the arm (friction and rotor inertia are ASSUMED below, the
+# payload may be off). 0.9 leaves 0.9 N.m of the 9 N.m: at the simulated drives' gains (Kp 400
+# N.m/rad, Kd 16 N.m.s/rad) that is 2.2 mrad or 56 mrad/s of tracking error, and 6 times the
+# Coulomb friction, the least certain term; the closed-loop benchmark (benchmarks/RESULTS.md)
+# measures the feedback torque actually used.
+torque_margin: 0.9
+
 # Inverse kinematics (parabot_model.ik). A 4-DOF arm reaches a position and one roll: robot.ik
 # answers orientation_unreachable when the closest reachable orientation is farther than this
 # (rad) from the requested one, as ik_node does (its orientation_tolerance_rad); pass
@@ -182,6 +192,51 @@ sizing:
     source: >-
       ASSUMED: continuous torque of the Ametek Pittman 9233S013 data sheet (0.033 N.m, 9230
       frame) as a conservative stand-in for the 9236; efficiency 0.73 assumed
+  # Materials the optimiser may choose (thesis Table 1.1: density and Young's modulus as
+  # printed; its rho/E column is rho / E in kg m^-3 GPa^-1, printed "m^2/s^2"). The table has no
+  # yield strengths: each yield_strength_pa is the minimum 0.2 % proof stress of the named
+  # standard's temper (handbook value, from the standards' tables as recalled here: to be
+  # checked against the documents before a real design), except the alloy of design.material,
+  # whose 250 MPa is the thesis's own (§4.6). The first entry must be design.material.
+  materials:
+    - {name: EN AW-Al MgSi T6, density_kg_m3: 2700.0, youngs_modulus_pa: 7.0e+10,
+       yield_strength_pa: 2.5e+8, source: "thesis Table 1.1 (rho, E), §4.6 (sigma_e)"}
+    - {name: EN AW-Al 99.5 O, density_kg_m3: 2700.0, youngs_modulus_pa: 6.9e+10,
+       yield_strength_pa: 2.0e+7, source: "Table 1.1; yield: EN 485-2, EN AW-1050A O, Rp0.2 >= 20 MPa"}
+    - {name: X20Cr13, density_kg_m3: 7900.0, youngs_modulus_pa: 2.0e+11,
+       yield_strength_pa: 5.0e+8, source: "Table 1.1; yield: EN 10088-3, 1.4021 +QT700, Rp0.2 >= 500 MPa"}
+    - {name: annealed copper, density_kg_m3: 8900.0, youngs_modulus_pa: 1.2e+11,
+       yield_strength_pa: 6.9e+7, source: "Table 1.1; yield: ASM Handbook vol. 2, C11000 annealed O60, 69 MPa"}
+    - {name: CuZn38Pb2 half-hard, density_kg_m3: 8500.0, youngs_modulus_pa: 8.0e+10,
+       yield_strength_pa: 2.5e+8, source: "Table 1.1; yield: EN 12164, CW608N R430, Rp0.2 >= 250 MPa"}
+    - {name: G-CuSn10, density_kg_m3: 8800.0, youngs_modulus_pa: 9.0e+10,
+       yield_strength_pa: 1.3e+8, source: "Table 1.1; yield: EN 1982, CC480K-GS, Rp0.2 >= 130 MPa"}
+    - {name: rolled zinc, density_kg_m3: 7100.0, youngs_modulus_pa: 8.5e+10,
+       yield_strength_pa: 1.0e+8, source: "Table 1.1; yield: EN 988 (Zn-Cu-Ti sheet), Rp0.2 >= 100 MPa"}
+  # Drive-train sizing (drive.py, thesis §4.7.3 "size the reducers"). The motor's own line at
+  # the supply voltage: stall torque and no-load speed at the motor shaft. The thesis gives the
+  # GM9236's ratio (65.5, design.drives) and its output peak (9 N.m, design.drives), no motor
+  # data: the motor stall torque is taken as that peak / (65.5 x sizing.motor.gear_efficiency)
+  # = 0.188 N.m (ASSUMED: the thesis's 9 N.m read as the stall torque at the supply voltage);
+  # the no-load speed is ASSUMED from the limits' comment above (85 rpm at the output at 24 V,
+  # 65.5:1: 5567 rpm = 583 rad/s at the motor). Output for a ratio N and efficiency eta: stall
+  # eta N Tm, no-load speed w0 / N; the joint velocity limits of `limits:` scale with 65.5 / N
+  # (a fixed share of the no-load speed). Catalogue ratios of the GM9000 gearbox family:
+  # ASSUMED (the Pittman catalogue [25] is not in the thesis text; standard GM9000 ratios as
+  # recalled, 65.5 among them).
+  drive_train:
+    supply_voltage_v: 24.0
+    motor_no_load_speed_rad_s: 583.0
+    catalogue_ratios: [5.9, 11.5, 19.7, 38.3, 65.5, 127.8, 218.4, 425.9, 728.1]
+    # the demo's pick-and-place cycle (parabot_control/demo.py POSES and CYCLE): tool
+    # positions (m, base_link) and wrist roll (rad), from home and back to home
+    demo_cycle:
+      - {name: above_pick, xyz: [0.35, -0.30, 0.30], roll: 0.0}
+      - {name: pick, xyz: [0.35, -0.30, 0.12], roll: 0.0}
+      - {name: above_pick, xyz: [0.35, -0.30, 0.30], roll: 0.0}
+      - {name: above_place, xyz: [0.35, 0.30, 0.30], roll: 1.5707963267948966}
+      - {name: place, xyz: [0.35, 0.30, 0.12], roll: 1.5707963267948966}
+      - {name: above_place, xyz: [0.35, 0.30, 0.30], roll: 1.5707963267948966}
   # Demanding trajectories (dynamic loads and motor check): synchronised quintic moves (thesis
   # 4.45) between the vertices of the joint2/joint5 region (limits x parallelogram range), the
   # duration set so that the governing joint reaches its velocity or acceleration limit

@@ -5,10 +5,14 @@ Action (default name, remappable):
   /parabot/move  parabot_interfaces/action/Move
       goal: a motor-joint target (JointState naming joint1, joint2, joint5, joint4) or a tool
       pose (PoseStamped in base_link, solved with the IK model seeded by the current
-      reference); profile 'quintic' (thesis eq. 4.45) or 'jerk_limited' (ruckig);
+      reference); profile 'quintic' (thesis eq. 4.45), 'jerk_limited' (ruckig) or
+      'time_optimal' (under the motor torque limits);
       speed_scale in (0, 1] (0 = unset = 1.0) and >= the lowest scale at which every move
       fits in max_duration_s; duration (0 = shortest within the limits; at most
       max_duration_s).
+      Every plan is torque-checked (robot.plan_move, parabot_model.motion) with the
+      torque_policy parameter: slow_down (re-timed to fit the motors), reject, ignore;
+      result and feedback say how much it was slowed (slowed_by) and its peak torques.
       feedback: progress (0..1) and time left. A new goal preempts the running one from the
       current reference state (jerk-limited: position, velocity, acceleration continuous);
       the preempted goal ends ABORTED with error_code PREEMPTED (so does a goal overtaken by
@@ -32,10 +36,18 @@ Topics:
                                absolute deadlines (also when idle: holding the last position)
   /parabot/planned_trajectory  trajectory_msgs/JointTrajectory, the whole plan of each accepted
                                goal (transient local): positions, velocities, accelerations and
-                               the feedforward effort (robot.motor_torques), final velocity 0,
+                               the feedforward effort (robot.motor_torques: the torque the
+                               plan was checked with, torque_check.py), final velocity 0,
                                header.stamp = the plan's start time; at most
                                planned_trajectory_max_points points (a long plan at a lower
                                rate: converting the message holds the GIL ~6 us per point)
+Cartesian goals (path_type LIN / CIRC, target_type TARGET_SEQUENCE) and the service
+/parabot/compute_cartesian_path: cartesian_goals.py (parabot_model.cartesian), on the same
+timeline.
+Planning scene (scene_service.py): parameter scene_config, service /parabot/apply_scene, topic
+/parabot/scene; a goal with avoid_collisions (default: on when a scene is loaded) is planned
+by parabot_model.motion_planning (OMPL, then time-optimal) and may end START_IN_COLLISION,
+GOAL_IN_COLLISION or PLANNING_FAILED naming the pair or the reason.
 The timeline (install, preempt, brake, retry rule) is parabot_model.timeline, the planners and
 their checks parabot_model.trajectory; this node turns goals into installs and the timeline
 into messages. Planning runs in executor threads, never in the reference thread, which reads
@@ -48,6 +60,7 @@ import threading
 
 import numpy as np
 from parabot_interfaces.action import Move
+from parabot_model import motion
 from parabot_model import timeline as tl
 from parabot_model import trajectory as tj
 import rclpy
@@ -58,6 +71,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from trajectory_msgs.msg import JointTrajectory
 
+from .cartesian_goals import CartesianGoals
 from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_msg, \
     motor_vector_from_joint_state, ns_to_duration, pose_to_matrix, reference_msg, \
     validate_pose_stamped
@@ -65,6 +79,7 @@ from .follow_trajectory import FollowTrajectoryServer
 from .node_util import declare, init_with_stop_flag, load_node_robot, node_main, refuse, \
     robot_config_parameter, warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
+from .scene_service import ERROR_CODES as COLLISION_ERROR_CODES, SceneService
 
 NS = tl.NS
 SPARE_THREADS = 4     # executor threads beyond max_pending_goals (action server, active goal)
@@ -78,6 +93,7 @@ class TrajectoryNodeParams:
     planned_trajectory_max_points: int
     feedback_rate_hz: float
     default_profile: str
+    torque_policy: str                  # slow_down | reject | ignore (motion.TORQUE_POLICIES)
     start_lead_s: float                 # a new plan starts this far ahead of now
     max_duration_s: float               # longest move a goal may ask or produce
     max_pending_goals: int              # goals waiting to be planned; more: REJECTED busy
@@ -121,7 +137,12 @@ class TrajectoryNode(Node):
                                      high=1000.0),
             default_profile=declare(self, 'default_profile', tj.PROFILE_QUINTIC,
                                     "Profile of a goal whose profile is '' "
-                                    '(quintic or jerk_limited)'),
+                                    '(quintic, jerk_limited or time_optimal)'),
+            torque_policy=declare(self, 'torque_policy', motion.POLICY_SLOW_DOWN,
+                                  'What a plan that asks a motor for more than peak_torque_nm '
+                                  'x torque_margin becomes: slow_down (re-timed until it fits), '
+                                  'reject (the goal is REJECTED naming motor, torque, time) or '
+                                  'ignore (planned as it is)'),
             start_lead_s=declare(self, 'start_lead_s', 0.02,
                                  'A new plan starts this long after the goal is planned, s '
                                  '(time to plan; grows automatically if planning is slower)',
@@ -159,13 +180,18 @@ class TrajectoryNode(Node):
                 'normal priority a loaded machine preempts them while they hold it, and the '
                 'reference thread waits (priority inversion)', read_only=True,
                 low=0, high=99))
-        if self.params.default_profile not in tj.PROFILES:
+        if self.params.default_profile not in motion.PROFILES:
             refuse('trajectory_node', 'default_profile', self.params.default_profile,
-                   ' or '.join(tj.PROFILES))
+                   ' or '.join(motion.PROFILES))
+        if self.params.torque_policy not in motion.TORQUE_POLICIES:
+            refuse('trajectory_node', 'torque_policy', self.params.torque_policy,
+                   ' or '.join(motion.TORQUE_POLICIES))
         # the dynamics built inside the guarded load: a bad design section is one line too
         self.robot = load_node_robot('trajectory_node', self.params.robot_config,
                                      lambda robot: robot.dynamics)
         warn_if_slow_dynamics(self, self.robot)
+        # planning scene, /parabot/apply_scene, /parabot/scene; avoid_collisions goals
+        self.scene_service = SceneService(self, self.robot)
         self._desc = self.robot.description
         # build the dynamic model and the IK solver now, not on the first goal
         self.robot.motor_torques(np.array([self.robot.home]), np.zeros((1, 4)),
@@ -177,6 +203,8 @@ class TrajectoryNode(Node):
         self.timeline = tl.Timeline(self._desc, self.robot.home, self._now_ns,
                                     start_lead_s=self.params.start_lead_s,
                                     guard_s=2.0 / self.params.rate_hz)
+        # LIN / CIRC / sequence goals and /parabot/compute_cartesian_path (cartesian_goals.py)
+        self._cartesian = CartesianGoals(self, self.robot, self.timeline)
         self._tickets = {}           # goal id -> _Ticket, from acceptance to execution
         self._admit_lock = threading.Lock()
         self._arrivals = 0
@@ -278,8 +306,10 @@ class TrajectoryNode(Node):
             return None, f'pose_target: no IK solution ({res.reason}): {res.message}'
         return np.asarray(res.q, dtype=float), ''
 
-    def _result(self, goal_handle, error_code, message, q, status):
+    def _result(self, goal_handle, error_code, message, q, status, torques=None):
         result = Move.Result()
+        for name, value in (torques or {}).items():
+            setattr(result, name, value)
         result.success = error_code == Move.Result.SUCCESS
         result.error_code = error_code
         result.message = message
@@ -335,12 +365,21 @@ class TrajectoryNode(Node):
         duration_s = duration_to_ns(goal.duration) / NS or None
 
         def make_plan(state):
+            if self._cartesian.handles(goal):
+                return self._cartesian.plan_goal(goal, state, speed_scale, duration_s,
+                                                 self.params.max_duration_s)
             q_goal, reason = self._goal_target(goal, state.q)
             if reason:
                 return tj.PlanResult(False, tj.REASON_INVALID_INPUT, reason)
-            return tj.plan_move(self._desc, state, q_goal, profile, speed_scale, duration_s,
-                                max_duration_s=self.params.max_duration_s,
-                                lowest_speed_scale=self._lowest_speed_scale)
+
+            def plan_direct():
+                return self.robot.plan_move(state, q_goal, profile, speed_scale, duration_s,
+                                            self.params.torque_policy,
+                                            max_duration_s=self.params.max_duration_s,
+                                            lowest_speed_scale=self._lowest_speed_scale)
+            if self.scene_service.avoid(goal.avoid_collisions):
+                return self.scene_service.plan(state, q_goal, speed_scale, plan_direct)
+            return plan_direct()
 
         done = self.timeline.install(make_plan, key, ticket.order)
         self._done_planning(ticket)
@@ -348,18 +387,26 @@ class TrajectoryNode(Node):
         if res.reason == tl.REASON_SUPERSEDED:
             return self._result(goal_handle, Move.Result.PREEMPTED, res.message,
                                 self.timeline.state().q, 'abort')
+        if not res.success and res.reason in COLLISION_ERROR_CODES:
+            return self._result(goal_handle, COLLISION_ERROR_CODES[res.reason], res.message,
+                                self.timeline.state().q, 'abort')
         if not res.success:
             return self._reject(goal_handle, res.message)
         plan = res.plan
         if res.message:
             self.get_logger().info(res.message)
         self._publish_plan(plan, done.start_ns)
-        return self._follow(goal_handle, key, plan, done)
+        return self._follow(goal_handle, key, plan, done, res)
 
-    def _follow(self, goal_handle, key, plan, done):
+    def _follow(self, goal_handle, key, plan, done, res):
         """Feedback until the goal's plan ends, is preempted or the goal is canceled."""
         period_s = 1.0 / self.params.feedback_rate_hz
         feedback = Move.Feedback()
+        torques = _torque_fields(res)
+        for name, value in torques.items():
+            setattr(feedback, name, value)
+        slowed = f', slowed down {res.slowed_by:.3f}x to fit the motors' \
+            if res.slowed_by > 1.0 else ''
         version = None
         while True:
             now = self._now_ns()
@@ -374,7 +421,8 @@ class TrajectoryNode(Node):
             if now >= done.end_ns:
                 return self._result(goal_handle, Move.Result.SUCCESS,
                                     f'reached the target ({plan.profile}, '
-                                    f'{plan.duration_s:.3f} s)', plan.q_goal, 'succeed')
+                                    f'{plan.duration_s:.3f} s{slowed})', plan.q_goal, 'succeed',
+                                    torques)
             feedback.progress, left_s = tl.progress(done.start_ns, done.end_ns, now)
             feedback.time_left = ns_to_duration(int(left_s * NS))
             goal_handle.publish_feedback(feedback)
@@ -435,6 +483,16 @@ class TrajectoryNode(Node):
         self._action.destroy()
         self._follow_server.destroy()
         return super().destroy_node()
+
+
+def _torque_fields(res):
+    """Return the Move result/feedback torque fields of a motion.MoveResult."""
+    fields = {'slowed_by': float(getattr(res, 'slowed_by', 1.0))}
+    for name in ('peak_motor_torques_nm', 'torque_limits_nm'):
+        value = getattr(res, 'limits_nm' if name == 'torque_limits_nm' else name, None)
+        if value is not None:
+            fields[name] = [float(x) for x in value]
+    return fields
 
 
 @node_main

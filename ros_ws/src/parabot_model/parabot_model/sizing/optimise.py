@@ -28,7 +28,7 @@ import math
 import sys
 from typing import Callable, Dict, List, Tuple
 
-from .analysis import evaluate
+from .analysis import evaluate, static_part
 from .config import candidate_config
 from .loads import ArmDesign, BODIES
 from .sections import with_wall
@@ -71,7 +71,11 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
     Minimise mass(x) s.t.
 
     constraints(x)[k] <= 1, x[name] in range(sizes[name]). mass(x) may return inf for a candidate
-    that is not allowed (never evaluated).
+    that is not allowed (never evaluated). If `constraints` has an attribute ``cheap`` (a
+    function giving a subset of the constraints, fast), a candidate whose mass plus the
+    penalty of that subset already reaches the best objective is rejected without the full
+    evaluation: the subset's penalty is a lower bound, so the search path, the evaluations
+    counted and the optimum are those of the full evaluation.
     """
     if progress_every is not None and progress_every < 1:
         raise ValueError(f'progress_every: must be >= 1 or None, got {progress_every!r}')
@@ -88,13 +92,21 @@ def discrete_search(sizes: Dict[str, int], mass: Callable[[Dict[str, int]], floa
             if state['evals'] >= max_evaluations:
                 state['refused'] += 1          # a candidate left unevaluated: not converged
                 return math.inf, None
-            c = constraints(x)
             state['evals'] += 1
-            viol = sum(max(0.0, v - 1.0) for v in c.values())
-            cache[k] = (mass(x) + penalty * viol, c)
             if progress_every and state['evals'] % progress_every == 0 and best_c is not None:
                 say(f'  eval {state["evals"]:4d} of {max_evaluations}: best f = {best_f:.4f} '
                     f'mass = {mass(best):.4f}')
+            cheap = getattr(constraints, 'cheap', None)
+            if cheap is not None:
+                # a subset of the constraints: its penalty is a lower bound of the full one
+                c0 = cheap(x)
+                f0 = mass(x) + penalty * sum(max(0.0, v - 1.0) for v in c0.values())
+                if f0 >= best_f - 1e-12:       # cannot improve: the full evaluation is moot
+                    cache[k] = (f0, c0)
+                    return cache[k]
+            c = constraints(x)
+            viol = sum(max(0.0, v - 1.0) for v in c.values())
+            cache[k] = (mass(x) + penalty * viol, c)
         return cache[k]
 
     def say(msg):
@@ -180,6 +192,7 @@ class ArmProblem:
     kinds: Dict[str, str]
     length_values: Dict[str, List[float]]
     min_reach_m: float
+    materials: Tuple = ()          # candidate Materials (sizing.materials); () = design's only
 
     @property
     def sizes(self):
@@ -188,7 +201,12 @@ class ArmProblem:
             s[f'{b}.outer'] = len(self.outer_values[b])
             s[f'{b}.wall'] = len(self.wall_values[b])
         s.update({n: len(v) for n, v in self.length_values.items()})
+        if len(self.materials) > 1:
+            s['material'] = len(self.materials)
         return s
+
+    def material(self, x):
+        return self.materials[x['material']] if 'material' in x else self.base.material
 
     def tube(self, x, b):
         return self.outer_values[b][x[f'{b}.outer']], self.wall_values[b][x[f'{b}.wall']]
@@ -205,7 +223,8 @@ class ArmProblem:
         secs = {b: with_wall(self.kinds[b], *self.tube(x, b)) for b in BODIES}
         return self.base.replace(sections=secs, d2_m=self.length_values['d2'][x['d2']],
                                  d3_m=self.length_values['d3'][x['d3']],
-                                 d4_m=self.length_values['d4'][x['d4']])
+                                 d4_m=self.length_values['d4'][x['d4']],
+                                 material=self.material(x))
 
     def mass(self, x):
         if not self.allowed(x):
@@ -223,11 +242,16 @@ class ArmProblem:
             x[f'{b}.wall'] = closest(self.wall_values[b], sec.wall_m)
         for n, v in (('d2', design.d2_m), ('d3', design.d3_m), ('d4', design.d4_m)):
             x[n] = closest(self.length_values[n], v)
+        if len(self.materials) > 1:
+            x['material'] = next((i for i, m in enumerate(self.materials)
+                                  if m.name == design.material.name), 0)
         return x
 
 
-def arm_problem(design: ArmDesign, cfg) -> ArmProblem:
+def arm_problem(design: ArmDesign, cfg, with_material=False) -> ArmProblem:
+    """Return the problem; with_material adds the material (sizing.materials) as a variable."""
     return ArmProblem(
+        materials=tuple(cfg.materials) if with_material else (),
         base=design, outer_values={b: sorted(cfg.tubes[b].outer_m) for b in BODIES},
         wall_values={b: sorted(cfg.tubes[b].wall_m) for b in BODIES},
         kinds={b: cfg.tubes[b].kind for b in BODIES},
@@ -244,27 +268,44 @@ def arm_constraints(raw_config: dict, problem: ArmProblem, payload_kg, cfg, move
     config and evaluated by analysis.evaluate. include_motors=False leaves the peak motor
     torques out.
     """
+    desc = parse_description(raw_config)
+    statics = {}
+
+    def static(x):
+        k = tuple(sorted(x.items()))
+        if k not in statics:
+            statics.clear()                      # one at a time: cheap() then constraints()
+            statics[k] = static_part(desc, problem.design(x), payload_kg, cfg, pose_grid_n,
+                                     deflection_points)
+        return statics[k]
+
     def constraints(x):
         d = problem.design(x)
         robot = Robot(parse_description(candidate_config(raw_config, d)))
         ev = evaluate(robot, d, payload_kg, cfg, moves, pose_grid_n=pose_grid_n,
-                      deflection_points=deflection_points)
+                      deflection_points=deflection_points, static=static(x))
         if include_motors:
             return ev.constraints
         return {k: v for k, v in ev.constraints.items() if not k.startswith('peak torque')}
+
+    def cheap(x):
+        """Return the static constraints alone (a subset of constraints(x), no robot built)."""
+        return dict(static(x).constraints)
+
+    constraints.cheap = cheap
     return constraints
 
 
 def optimise_arm(raw_config: dict, design: ArmDesign, payload_kg, cfg, moves,
                  max_evaluations=None, progress=None, pose_grid_n=5, deflection_points=101,
-                 include_motors=True):
+                 include_motors=True, with_material=False):
     """
     Run the search from the thesis design (snapped to the catalogue).
 
     Candidates are evaluated on a coarser pose grid than the final report (re-evaluated there).
     include_motors=False leaves the peak motor torques out (the structural optimum).
     """
-    problem = arm_problem(design, cfg)
+    problem = arm_problem(design, cfg, with_material)
     progress = progress or (lambda msg: print(msg, file=sys.stderr, flush=True))
     constraints = arm_constraints(raw_config, problem, payload_kg, cfg, moves, pose_grid_n,
                                   deflection_points, include_motors)
@@ -287,4 +328,6 @@ def describe_x(problem: ArmProblem, x) -> Dict[str, str]:
     d = problem.design(x)
     out = {b: d.sections[b].label() for b in BODIES}
     out.update({'d2': f'{d.d2_m:.3f} m', 'd3': f'{d.d3_m:.3f} m', 'd4': f'{d.d4_m:.3f} m'})
+    if 'material' in x:
+        out['material'] = d.material.name
     return out
