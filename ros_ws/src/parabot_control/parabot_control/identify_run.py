@@ -21,6 +21,7 @@ from parabot_model.description import MOTOR_JOINTS
 from parabot_model.excitation import condition_number, Fourier, initial, \
     load as load_excitation, optimise, violation
 from parabot_model.regressor import base_parameters
+from parabot_model.torque_check import check_torques
 import rclpy
 from rclpy.action import ActionClient
 import yaml
@@ -202,8 +203,10 @@ def run_end_to_end(args, robot, config):
         ex0 = initial(robot, period_s=found.period_s, seed=int(raw.get('seed', 0)))
         how = f'optimised offline ({exc_file}; python -m parabot_model.excitation)'
     q, qd, qdd = found.sample(np.linspace(0.0, found.period_s, 1000))
-    if violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd)) > 0.0:
-        raise BagError(f'{exc_file}: the excitation leaves the limits of {config}')
+    torques = check_torques(robot, found.plan())
+    if violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd)) > 0.0 or not torques.ok:
+        raise BagError(f'{exc_file}: the excitation leaves the limits of {config}'
+                       + (f' ({torques.message})' if not torques.ok else ''))
     cond0 = condition_number(robot, base, ex0)
     cond1 = condition_number(robot, base, found)
     say(f'excitation cond(W): {cond0:.1f} before (random start), {cond1:.1f} after, {how}')

@@ -13,7 +13,8 @@ coefficients are optimised (:func:`optimise`) for the condition number of the ba
 (regressor.py) on samples of one period, under the joint position limits and the parallelogram
 range (limits.within_limits, with a margin), the velocity and acceleration limits and the
 drives' peak torque of the model (a fraction of each), by a penalty on the violations and
-scipy's L-BFGS-B; cond(W) before and after is returned. A period plays as a
+scipy's L-BFGS-B; the optimum is then checked densely, its torques by
+torque_check.check_torques; cond(W) before and after is returned. A period plays as a
 trajectory.SampledPlan (:meth:`Fourier.plan`), repeated ``periods`` times.
 """
 
@@ -214,12 +215,15 @@ def optimise(robot, base, start: Fourier, n_samples: int = 120, max_iter: int = 
         pass
     x = best['x'] if best['x'] is not None else x0
     ex = unpack(x)
-    # the limits held on the optimiser's samples: make sure they hold between them too
+    # the limits held on the optimiser's samples: make sure they hold between them too, the
+    # torques by the torque check of the planners (torque_check.check_torques: samples and
+    # its bound between them) at LIMIT_FRACTION of the peak
+    from .torque_check import check_torques
     dense = np.linspace(0.0, start.period_s, DENSE_SAMPLES)
     for _ in range(50):
         q, qd, qdd = ex.sample(dense)
         v = violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd))
-        if v == 0.0:
+        if v == 0.0 and check_torques(robot, ex.plan(), LIMIT_FRACTION).ok:
             break
         ex = Fourier(ex.q0, 0.98 * ex.a, 0.98 * ex.b, ex.period_s, ex.periods)
     return ExcitationResult(ex, cond0, condition_number(robot, base, ex, n_samples, reg), v,
