@@ -33,7 +33,7 @@ from .demo import DemoClient, run_cycles
 from .demo_analysis import cycle_window, read_run
 from .identify import BagError, EXCITATION_PERIOD_S, EXCITATION_PERIODS, identify_bags, say, \
     tracking_section, VALIDATED
-from .processes import config_dir, NodeProcess, stop_all
+from .processes import config_dir, NodeProcess, reserve_domain_id, stop_all
 
 POINT_RATE_HZ = 50.0          # points of the excitation's FollowTrajectory goal
 
@@ -224,6 +224,12 @@ def run_end_to_end(args, robot, config):
     def cycle(client):
         return run_cycles(client, client.robot, 1, args.validation_speed_scale)
 
+    # a ROS domain of its own (as the tests do): another bring-up on this machine (a demo in
+    # domain 0) would otherwise answer /parabot/follow_trajectory or publish /joint_states
+    if 'ROS_DOMAIN_ID' not in os.environ:
+        os.environ['ROS_DOMAIN_ID'] = str(reserve_domain_id())
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    say(f'ROS domain {os.environ["ROS_DOMAIN_ID"]}')
     rclpy.init()
     try:
         bag_u, _ = run_phase('excitation_unloaded', out, unloaded, config, config, args,
