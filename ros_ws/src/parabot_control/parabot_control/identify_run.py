@@ -21,6 +21,7 @@ from parabot_model.description import MOTOR_JOINTS
 from parabot_model.excitation import condition_number, Fourier, initial, \
     load as load_excitation, optimise, violation
 from parabot_model.regressor import base_parameters
+from parabot_model.torque_check import check_torques
 import rclpy
 from rclpy.action import ActionClient
 import yaml
@@ -32,7 +33,7 @@ from .demo import DemoClient, run_cycles
 from .demo_analysis import cycle_window, read_run
 from .identify import BagError, EXCITATION_PERIOD_S, EXCITATION_PERIODS, identify_bags, say, \
     tracking_section, VALIDATED
-from .processes import config_dir, NodeProcess, stop_all
+from .processes import config_dir, NodeProcess, reserve_domain_id, stop_all
 
 POINT_RATE_HZ = 50.0          # points of the excitation's FollowTrajectory goal
 
@@ -202,8 +203,10 @@ def run_end_to_end(args, robot, config):
         ex0 = initial(robot, period_s=found.period_s, seed=int(raw.get('seed', 0)))
         how = f'optimised offline ({exc_file}; python -m parabot_model.excitation)'
     q, qd, qdd = found.sample(np.linspace(0.0, found.period_s, 1000))
-    if violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd)) > 0.0:
-        raise BagError(f'{exc_file}: the excitation leaves the limits of {config}')
+    torques = check_torques(robot, found.plan())
+    if violation(robot, q, qd, qdd, robot.motor_torques(q, qd, qdd)) > 0.0 or not torques.ok:
+        raise BagError(f'{exc_file}: the excitation leaves the limits of {config}'
+                       + (f' ({torques.message})' if not torques.ok else ''))
     cond0 = condition_number(robot, base, ex0)
     cond1 = condition_number(robot, base, found)
     say(f'excitation cond(W): {cond0:.1f} before (random start), {cond1:.1f} after, {how}')
@@ -221,6 +224,12 @@ def run_end_to_end(args, robot, config):
     def cycle(client):
         return run_cycles(client, client.robot, 1, args.validation_speed_scale)
 
+    # a ROS domain of its own (as the tests do): another bring-up on this machine (a demo in
+    # domain 0) would otherwise answer /parabot/follow_trajectory or publish /joint_states
+    if 'ROS_DOMAIN_ID' not in os.environ:
+        os.environ['ROS_DOMAIN_ID'] = str(reserve_domain_id())
+        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    say(f'ROS domain {os.environ["ROS_DOMAIN_ID"]}')
     rclpy.init()
     try:
         bag_u, _ = run_phase('excitation_unloaded', out, unloaded, config, config, args,
