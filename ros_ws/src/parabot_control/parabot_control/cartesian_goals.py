@@ -28,6 +28,8 @@ from parabot_interfaces.msg import CartesianWaypoint
 from parabot_interfaces.srv import ComputeCartesianPath
 from parabot_model import cartesian as ca
 from parabot_model import trajectory as tj
+from parabot_model.motion import MoveResult
+from parabot_model.time_optimal import torque_limits
 from rclpy.callback_groups import ReentrantCallbackGroup
 
 from .conversions import BASE_FRAME, joint_trajectory_msg, motor_vector_from_joint_state, \
@@ -184,7 +186,14 @@ class CartesianGoals:
             return tj.PlanResult(False, tj.REASON_TOO_LONG, (
                 f'speed_scale: {speed_scale!r} makes this path last {res.plan.duration_s:.6g} '
                 f's, longer than the longest allowed, {max_duration_s:g} s'))
-        return res.plan_result()
+        # a motion.MoveResult, as trajectory_node's other plans: with the plan's peak torques
+        # (at its knots) against the timing's limits; slowed_by 1 (no torque slow-down: the
+        # timing is within the motors' limits by construction)
+        knots = res.plan
+        tau = np.asarray(self._robot.motor_torques(knots.q, knots.qd, knots.qdd))
+        peaks = np.max(np.abs(tau), axis=0)
+        return MoveResult(True, tj.REASON_OK, res.note, knots, peaks,
+                          torque_limits(self._robot))
 
     # --- compute_cartesian_path -----------------------------------------------------------------
     def _handle_compute(self, request, response):
