@@ -108,3 +108,38 @@ def test_progress_every_n_evaluations():
     assert ticks[0].startswith('  eval    5 of')
     with pytest.raises(ValueError, match=r'^progress_every: must be >= 1 or None, got 0$'):
         discrete_search(sizes, mass, cons, x0, progress_every=0)
+
+
+def test_cheap_lower_bound_changes_nothing_but_the_work():
+    """
+    Check the ``cheap`` subset of constraints: same optimum, history and evaluations.
+
+    min a + b + c s.t. a b >= 30 (cheap) and b c >= 20 (expensive), a, b, c in 1..12. With the
+    cheap subset, the expensive constraint is computed only where the cheap penalty cannot
+    already reject the candidate; everything the search returns is the same.
+    """
+    sizes = {'a': 12, 'b': 12, 'c': 12}
+    calls = {'full': 0}
+
+    def mass(x):
+        return sum(v + 1 for v in x.values())
+
+    def cheap(x):
+        return {'ab': 30.0 / ((x['a'] + 1) * (x['b'] + 1))}
+
+    def full(x):
+        calls['full'] += 1
+        return {**cheap(x), 'bc': 20.0 / ((x['b'] + 1) * (x['c'] + 1))}
+
+    def with_cheap(x):
+        return full(x)
+
+    with_cheap.cheap = cheap
+    x0 = {'a': 11, 'b': 11, 'c': 11}
+    plain = discrete_search(sizes, mass, full, x0)
+    n_plain, calls['full'] = calls['full'], 0
+    fast = discrete_search(sizes, mass, with_cheap, x0)
+    assert (fast.x, fast.mass, fast.evaluations, fast.history, fast.stop_reason) == \
+        (plain.x, plain.mass, plain.evaluations, plain.history, plain.stop_reason)
+    assert fast.constraints == plain.constraints and 'bc' in fast.constraints
+    assert calls['full'] < n_plain
