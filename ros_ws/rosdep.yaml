@@ -31,3 +31,24 @@ python3-imageio-ffmpeg-pip:
   ubuntu:
     pip:
       packages: [imageio-ffmpeg]
+python3-cvxpy-pip:
+  debian:
+    pip:
+      packages: [cvxpy]
+  ubuntu:
+    pip:
+      packages: [cvxpy]
+python3-numba-pip:
+  debian:
+    pip:
+      packages: [numba]
+  ubuntu:
+    pip:
+      packages: [numba]
+python3-ompl-pip:
+  debian:
+    pip:
+      packages: [ompl]
+  ubuntu:
+    pip:
+      packages: [ompl]

@@ -33,11 +33,14 @@ PYTHON_KEYS = {
     'matplotlib': 'python3-matplotlib',
     'sympy': 'python3-sympy',
     'scipy': 'python3-scipy',
+    'cvxpy': 'python3-cvxpy-pip',
     'ruckig': 'python3-ruckig-pip',
     'mcap': 'python3-mcap-pip',
     'PIL': 'python3-pil',
     'foxglove': 'python3-foxglove-sdk-pip',
     'imageio_ffmpeg': 'python3-imageio-ffmpeg-pip',
+    'numba': 'python3-numba-pip',
+    'ompl': 'python3-ompl-pip',
 }
 RUN_DEPENDS = ('exec_depend', 'depend', 'build_export_depend')
 

@@ -33,6 +33,16 @@ Modes (parameter `mode`, fixed at start):
              for feedforward_timeout_s). joint4 (wrist roll): /parabot/feedforward does not
              carry it, so the sim computes it from the reference with robot.motor_torques
              (wrist_feedforward: true, default) or leaves it to the PD (false).
+Plant and measurement (the identification's "real arm", make identify):
+  plant_config  a robot YAML whose dynamics the dynamic mode integrates ('' = robot_config:
+                the model is the plant); robot_config stays the controller's model (limits,
+                saturation, the joint4 feedforward). E.g. config/plant_example.yaml.
+  effort_noise_nm, position_noise_rad, velocity_noise_rad_s  standard deviations of Gaussian
+                noise added to the published motor effort, position and velocity (passive
+                joints from the noisy motor angles); the state integrated is not touched.
+                noise_seed seeds it (reproducible runs). Defaults 0: exact measurements.
+  publish_every_period  (dynamic) a tick that comes late publishes every period it integrates
+                at its own stamp, not only the last state (default false).
 Both modes start at the robot config's home configuration, at rest. /joint_states is stamped
 with the simulation time of the state (dynamic) or the publish time (kinematic).
 Scheduling: realtime_priority > 0 (10 in config/robot_sim_node.yaml) puts the spinning thread
@@ -71,6 +81,12 @@ class RobotSimParams:
     rate_hz: float
     realtime_priority: int
     simulation: SimulationParams
+    plant_config: str = ''
+    effort_noise_nm: float = 0.0
+    position_noise_rad: float = 0.0
+    velocity_noise_rad_s: float = 0.0
+    noise_seed: int = 0
+    publish_every_period: bool = False
 
 
 def _build_model(robot):
@@ -128,16 +144,43 @@ class RobotSimNode(Node):
             'wall-clock simulation keeps its rate on a loaded machine; 0 = normal '
             'scheduling. Refused (no CAP_SYS_NICE / rtprio limit): a warning, normal '
             'scheduling', read_only=True, low=0, high=99)
+        plant_config = declare(
+            self, 'plant_config', '',
+            "Robot YAML whose dynamics the dynamic mode integrates ('' = robot_config)",
+            read_only=True)
+        noise = [declare(self, name, 0.0, text, read_only=True, low=0.0, high=high)
+                 for name, text, high in (
+                     ('effort_noise_nm', 'Std deviation of the noise on the published motor '
+                      'effort, N.m (0 = exact)', 10.0),
+                     ('position_noise_rad', 'Std deviation of the noise on the published '
+                      'positions, rad (0 = exact)', 0.1),
+                     ('velocity_noise_rad_s', 'Std deviation of the noise on the published '
+                      'velocities, rad/s (0 = exact)', 1.0))]
+        noise_seed = declare(self, 'noise_seed', 0, 'Seed of the measurement noise',
+                             read_only=True, low=0, high=2**31 - 1)
+        every = declare(self, 'publish_every_period', False,
+                        'dynamic mode: a late tick publishes every period it integrates, each '
+                        'at its own stamp (a complete record for the identification), instead '
+                        'of the last state only', read_only=True)
         self.params = p = RobotSimParams(robot_config, mode, rate_hz, realtime_priority,
-                                         simulation)
+                                         simulation, plant_config, *noise, noise_seed, every)
         self.mode = mode
         self.realtime_error = set_realtime_priority(self, realtime_priority)
         self.robot = load_node_robot(NODE, robot_config, _build_model)
         warn_if_slow_dynamics(self, self.robot)
         # all seven joint angles theta = theta0 + G q (the loop closure is affine)
         self.theta0, self.G = joint_angle_map(self.robot)
-        self.sim = Simulator(self.robot, p.simulation, t_ns=self.get_clock().now().nanoseconds)
+        self.plant = self.robot
+        if p.plant_config:
+            self.plant = load_node_robot(NODE + ': plant_config', p.plant_config, _build_model)
+            warn_if_slow_dynamics(self, self.plant)
+        self._noise = np.array([p.position_noise_rad, p.velocity_noise_rad_s,
+                                p.effort_noise_nm])
+        self._rng = np.random.default_rng(p.noise_seed)
+        self.sim = Simulator(self.robot, p.simulation, t_ns=self.get_clock().now().nanoseconds,
+                             plant=self.plant)
         self._reader = MotorReferenceReader('reference')
+        self._published_ns = None
         self._msg = JointState(name=list(ALL_JOINTS))
         self._lag_s = 0.0
         qos = QoSProfile(depth=10)
@@ -153,7 +196,10 @@ class RobotSimNode(Node):
                if p.mode == 'dynamic' else '')
             + (f', SCHED_FIFO {p.realtime_priority}'
                if p.realtime_priority > 0 and not self.realtime_error else '')
-            + f' (robot {p.robot_config})')
+            + f' (robot {p.robot_config}'
+            + (f', plant {p.plant_config}' if p.plant_config else '')
+            + (f', noise q {p.position_noise_rad:g} rad qd {p.velocity_noise_rad_s:g} rad/s '
+               f'effort {p.effort_noise_nm:g} N.m' if self._noise.any() else '') + ')')
 
     # ------------------------------------------------------------------ inputs
     def _on_reference(self, msg):
@@ -202,12 +248,24 @@ class RobotSimNode(Node):
                 self._advance(now_ns)
             else:
                 self.sim.follow(now_ns)
-            self._publish()
+            if self.sim.t_ns != self._published_ns:
+                self._publish()
         except Exception as exc:
             self.get_logger().error(f'simulation step failed: {exc!r}',
                                     throttle_duration_sec=1.0)
 
     def _advance(self, t_ns):
+        if self.params.publish_every_period:
+            # a late tick (the process was not scheduled): the states it integrates are
+            # published one period apart, each at its own stamp, instead of the last one only
+            period_ns = int(round(1e9 / self.params.rate_hz))
+            while self._published_ns is not None and \
+                    self._published_ns + 2 * period_ns <= t_ns:
+                self._advance_to(self._published_ns + period_ns)
+                self._publish()
+        self._advance_to(t_ns)
+
+    def _advance_to(self, t_ns):
         report = self.sim.advance_to(t_ns, max_steps=MAX_SUBSTEPS)
         if report.dropped_s:    # could not keep up (or the process was stopped)
             self._lag_s += report.dropped_s
@@ -220,12 +278,17 @@ class RobotSimNode(Node):
 
     def _publish(self):
         sim, msg = self.sim, self._msg
+        self._published_ns = sim.t_ns
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(sim.t_ns, 1_000_000_000)
-        msg.position = (self.theta0 + self.G @ sim.q).tolist()
-        msg.velocity = (self.G @ sim.qd).tolist()
+        q, qd, tau = sim.q, sim.qd, sim.tau
+        if self._noise.any():
+            dq, dqd, dtau = self._rng.normal(size=(3, 4)) * self._noise[:, None]
+            q, qd, tau = q + dq, qd + dqd, tau + dtau
+        msg.position = (self.theta0 + self.G @ q).tolist()
+        msg.velocity = (self.G @ qd).tolist()
         effort = [0.0] * 7
         for i, k in enumerate(MOTOR_IN_ALL):
-            effort[k] = float(sim.tau[i])
+            effort[k] = float(tau[i])
         msg.effort = effort
         self._pub.publish(msg)
 
