@@ -783,11 +783,3 @@ def stop_plan(start: MotionState, limits: KinematicLimits) -> Optional[PlanResul
         return _fail(REASON_PLANNER, error)
     q_end, _, _ = traj.at_time(traj.duration)
     return PlanResult(True, REASON_OK, '', RuckigPlan(start, np.array(q_end), traj))
-
-
-def __getattr__(name):
-    """Re-export the plan classes of the other motion laws (thesis §4.7.1, motion_laws.py)."""
-    if name in ('LawPlan', 'plan_law', 'MotionLaw'):
-        from . import motion_laws
-        return getattr(motion_laws, name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

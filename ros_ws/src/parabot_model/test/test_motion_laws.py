@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 from parabot_model.motion_laws import law, LawPlan, LAWS, plan_law, shortest_duration
-from parabot_model.trajectory import KinematicLimits, LawPlan as ReExported
+from parabot_model.trajectory import KinematicLimits
 import pytest
 from scipy.optimize import minimize_scalar
 
@@ -108,7 +108,7 @@ def test_synchronised_plan_peaks_within_limits_and_sampled(name):
     q0 = np.array([-1.0, -1.5, -3.0, 0.0])
     q1 = np.array([1.2, -0.6, -2.4, 2.0])
     plan = plan_law(name, q0, q1, limits)
-    assert isinstance(plan, ReExported)
+    assert isinstance(plan, LawPlan)
     v, a, _ = plan.peaks()
     assert np.all(v <= limits.velocity * (1 + 1e-12))
     assert np.all(a <= limits.acceleration * (1 + 1e-12))
