@@ -262,7 +262,7 @@ class TaskRun:
             m = which == k
             u = np.clip(s[m] - sp.s0, 0.0, sp.length)
             p[m], dp[m], ddp[m] = sp.piece.derivs(sp.u0 + u)
-            r[m], dr[m], ddr[m] = _hermite3(sp.roll, sp.length, u)
+            r[m], dr[m], ddr[m] = _hermite5(sp.roll, sp.length, u)
         return p, dp, ddp, r, dr, ddr
 
     def span_index(self, s: float) -> int:
@@ -272,8 +272,16 @@ class TaskRun:
         return self.spans[k].piece.index
 
 
-def _hermite3(roll, length, u):
-    """Cubic Hermite r(u) on [0, length] from (r0, r1, dr0, dr1): r, dr/du, d2r/du2."""
+def _hermite5(roll, length, u):
+    """
+    Return r, dr/du, d2r/du2 of the roll on [0, length] from (r0, r1, dr0, dr1).
+
+    A quintic Hermite with d2r/du2 = 0 at both ends: the roll is C2 along the path (its
+    second derivative is 0 on the linear pieces and continuous into a blend), so the wrist's
+    jerk stays bounded at the blend's ends; with dr0 = dr1 = (r1 - r0) / length it is the
+    straight line itself. Coefficients (t = u / length, a = dr0 h, b = dr1 h, D = r1 - r0 - a,
+    E = b - a): r = r0 + a t + (10 D - 4 E) t^3 + (7 E - 15 D) t^4 + (6 D - 3 E) t^5.
+    """
     r0, r1, m0, m1 = roll
     if length <= 0.0:
         z = np.zeros_like(u)
@@ -281,10 +289,12 @@ def _hermite3(roll, length, u):
     h = length
     t = u / h
     a, b = m0 * h, m1 * h
-    c2 = 3 * (r1 - r0) - 2 * a - b
-    c3 = -2 * (r1 - r0) + a + b
-    return (r0 + t * (a + t * (c2 + t * c3)), (a + t * (2 * c2 + 3 * t * c3)) / h,
-            (2 * c2 + 6 * t * c3) / (h * h))
+    D, E = r1 - r0 - a, b - a
+    c3, c4, c5 = 10.0 * D - 4.0 * E, 7.0 * E - 15.0 * D, 6.0 * D - 3.0 * E
+    r = r0 + t * (a + t * t * (c3 + t * (c4 + t * c5)))
+    dr = (a + t * t * (3.0 * c3 + t * (4.0 * c4 + t * 5.0 * c5))) / h
+    ddr = t * (6.0 * c3 + t * (12.0 * c4 + t * 20.0 * c5)) / (h * h)
+    return r, dr, ddr
 
 
 def _unit(v):
@@ -1141,7 +1151,7 @@ def _cut(run, s_end):
         if sp.s0 >= s_end:
             break
         u1 = min(sp.u1, sp.u0 + (s_end - sp.s0))
-        r_end = _hermite3(sp.roll, sp.length, np.array([u1 - sp.u0]))
+        r_end = _hermite5(sp.roll, sp.length, np.array([u1 - sp.u0]))
         out.spans.append(_Span(sp.piece, sp.u0, u1, sp.s0,
                                (sp.roll[0], float(r_end[0][0]), sp.roll[2],
                                 float(r_end[1][0]))))

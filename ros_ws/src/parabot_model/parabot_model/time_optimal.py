@@ -807,17 +807,29 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
                                  * TIGHTEN, vel_scale)
             acc_scale = np.where(acc_over, acc_scale * klim.acceleration
                                  / check.peak_acceleration * TIGHTEN, acc_scale)
+            # the path's own third derivative gives a jerk d3q/ds3 sd^3 that no smoothing
+            # removes: slow the joint down (jerk ~ speed^3 along a fixed path)
+            vel_scale = np.where(jerk_over, np.minimum(
+                vel_scale, check.peak_velocity / klim.velocity
+                * np.cbrt(klim.jerk / check.peak_jerk) * TIGHTEN), vel_scale)
         if rate_over.any() or jerk_over.any():
             growth = max(float(np.max(check.peak_rate_nm_s / rate_limit)),
                          float(np.max(np.where(jerk_over, check.peak_jerk / klim.jerk, 0.0))))
             width *= max(FILTER_WIDTH_GROWTH, growth)
     worst = int(np.argmax(check.peak_torque_nm / limit))
+    excess = [f'{MOTOR_JOINTS[j]} {what} {float(peak[j]):.4g} (limit {float(lim[j]):.4g})'
+              for what, peak, lim, over_j in (
+                  ('velocity', check.peak_velocity, klim.velocity, vel_over),
+                  ('acceleration', check.peak_acceleration, klim.acceleration, acc_over),
+                  ('jerk', check.peak_jerk, klim.jerk, jerk_over))
+              for j in np.flatnonzero(over_j)]
     return _fail(REASON_INFEASIBLE, (
         f'time-optimal: no plan within the limits after {MAX_REPLANS} tightening rounds: '
         f'{MOTOR_JOINTS[worst]} peaks at {float(check.peak_torque_nm[worst]):.4g} N.m '
         f'(limit {float(limit[worst]):.4g} N.m), torque rate '
         f'{float(check.peak_rate_nm_s[worst]):.4g} N.m/s (limit '
-        f'{float(rate_limit[worst]):.4g} N.m/s)'))
+        f'{float(rate_limit[worst]):.4g} N.m/s)'
+        + (f'; over its kinematic limits: {", ".join(excess)}' if excess else '')))
 
 
 def _restricted(path, evaluator, shift, extra, sd_max):

@@ -398,3 +398,20 @@ def test_zero_radius_corner_stops_there():
     p = tool_points(q)
     i = int(np.argmin(np.linalg.norm(p - P, axis=1)))
     assert np.linalg.norm(p[i] - P) < 1e-6 and np.abs(qd[i]).max() < 1e-2
+
+
+def test_roll_interpolation_is_c2_and_matches_its_end_conditions():
+    """The roll's quintic Hermite: ends, end slopes and zero end curvature (finite differences)."""
+    from parabot_model.cartesian import _hermite5
+    roll, h = (0.3, 1.1, 2.0, -0.5), 0.07
+    u = np.linspace(0.0, h, 2001)
+    r, dr, ddr = _hermite5(roll, h, u)
+    assert r[0] == pytest.approx(0.3, abs=1e-15) and r[-1] == pytest.approx(1.1, abs=1e-12)
+    assert dr[0] == pytest.approx(2.0, abs=1e-12) and dr[-1] == pytest.approx(-0.5, abs=1e-10)
+    assert abs(ddr[0]) < 1e-9 and abs(ddr[-1]) < 1e-7
+    du = u[1] - u[0]
+    assert np.max(np.abs(np.gradient(r, du)[2:-2] - dr[2:-2])) < 1e-5 * np.max(np.abs(dr))
+    assert np.max(np.abs(np.gradient(dr, du)[2:-2] - ddr[2:-2])) < 1e-4 * np.max(np.abs(ddr))
+    # linear data: the straight line itself
+    r, dr, ddr = _hermite5((0.0, 0.7, 10.0, 10.0), 0.07, u)
+    assert np.allclose(r, 10.0 * u, atol=1e-14) and np.allclose(ddr, 0.0, atol=1e-9)
