@@ -474,7 +474,9 @@ def test_localhost_range_nothing_crosses(hosts, tmp_path):
     assert {'robot_sim_node', 'dynamics_node'} <= set(seen['robot']['nodes']), seen
     assert not {'ik_node', 'trajectory_node'} & set(seen['robot']['nodes']), seen
     assert not {'robot_sim_node', 'dynamics_node'} & set(seen['operator']['nodes']), seen
-    assert not {'/joint_states', '/parabot/feedforward', '/diagnostics'} & \
-        set(seen['operator']['topics']), seen
+    # /joint_states is not in this set: the operator's own trajectory_node subscribes to it
+    # (FollowTrajectory's path tolerance), so its graph lists the topic whatever crosses; the
+    # link's forwarded count below shows that nothing does
+    assert not {'/parabot/feedforward', '/diagnostics'} & set(seen['operator']['topics']), seen
     for way in ('a_to_b', 'b_to_a'):
         assert stats[way].get('udp_forwarded', 0) == 0, stats

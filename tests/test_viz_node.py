@@ -355,10 +355,11 @@ def test_view_launch_file_matches_the_urdf_the_sim_and_the_rviz_config():
     rviz = pkg / consts['RVIZ_CONFIG'][1] / consts['RVIZ_CONFIG'][2]
     assert (config_dir() / f"{consts['SIM']}.yaml").is_file()
     robot = ET.parse(urdf).getroot()
-    children = {j.find('child').get('link') for j in robot.iter('joint')}
+    # the kinematic joints are the robot's direct children (<ros2_control> has <joint> too)
+    children = {j.find('child').get('link') for j in robot.findall('joint')}
     roots = [link.get('name') for link in robot.iter('link') if link.get('name') not in children]
     assert roots == ['base_link']
-    moving = [j.get('name') for j in robot.iter('joint') if j.get('type') != 'fixed']
+    moving = [j.get('name') for j in robot.findall('joint') if j.get('type') != 'fixed']
     assert moving and set(moving) <= set(ALL_JOINTS), moving
     cfg = yaml.safe_load(rviz.read_text())['Visualization Manager']
     assert cfg['Global Options']['Fixed Frame'] == roots[0]
