@@ -31,8 +31,8 @@ from .client_util import spin_until
 from .conversions import joint_trajectory_msg
 from .demo import DemoClient, run_cycles
 from .demo_analysis import cycle_window, read_run
-from .identify import BagError, EXCITATION_PERIOD_S, EXCITATION_PERIODS, identify_bags, say, \
-    tracking_section, VALIDATED
+from .identify_offline import BagError, EXCITATION_PERIOD_S, EXCITATION_PERIODS, \
+    identify_bags, say, tracking_section, VALIDATED
 from .processes import config_dir, NodeProcess, reserve_domain_id, stop_all
 
 POINT_RATE_HZ = 50.0          # points of the excitation's FollowTrajectory goal
