@@ -24,6 +24,44 @@ def pytest_configure(config):
         os.environ['PARABOT_TEST_DOMAIN_LOCKED'] = '1'
     os.environ['ROS_DOMAIN_ID'] = os.environ['PARABOT_TEST_DOMAIN']
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    # this process's in-process servers and every node it starts: the nodes' DDS profiles
+    from parabot_control.processes import use_dds_profiles
+    use_dds_profiles()
+
+
+@pytest.fixture(scope='module', autouse=True)
+def _no_process_outlives_its_module(request):
+    """
+    After each test module: no process started in this run's domain is still running.
+
+    A node process a test left behind keeps answering in the run's domain (a second
+    trajectory_node holding home mixed its reference into a later test's stream): it is named
+    here, at the module that left it, and stopped by its PID (SIGINT, then SIGTERM, then
+    SIGKILL) so that the modules after it run clean. Module-scoped fixtures (a node shared by
+    a module's tests) are torn down before this check.
+    """
+    yield
+    from parabot_control.processes import processes_in_domain, stop_pid
+    left = processes_in_domain(int(os.environ['ROS_DOMAIN_ID']))
+    # processes of this run's own ancestry (an exported ROS_DOMAIN_ID in the caller's shell)
+    # are not the tests'
+    left = {pid: argv for pid, argv in left.items() if pid not in _ancestors()}
+    for pid in left:
+        stop_pid(pid)
+    assert not left, (f'{request.module.__name__}: processes outlived its tests in ROS domain '
+                      f'{os.environ["ROS_DOMAIN_ID"]} (stopped now): {left}')
+
+
+def _ancestors():
+    pids, pid = set(), os.getpid()
+    while pid > 1:
+        pids.add(pid)
+        try:
+            with open(f'/proc/{pid}/stat') as f:
+                pid = int(f.read().rsplit(')', 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            break
+    return pids
 
 
 @pytest.fixture

@@ -197,6 +197,14 @@ def viz(node_processes, ros_context, tmp_path):
     while not peer.states and time.monotonic() < deadline:
         time.sleep(0.05)
     assert peer.states, (tmp_path / 'sim.log').read_text()
+    # viz_node has discovered this process's plan and reference publishers (seen once in a full
+    # run: matched only after the 3 s a test listens, so no planned path was drawn)
+    deadline = time.monotonic() + 30.0
+    while time.monotonic() < deadline and not (peer.plan_pub.get_subscription_count() >= 1
+                                               and peer.pub.get_subscription_count() >= 2):
+        time.sleep(0.05)
+    assert peer.plan_pub.get_subscription_count() >= 1, (tmp_path / 'viz.log').read_text()
+    assert peer.pub.get_subscription_count() >= 2, (tmp_path / 'viz.log').read_text()
     yield port, peer, sim, viz
     peer.close()
 

@@ -31,7 +31,8 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob(os.path.join(repo_config, '*.yaml'))),
+        ('share/' + package_name + '/config', glob(os.path.join(repo_config, '*.yaml'))
+         + glob(os.path.join(repo_config, '*.xml'))),
         ('share/' + package_name + '/launch', glob('launch/*.py')),
         ('share/' + package_name + '/config/foxglove',
          glob(os.path.join(repo_config, 'foxglove', '*.json'))),

@@ -44,9 +44,12 @@ def node_main(main):
 
     Decorator for a node's ``main()``: a `StartupError` raised while starting becomes its
     one line on stderr and exit status 2 (never a traceback); other exits pass through.
+    Before it runs, Fast DDS is pointed at parabot's profiles (`processes.use_dds_profiles`).
     """
     @functools.wraps(main)
     def wrapper(*args, **kwargs):
+        from parabot_control.processes import use_dds_profiles
+        use_dds_profiles()          # before rclpy.init: Fast DDS reads it once
         try:
             return main(*args, **kwargs)
         except StartupError as exc:
