@@ -535,16 +535,29 @@ def linear_range(plan: Plan, w: ArrayLike,
     """
     if hasattr(plan, 'linear_range'):
         return plan.linear_range(w)
-    w = np.asarray(w, dtype=float)
-    best = [math.inf, -math.inf, 0.0, 0.0]
+    lo, hi, t_lo, t_hi = _sampled_ranges(plan, np.atleast_2d(np.asarray(w, dtype=float)), dt_s)
+    return float(lo[0]), float(hi[0]), float(t_lo[0]), float(t_hi[0])
+
+
+def _sampled_ranges(plan, W: np.ndarray, dt_s: float):
+    """
+    Return (min, max, t_min, t_max), each (m,), of W q(t) over a plan's samples.
+
+    One pass over the sample times of `_check_times` for all rows of W (m, 4): the plan is
+    evaluated once per time, not once per row. A first minimum (maximum) is kept on ties.
+    """
+    m = W.shape[0]
+    lo, hi = np.full(m, math.inf), np.full(m, -math.inf)
+    t_lo, t_hi = np.zeros(m), np.zeros(m)
     for t in _check_times(plan, dt_s):
-        y = plan.sample_arrays(t)[0] @ w
-        lo, hi = int(np.argmin(y)), int(np.argmax(y))
-        if y[lo] < best[0]:
-            best[0], best[2] = float(y[lo]), float(t[lo])
-        if y[hi] > best[1]:
-            best[1], best[3] = float(y[hi]), float(t[hi])
-    return tuple(best)
+        y = plan.sample_arrays(t)[0] @ W.T            # (n, m)
+        i, k = np.argmin(y, axis=0), np.argmax(y, axis=0)
+        cols = np.arange(m)
+        y_lo, y_hi = y[i, cols], y[k, cols]
+        better_lo, better_hi = y_lo < lo, y_hi > hi
+        lo, t_lo = np.where(better_lo, y_lo, lo), np.where(better_lo, t[i], t_lo)
+        hi, t_hi = np.where(better_hi, y_hi, hi), np.where(better_hi, t[k], t_hi)
+    return lo, hi, t_lo, t_hi
 
 
 def _check_times(plan, dt_s):
@@ -570,8 +583,11 @@ def check_path(desc: RobotDescription, plan: Plan,
     hi = np.array([desc.limits[j].upper for j in MOTOR_JOINTS])
     if hasattr(plan, 'linear_ranges'):       # all five ranges in one pass
         ranges = [tuple(r) for r in np.array(plan.linear_ranges(PATH_WEIGHTS)).T.tolist()]
-    else:
+    elif hasattr(plan, 'linear_range'):
         ranges = [linear_range(plan, w, dt_s) for w in PATH_WEIGHTS]
+    else:                                    # sampled: one pass over the samples for all five
+        ranges = [tuple(r) for r in
+                  np.array(_sampled_ranges(plan, PATH_WEIGHTS, dt_s)).T.tolist()]
     for i, joint in enumerate(MOTOR_JOINTS):
         qmin, qmax, _, _ = ranges[i]
         if qmin < lo[i] - LIMIT_TOL_RAD or qmax > hi[i] + LIMIT_TOL_RAD:

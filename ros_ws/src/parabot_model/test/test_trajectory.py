@@ -443,3 +443,36 @@ def test_sampled_plan_reproduces_a_quintic_and_is_checked():
     assert reason == tj.REASON_PARALLELOGRAM and 'joint2 - joint5' in message
     with pytest.raises(ValueError):
         tj.SampledPlan(smp.t, smp.q, smp.qd + 1.0, smp.qdd)     # not at rest at the end
+
+
+def test_sampled_plan_ranges_are_those_of_its_samples():
+    """
+    A sampled plan's range of w . q (what check_path bounds) is the extreme of its samples.
+
+    The plan is sampled here by hand at its knots and every 1 ms (the check's times) and the
+    minimum and maximum of each of the five rows (the four joints and psi) are taken with
+    numpy; linear_range and check_path's one pass over the samples give the same values and
+    the times where they occur. A quintic through 2 s has its psi extreme inside a knot
+    interval, where only the 1 ms grid sees it.
+    """
+    quintic = tj.QuinticPlan(HOME, HOME + [0.9, 0.5, -0.3, 1.4], 2.0)
+    smp = tj.sample(quintic, 7)
+    plan = tj.SampledPlan(smp.t, smp.q, smp.qd, smp.qdd)
+    t = np.concatenate((plan.t, np.arange(int(2.0 / tj.PATH_CHECK_DT_S) + 1)
+                        * tj.PATH_CHECK_DT_S, [2.0]))
+    y = plan.sample_arrays(t)[0] @ tj.PATH_WEIGHTS.T
+    for row, w in enumerate(tj.PATH_WEIGHTS):
+        lo, hi, t_lo, t_hi = tj.linear_range(plan, w)
+        assert lo == y[:, row].min() and hi == y[:, row].max()
+        assert plan.sample_arrays(t_lo)[0] @ w == lo and plan.sample_arrays(t_hi)[0] @ w == hi
+    # a plan through the psi limit: the message names the time of the samples' extreme
+    bad = tj.QuinticPlan(np.array([0.0, -0.4, -2.9, 0.0]), np.array([0.0, -0.4, -3.4, 0.0]),
+                         2.0)
+    smp = tj.sample(bad, 10)
+    plan = tj.SampledPlan(smp.t, smp.q, smp.qd, smp.qdd)
+    t = np.concatenate((plan.t, np.arange(2001) * tj.PATH_CHECK_DT_S, [2.0]))
+    psi = plan.sample_arrays(t)[0] @ tj.PSI_WEIGHTS
+    reason, message = tj.check_path(DESC, plan)
+    assert reason == tj.REASON_PARALLELOGRAM
+    assert f'at t = {t[np.argmax(psi)]:.3f} s' in message or \
+        f'at t = {t[np.argmin(psi)]:.3f} s' in message, message
