@@ -749,6 +749,7 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
     width = MIN_FILTER_WIDTH_S
     shift = -1.0
     sd0, sdd0 = start
+    check = None
     for _ in range(MAX_REPLANS + 1):
         # a path started while moving (docs/time-optimal.md): the filter's history is the
         # motion at constant acceleration sdd0, TOPP-RA starts at s = shift with speed
@@ -816,6 +817,11 @@ def _plan(robot, path, scale, limit, kinematic, sd_max, extra, start, rate_limit
             growth = max(float(np.max(check.peak_rate_nm_s / rate_limit)),
                          float(np.max(np.where(jerk_over, check.peak_jerk / klim.jerk, 0.0))))
             width *= max(FILTER_WIDTH_GROWTH, growth)
+    if check is None:           # every round widened the filter of a moving start
+        return _fail(REASON_INFEASIBLE, (
+            f'time-optimal: the torque-rate smoothing of this start while moving (ds/dt '
+            f'{sd0 * scale!r}, d2s/dt2 {sdd0 * scale * scale!r}) did not settle: its filter '
+            f'width grew to {width:.3g} s in {MAX_REPLANS} rounds'))
     worst = int(np.argmax(check.peak_torque_nm / limit))
     excess = [f'{MOTOR_JOINTS[j]} {what} {float(peak[j]):.4g} (limit {float(lim[j]):.4g})'
               for what, peak, lim, over_j in (

@@ -305,6 +305,22 @@ def test_a_start_too_fast_to_stop_is_refused_naming_sd_start():
     assert 'sd_start' in res.message
 
 
+def test_a_moving_start_whose_smoothing_does_not_settle_is_refused_not_raised():
+    """
+    A start while moving whose torque-rate filter keeps widening gets a reason, not a crash.
+
+    Found by running 450 random moving starts (1 % of them): each round of the planner widened
+    the filter and started over, so no round checked a plan, and the refusal message read a
+    check that did not exist (UnboundLocalError, an "internal error" in the node).
+    """
+    a = np.array([-1.244, -0.841, -3.421, 0.502])
+    b = np.array([1.029, -1.526, -3.779, 4.518])
+    res = to.parameterize_path(ROBOT, to.straight_path(a, b), sd_start=0.5,
+                               respect_kinematic_limits=True)
+    assert not res.success and res.plan is None and res.reason == to.REASON_INFEASIBLE
+    assert 'did not settle' in res.message and 'ds/dt 0.5' in res.message, res.message
+
+
 def bad(path, **kwargs):
     res = to.parameterize_path(ROBOT, path, **kwargs)
     assert not res.success and res.plan is None
