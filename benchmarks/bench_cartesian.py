@@ -42,7 +42,7 @@ from parabot_model import cartesian as ca  # noqa: E402
 from parabot_model import load_robot  # noqa: E402
 from parabot_model import time_optimal as to  # noqa: E402
 from parabot_model import trajectory as tj  # noqa: E402
-from parabot_model.geometry import rotation_angle  # noqa: E402
+from parabot_model.geometry import polyline_distance, rotation_angle  # noqa: E402
 import yaml  # noqa: E402
 
 
@@ -50,12 +50,6 @@ def node_limits():
     params = yaml.safe_load((ROOT / 'config' / 'trajectory_node.yaml').read_text())
     p = params['trajectory_node']['ros__parameters']
     return ca.CartesianLimits(p['max_cartesian_speed_m_s'], p['max_cartesian_accel_m_s2'])
-
-
-def segment_distance(p, a, b):
-    d = b - a
-    u = np.clip((p - a) @ d / (d @ d), 0.0, 1.0)
-    return np.linalg.norm(p - (a + u[:, None] * d), axis=1)
 
 
 def check_pair(robot, planner, limits, q0, T, worst, tau_lim, klim):
@@ -70,7 +64,7 @@ def check_pair(robot, planner, limits, q0, T, worst, tau_lim, klim):
     fails = []
     p = robot.fk(q)[:, :3, 3]
     a = robot.fk(q0)[:3, 3]
-    dev = float(segment_distance(p, a, T[:3, 3]).max())
+    dev = float(polyline_distance(p, [a, T[:3, 3]]).max())
     R0, R1 = robot.fk(q[0])[:3, :3], robot.fk(q[-1])[:3, :3]
     roll = max(float(rotation_angle(R0.T @ robot.fk(q0)[:3, :3])),
                float(rotation_angle(R1.T @ T[:3, :3])))

@@ -46,6 +46,7 @@ from parabot_interfaces.srv import SolveIK
 from parabot_model import load_robot
 from parabot_model.collision import load_collision_model
 from parabot_model.description import MOTOR_JOINTS
+from parabot_model.geometry import polyline_distance
 from parabot_model.planning_scene import load_scene, scene_clearance_summary
 from parabot_model.torque_check import torque_limits
 import rclpy
@@ -273,11 +274,7 @@ def print_line_deviation(series, robot, run):
         if not rows.any():
             continue
         p = robot.fk(series.q[rows])[:, :3, 3]
-        dist = np.full(len(p), np.inf)
-        for a, b in zip(pts[:-1], pts[1:]):
-            d = b - a
-            u = np.clip((p - a) @ d / (d @ d), 0.0, 1.0)
-            dist = np.minimum(dist, np.linalg.norm(p - (a + u[:, None] * d), axis=1))
+        dist = polyline_distance(p, pts)
         for corner in pts[1:-1]:
             dist[np.linalg.norm(p - corner, axis=1) < TRANSFER_BLEND_M] = 0.0
         key = 'blended transfer' if len(pts) > 2 else 'LIN approach/retreat'

@@ -106,6 +106,23 @@ def rotation_angle(R: ArrayLike) -> FloatOrArray:
     return np.arctan2(sin_part, cos_part)
 
 
+def polyline_distance(p: ArrayLike, points: ArrayLike) -> np.ndarray:
+    """
+    Return the distance (m) of each point p (n, 3) to the polyline through points (k, 3).
+
+    The nearest of its k - 1 segments (each point's foot clamped to the segment); one segment
+    for k = 2. Used to measure a tool path against programmed lines (demo, benchmarks).
+    """
+    p = np.atleast_2d(np.asarray(p, dtype=float))
+    points = np.asarray(points, dtype=float)
+    dist = np.full(p.shape[0], np.inf)
+    for a, b in zip(points[:-1], points[1:]):
+        d = b - a
+        u = np.clip((p - a) @ d / (d @ d), 0.0, 1.0)
+        dist = np.minimum(dist, np.linalg.norm(p - (a + u[:, None] * d), axis=1))
+    return dist
+
+
 # (bound, unit) of the model's numeric inputs by argument name (description.py derives the
 # bounds); check_values and as_motor_array look them up
 INPUT_RANGES = {'q': (ANGLE_BOUND_RAD, 'rad'), 'seed': (ANGLE_BOUND_RAD, 'rad'),

@@ -217,3 +217,18 @@ def test_thesis_7T3_as_printed_does_not_close():
     assert np.abs(f[7] @ printed - f[3]).max() > 0.1
     constant = mdh_matrix(0.0, D3, -math.pi / 2, 0.0)
     np.testing.assert_allclose(f[7] @ constant, f[3], atol=1e-12)
+
+
+def test_polyline_distance_by_hand():
+    """Distances to an L-shaped polyline (0,0,0) -> (1,0,0) -> (1,1,0), computed by hand."""
+    from parabot_model.geometry import polyline_distance
+    pts = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]])
+    p = np.array([[0.5, 0.3, 0.0],      # above the first segment: 0.3
+                  [-0.3, 0.0, 0.4],     # beyond its start: |(-0.3, 0, 0.4)| = 0.5
+                  [1.2, 0.5, 0.0],      # beside the second segment: 0.2
+                  [0.8, 0.1, 0.0],      # nearer the first (0.1) than the second (0.2)
+                  [2.0, 2.0, 0.0]])     # beyond the end: |(1, 1, 0)| = sqrt 2
+    np.testing.assert_allclose(polyline_distance(p, pts),
+                               [0.3, 0.5, 0.2, 0.1, math.sqrt(2.0)], atol=1e-15)
+    # one segment, one point
+    np.testing.assert_allclose(polyline_distance([0.5, 2.0, 0.0], pts[:2]), [2.0], atol=1e-15)
