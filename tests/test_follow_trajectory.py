@@ -1,11 +1,11 @@
 """
 /parabot/follow_trajectory (FollowTrajectory.action) of trajectory_node, with the real rclpy.
 
-Pure checks of the goal (joint_trajectory_controller's error codes) and of the points -> plan
-conversion (a plan through the points, quintic Hermite between them, reproduces positions,
-velocities and accelerations given at the points), then the action on an in-process
-trajectory_node: the reference stream passes through the points; a /joint_states that does
-not follow gives PATH_TOLERANCE_VIOLATED; a goal outside the limits INVALID_GOAL.
+Pure checks of the goal (joint_trajectory_controller's error codes; the points -> plan
+conversion is parabot_model.follow's, tested in parabot_model/test/test_follow.py), then the
+action on an in-process trajectory_node: the reference stream passes through the points; a
+/joint_states that does not follow gives PATH_TOLERANCE_VIOLATED; a goal outside the limits
+INVALID_GOAL.
 """
 
 import threading
@@ -13,13 +13,13 @@ import threading
 import numpy as np
 from parabot_control.client_util import ExecutorThread
 from parabot_control.conversions import joint_trajectory_msg
-from parabot_control.follow_trajectory import plan_from_points, validate_goal
+from parabot_control.follow_trajectory import validate_goal
 from parabot_control.processes import wait_until as wait_for
 from parabot_control.trajectory_node import TrajectoryNode
 from parabot_interfaces.action import FollowTrajectory
 from parabot_interfaces.msg import JointTolerance
 from parabot_model import load_robot
-from parabot_model.trajectory import MotionState
+from parabot_model.follow import plan_from_points
 import pytest
 import rclpy
 from rclpy.action import ActionClient
@@ -58,39 +58,6 @@ def _goal(t, q, qd=None, qdd=None, names=None):
         traj.joint_names = names
     goal.trajectory = traj
     return goal
-
-
-def test_plan_through_points_reproduces_them():
-    t, q, qd, qdd = _points()
-    start = MotionState(HOME, np.zeros(4), np.zeros(4))
-    plan, reason = plan_from_points(t, q, qd, qdd, start=start)
-    assert reason == ''
-    qs, qds, qdds = plan.sample_arrays(t)
-    assert np.abs(qs - q).max() < 1e-12
-    assert np.abs(qds - qd).max() < 1e-12
-    # the first point is the start state (at rest: the plan's qdd jumps there, as given)
-    assert np.abs(qdds[1:-1] - qdd[1:-1]).max() < 1e-9
-
-
-def test_positions_only_become_a_c2_spline_at_rest():
-    t, q, _, _ = _points()
-    plan, reason = plan_from_points(t[1:], q[1:], start=MotionState(HOME, np.zeros(4),
-                                                                    np.zeros(4)))
-    assert reason == ''
-    qs, qds, _ = plan.sample_arrays(np.concatenate([[0.0], t[1:]]))
-    assert np.abs(qs[1:] - q[1:]).max() < 1e-12
-    assert np.abs(qs[0] - HOME).max() < 1e-12
-    assert np.abs(qds[0]).max() < 1e-12 and np.abs(qds[-1]).max() < 1e-12
-
-
-def test_refusals_name_the_problem():
-    t, q, qd, qdd = _points()
-    start = MotionState(HOME + 0.01, np.zeros(4), np.zeros(4))
-    assert 'from the current reference' in plan_from_points(t, q, qd, qdd, start=start)[1]
-    moving = qd.copy()
-    moving[-1] = 0.1
-    assert 'at rest' in plan_from_points(t, q, moving, qdd)[1]
-    assert 'strictly increasing' in plan_from_points(t[::-1], q, qd, qdd)[1]
 
 
 @pytest.mark.parametrize('case, code, needle', [

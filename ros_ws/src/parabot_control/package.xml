@@ -8,7 +8,6 @@
   <maintainer email="maintainers@parabot.dev">parabot maintainers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>python3-scipy</exec_depend>  <!-- follow_trajectory: splines through points -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>

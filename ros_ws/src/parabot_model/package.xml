@@ -11,7 +11,7 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
-  <exec_depend>python3-scipy</exec_depend>  <!-- identification: filters, splines, optimiser -->
+  <exec_depend>python3-scipy</exec_depend>  <!-- identification: filters, splines, optimiser; follow: splines through points -->
   <exec_depend>python3-cvxpy-pip</exec_depend>  <!-- identification: the consistency SDP -->
   <exec_depend>python3-sympy</exec_depend>  <!-- codegen_dynamics: regenerates the fast path -->
   <!-- pip keys, defined in ros_ws/rosdep.yaml (rosdistro has none) -->

@@ -3,16 +3,16 @@ The /parabot/follow_trajectory action (FollowTrajectory.action) of trajectory_no
 
 Shaped after control_msgs/FollowJointTrajectory and joint_trajectory_controller's error codes.
 A goal's trajectory (motor joints, points with positions and optionally velocities and
-accelerations) becomes a parabot_model.trajectory.SampledPlan (quintic Hermite between the
-points; without velocities a C2 cubic spline through the positions, at rest at both ends, gives
-them) and is installed on the node's timeline like a Move plan: it preempts the running goal
-and is preempted by the next one. Checked before anything moves (INVALID_GOAL, the running
-motion untouched): the joint names (INVALID_JOINTS), the times, finite values, the last point
-at rest, the positions and the parallelogram range on the whole path (trajectory.check_path),
-the velocity and acceleration limits on samples every 4 ms, the header stamp
-(OLD_HEADER_TIMESTAMP). While it plays, /joint_states is compared with the reference
-(path_tolerance: a violation brakes to rest, PATH_TOLERANCE_VIOLATED); after its end the
-measured position must come within goal_tolerance within goal_time_tolerance
+accelerations) becomes a parabot_model.trajectory.SampledPlan (parabot_model.follow: quintic
+Hermite between the points; without velocities a C2 cubic spline through the positions, at
+rest at both ends, gives them) and is installed on the node's timeline like a Move plan: it
+preempts the running goal and is preempted by the next one. Checked before anything moves
+(INVALID_GOAL, the running motion untouched): the joint names (INVALID_JOINTS), the times,
+finite values, the last point at rest, the positions and the parallelogram range on the whole
+path (trajectory.check_path), the velocity and acceleration limits on samples every 4 ms, the
+header stamp (OLD_HEADER_TIMESTAMP). While it plays, /joint_states is compared with the
+reference (path_tolerance: a violation brakes to rest, PATH_TOLERANCE_VIOLATED); after its end
+the measured position must come within goal_tolerance within goal_time_tolerance
 (GOAL_TOLERANCE_VIOLATED otherwise). A cancel brakes to rest.
 """
 
@@ -24,6 +24,7 @@ from parabot_interfaces.action import FollowTrajectory
 from parabot_model import timeline as tl
 from parabot_model import trajectory as tj
 from parabot_model.description import MOTOR_JOINTS
+from parabot_model.follow import check_plan_limits, plan_from_points, tolerance_violation
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.qos import QoSProfile
@@ -34,76 +35,7 @@ from .conversions import duration_to_ns, index_joint_names, motor_vector_from_jo
     time_to_ns
 
 Result = FollowTrajectory.Result
-START_TOLERANCE_RAD = 1e-3       # a first point at t = 0 must be this close to the reference
-LIMIT_CHECK_DT_S = 0.004
 GOAL_SETTLE_DEFAULT_S = 0.5      # goal_time_tolerance 0: the goal tolerance may take this long
-
-
-def plan_from_points(t, q, qd=None, qdd=None,
-                     start=None) -> Tuple[Optional[tj.SampledPlan], str]:
-    """
-    Return (SampledPlan, '') of trajectory points, or (None, reason).
-
-    t (K,) s, q (K, 4); qd, qdd (K, 4) or None (then a C2 cubic spline through q, at rest at
-    both ends). start: a MotionState put at t = 0 when t[0] > 0 (the trajectory is reached from
-    it), or that replaces the first point when t[0] == 0.
-    """
-    t = np.asarray(t, dtype=float)
-    q = np.asarray(q, dtype=float)
-    if t.size < 1 or (t.size < 2 and (start is None or t[0] == 0.0)):
-        return None, 'trajectory.points: need at least 2 points (or 1 after time 0)'
-    if t[0] < 0.0 or not np.all(np.diff(t) > 0.0):
-        return None, 'trajectory.points: time_from_start must be >= 0 and strictly increasing'
-    if qd is None:
-        from scipy.interpolate import CubicSpline
-        tt, qq = t, q
-        v0 = np.zeros(4)
-        if start is not None and t[0] > 0.0:
-            tt, qq = np.concatenate([[0.0], t]), np.vstack([start.q, q])
-            v0 = np.asarray(start.qd, dtype=float)
-        spline = CubicSpline(tt, qq, axis=0, bc_type=((1, v0), (1, np.zeros(4))))
-        t, q = tt, qq
-        qd, qdd = spline(t, 1), spline(t, 2)
-        qd[-1] = 0.0        # the clamped end condition: 0 up to rounding
-        qdd[-1] = 0.0
-    else:
-        qd = np.asarray(qd, dtype=float)
-        qdd = np.asarray(qdd, dtype=float)
-        if start is not None and t[0] > 0.0:
-            t = np.concatenate([[0.0], t])
-            q, qd, qdd = (np.vstack([getattr(start, f), a])
-                          for f, a in (('q', q), ('qd', qd), ('qdd', qdd)))
-    if start is not None and t[0] == 0.0:
-        far = np.abs(q[0] - start.q)
-        if far.max() > START_TOLERANCE_RAD:
-            j = int(np.argmax(far))
-            return None, (f'trajectory.points[0] is at t = 0 but {MOTOR_JOINTS[j]} = '
-                          f'{q[0, j]!r} is {far[j]:.4g} rad from the current reference '
-                          f'{start.q[j]!r} (at most {START_TOLERANCE_RAD:g}; or start it later)')
-        q, qd, qdd = q.copy(), qd.copy(), qdd.copy()
-        q[0], qd[0], qdd[0] = start.q, start.qd, start.qdd
-    if np.any(qd[-1] != 0.0) or np.any(qdd[-1] != 0.0):
-        return None, 'trajectory.points[-1]: the last point must be at rest (velocities and ' \
-            'accelerations 0)'
-    return tj.SampledPlan(t, q, qd, qdd, profile='follow_trajectory'), ''
-
-
-def check_plan_limits(desc, plan) -> str:
-    """'' when the plan stays within the position, parallelogram, velocity and accel limits."""
-    reason, message = tj.check_path(desc, plan)
-    if reason:
-        return message
-    lim = tj.KinematicLimits.from_description(desc)
-    t = np.append(np.arange(0.0, plan.duration_s, LIMIT_CHECK_DT_S), plan.duration_s)
-    _, qd, qdd = plan.sample_arrays(t)
-    for name, values, bound in (('velocity', qd, lim.velocity),
-                                ('acceleration', qdd, lim.acceleration)):
-        over = np.abs(values) > bound * (1.0 + 1e-9)
-        if over.any():
-            k, j = (int(v[0]) for v in np.nonzero(over))
-            return (f'trajectory: {MOTOR_JOINTS[j]} {name} {values[k, j]!r} at t = {t[k]:.3f} s '
-                    f'beyond its limit {bound[j]!r}')
-    return ''
 
 
 def tolerances(items, field) -> Tuple[Optional[np.ndarray], str]:
@@ -282,10 +214,8 @@ class FollowTrajectoryServer:
             st = self.timeline.state_at(now)
             measured = self._measured_state()
             if measured is not None:
-                err = st.q - measured[0]
-                over = (path_tol > 0.0) & (np.abs(err) > path_tol)
-                if over.any() and now >= done.start_ns:
-                    j = int(np.argmax(over))
+                j, err = tolerance_violation(st.q, measured[0], path_tol)
+                if j >= 0 and now >= done.start_ns:
                     self.timeline.brake(key)
                     return self._end(goal_handle, Result.PATH_TOLERANCE_VIOLATED, (
                         f'{MOTOR_JOINTS[j]}: |reference - measured| = {abs(err[j]):.4g} rad > '
@@ -301,13 +231,12 @@ class FollowTrajectoryServer:
         deadline = done.end_ns + int(settle_s * tl.NS)
         while True:
             measured = self._measured_state()
-            err = np.zeros(4) if measured is None else plan.q_goal - measured[0]
-            bad = (goal_tol > 0.0) & (np.abs(err) > goal_tol)
-            if not bad.any():
+            j, err = tolerance_violation(plan.q_goal, plan.q_goal if measured is None
+                                         else measured[0], goal_tol)
+            if j < 0:
                 return self._end(goal_handle, Result.SUCCESSFUL,
                                  f'reached the goal ({plan.duration_s:.3f} s)', 'succeed')
             if self.timeline.now_ns() >= deadline:
-                j = int(np.argmax(bad))
                 return self._end(goal_handle, Result.GOAL_TOLERANCE_VIOLATED, (
                     f'{MOTOR_JOINTS[j]}: |goal - measured| = {abs(err[j]):.4g} rad > '
                     f'goal_tolerance {goal_tol[j]:g} {settle_s:g} s after the end'))
