@@ -15,12 +15,13 @@ in parabot_model's own tests (power balance, statics): here it checks the node's
 """
 
 import math
+import os
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import numpy as np
 from parabot_control.client_util import spin_until
-from parabot_control.processes import config_dir
+from parabot_control.processes import config_dir, processes_in_domain
 from parabot_interfaces.action import Move
 from parabot_model import load_robot
 import pytest
@@ -44,6 +45,7 @@ def robot():
 
 
 STALL_S = 0.015     # a reference answered this late: the answering process did not run
+PERIOD_S = 0.004    # trajectory_node's and robot_sim_node's period (250 Hz)
 
 
 class Peer:
@@ -110,6 +112,12 @@ def peer(ros_context):
     p = Peer(ros_context)
     yield p
     p.destroy()
+
+
+def reference_q(msg):
+    """Return the positions of a one-point reference in motor order."""
+    pos = dict(zip(msg.joint_names, msg.points[0].positions))
+    return np.array([pos[j] for j in MOTORS])
 
 
 def start(node_processes, tmp_path, node, *params):
@@ -387,6 +395,39 @@ def state_gap_s(peer, t0_ns):
     return float(np.max(np.diff(ns))) * 1e-9 if ns.size > 1 else float('inf')
 
 
+def pd_sag_rad(robot):
+    """Return joint5's sag at home under the PD alone: holding torque / Kp (rad)."""
+    kp5 = yaml.safe_load((config_dir() / 'robot_sim_node.yaml').read_text())[
+        'robot_sim_node']['ros__parameters']['kp_nm_rad'][2]
+    return abs(home_holding_torque_joint5_nm(robot)) / kp5
+
+
+def joint5_offset_rad(peer):
+    """Return |joint5 - home| in the last /joint_states received (inf when none)."""
+    if not peer.received['/joint_states']:
+        return math.inf
+    js = peer.received['/joint_states'][-1][1]
+    return abs(dict(zip(js.name, js.position))['joint5'] - HOME[2])
+
+
+def feedforward_stall_s(peer, t0_ns):
+    """
+    Return how long dynamics_node's answers to the references from t0 on were held up (s).
+
+    The larger of the longest gap between consecutive answered stamps (references it lost:
+    its process did not run while its queue overflowed) and the longest delay of an answer's
+    arrival here beyond the quickest one's (an answer normally takes < 2 ms). robot_sim_node
+    applies the latest feedforward: a held-up answer is a stale or a missing one there.
+    """
+    got = [(t, stamp_ns(m)) for t, m in peer.received['/parabot/feedforward']
+           if stamp_ns(m) >= t0_ns]
+    if len(got) < 2:
+        return float('inf')
+    arrival, ns = (np.array(v, dtype=float) for v in zip(*got))
+    lag = arrival - ns * 1e-9
+    return max(float(np.max(np.diff(np.sort(ns)))) * 1e-9, float(np.max(lag - np.min(lag))))
+
+
 def tracking_errors(peer, q0, q1, T, t0_ns):
     """
     Return the max tracking error per motor joint against the analytic quintic.
@@ -425,6 +466,17 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
             peer.spin_for(0.05)
         assert peer.received['/parabot/feedforward'], \
             (tmp_path / 'dynamics_node.log').read_text()
+        # the feedforward reaching this process does not mean robot_sim_node has matched
+        # dynamics_node's publisher yet (seen once: the whole move ran on the PD alone, joint5
+        # 16 mrad behind, as without feedforward): hold home until the sim holds it without
+        # the PD's sag (holding torque / Kp, 17 mrad), a quarter of it at most
+        end = time.monotonic() + 20.0
+        while joint5_offset_rad(peer) > 0.25 * pd_sag_rad(robot) and time.monotonic() < end:
+            run_quintic(peer, HOME, HOME, 0.2, settle_s=0.0)
+            peer.spin_for(0.02)
+        assert joint5_offset_rad(peer) <= 0.25 * pd_sag_rad(robot), (
+            f'robot_sim_node sags {joint5_offset_rad(peer) * 1e3:.1f} mrad at home after 20 s '
+            f'with dynamics_node answering: it does not apply the feedforward')
     # hold home with the reference for 1 s (settles the PD sag, warms up the feedforward)
     q0 = HOME.copy()
     q1 = HOME + np.array([0.6, 0.35, -0.4, 1.2])
@@ -441,11 +493,13 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
             peer.clear()
             t0_ns, late_s = run_quintic(peer, q0, q1, T)
             peer.spin_for(0.05)
-        stall_s = max(late_s, state_gap_s(peer, t0_ns))
+        ff_s = feedforward_stall_s(peer, t0_ns) if with_feedforward else 0.0
+        stall_s = max(late_s, state_gap_s(peer, t0_ns), ff_s)
         if stall_s <= 0.02:
             break
-        print(f'\nattempt {attempt}: the reference or the sim stalled {stall_s * 1e3:.1f} ms '
-              f'(reference publish up to {late_s * 1e3:.1f} ms late); the move is repeated')
+        print(f'\nattempt {attempt}: the reference, the feedforward or the sim stalled '
+              f'{stall_s * 1e3:.1f} ms (reference publish up to {late_s * 1e3:.1f} ms late, '
+              f'feedforward {ff_s * 1e3:.1f} ms); the move is repeated')
         with realtime_thread():
             run_quintic(peer, q1, q0, T)
     else:
@@ -467,9 +521,7 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
         assert np.max(err) < 5e-3, err
     else:
         # PD alone sags under gravity: about the joint5 static torque over its stiffness
-        kp5 = yaml.safe_load((config_dir() / 'robot_sim_node.yaml').read_text())[
-            'robot_sim_node']['ros__parameters']['kp_nm_rad'][2]
-        assert err[2] > 0.5 * abs(home_holding_torque_joint5_nm(robot)) / kp5, err
+        assert err[2] > 0.5 * pd_sag_rad(robot), err
 
 
 def test_sim_dynamic_mode_saturates_the_motor_torque(peer, node_processes, tmp_path):
@@ -524,42 +576,113 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
     assert action.server_is_ready(), (tmp_path / 'trajectory_node.log').read_text()
     assert peer.received['/parabot/feedforward'], (tmp_path / 'dynamics_node.log').read_text()
     peer.spin_for(1.0)                  # the sim settles on the held home reference
-    refs.clear()
-    ref_arrival.clear()
-    peer.clear()
-    goal = Move.Goal(target_type=Move.Goal.TARGET_JOINTS, profile='quintic', speed_scale=1.0)
+    # ... with the feedforward applied: robot_sim_node has matched dynamics_node (receiving it
+    # here does not say so); without it the sim sags by the PD's holding torque / Kp
+    sag = 0.25 * pd_sag_rad(load_robot())
+    end = time.monotonic() + 20.0
+    while joint5_offset_rad(peer) > sag and time.monotonic() < end:
+        peer.spin_for(0.05)
+    assert joint5_offset_rad(peer) <= sag, (
+        f'robot_sim_node sags {joint5_offset_rad(peer) * 1e3:.1f} mrad at home: it does not '
+        f'apply the feedforward')
+    # one reference stream: a second publisher (a node left in this domain) would mix its
+    # held pose into the sim's input and the tracking would measure the mix
+    writers = [i.node_name for i in peer.node.get_publishers_info_by_topic('/parabot/reference')
+               if i.node_name != peer.node.get_name()]
+    assert writers == ['trajectory_node'], \
+        (writers, processes_in_domain(int(os.environ['ROS_DOMAIN_ID'])))
     target = HOME + np.array([0.6, 0.35, -0.4, 1.2])
-    goal.joint_target = JointState(name=MOTORS, position=target.tolist())
-    accepted = action.send_goal_async(goal)
-    assert spin_until(peer.executor, accepted, 10.0) and accepted.result().accepted
-    result = accepted.result().get_result_async()
-    assert spin_until(peer.executor, result, 20.0)
-    peer.spin_for(0.5)
-    res = result.result().result
-    assert res.success, res.message
+
+    def move_to(q):
+        """Send a quintic Move goal to q; return its result once the stream holds q."""
+        goal = Move.Goal(target_type=Move.Goal.TARGET_JOINTS, profile='quintic',
+                         speed_scale=1.0)
+        goal.joint_target = JointState(name=MOTORS, position=q.tolist())
+        accepted = action.send_goal_async(goal)
+        assert spin_until(peer.executor, accepted, 10.0) and accepted.result().accepted
+        result = accepted.result().get_result_async()
+        assert spin_until(peer.executor, result, 20.0)
+        # this process has taken every reference up to the hold at q (a backlog of its own
+        # queue drained), then 0.3 s of the hold
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and not (refs and np.allclose(
+                reference_q(refs[-1]), q, atol=1e-9)):
+            peer.executor.spin_once(timeout_sec=0.01)
+        peer.spin_for(0.3)
+        return result.result().result
+
+    # The stream is measured as this process received it. On a loaded machine this process's
+    # DDS threads (normal priority, as a user's tool would be) may wait for a CPU long enough
+    # for the publisher's 10-sample history to move on: references lost here while
+    # trajectory_node's log states it published every period on time (measured under a CPU
+    # burner). A reference lost here costs the measurement nothing while the cubic Hermite
+    # through the references received still gives the streamed path: its error over a gap h
+    # is at most h^4 / 384 max|q''''|, and for the quintic max|q''''| = 360 |D| / T^4
+    # (s'''' = 720 tau - 360). A move whose gaps make that bound more than a tenth of the
+    # tracking bound (5 mrad), or during which /joint_states paused for more than 5 periods
+    # here (the sim's process or this one stalled: the machine, not the nodes), is reported,
+    # undone and made again, at most three times (as the dynamic tracking test does for its
+    # own stream).
+    span = float(np.max(np.abs(target - HOME)))
+
+    def hermite_bound_rad(r_t, r_q):
+        moving = np.flatnonzero(np.any(np.abs(np.diff(r_q, axis=0)) > 0.0, axis=1))
+        if moving.size == 0:
+            return math.inf
+        duration_s = (r_t[moving[-1] + 1] - r_t[moving[0]]) * 1e-9
+        gap_s = float(np.max(np.diff(r_t))) * 1e-9
+        return gap_s ** 4 / 384 * 360 * span / duration_s ** 4
+
+    for attempt in range(1, 4):
+        refs.clear()
+        ref_arrival.clear()
+        peer.clear()
+        res = move_to(target)
+        assert res.success, res.message
+        r_t = np.array([stamp_ns(m) for m in refs])
+        bound_rad = hermite_bound_rad(r_t, np.array([reference_q(m) for m in refs]))
+        gap_s = float(np.max(np.diff(r_t))) * 1e-9      # references lost on the way here
+        sim_gap_s = state_gap_s(peer, int(r_t[0]))
+        if bound_rad <= 0.1 * 5e-3 and sim_gap_s <= 5 * PERIOD_S:
+            break
+        print(f'\nattempt {attempt}: this process received the reference stream with gaps up '
+              f'to {gap_s * 1e3:.1f} ms (interpolation bound {bound_rad * 1e3:.3f} mrad), '
+              f'/joint_states with gaps up to {sim_gap_s * 1e3:.1f} ms (both published every '
+              f'{PERIOD_S * 1e3:g} ms); the move is repeated')
+        assert move_to(HOME).success
+        peer.spin_for(1.0)
+    else:
+        pytest.fail(f'the stream or the sim stalled in 3 attempts (last: reference gaps up to '
+                    f'{gap_s * 1e3:.1f} ms, /joint_states gaps up to {sim_gap_s * 1e3:.1f} ms):'
+                    f' tracking not measured')
     peer.destroy()
     # the reference went from home to the target
-    r_t = np.array([stamp_ns(m) for m in refs])
-    r_q = np.array([m.points[0].positions for m in refs])
-    r_qd = np.array([m.points[0].velocities for m in refs])
+    r_q = np.array([reference_q(m) for m in refs])
     order = [list(refs[0].joint_names).index(j) for j in MOTORS]
-    r_q, r_qd = r_q[:, order], r_qd[:, order]
+    r_qd = np.array([m.points[0].velocities for m in refs])[:, order]
     assert np.allclose(r_q[-1], target, atol=1e-9)
-    # every reference answered by a feedforward with its stamp, except while dynamics_node was
-    # measurably stalled: its depth-10 queue then loses references, and the first answer after
-    # the gap comes >= STALL_S after that reference reached this process (normally < 2 ms).
-    # A host freeze of a process measures the machine, not the node (seen at load 5+).
+    # every reference answered by a feedforward with its stamp, except where this process
+    # did not receive the answers (a gap of more than 5 periods in the answers' stamps around
+    # the reference) or while dynamics_node was measurably stalled: its depth-10 queue then
+    # loses references, and the first answer after the gap comes >= STALL_S after that
+    # reference reached this process (normally < 2 ms). A host freeze of a process measures
+    # the machine, not the node (seen at load 5+).
     ff_arrival = {stamp_ns(m): t for t, m in peer.received['/parabot/feedforward']}
+    ff_t = np.array(sorted(ff_arrival), dtype=np.int64)
     missing = [i for i, t in enumerate(r_t[5:-5], 5) if t not in ff_arrival]
     explained = []
     for i in missing:
+        j = np.searchsorted(ff_t, r_t[i])
+        if 0 < j < len(ff_t) and (ff_t[j] - ff_t[j - 1]) * 1e-9 > 5 * PERIOD_S:
+            explained.append((i, 'not received here'))
+            continue
         k = next((k for k in range(i + 1, len(r_t)) if r_t[k] in ff_arrival), None)
         turnaround_s = ff_arrival[r_t[k]] - ref_arrival[k] if k is not None else 0.0
         if turnaround_s >= STALL_S:
             explained.append((i, round(turnaround_s * 1e3, 1)))
     if explained:
-        print(f'\nend to end: {len(explained)} references lost while dynamics_node stalled '
-              f'(index, ms until the next answer): {explained}')
+        print(f'\nend to end: {len(explained)} references without an answer here, explained '
+              f'(index, why or ms until the next answer): {explained}')
     unexplained = [i for i in missing if i not in {e[0] for e in explained}]
     assert len(unexplained) <= 0.01 * len(r_t), \
         f'{len(unexplained)} of {len(r_t)} not answered: {unexplained} (stalls: {explained})'
