@@ -76,3 +76,27 @@ def test_static_utilisations_and_deflections_pose_by_pose():
         d = tool_deflection(DESIGN, t2[i], t5[i], LOADS, n_points=101)
         assert defl.magnitude_m[i] == pytest.approx(d.magnitude_m, rel=1e-12)
     assert math.isfinite(float(np.max(defl.magnitude_m)))
+
+
+def test_mirror_poses_tie_and_the_tie_goes_to_the_smaller_pose():
+    """
+    Mirror poses load the upper arm alike; a tie goes to the smaller pose (q2, q5).
+
+    With the forearm horizontal (q5 = -180 deg) the upper arm at q2 = -160 deg and at -20 deg
+    is tilted by the same 70 deg from the vertical on either side: the same bending, the same
+    axial load (the loop is its own mirror image), so the same utilisation up to rounding. An
+    argmax broke that tie by the last bits, which differ between CPUs; worst_index takes the
+    smallest key among values equal within TIE_RTOL (the first index without keys).
+    """
+    from parabot_model.sizing.analysis import TIE_RTOL, worst_index
+    t2 = np.radians([-20.0, -160.0])
+    t5 = np.radians([-180.0, -180.0])
+    util, _ = pose_utilisations(DESIGN, t2, t5, LOADS, 2.0, K)
+    assert util['body2'][0] == pytest.approx(util['body2'][1], rel=1e-12)
+    poses = list(zip(t2, t5))
+    assert worst_index(util['body2'], poses) == 1                  # q2 = -160 deg
+    assert worst_index(util['body2'][::-1], poses[::-1]) == 0
+    assert worst_index([1.0, 3.0, 3.0 * (1 - 1e-12), 2.0]) == 1
+    assert worst_index([1.0, 3.0 * (1 - 1e-12), 3.0, 2.0]) == 1
+    assert worst_index([1.0, 3.0, 3.0 * (1 - 1e-12)], [(0,), (2,), (1,)]) == 2
+    assert worst_index([1.0, 3.0 * (1 - 10 * TIE_RTOL), 3.0]) == 2     # not a tie: the max

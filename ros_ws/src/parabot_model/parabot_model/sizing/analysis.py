@@ -23,6 +23,23 @@ from .motors import motor_verdicts, MotorVerdict
 from .strength import Allowables, batch_ratios, BodyCheck, check_pose, pose_utilisations
 from ..limits import feasible_polygon
 
+# Values this close are one value, and a tie goes to the smallest key (the pose (q2, q5), in
+# radians) or, without keys, to the first index (time order): mirror poses such as q2 = -160
+# and -20 deg with the forearm horizontal load the upper arm alike, and which of the two an
+# argmax picked was decided by the last bits of the sums, which differ between machines (a
+# fresh-clone run on another CPU reported the other pose of the pair).
+TIE_RTOL = 1e-9
+
+
+def worst_index(values, keys=None) -> int:
+    """Return the index of the maximum, ties within TIE_RTOL going to the smallest key."""
+    v = np.asarray(values, dtype=float)
+    top = float(np.max(v))
+    ties = np.flatnonzero(v >= top - TIE_RTOL * abs(top))
+    if keys is None:
+        return int(ties[0])
+    return int(min(ties, key=lambda i: tuple(keys[i])))
+
 
 @dataclass(frozen=True)
 class DynamicWorst:
@@ -109,7 +126,7 @@ def static_part(desc, design: ArmDesign, payload_kg, cfg, pose_grid_n=None,
     util, sol = pose_utilisations(design, t2, t5, loads, fs, cfg.k_factors)
     checked = {}
     for b in BODIES:
-        i = int(np.argmax(util[b]))
+        i = worst_index(util[b], poses)
         if i not in checked:
             checked[i] = check_pose(design, *poses[i], loads, fs, cfg.k_factors)
         static_worst[b] = (checked[i][b], poses[i])
@@ -117,7 +134,7 @@ def static_part(desc, design: ArmDesign, payload_kg, cfg, pose_grid_n=None,
     static_tau = np.stack([zeros, sol.tau2_nm, sol.tau5_nm, zeros], axis=1)
     static_names = [pose_label(p) for p in poses]
     defl = tool_deflections(design, t2, t5, loads, n_points=deflection_points)
-    i = int(np.argmax(defl.magnitude_m))
+    i = worst_index(defl.magnitude_m, poses)
     worst_defl = (defl.pose(i), poses[i])
     constraints = {f'static strength {b}': static_worst[b][0].utilisation for b in BODIES}
     constraints['tool deflection'] = worst_defl[0].magnitude_m / cfg.deflection_limit_m
@@ -151,8 +168,8 @@ def evaluate(robot, design: ArmDesign, payload_kg, cfg, moves: List[Move],
         ratios, (sig, tau_s, comp) = batch_ratios(design, b, batches[b], allow, fs,
                                                   cfg.k_factors, n_points=61)
         stack = np.stack(list(ratios.values()))
-        i = int(np.argmax(stack.max(axis=0)))
-        gov = list(ratios)[int(np.argmax(stack[:, i]))]
+        i = worst_index(stack.max(axis=0))
+        gov = list(ratios)[worst_index(stack[:, i])]
         name, t = where[i]
         dynamic_worst[b] = DynamicWorst(b, float(stack[:, i].max()), gov,
                                         f'{name} at t = {t:.2f} s', float(sig[i]),
