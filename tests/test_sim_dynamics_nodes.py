@@ -28,6 +28,7 @@ import pytest
 import rclpy
 from rclpy.action import ActionClient
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -556,14 +557,20 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
 
     trajectory_node streams the reference of a quintic Move goal; dynamics_node answers
     every reference with the same stamp; robot_sim_node (dynamic) tracks the stream. The
-    tracking error is measured against the streamed reference itself, interpolated (with its
-    velocities, Hermite) at each /joint_states stamp.
+    tracking error is measured at each /joint_states stamp against the plan trajectory_node
+    published on /parabot/planned_trajectory (reliable, transient local: this process gets it
+    whatever it missed of the 250 Hz stream): its points carry positions, velocities and
+    accelerations of a quintic, so the quintic Hermite between two points is that quintic.
     """
     peer = Peer(ros_context, topics=('/joint_states', '/parabot/feedforward'))
-    refs, ref_arrival = [], []
+    refs, ref_arrival, plans = [], [], []
     peer.node.create_subscription(JointTrajectory, '/parabot/reference',
                                   lambda m: (refs.append(m), ref_arrival.append(time.monotonic())),
                                   500)
+    peer.node.create_subscription(
+        JointTrajectory, '/parabot/planned_trajectory', plans.append,
+        QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                   durability=DurabilityPolicy.TRANSIENT_LOCAL))
     start(node_processes, tmp_path, 'trajectory_node')
     start(node_processes, tmp_path, 'dynamics_node')     # SCHED_FIFO 10 from its yaml
     sim = start(node_processes, tmp_path, 'robot_sim_node', 'mode:=dynamic')
@@ -602,78 +609,66 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
         assert spin_until(peer.executor, accepted, 10.0) and accepted.result().accepted
         result = accepted.result().get_result_async()
         assert spin_until(peer.executor, result, 20.0)
-        # this process has taken every reference up to the hold at q (a backlog of its own
-        # queue drained), then 0.3 s of the hold
+        # this process has taken the stream up to the hold at q (a backlog of its own queue
+        # drained) and the plan to q, then 0.3 s of the hold
         end = time.monotonic() + 10.0
-        while time.monotonic() < end and not (refs and np.allclose(
-                reference_q(refs[-1]), q, atol=1e-9)):
+        while time.monotonic() < end and not (
+                refs and np.allclose(reference_q(refs[-1]), q, atol=1e-9) and plans
+                and np.allclose(plan_q(plans[-1], -1), q, atol=1e-9)):
             peer.executor.spin_once(timeout_sec=0.01)
         peer.spin_for(0.3)
         return result.result().result
 
-    # The stream is measured as this process received it. On a loaded machine this process's
-    # DDS threads (normal priority, as a user's tool would be) may wait for a CPU long enough
-    # for the publisher's 10-sample history to move on: references lost here while
-    # trajectory_node's log states it published every period on time (measured under a CPU
-    # burner). A reference lost here costs the measurement nothing while the cubic Hermite
-    # through the references received still gives the streamed path: its error over a gap h
-    # is at most h^4 / 384 max|q''''|, and for the quintic max|q''''| = 360 |D| / T^4
-    # (s'''' = 720 tau - 360). A move whose gaps make that bound more than a tenth of the
-    # tracking bound (5 mrad), or during which /joint_states paused for more than 5 periods
-    # here (the sim's process or this one stalled: the machine, not the nodes), is reported,
-    # undone and made again, at most three times (as the dynamic tracking test does for its
-    # own stream).
-    span = float(np.max(np.abs(target - HOME)))
+    def plan_q(plan, k):
+        """Return the positions of point k of a plan message in motor order."""
+        order = [list(plan.joint_names).index(j) for j in MOTORS]
+        return np.array(plan.points[k].positions)[order]
 
-    def hermite_bound_rad(r_t, r_q):
-        moving = np.flatnonzero(np.any(np.abs(np.diff(r_q, axis=0)) > 0.0, axis=1))
-        if moving.size == 0:
-            return math.inf
-        duration_s = (r_t[moving[-1] + 1] - r_t[moving[0]]) * 1e-9
-        gap_s = float(np.max(np.diff(r_t))) * 1e-9
-        return gap_s ** 4 / 384 * 360 * span / duration_s ** 4
-
+    # The tracking is measured on the states this process received; at least half of the
+    # move's states must have arrived for a measurement. A move is reported, undone and made
+    # again (at most three times) when fewer arrived, or when its measurement failed while
+    # /joint_states paused here for more than 5 periods (this process or the sim did not run:
+    # the machine, not the nodes). A failed measurement without such a pause fails at once.
     for attempt in range(1, 4):
         refs.clear()
         ref_arrival.clear()
         peer.clear()
         res = move_to(target)
         assert res.success, res.message
-        r_t = np.array([stamp_ns(m) for m in refs])
-        bound_rad = hermite_bound_rad(r_t, np.array([reference_q(m) for m in refs]))
-        gap_s = float(np.max(np.diff(r_t))) * 1e-9      # references lost on the way here
-        sim_gap_s = state_gap_s(peer, int(r_t[0]))
-        if bound_rad <= 0.1 * 5e-3 and sim_gap_s <= 5 * PERIOD_S:
+        plan = plans[-1]
+        err, n_states, n_expected, sim_gap_s = plan_tracking(plan, peer)
+        enough = n_states >= 0.5 * n_expected
+        if enough and (np.max(err) < 5e-3 or sim_gap_s <= 5 * PERIOD_S):
             break
-        print(f'\nattempt {attempt}: this process received the reference stream with gaps up '
-              f'to {gap_s * 1e3:.1f} ms (interpolation bound {bound_rad * 1e3:.3f} mrad), '
-              f'/joint_states with gaps up to {sim_gap_s * 1e3:.1f} ms (both published every '
+        print(f'\nattempt {attempt}: tracking error {np.array2string(err, precision=6)} rad '
+              f'with /joint_states paused here up to {sim_gap_s * 1e3:.1f} ms ({n_states} of '
+              f'{n_expected} states of the move received; the sim publishes every '
               f'{PERIOD_S * 1e3:g} ms); the move is repeated')
         assert move_to(HOME).success
         peer.spin_for(1.0)
     else:
-        pytest.fail(f'the stream or the sim stalled in 3 attempts (last: reference gaps up to '
-                    f'{gap_s * 1e3:.1f} ms, /joint_states gaps up to {sim_gap_s * 1e3:.1f} ms):'
-                    f' tracking not measured')
+        pytest.fail(f'the sim or this process stalled in 3 attempts (last: /joint_states paused '
+                    f'up to {sim_gap_s * 1e3:.1f} ms, tracking error {err}): tracking not '
+                    f'measured')
+    r_t = np.array([stamp_ns(m) for m in refs])
     peer.destroy()
-    # the reference went from home to the target
-    r_q = np.array([reference_q(m) for m in refs])
-    order = [list(refs[0].joint_names).index(j) for j in MOTORS]
-    r_qd = np.array([m.points[0].velocities for m in refs])[:, order]
-    assert np.allclose(r_q[-1], target, atol=1e-9)
+    # the plan and the stream went from home to the target
+    assert np.allclose(plan_q(plan, 0), HOME, atol=1e-9)
+    assert np.allclose(reference_q(refs[-1]), target, atol=1e-9)
     # every reference answered by a feedforward with its stamp, except where this process
-    # did not receive the answers (a gap of more than 5 periods in the answers' stamps around
-    # the reference) or while dynamics_node was measurably stalled: its depth-10 queue then
+    # did not receive both streams around it (the reference before or after it, or their
+    # answers, missing here: under load this process's own DDS threads lose messages of
+    # either stream) or while dynamics_node was measurably stalled: its depth-10 queue then
     # loses references, and the first answer after the gap comes >= STALL_S after that
     # reference reached this process (normally < 2 ms). A host freeze of a process measures
     # the machine, not the node (seen at load 5+).
     ff_arrival = {stamp_ns(m): t for t, m in peer.received['/parabot/feedforward']}
-    ff_t = np.array(sorted(ff_arrival), dtype=np.int64)
     missing = [i for i, t in enumerate(r_t[5:-5], 5) if t not in ff_arrival]
     explained = []
     for i in missing:
-        j = np.searchsorted(ff_t, r_t[i])
-        if 0 < j < len(ff_t) and (ff_t[j] - ff_t[j - 1]) * 1e-9 > 5 * PERIOD_S:
+        around = (r_t[i + 1] - r_t[i - 1]) * 1e-9 <= 2.5 * PERIOD_S and \
+            r_t[i - 1] in ff_arrival and r_t[i + 1] in ff_arrival
+        if not around:
             explained.append((i, 'not received here'))
             continue
         k = next((k for k in range(i + 1, len(r_t)) if r_t[k] in ff_arrival), None)
@@ -686,25 +681,66 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
     unexplained = [i for i in missing if i not in {e[0] for e in explained}]
     assert len(unexplained) <= 0.01 * len(r_t), \
         f'{len(unexplained)} of {len(r_t)} not answered: {unexplained} (stalls: {explained})'
-    # tracking error against the streamed reference (cubic Hermite between samples)
-    errs = []
-    for _, js in peer.received['/joint_states']:
-        t = stamp_ns(js)
-        i = np.searchsorted(r_t, t) - 1
-        if i < 0 or i + 1 >= len(r_t):
-            continue
-        h = (r_t[i + 1] - r_t[i]) * 1e-9
-        s = (t - r_t[i]) * 1e-9 / h
-        q_ref = ((2 * s ** 3 - 3 * s ** 2 + 1) * r_q[i] + (s ** 3 - 2 * s ** 2 + s) * h * r_qd[i]
-                 + (-2 * s ** 3 + 3 * s ** 2) * r_q[i + 1] + (s ** 3 - s ** 2) * h * r_qd[i + 1])
-        th = dict(zip(js.name, js.position))
-        errs.append(np.abs(np.array([th[j] for j in MOTORS]) - q_ref))
-    err = np.max(errs, axis=0)
     print(f'\nend to end (trajectory_node -> dynamics_node -> robot_sim_node dynamic): '
-          f'{len(r_t)} references, max tracking error (rad) {np.array2string(err, precision=6)}')
-    assert len(errs) > 0.5 * len(r_t)
+          f'{len(r_t)} references received, {n_states} of {n_expected} states of the move, '
+          f'max tracking error against the plan (rad) {np.array2string(err, precision=6)}')
     assert sim.running()
     assert np.max(err) < 5e-3, err
+
+
+def quintic_hermite(p0, v0, a0, p1, v1, a1, h, s):
+    """
+    Evaluate the quintic with these end positions, velocities, accelerations at s in [0, 1].
+
+    Its basis (h the interval, s = t / h): H0 = 1 - 10 s^3 + 15 s^4 - 6 s^5, H1 = s - 6 s^3
+    + 8 s^4 - 3 s^5, H2 = (s^2 - 3 s^3 + 3 s^4 - s^5) / 2 and their mirror images; a quintic
+    is its own quintic Hermite interpolant.
+    """
+    h0 = 1 - 10 * s ** 3 + 15 * s ** 4 - 6 * s ** 5
+    h1 = s - 6 * s ** 3 + 8 * s ** 4 - 3 * s ** 5
+    h2 = (s ** 2 - 3 * s ** 3 + 3 * s ** 4 - s ** 5) / 2
+    g0 = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5
+    g1 = -4 * s ** 3 + 7 * s ** 4 - 3 * s ** 5
+    g2 = (s ** 3 - 2 * s ** 4 + s ** 5) / 2
+    return (h0 * p0 + h1 * h * v0 + h2 * h * h * a0
+            + g0 * p1 + g1 * h * v1 + g2 * h * h * a1)
+
+
+def plan_tracking(plan, peer, settle_s=0.3):
+    """
+    Return the tracking of a plan message by the /joint_states received.
+
+    (max |q - q_plan| per motor joint, states received from the plan's start to its end +
+    settle_s, states the sim published meanwhile (250 Hz), the longest pause between them).
+    """
+    order = [list(plan.joint_names).index(j) for j in MOTORS]
+    t0 = stamp_ns(plan)
+    pt = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9
+                   for p in plan.points])
+    P = np.array([p.positions for p in plan.points])[:, order]
+    V = np.array([p.velocities for p in plan.points])[:, order]
+    A = np.array([p.accelerations for p in plan.points])[:, order]
+    window = pt[-1] + settle_s
+    errs, ts = [], []
+    for _, js in peer.received['/joint_states']:
+        t = (stamp_ns(js) - t0) * 1e-9
+        if t < 0.0 or t > window:
+            continue
+        if t >= pt[-1]:
+            q_ref = P[-1]
+        else:
+            i = int(np.searchsorted(pt, t, side='right')) - 1
+            h = pt[i + 1] - pt[i]
+            q_ref = quintic_hermite(P[i], V[i], A[i], P[i + 1], V[i + 1], A[i + 1], h,
+                                    (t - pt[i]) / h)
+        th = dict(zip(js.name, js.position))
+        errs.append(np.abs(np.array([th[j] for j in MOTORS]) - q_ref))
+        ts.append(t)
+    expected = int(window / PERIOD_S)
+    if not errs:
+        return np.full(len(MOTORS), math.inf), 0, expected, window
+    edges = np.concatenate([[0.0], ts, [window]])
+    return np.max(errs, axis=0), len(errs), expected, float(np.max(np.diff(edges)))
 
 
 # ---------------------------------------------------------------- bad parameters
