@@ -444,6 +444,8 @@ def tracking_errors(peer, q0, q1, T, t0_ns):
         th = dict(zip(js.name, js.position))
         q = np.array([th[j] for j in MOTORS])
         errs.append(np.abs(q - quintic(q0, q1, T, t)[0]))
+    if not errs:
+        return np.full(len(MOTORS), math.inf), 0
     return np.max(errs, axis=0), len(errs)
 
 
@@ -484,10 +486,22 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
     T = 1.5
     # SCHED_FIFO while streaming (the trajectory node streams from a SCHED_FIFO thread too):
     # a reference stream starved by other processes would measure the machine's load
-    # The tracking is measured on a move during which neither the reference stream nor the
-    # sim stalled for more than 5 periods (20 ms): a host that freezes a process for 100 ms
-    # (seen once in a full suite) measures the machine, not the tracking. Such a move is
-    # reported, undone, and made again, at most three times.
+    # The tracking is measured on the states this process received: at least half of the
+    # move's. A move is reported, undone and made again (at most three times) when fewer
+    # arrived, or when its verdict failed while the machine measurably disturbed it: the
+    # reference stream (this process's own) published more than 5 periods (20 ms) late, the
+    # sim's states paused here, or dynamics_node's answers were held up that long (the sim then
+    # applies a stale or no feedforward). A failed verdict without a disturbance fails at once.
+    sag_rad = pd_sag_rad(robot)
+
+    def verdict(err, peak):
+        """Return True when the move tracked as this variant should, without saturating."""
+        within = bool(np.all(peak[[0, 1, 4, 3]] < 9.0))
+        if with_feedforward:
+            return within and np.max(err) < 5e-3
+        return within and err[2] > 0.5 * sag_rad    # PD alone sags: holding torque / Kp
+
+    expected_states = 0.5 * (T + 0.5) * 250           # half the 250 Hz states over the move
     for attempt in range(1, 4):
         with realtime_thread():
             run_quintic(peer, q0, q0, 1.0, settle_s=0.0)
@@ -496,33 +510,33 @@ def test_sim_dynamic_mode_tracks_a_quintic_move(ros_context, node_processes, tmp
             peer.spin_for(0.05)
         ff_s = feedforward_stall_s(peer, t0_ns) if with_feedforward else 0.0
         stall_s = max(late_s, state_gap_s(peer, t0_ns), ff_s)
-        if stall_s <= 0.02:
+        err, n = tracking_errors(peer, q0, q1, T, t0_ns)
+        efforts = np.array([m.effort for _, m in peer.received['/joint_states']])
+        peak = np.max(np.abs(efforts), axis=0)
+        if n > expected_states and (verdict(err, peak) or stall_s <= 0.02):
             break
-        print(f'\nattempt {attempt}: the reference, the feedforward or the sim stalled '
-              f'{stall_s * 1e3:.1f} ms (reference publish up to {late_s * 1e3:.1f} ms late, '
-              f'feedforward {ff_s * 1e3:.1f} ms); the move is repeated')
+        print(f'\nattempt {attempt}: {n} states received, tracking error '
+              f'{np.array2string(err, precision=6)} rad; the reference, the feedforward or the '
+              f'sim stalled {stall_s * 1e3:.1f} ms (reference publish up to {late_s * 1e3:.1f} '
+              f'ms late, feedforward {ff_s * 1e3:.1f} ms); the move is repeated')
         with realtime_thread():
             run_quintic(peer, q1, q0, T)
     else:
         pytest.fail(f'the machine stalled the stream or the sim in 3 attempts (last '
-                    f'{stall_s * 1e3:.1f} ms): tracking not measured')
-    err, n = tracking_errors(peer, q0, q1, T, t0_ns)
-    efforts = np.array([m.effort for _, m in peer.received['/joint_states']])
+                    f'{stall_s * 1e3:.1f} ms, {n} states received): tracking not measured')
     peer.destroy()
-    assert n > 0.5 * (T + 0.5) * 250, n      # most of the 250 Hz states over the move
     # the move's torques stay within 9 N.m: no saturation (checked on the sim's efforts)
-    peak = np.max(np.abs(efforts), axis=0)
     print(f'\ndynamic sim, feedforward {"on" if with_feedforward else "off"}: max tracking '
           f'error (rad) joint1 {err[0]:.2e} joint2 {err[1]:.2e} joint5 {err[2]:.2e} '
           f'joint4 {err[3]:.2e}; peak |tau| (N.m) {np.round(peak[[0, 1, 4, 3]], 3)}')
     record_property('max_tracking_error_rad', err.tolist())
     assert sim.running()
-    assert np.all(peak[[0, 1, 4, 3]] < 9.0)
+    assert np.all(peak[[0, 1, 4, 3]] < 9.0), peak
     if with_feedforward:
         assert np.max(err) < 5e-3, err
     else:
         # PD alone sags under gravity: about the joint5 static torque over its stiffness
-        assert err[2] > 0.5 * pd_sag_rad(robot), err
+        assert err[2] > 0.5 * sag_rad, err
 
 
 def test_sim_dynamic_mode_saturates_the_motor_torque(peer, node_processes, tmp_path):
@@ -632,6 +646,7 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
     for attempt in range(1, 4):
         refs.clear()
         ref_arrival.clear()
+        plans.clear()            # the plan of an earlier attempt ends at the target too
         peer.clear()
         res = move_to(target)
         assert res.success, res.message
