@@ -642,7 +642,10 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
     # move's states must have arrived for a measurement. A move is reported, undone and made
     # again (at most three times) when fewer arrived, or when its measurement failed while
     # /joint_states paused here for more than 5 periods (this process or the sim did not run:
-    # the machine, not the nodes). A failed measurement without such a pause fails at once.
+    # the machine, not the nodes) or dynamics_node answered more than 5 periods late (the sim
+    # then applies a stale feedforward; once under the burner joint5 was 11 mrad behind with
+    # every state received and no pause, its cause not measured then). A failed measurement
+    # without either fails at once.
     for attempt in range(1, 4):
         refs.clear()
         ref_arrival.clear()
@@ -652,13 +655,20 @@ def test_move_goal_end_to_end_reference_feedforward_sim(ros_context, node_proces
         assert res.success, res.message
         plan = plans[-1]
         err, n_states, n_expected, sim_gap_s = plan_tracking(plan, peer)
+        # dynamics_node's turnaround as seen here: an answer's arrival after its reference's
+        # (normally < 2 ms); a late answer is a stale feedforward in the sim
+        ff_arrival = {stamp_ns(m): t for t, m in peer.received['/parabot/feedforward']}
+        turnaround_s = max([ff_arrival[stamp_ns(m)] - t for m, t in zip(refs, ref_arrival)
+                            if stamp_ns(m) in ff_arrival] or [math.inf])
         enough = n_states >= 0.5 * n_expected
-        if enough and (np.max(err) < 5e-3 or sim_gap_s <= 5 * PERIOD_S):
+        calm = sim_gap_s <= 5 * PERIOD_S and turnaround_s <= 5 * PERIOD_S
+        if enough and (np.max(err) < 5e-3 or calm):
             break
         print(f'\nattempt {attempt}: tracking error {np.array2string(err, precision=6)} rad '
               f'with /joint_states paused here up to {sim_gap_s * 1e3:.1f} ms ({n_states} of '
               f'{n_expected} states of the move received; the sim publishes every '
-              f'{PERIOD_S * 1e3:g} ms); the move is repeated')
+              f'{PERIOD_S * 1e3:g} ms), dynamics_node answering up to {turnaround_s * 1e3:.1f} '
+              f'ms after the reference arrived here; the move is repeated')
         assert move_to(HOME).success
         peer.spin_for(1.0)
     else:

@@ -50,7 +50,7 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
 from .node_util import declare, load_node_robot, node_main, robot_config_parameter, \
-    set_realtime_priority, spin_node, warn_if_slow_dynamics
+    set_realtime_priority, spin_node, stream_qos, warn_if_slow_dynamics
 
 FF_INDEX = tuple(MOTOR_JOINTS.index(j) for j in FEEDFORWARD_JOINTS)
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
@@ -151,7 +151,7 @@ class DynamicsNode(Node):
         self._ff_msg = JointState(name=list(FEEDFORWARD_JOINTS))
         self._cmd_msg = Float64MultiArray()
         qos = QoSProfile(depth=10)
-        self._ff_pub = self.create_publisher(JointState, '/parabot/feedforward', qos)
+        self._ff_pub = self.create_publisher(JointState, '/parabot/feedforward', stream_qos())
         self._cmd_pub = self.create_publisher(Float64MultiArray, p.effort_command_topic, qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', qos)
         self._ref_sub = self.create_subscription(JointTrajectory, '/parabot/reference',

@@ -181,6 +181,21 @@ def joint_angle_map(robot):
     return robot.geometry.closure_map()
 
 
+# Writer history of the 250 Hz-1 kHz streams (/parabot/reference, /parabot/feedforward,
+# /joint_states): KEEP_LAST, reliable. A reliable reader that falls behind gets a lost sample
+# again only while the writer still holds it; at ROS's default depth 10 (40 ms at 250 Hz) a
+# normal-priority subscriber on a loaded machine (a recorder, a plot, a test) lost 48-560 ms
+# of a stream that was published on time. 250 samples hold one second at 250 Hz; it costs
+# memory only (KEEP_LAST never blocks the writer). The nodes' own readers keep depth 10.
+STREAM_HISTORY_DEPTH = 250
+
+
+def stream_qos():
+    """Return the QoS of a parabot stream's publisher (see STREAM_HISTORY_DEPTH)."""
+    from rclpy.qos import QoSProfile
+    return QoSProfile(depth=STREAM_HISTORY_DEPTH)
+
+
 def set_realtime_priority(node, priority) -> str:
     """
     Set SCHED_FIFO at `priority` for every thread of the process that will spin `node`.

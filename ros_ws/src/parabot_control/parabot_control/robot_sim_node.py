@@ -64,7 +64,8 @@ from trajectory_msgs.msg import JointTrajectory
 
 from .conversions import MotorReferenceReader, time_to_ns
 from .node_util import declare, joint_angle_map, load_node_robot, node_main, refuse, \
-    robot_config_parameter, set_realtime_priority, spin_node, warn_if_slow_dynamics
+    robot_config_parameter, set_realtime_priority, spin_node, stream_qos, \
+    warn_if_slow_dynamics
 
 NODE = 'robot_sim_node'
 MODES = ('kinematic', 'dynamic')
@@ -184,7 +185,7 @@ class RobotSimNode(Node):
         self._msg = JointState(name=list(ALL_JOINTS))
         self._lag_s = 0.0
         qos = QoSProfile(depth=10)
-        self._pub = self.create_publisher(JointState, '/joint_states', qos)
+        self._pub = self.create_publisher(JointState, '/joint_states', stream_qos())
         self._ref_sub = self.create_subscription(JointTrajectory, '/parabot/reference',
                                                  self._on_reference, qos)
         self._ff_sub = self.create_subscription(JointState, '/parabot/feedforward',

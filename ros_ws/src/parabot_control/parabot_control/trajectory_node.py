@@ -77,7 +77,7 @@ from .conversions import duration_to_ns, joint_state_motors, joint_trajectory_ms
     validate_pose_stamped
 from .follow_trajectory import FollowTrajectoryServer
 from .node_util import declare, init_with_stop_flag, load_node_robot, node_main, refuse, \
-    robot_config_parameter, warn_if_slow_dynamics
+    robot_config_parameter, stream_qos, warn_if_slow_dynamics
 from .realtime import DeadlineLoop, set_fifo_all_threads
 from .scene_service import ERROR_CODES as COLLISION_ERROR_CODES, SceneService
 
@@ -212,7 +212,7 @@ class TrajectoryNode(Node):
         self._closing = threading.Event()   # destroy_node: running goals end at once
 
         self._ref_pub = self.create_publisher(JointTrajectory, '/parabot/reference',
-                                              QoSProfile(depth=10))
+                                              stream_qos())
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._plan_pub = self.create_publisher(JointTrajectory, '/parabot/planned_trajectory',
