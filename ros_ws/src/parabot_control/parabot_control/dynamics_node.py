@@ -30,7 +30,7 @@ A WARN/ERROR holds for the report window in which it happened (the worst case of
 a worse level (or a stream back from STALE) is reported at once, a recovery with the next
 periodic report.
 Scheduling: realtime_priority > 0 (10 in config/dynamics_node.yaml) puts the spinning thread
-and the DDS threads at SCHED_FIFO: next to the SCHED_FIFO trajectory_node and robot_sim_node a
+at SCHED_FIFO: next to the SCHED_FIFO trajectory_node and robot_sim_node a
 normal-priority dynamics_node is starved on a loaded machine and drops references.
 """
 

@@ -198,18 +198,18 @@ def stream_qos():
 
 def set_realtime_priority(node, priority) -> str:
     """
-    Set SCHED_FIFO at `priority` for every thread of the process that will spin `node`.
+    Set SCHED_FIFO at `priority` for the calling thread, the one that will spin `node`.
 
-    SCHED_FIFO at `priority` (1..99) for the calling thread, the one that will spin `node`, and
-    for the process's other threads (the DDS threads that receive the node's input; 0: leave
-    normal scheduling). A real-time spinning thread fed by normal-priority DDS threads waits for
-    them on a loaded machine: measured under one CPU burner, robot_sim_node's state ran up to
-    50 ms behind trajectory_node's reference (0.075 rad on joint4) while both spinning threads
-    were SCHED_FIFO. Returns '' or why it was refused (no CAP_SYS_NICE, rtprio limit), which is
-    also logged as a warning: the node then runs at normal priority.
+    SCHED_FIFO at `priority` (1..99) for the calling thread, the one that will spin `node`
+    (0: leave normal scheduling). Only that thread: putting the process's DDS threads at
+    SCHED_FIFO too was tried (the sim then took its reference on time under a CPU burner) and
+    undone, because in full test runs on a quiet machine the streams then stalled for up to
+    0.6 s (benchmarks/RESULTS.md, third soak). Returns '' or why it was refused (no
+    CAP_SYS_NICE, rtprio limit), which is also logged as a warning: the node then runs at
+    normal priority.
     """
-    from .realtime import set_fifo, set_fifo_all_threads
-    refused = set_fifo(priority) or set_fifo_all_threads(priority)
+    from .realtime import set_fifo
+    refused = set_fifo(priority)
     if refused:
         refused = f'realtime_priority {priority}: {refused}; normal scheduling'
         node.get_logger().warning(refused)

@@ -46,7 +46,7 @@ Plant and measurement (the identification's "real arm", make identify):
 Both modes start at the robot config's home configuration, at rest. /joint_states is stamped
 with the simulation time of the state (dynamic) or the publish time (kinematic).
 Scheduling: realtime_priority > 0 (10 in config/robot_sim_node.yaml) puts the spinning thread
-and the DDS threads at SCHED_FIFO, so that the wall-clock simulation keeps 250 Hz and takes its
+at SCHED_FIFO, so that the wall-clock simulation keeps 250 Hz and takes its
 reference on time on a loaded machine (refused: a warning, normal scheduling). A bad parameter
 stops the node at start with one line naming it, its value and what is allowed (exit status 2).
 """
